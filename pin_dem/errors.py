@@ -156,3 +156,21 @@ class PartitionError(ConstraintError):
 class ControllerError(PinDemError, RuntimeError):
     """A controller was used out of order (e.g. ``step`` before ``reset``) or its
     configuration is inconsistent with the model it drives."""
+
+
+class ContactLost(PinDemError, RuntimeError):
+    """The contact broke at time ``t`` [s]: a unilateral surface would have had to pull
+    (bilateral plants: the multiplier ``lam`` fell below ``-tolerance``), or a compliant
+    contact (MuJoCo plant) separated for longer than allowed.
+
+    Attributes:
+        t: time of the first offending sample [s].
+        reason: human-readable reason (which test failed, by how much).
+        lam: the multiplier (or normal force) at that sample, in multiplier units.
+    """
+
+    def __init__(self, t: float, reason: str, lam: Any = None) -> None:
+        self.t = float(t)
+        self.reason = reason
+        self.lam = None if lam is None else np.atleast_1d(np.array(lam, dtype=float))
+        super().__init__(f"contact lost at t = {self.t:.4f} s: {reason}")
