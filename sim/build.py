@@ -3,6 +3,7 @@ controller. The controller receives the nominal DEM only; the plant is the pertu
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -111,6 +112,42 @@ def make_controller(sc: Scenario, nominal: DEMModel, constraint: Constraint) -> 
                              dt=dt)
 
 
+def reference_lambda0(sc: Scenario) -> np.ndarray:
+    """lambda^d(0) of the scenario's reference (zero while a ramp starts)."""
+    lam = np.asarray(sc.reference.lambda_d, dtype=float)
+    return np.zeros_like(lam) if sc.reference.lambda_ramp > 0 else lam
+
+
+def make_mujoco_plant(sc: Scenario, nominal_chain: Chain, sm_chain: Chain,
+                      constraint: Constraint, disturbance, q0: np.ndarray, v0: np.ndarray,
+                      lam0: np.ndarray, n_base: int) -> ConstrainedPlant:
+    """The MuJoCo plant (``[plant] kind = "mujoco"``), at rest on the surface.
+
+    Start: the end-effector (sphere centre) on the constraint, at rest. With lambda^d(0) = 0
+    (the paper's lambda_d = 0, or a pressing reference ramped in with
+    ``reference.lambda_ramp``) it touches the surface at zero penetration, the contact force
+    of that state is zero. With lambda^d(0) > 0 the whole SM starts pressed into the surface
+    by the penetration whose contact force at rest gives lambda^d(0)
+    (:meth:`MuJoCoPlant.preload`; the DEM state is unchanged, the centre of mass sits that
+    far, micrometres, off the origin).
+    """
+    from .plants.mujoco_plant import ContactSettings, MuJoCoPlant  # ScenarioError without it
+    cfg = sc.plant.mujoco
+    if cfg.timestep > sc.sim.dt_control / sc.sim.substeps * (1 + 1e-12):
+        raise ScenarioError("plant.mujoco.timestep", "must be at most the control period")
+    settings = ContactSettings(**dataclasses.asdict(cfg))
+    nominal_sm = dem_to_sm(nominal_chain, sc.robot.sm_base_mass)
+    sm = SMModel(sm_chain)
+    plant = MuJoCoPlant(sm, constraint, settings, nominal_sm=nominal_sm,
+                        disturbance=disturbance)
+    qs, vs = sm.state_from_dem(q0, v0)
+    plant.reset(qs, vs, attitude=q0[:n_base])
+    if np.abs(v0).max() > 0 and np.abs(lam0).max() > 0:
+        raise ScenarioError("initial.v", "a pre-loaded MuJoCo start (lambda_d(0) > 0) is at rest")
+    plant.preload(lam0)
+    return plant
+
+
 def build(sc: Scenario) -> Setup:
     """Build the nominal model, the plant (with uncertainty) and the controller."""
     path = resolve_urdf(sc.robot.dem)
@@ -153,8 +190,14 @@ def build(sc: Scenario) -> Setup:
                             f"{len(sc.reference.lambda_d)}")
     disturbance = make_disturbance(sc.disturbance, n)
     sm_chain = None
-    if sc.robot.plant == "dem":
-        plant: ConstrainedPlant = DEMPlant(plant_dem, constraint, sc.sim.baumgarte,
+    kind = sc.plant_kind
+    plant: ConstrainedPlant
+    if kind == "mujoco":
+        sm_chain = dem_to_sm(plant_chain, sc.robot.sm_base_mass * sc.uncertainty.mass)
+        plant = make_mujoco_plant(sc, nominal_chain, sm_chain, constraint, disturbance,
+                                  q0, v0, reference_lambda0(sc), nominal.n_base)
+    elif kind == "dem":
+        plant = DEMPlant(plant_dem, constraint, sc.sim.baumgarte,
                                            disturbance)
         plant.reset(q0, v0)
     else:

@@ -72,7 +72,7 @@ def hinf_criterion(res: RunResult) -> dict[str, float | bool | str]:
     nan: dict[str, float | bool | str] = {"hinf_criterion_lhs": float("nan"),
                                           "hinf_criterion_rhs": float("nan")}
     sc = res.scenario
-    if sc.robot.plant != "dem":
+    if sc.plant_kind != "dem":
         return {**nan, "hinf_criterion_note": "evaluated on the DEM plant only"}
     L = res.log.trimmed()
     N = L["t"].shape[0]

@@ -54,7 +54,7 @@ def compute_metrics(res: RunResult, criterion: dict[str, float | bool | str] | N
         "scenario": res.scenario.name,
         "controller": res.scenario.controller.kind,
         "variant": res.scenario.controller.variant,
-        "plant": res.scenario.robot.plant,
+        "plant": res.scenario.plant_kind,
         "status": res.status,
         "error": res.error,
         "samples": int(res.log.count),
@@ -74,6 +74,9 @@ def compute_metrics(res: RunResult, criterion: dict[str, float | bool | str] | N
         "hinf_criterion_lhs": float("nan"),
         "hinf_criterion_rhs": float("nan"),
     }
+    contact = getattr(res.setup.plant, "contact_summary", None)
+    if contact is not None:  # a one-sided surface (MuJoCo plant): its contact events
+        out.update(contact())
     if criterion:
         out.update(criterion)
     return out

@@ -57,7 +57,7 @@ def write_run(res: RunResult, out: Path, title: str | None = None,
     setup = res.setup
     plant_chain = setup.sm_chain if setup.sm_chain is not None else setup.plant_chain
     atomic_write_text(out / "plant.urdf", chain_to_urdf(plant_chain, comment=(
-        f"plant of scenario {res.scenario.name} ({res.scenario.robot.plant}), uncertainty "
+        f"plant of scenario {res.scenario.name} ({res.scenario.plant_kind}), uncertainty "
         "applied")))
     atomic_write_text(out / "model.urdf", chain_to_urdf(setup.nominal_chain, comment=(
         f"controller's nominal model for scenario {res.scenario.name}")))
@@ -67,6 +67,9 @@ def write_run(res: RunResult, out: Path, title: str | None = None,
     crit = hinf_criterion(res) if criterion and res.log.count > 4 else {}
     metrics = compute_metrics(res, crit)
     atomic_write_json(out / "metrics.json", metrics)
+    contact = getattr(setup.plant, "contact_events", None)
+    if contact is not None:  # one-sided surface: the event list next to the metrics
+        atomic_write_json(out / "contact_events.json", {"events": contact()})
     label = title or res.scenario.name
     save(paper_figure(res, label), out / "trajectory")
     save(force_figure(res, label), out / "force")

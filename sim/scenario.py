@@ -38,9 +38,71 @@ class RobotConfig:
     sm_base_mass: float = 5.0  # [kg] base mass of the SM the DEM stands for (plant = "sm")
 
     def validate(self, key: str) -> None:
-        if self.plant not in ("dem", "sm"):
-            raise ScenarioError(f"{key}.plant", f"must be 'dem' or 'sm', got {self.plant!r}")
+        if self.plant not in PLANT_KINDS:
+            raise ScenarioError(f"{key}.plant", f"must be one of {PLANT_KINDS}, got "
+                                f"{self.plant!r}")
         _positive(f"{key}.sm_base_mass", self.sm_base_mass)
+
+
+#: the plant kinds: constrained DEM, constrained free-floating SM, MuJoCo SM on a surface
+PLANT_KINDS = ("dem", "sm", "mujoco")
+
+
+@dataclass(frozen=True)
+class MuJoCoConfig:
+    """The MuJoCo plant (``[plant] kind = "mujoco"``): the SM on a one-sided, frictional,
+    compliant surface. Defaults are MuJoCo's own where MuJoCo has one.
+
+    ``solref = (timeconst [s], dampratio)`` and ``solimp = (d0, dwidth, width [m], midpoint,
+    power)`` are MuJoCo's soft-contact parameters (the contact behaves as a mass-normalised
+    spring-damper with time constant ``timeconst``); a smaller ``timeconst`` is a stiffer
+    surface and needs ``timestep <= timeconst / 2``.
+    """
+
+    timestep: float = 2.5e-4  # [s] MuJoCo step; divides sim.dt_control
+    integrator: str = "RK4"  # "RK4" or "implicitfast"
+    ee_radius: float = 0.005  # [m] collision sphere on the end-effector
+    friction: float = 0.0  # Coulomb coefficient (tangential), surface and sphere alike
+    solref: tuple[float, ...] = (0.02, 1.0)  # (timeconst [s], dampratio)
+    solimp: tuple[float, ...] = (0.9, 0.95, 0.001, 0.5, 2.0)  # MuJoCo default
+    cone: str = "pyramidal"  # "pyramidal" or "elliptic" friction cone
+    damping: float = 0.0  # [N m s/rad] joint damping of the active joints
+    armature: float = 0.0  # [kg m^2] rotor inertia added to the active joints
+    separation_tolerance: float = 2e-4  # [m] gap beyond which the run ends as contact lost
+    slip_tolerance: float = 1e-4  # [m/s] tangential speed above which the contact slides
+    arm_contacts: bool = False  # whether the links' own geometry may touch the surface
+
+    def validate(self, key: str) -> None:
+        for name in ("timestep", "ee_radius", "separation_tolerance", "slip_tolerance"):
+            _positive(f"{key}.{name}", getattr(self, name))
+        if self.integrator not in ("RK4", "implicitfast"):
+            raise ScenarioError(f"{key}.integrator", "must be 'RK4' or 'implicitfast'")
+        if self.cone not in ("pyramidal", "elliptic"):
+            raise ScenarioError(f"{key}.cone", "must be 'pyramidal' or 'elliptic'")
+        if self.friction < 0:
+            raise ScenarioError(f"{key}.friction", "must be >= 0")
+        if len(self.solref) != 2 or self.solref[0] <= 0 or self.solref[1] <= 0:
+            raise ScenarioError(f"{key}.solref", "needs (timeconst > 0 [s], dampratio > 0)")
+        if len(self.solimp) != 5 or not 0 < self.solimp[0] <= self.solimp[1] < 1:
+            raise ScenarioError(f"{key}.solimp", "needs 5 entries (d0, dwidth, width, "
+                                "midpoint, power) with 0 < d0 <= dwidth < 1")
+        for name in ("damping", "armature"):
+            if getattr(self, name) < 0:
+                raise ScenarioError(f"{key}.{name}", "must be >= 0")
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """Which plant simulates the truth. ``kind = ""`` defers to ``robot.plant`` (the older
+    key, kept working); when both are given they must agree."""
+
+    kind: str = ""  # "dem" | "sm" | "mujoco"; "" = robot.plant
+    mujoco: MuJoCoConfig = field(default_factory=MuJoCoConfig)
+
+    def validate(self, key: str) -> None:
+        if self.kind and self.kind not in PLANT_KINDS:
+            raise ScenarioError(f"{key}.kind", f"must be one of {PLANT_KINDS}, got "
+                                f"{self.kind!r}")
 
 
 @dataclass(frozen=True)
@@ -214,6 +276,17 @@ class Scenario:
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     network: NetworkConfig = field(default_factory=NetworkConfig)
     sim: SimConfig = field(default_factory=SimConfig)
+    plant: PlantConfig = field(default_factory=PlantConfig)
+
+    def __post_init__(self) -> None:
+        if self.plant.kind and self.robot.plant not in ("dem", self.plant.kind):
+            raise ScenarioError("plant.kind", f"{self.plant.kind!r} disagrees with robot.plant "
+                                f"= {self.robot.plant!r} (give one of them)")
+
+    @property
+    def plant_kind(self) -> str:
+        """The plant kind: ``plant.kind`` when given, else ``robot.plant``."""
+        return self.plant.kind or self.robot.plant
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-data form (JSON/TOML-ready)."""

@@ -145,7 +145,8 @@ def load_replay(run_dir: str | Path, fps: float = 30.0) -> Replay:
         raise ReplayError(str(cfg_path), "no config.json")
     sc: Scenario = scenario_from_dict(json.loads(cfg_path.read_text())["scenario"])
     plant_chain = chain_from_urdf(run / "plant.urdf")
-    if sc.robot.plant == "sm":
+    kind = sc.plant_kind  # the MuJoCo plant logs the SM state in Pinocchio coordinates
+    if kind in ("sm", "mujoco"):
         sm_chain, dem_chain = plant_chain, sm_to_dem(plant_chain)
     else:
         dem_chain, sm_chain = plant_chain, dem_to_sm(plant_chain, sc.robot.sm_base_mass)
@@ -156,7 +157,7 @@ def load_replay(run_dir: str | Path, fps: float = 30.0) -> Replay:
     q_dem = group(cols, "qdem")[idx]
     if q_dem.shape[1] != dem.nq:
         raise ReplayError(str(run), f"expected {dem.nq} qdem columns, got {q_dem.shape[1]}")
-    if sc.robot.plant == "sm":
+    if kind in ("sm", "mujoco"):
         q_sm = group(cols, "q")[idx]
     else:
         zeros = np.zeros(dem.nv)
@@ -167,18 +168,21 @@ def load_replay(run_dir: str | Path, fps: float = 30.0) -> Replay:
     n_u = dem.n_u
     p_all = group(cols, "p")
     p_a = p_all[idx, n_u:]
-    con = make_constraint(sc, p_all[0, n_u:])
+    # the constraint through the DEM's initial end-effector (the MuJoCo plant may start
+    # pressed into its surface by micrometres: its first measured p is not on the constraint)
+    p_a0 = dem.task_vector(q_dem[0])[n_u:] if kind == "mujoco" else p_all[0, n_u:]
+    con = make_constraint(sc, p_a0)
     x1d = group(cols, "x1d_")[idx]
     lam = group(cols, "lam")[idx]
     ref = np.array([con.lift(x) for x in x1d]) if x1d.shape[1] else p_a.copy()
     force = np.array([con.J_c(p).T @ lm for p, lm in zip(p_a, lam, strict=True)])
-    info: dict[str, object] = {"kind": sc.constraint.kind, "point": _pad3(p_all[:1, n_u:])[0]}
+    info: dict[str, object] = {"kind": sc.constraint.kind, "point": _pad3(p_a0.reshape(1, -1))[0]}
     if sc.constraint.kind == "circle":
         info["center"] = _pad3(np.asarray(con.center).reshape(1, -1))[0]  # type: ignore[attr-defined]
         info["radius"] = float(con.radius)  # type: ignore[attr-defined]
     else:
         info["normal"] = _pad3(np.asarray(con.normal).reshape(1, -1))[0]  # type: ignore[attr-defined]
-    return Replay(name=sc.name, plant=sc.robot.plant, planar=dem.planar, fps=float(fps),
+    return Replay(name=sc.name, plant=kind, planar=dem.planar, fps=float(fps),
                   t=t_all[idx], dem_chain=dem_chain, sm_chain=sm_chain, dem_oMb=dem_oMb,
                   sm_oMb=sm_oMb, dem_ee=dem_ee, sm_ee=sm_ee, sm_com=sm_com, ref=_pad3(ref),
                   force=_pad3(force), constraint=info)

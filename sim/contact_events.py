@@ -1,0 +1,71 @@
+"""Contact events of a run on a one-sided surface (MuJoCo plant): separation, sliding,
+sticking and stick-slip, each with its start time [s] and duration [s].
+
+From the per-sample contact log (normal force f_n [N], slip speed of the contact point
+[m/s]): a sample is *in contact* when f_n > 0, *sliding* when in contact and the slip speed
+exceeds ``slip_tolerance``, *sticking* when in contact and below it. A *separation* is a run
+of samples out of contact; a *stick-slip* event is a sticking interval between two sliding
+intervals (the contact point stops and starts again while pressed).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """(start, stop) index pairs of the runs of True in ``mask`` (stop exclusive)."""
+    m = np.concatenate([[False], mask.astype(bool), [False]])
+    edges = np.flatnonzero(np.diff(m.astype(np.int8)))
+    return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
+
+
+def contact_events(t: Array, f_n: Array, slip: Array, slip_tolerance: float
+                   ) -> list[dict[str, Any]]:
+    """The events, in time order: ``{"kind", "t", "duration"}`` with kind one of
+    ``separation``, ``sliding``, ``sticking``, ``stick_slip``."""
+    t = np.asarray(t, dtype=float)
+    if t.size == 0:
+        return []
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
+    contact = np.asarray(f_n) > 0.0
+    s = np.nan_to_num(np.asarray(slip, dtype=float), nan=0.0)
+    sliding = contact & (s > slip_tolerance)
+    sticking = contact & ~sliding
+    events: list[dict[str, Any]] = []
+    for kind, mask in (("separation", ~contact), ("sliding", sliding), ("sticking", sticking)):
+        for a, b in _runs(mask):
+            events.append({"kind": kind, "t": float(t[a]), "duration": (b - a) * dt})
+    slides = _runs(sliding)
+    for a, b in _runs(sticking):
+        before = any(sb == a for _, sb in slides)
+        after = any(sa == b for sa, _ in slides)
+        if before and after:
+            events.append({"kind": "stick_slip", "t": float(t[a]), "duration": (b - a) * dt})
+    events.sort(key=lambda e: (e["t"], e["kind"]))
+    return events
+
+
+def contact_summary(t: Array, gap: Array, f_n: Array, slip: Array, slip_tolerance: float
+                    ) -> dict[str, Any]:
+    """Scalar summary (metrics.json): counts and total times of each kind, the first
+    separation, the smallest and largest normal force, the deepest penetration."""
+    ev = contact_events(t, f_n, slip, slip_tolerance)
+    out: dict[str, Any] = {}
+    for kind in ("separation", "sliding", "sticking", "stick_slip"):
+        sel = [e for e in ev if e["kind"] == kind]
+        out[f"contact_{kind}_count"] = len(sel)
+        out[f"contact_{kind}_time_s"] = float(sum(e["duration"] for e in sel))
+    seps = [e["t"] for e in ev if e["kind"] == "separation"]
+    out["contact_first_separation_s"] = float(seps[0]) if seps else None
+    f = np.asarray(f_n, dtype=float)
+    out["contact_min_normal_force_n"] = float(f.min()) if f.size else float("nan")
+    out["contact_max_normal_force_n"] = float(f.max()) if f.size else float("nan")
+    g = np.asarray(gap, dtype=float)
+    out["contact_max_penetration_m"] = float(max(-g.min(), 0.0)) if g.size else float("nan")
+    return out

@@ -1,0 +1,208 @@
+"""The MuJoCo plant against independent references: free flight against Pinocchio's SM
+(same torques, same RK4 step), mass matrices against Pinocchio's free-flyer model, the contact
+impulse against the change of linear momentum, Coulomb friction on the cone, and the outcomes
+of the paper's cases on a surface that only pushes."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from pin_dem import SMModel, chain_from_urdf, dem_to_sm
+from pin_dem.errors import ScenarioError
+from pin_dem.examples import urdf_path
+from pin_dem.integrators import rk4_step
+from pin_dem.rigid import RigidModel
+from sim.contact_events import contact_events, contact_summary
+from sim.scenario import load_scenario, scenario_from_dict
+
+mujoco = pytest.importorskip("mujoco")
+
+from sim.plants.mujoco_plant import ContactSettings, MuJoCoPlant  # noqa: E402
+from sim.run import simulate  # noqa: E402
+
+
+def _sm_chain(dem: str, base_mass: float = 5.0):
+    return dem_to_sm(chain_from_urdf(urdf_path(dem)), base_mass)
+
+
+def _torque(k: int, n: int) -> np.ndarray:
+    t = 1e-3 * k
+    return np.array([0.05 * np.sin(3.0 * t + i) - 0.02 * np.cos(5.0 * t * (i + 1))
+                     for i in range(n)])
+
+
+@pytest.mark.parametrize("dem, q_dem, v_dem", [
+    ("uarm_dem", [0.785, 1.6, 1.2], [0.1, -0.3, 0.5]),  # planar: Pinocchio's planar root
+    ("spatial3_dem", [0.2, -0.1, 0.3, 0.4, 0.9, -0.5], [0.05, 0.1, -0.1, 0.3, -0.2, 0.4]),
+])
+def test_free_flight_matches_pinocchio_sm(dem, q_dem, v_dem):
+    """1 s of free flight, the same torque history (held per 1 ms period) and RK4 at 1 ms in
+    both: the end-effector paths agree far below the issue's 1e-6 m (both integrate the same
+    ODE to fourth order; the coordinates differ: MuJoCo's quaternion and world linear
+    velocity vs Pinocchio's planar/free-flyer root with base-frame velocities)."""
+    sm = SMModel(_sm_chain(dem))
+    plant = MuJoCoPlant(sm, None, ContactSettings(timestep=1e-3))
+    q, v = sm.state_from_dem(np.array(q_dem), np.array(v_dem))
+    plant.reset(q, v)
+    model, data = sm.model, sm.model.createData()
+    h, worst = 1e-3, 0.0
+    for k in range(1000):
+        tau = _torque(k, sm.n_active)
+        plant.step(tau, h)
+        tf = sm.tau_full(tau)
+        q, v = rk4_step(model, lambda t_, q_, v_: pin.aba(model, data, q_, v_, tf), k * h, q, v,
+                        h, False)
+        p_ref = sm.ee_placement(q).translation
+        p_mj = plant.mj_data.geom_xpos[plant._ee_geom]
+        worst = max(worst, float(np.linalg.norm(p_ref - p_mj)))
+    assert worst < 1e-9, worst
+    # and the state maps back exactly
+    q_back, v_back = plant.from_mujoco(plant.mj_data.qpos, plant.mj_data.qvel)
+    np.testing.assert_allclose(np.asarray(plant.q), q_back, atol=0)
+    assert float(np.linalg.norm(plant.q - q)) < 1e-9
+
+
+@pytest.mark.parametrize("dem", ["uarm_dem", "spatial3_dem"])
+def test_mass_matrix_matches_pinocchio_free_flyer(dem):
+    """MuJoCo's joint-space inertia M_mj against Pinocchio's free-flyer SM at random states.
+    MuJoCo's free-joint velocity is [v_world, omega_base, qdot], Pinocchio's
+    [v_base, omega_base, qdot] with v_base = R^T v_world, i.e. v_pin = T v_mj,
+    T = diag(R^T, I, I); equal kinetic energies give M_mj = T^T M_pin T."""
+    chain = _sm_chain(dem)
+    sm = SMModel(chain)
+    ff = RigidModel(chain, pin.JointModelFreeFlyer())
+    plant = MuJoCoPlant(sm, None, ContactSettings())
+    rng = np.random.default_rng(7)
+    n = chain.n
+    for _ in range(20):
+        quat = rng.normal(size=4)
+        quat /= np.linalg.norm(quat)  # (x, y, z, w)
+        q_pin = np.concatenate([rng.normal(size=3), quat, rng.uniform(-3, 3, n)])
+        qpos = np.concatenate([q_pin[:3], [quat[3]], quat[:3], q_pin[7:]])
+        M_mj = plant.mass_matrix_mujoco(qpos)
+        M_pin = pin.crba(ff.model, ff.data, q_pin)
+        M_pin = np.triu(M_pin) + np.triu(M_pin, 1).T
+        R = pin.Quaternion(quat).toRotationMatrix()
+        T = np.eye(6 + n)
+        T[:3, :3] = R.T
+        np.testing.assert_allclose(M_mj, T.T @ M_pin @ T, rtol=0, atol=1e-10)
+
+
+def test_state_maps_round_trip_and_energy():
+    """to_mujoco / from_mujoco invert each other; kinetic energy is the same in both."""
+    sm = SMModel(_sm_chain("spatial3_dem"))
+    plant = MuJoCoPlant(sm, None, ContactSettings())
+    q, v = sm.state_from_dem(np.array([0.2, -0.1, 0.3, 0.4, 0.9, -0.5]),
+                             np.array([0.05, 0.1, -0.1, 0.3, -0.2, 0.4]))
+    qpos, qvel = plant.to_mujoco(q, v)
+    q2, v2 = plant.from_mujoco(qpos, qvel)
+    np.testing.assert_allclose(q2, q, atol=1e-15)
+    np.testing.assert_allclose(v2, v, atol=1e-15)
+    M = plant.mass_matrix_mujoco(qpos)
+    assert abs(0.5 * qvel @ M @ qvel - sm.kinetic_energy(q, v)) < 1e-14
+
+
+def _press(duration: float, **mj) -> object:
+    sc = load_scenario("paper_force_mujoco")
+    return sc.replace(sim={"duration": duration}, plant={"kind": "mujoco", "mujoco": {
+        **sc.plant.mujoco.__dict__, **mj}})
+
+
+def test_pressing_contact_force_matches_momentum_change():
+    """The contact force read with mj_contactForce (lambda = f_n / |J_c|) is the only external
+    force on the free-floating SM: its impulse equals the change of the system's linear
+    momentum (Pinocchio, from the logged states). lambda >= 0 throughout (a one-sided surface;
+    a wiring check of the sign convention) and lambda(0) = lambda_d(0) (the pre-loaded start)."""
+    res = simulate(_press(0.5))
+    assert res.status == "ok", res.error
+    L = res.log.trimmed()
+    lam, t = L["lam"][:, 0], L["t"][:, 0]
+    assert lam.min() >= 0.0
+    assert abs(lam[0] - 0.05) < 1e-9
+    sm = res.setup.plant.sm
+    P = np.array([sm.centroidal_momentum(q, v)[0][:2] for q, v in zip(L["q"], L["v"],
+                                                                       strict=True)])
+    Jc = np.array([-1.0, -1.0])
+    f = lam[:, None] * Jc[None, :]
+    impulse = np.concatenate([[np.zeros(2)], np.cumsum(0.5 * (f[1:] + f[:-1]) * np.diff(t)[:, None],
+                                                       axis=0)])
+    err = np.abs(P - P[0] - impulse).max()
+    scale = np.abs(impulse).max()
+    assert scale > 1e-3  # the test means something: 0.5 s of ~0.07 N
+    assert err < 2e-3 * scale, (err, scale)
+
+
+def test_friction_on_the_cone_while_sliding():
+    """Elliptic cone, mu = 0.1: while the contact point slides the friction force read from
+    mj_contactForce is mu f_n (Coulomb), never more."""
+    res = simulate(_press(1.2, friction=0.1, cone="elliptic"))
+    assert res.status == "ok", res.error
+    a = res.setup.plant.contact_arrays()
+    sliding = (a["f_n"] > 1e-3) & (a["slip"] > 5e-3)
+    assert sliding.sum() > 100
+    ratio = a["f_t"][sliding] / a["f_n"][sliding]
+    assert np.all(ratio <= 0.1 * (1 + 1e-9))
+    assert np.median(ratio) > 0.099, np.median(ratio)
+
+
+def test_paper_nominal_loses_contact():
+    """The paper's lambda_d = 0 does not press: on the bilateral plants lambda goes negative
+    within the first milliseconds (the surface would have to pull); here the end-effector
+    drifts off and the run ends with ContactLost before 0.5 s."""
+    sc = load_scenario("paper_nominal_mujoco").replace(sim={"duration": 0.5})
+    res = simulate(sc)
+    assert res.status in ("failed", "contact_lost")
+    assert res.error is not None and "ContactLost" in res.error or res.status == "contact_lost"
+    assert res.log.count < 500
+    a = res.setup.plant.contact_arrays()
+    assert a["gap"][-1] > 0.9 * res.setup.plant.settings.separation_tolerance
+
+
+def test_contact_events_closed_form():
+    """Synthetic log: contact, slide, stick, slide, separate (1 ms samples)."""
+    t = np.arange(100) * 1e-3
+    f_n = np.ones(100)
+    f_n[80:] = 0.0
+    slip = np.zeros(100)
+    slip[10:30] = 0.01
+    slip[40:80] = 0.01
+    ev = contact_events(t, f_n, slip, 1e-4)
+    kinds = [(e["kind"], round(e["t"], 6), round(e["duration"], 6)) for e in ev]
+    assert ("separation", 0.08, 0.02) in kinds
+    assert ("sliding", 0.01, 0.02) in kinds
+    assert ("sliding", 0.04, 0.04) in kinds
+    assert ("stick_slip", 0.03, 0.01) in kinds
+    assert ("sticking", 0.0, 0.01) in kinds
+    s = contact_summary(t, -1e-6 * f_n, f_n, slip, 1e-4)
+    assert s["contact_stick_slip_count"] == 1
+    assert s["contact_first_separation_s"] == pytest.approx(0.08)
+
+
+def test_plant_kind_keys():
+    base = {"name": "x", "initial": {"q": [0.785, 1.6, 1.2]}}
+    sc = scenario_from_dict({**base, "plant": {"kind": "mujoco"}})
+    assert sc.plant_kind == "mujoco"
+    assert scenario_from_dict({**base, "robot": {"plant": "sm"}}).plant_kind == "sm"
+    with pytest.raises(ScenarioError, match="plant.kind"):
+        scenario_from_dict({**base, "robot": {"plant": "sm"}, "plant": {"kind": "mujoco"}})
+    with pytest.raises(ScenarioError, match="plant.mujoco.cone"):
+        scenario_from_dict({**base, "plant": {"kind": "mujoco", "mujoco": {"cone": "round"}}})
+
+
+def test_without_the_extra_one_line_error():
+    """With mujoco unimportable, building a MuJoCo scenario fails with one line naming the
+    extra (a subprocess with the module blocked)."""
+    code = ("import sys; sys.modules['mujoco'] = None\n"
+            "from sim.run import simulate\nfrom sim.scenario import load_scenario\n"
+            "from pin_dem.errors import ScenarioError\n"
+            "try:\n    simulate(load_scenario('paper_nominal_mujoco'))\n"
+            "except ScenarioError as e:\n    print(e)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.strip()
+    assert out.count("\n") == 0
+    assert 'pip install -e ".[mujoco]"' in out
