@@ -46,6 +46,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_mujoco(args: argparse.Namespace) -> int:
+    from .mujoco_study import run_mujoco_study
+
+    summary = run_mujoco_study(Path(args.out), duration=args.duration, sweep=not args.no_sweep,
+                               progress=not args.quiet)
+    print(summary["table"])
+    if "sweep" in summary:
+        print(summary["sweep"]["table"])
+    print(f"results in {args.out}")
+    return 0
+
+
 def _cmd_scan(args: argparse.Namespace) -> int:
     import numpy as np
 
@@ -74,7 +86,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     """Register the simulation subcommands on the ``pin-dem`` parser."""
     p = sub.add_parser("paper", help="reproduce section 4 of the paper (Figures 2 and 3)")
     p.add_argument("--case", choices=("nominal", "disturbed", "all"), default="all")
-    p.add_argument("--plant", choices=("dem", "sm"), default="dem")
+    p.add_argument("--plant", choices=("dem", "sm", "mujoco"), default="dem")
     p.add_argument("--out", default="results/paper")
     p.add_argument("--duration", type=float, default=None, help="override run length [s]")
     p.add_argument("--no-sweep", action="store_true", help="skip the adaptation-rate sweep")
@@ -86,6 +98,14 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default=None)
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser("mujoco", help="the paper's cases on the DEM, SM and MuJoCo plants, "
+                       "and a friction/stiffness sweep on MuJoCo (needs the mujoco extra)")
+    p.add_argument("--out", default="results/mujoco")
+    p.add_argument("--duration", type=float, default=None, help="override run length [s]")
+    p.add_argument("--no-sweep", action="store_true", help="skip the friction/stiffness sweep")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_cmd_mujoco)
 
     p = sub.add_parser("scan", help="scan start configurations of a planar DEM on a line")
     p.add_argument("--dem", default="uarm_dem")

@@ -1,11 +1,13 @@
 """Contact events of a run on a one-sided surface (MuJoCo plant): separation, sliding,
 sticking and stick-slip, each with its start time [s] and duration [s].
 
-From the per-sample contact log (normal force f_n [N], slip speed of the contact point
-[m/s]): a sample is *in contact* when f_n > 0, *sliding* when in contact and the slip speed
-exceeds ``slip_tolerance``, *sticking* when in contact and below it. A *separation* is a run
-of samples out of contact; a *stick-slip* event is a sticking interval between two sliding
-intervals (the contact point stops and starts again while pressed).
+From the per-sample contact log (normal force f_n [N], friction force |f_t| [N], slip speed of
+the contact point [m/s]): a sample is *in contact* when f_n > 0; *sticking* when in contact,
+the contact point slower than ``slip_tolerance`` and the friction force strictly inside the
+Coulomb cone (|f_t| < mu f_n: friction holds it; a frictionless contact never sticks);
+*sliding* otherwise in contact. A *separation* is a run of samples out of contact; a
+*stick-slip* event is a sticking interval between two sliding intervals (the contact point
+stops and starts again while pressed).
 """
 
 from __future__ import annotations
@@ -25,8 +27,12 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
 
 
-def contact_events(t: Array, f_n: Array, slip: Array, slip_tolerance: float
-                   ) -> list[dict[str, Any]]:
+#: relative margin of "strictly inside the cone" (on the cone MuJoCo gives |f_t| = mu f_n)
+CONE_MARGIN = 1e-3
+
+
+def contact_events(t: Array, f_n: Array, f_t: Array, slip: Array, mu: float,
+                   slip_tolerance: float) -> list[dict[str, Any]]:
     """The events, in time order: ``{"kind", "t", "duration"}`` with kind one of
     ``separation``, ``sliding``, ``sticking``, ``stick_slip``."""
     t = np.asarray(t, dtype=float)
@@ -35,8 +41,9 @@ def contact_events(t: Array, f_n: Array, slip: Array, slip_tolerance: float
     dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
     contact = np.asarray(f_n) > 0.0
     s = np.nan_to_num(np.asarray(slip, dtype=float), nan=0.0)
-    sliding = contact & (s > slip_tolerance)
-    sticking = contact & ~sliding
+    inside = np.asarray(f_t) < (1.0 - CONE_MARGIN) * mu * np.asarray(f_n)
+    sticking = contact & (s <= slip_tolerance) & inside
+    sliding = contact & ~sticking
     events: list[dict[str, Any]] = []
     for kind, mask in (("separation", ~contact), ("sliding", sliding), ("sticking", sticking)):
         for a, b in _runs(mask):
@@ -51,11 +58,11 @@ def contact_events(t: Array, f_n: Array, slip: Array, slip_tolerance: float
     return events
 
 
-def contact_summary(t: Array, gap: Array, f_n: Array, slip: Array, slip_tolerance: float
-                    ) -> dict[str, Any]:
+def contact_summary(t: Array, gap: Array, f_n: Array, f_t: Array, slip: Array, mu: float,
+                    slip_tolerance: float) -> dict[str, Any]:
     """Scalar summary (metrics.json): counts and total times of each kind, the first
     separation, the smallest and largest normal force, the deepest penetration."""
-    ev = contact_events(t, f_n, slip, slip_tolerance)
+    ev = contact_events(t, f_n, f_t, slip, mu, slip_tolerance)
     out: dict[str, Any] = {}
     for kind in ("separation", "sliding", "sticking", "stick_slip"):
         sel = [e for e in ev if e["kind"] == kind]

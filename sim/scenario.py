@@ -59,7 +59,7 @@ class MuJoCoConfig:
     surface and needs ``timestep <= timeconst / 2``.
     """
 
-    timestep: float = 2.5e-4  # [s] MuJoCo step; divides sim.dt_control
+    timestep: float = 1e-3  # [s] MuJoCo step, at most and dividing sim.dt_control
     integrator: str = "RK4"  # "RK4" or "implicitfast"
     ee_radius: float = 0.005  # [m] collision sphere on the end-effector
     friction: float = 0.0  # Coulomb coefficient (tangential), surface and sphere alike

@@ -27,3 +27,20 @@ def test_bench_dynamics_quick(tmp_path: Path) -> None:
     assert all(r["wrapper_us"] > 0 and r["raw_us"] > 0 for r in rows.values())
     assert "task_dynamics" in proc.stdout  # the table is printed
     assert report["meta"]["quick"] is True
+
+
+def test_bench_mujoco_plant_quick(tmp_path: Path) -> None:
+    import pytest
+
+    pytest.importorskip("mujoco")
+    out = tmp_path / "mujoco_plant.json"
+    proc = subprocess.run(
+        [sys.executable, str(REPO / "benchmarks" / "bench_mujoco_plant.py"), "--quick", "-o",
+         str(out)], capture_output=True, text=True, timeout=120, cwd=tmp_path,
+    )
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(out.read_text())
+    rows = {r["plant"]: r for r in report["results"]}
+    assert set(rows) == {"dem", "sm", "mujoco"}
+    assert all(r["us_per_period"] > 0 and r["plant_step_us"] > 0 for r in rows.values())
+    assert "| mujoco |" in proc.stdout

@@ -123,7 +123,7 @@ def test_pressing_contact_force_matches_momentum_change():
     L = res.log.trimmed()
     lam, t = L["lam"][:, 0], L["t"][:, 0]
     assert lam.min() >= 0.0
-    assert abs(lam[0] - 0.05) < 1e-9
+    assert abs(lam[0] - res.scenario.reference.lambda_d[0]) < 1e-9
     sm = res.setup.plant.sm
     P = np.array([sm.centroidal_momentum(q, v)[0][:2] for q, v in zip(L["q"], L["v"],
                                                                        strict=True)])
@@ -133,7 +133,7 @@ def test_pressing_contact_force_matches_momentum_change():
                                                        axis=0)])
     err = np.abs(P - P[0] - impulse).max()
     scale = np.abs(impulse).max()
-    assert scale > 1e-3  # the test means something: 0.5 s of ~0.07 N
+    assert scale > 1e-3  # the test means something: 0.5 s of ~0.04 N
     assert err < 2e-3 * scale, (err, scale)
 
 
@@ -164,23 +164,31 @@ def test_paper_nominal_loses_contact():
 
 
 def test_contact_events_closed_form():
-    """Synthetic log: contact, slide, stick, slide, separate (1 ms samples)."""
+    """Synthetic log: stick, slide, stick, slide, separate (1 ms samples, mu = 0.5: friction
+    0.2 N inside the cone while stuck, 0.5 N on it while sliding); a frictionless contact at
+    rest does not stick."""
     t = np.arange(100) * 1e-3
     f_n = np.ones(100)
     f_n[80:] = 0.0
     slip = np.zeros(100)
     slip[10:30] = 0.01
     slip[40:80] = 0.01
-    ev = contact_events(t, f_n, slip, 1e-4)
+    f_t = np.where(slip > 0, 0.5, 0.2) * f_n
+    ev = contact_events(t, f_n, f_t, slip, 0.5, 1e-4)
     kinds = [(e["kind"], round(e["t"], 6), round(e["duration"], 6)) for e in ev]
     assert ("separation", 0.08, 0.02) in kinds
     assert ("sliding", 0.01, 0.02) in kinds
     assert ("sliding", 0.04, 0.04) in kinds
     assert ("stick_slip", 0.03, 0.01) in kinds
     assert ("sticking", 0.0, 0.01) in kinds
-    s = contact_summary(t, -1e-6 * f_n, f_n, slip, 1e-4)
+    s = contact_summary(t, -1e-6 * f_n, f_n, f_t, slip, 0.5, 1e-4)
     assert s["contact_stick_slip_count"] == 1
     assert s["contact_first_separation_s"] == pytest.approx(0.08)
+    assert s["contact_max_penetration_m"] == pytest.approx(1e-6)
+    frictionless = contact_events(t, f_n, 0 * f_n, slip, 0.0, 1e-4)
+    assert not [e for e in frictionless if e["kind"] in ("sticking", "stick_slip")]
+    assert ("sliding", 0.0, 0.08) in [(e["kind"], round(e["t"], 6), round(e["duration"], 6))
+                                      for e in frictionless]
 
 
 def test_plant_kind_keys():
@@ -206,3 +214,28 @@ def test_without_the_extra_one_line_error():
                          check=True).stdout.strip()
     assert out.count("\n") == 0
     assert 'pip install -e ".[mujoco]"' in out
+
+
+def test_viz_replays_a_mujoco_run(tmp_path):
+    """A MuJoCo run directory replays like an SM-plant run: the SM drawn from the logged
+    state has the logged end-effector, the surface is drawn through the DEM's initial
+    end-effector (the constraint the surface sits on), the force along its normal; the run
+    writes its contact events."""
+    pytest.importorskip("meshcat")
+    sys.path.insert(0, str(__import__("pathlib").Path(__file__).parent))
+    from viz_helpers import make_run
+
+    from sim.viz.replay import frame_indices, group, load_replay, read_trajectory
+
+    run = make_run(tmp_path / "press", duration=0.3, scenario="paper_force_mujoco")
+    assert (run / "contact_events.json").is_file()
+    r = load_replay(run, fps=30)
+    assert r.plant == "mujoco"
+    cols = read_trajectory(run / "trajectory.csv")
+    idx = frame_indices(cols["t"], 30)
+    np.testing.assert_allclose(r.sm_ee[:, :2], group(cols, "p")[idx, 1:], atol=1e-9)
+    n = np.asarray(r.constraint["normal"])
+    # the end-effector sits on or (pressed) just beyond the surface's constraint
+    depth = (r.sm_ee - r.constraint["point"]) @ n / np.linalg.norm(n)
+    assert np.all(depth < 1e-9) and np.all(depth > -1e-3)
+    np.testing.assert_allclose(np.cross(r.force, n), 0.0, atol=1e-12)

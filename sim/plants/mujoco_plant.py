@@ -67,7 +67,7 @@ class ContactSettings:
     """Contact and integration settings of the MuJoCo plant (see
     :class:`sim.scenario.MuJoCoConfig` for the meaning and defaults)."""
 
-    timestep: float = 2.5e-4
+    timestep: float = 1e-3
     integrator: str = "RK4"
     ee_radius: float = 0.005
     friction: float = 0.0
@@ -226,7 +226,9 @@ class MuJoCoPlant(SMPlant):
                            mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "surface"))
         self._f6 = np.zeros(6)
         self._vel6 = np.zeros(6)
-        self._n_sub = 0
+        #: |J_c| of an affine constraint (constant)
+        self._Jc_norm = (float(np.linalg.norm(self._Jc_const)) if self._Jc_const is not None
+                         else None)
         self.contact_log: list[tuple[float, float, float, float, float]] = []
         self._contact = (0.0, 0.0, float("nan"))  # f_n, |f_t|, slip at the last evaluation
         if self.free_flight:
@@ -386,13 +388,19 @@ class MuJoCoPlant(SMPlant):
             # the sphere's contact-point velocity, tangential part (the surface is fixed)
             mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_GEOM, self._ee_geom,
                                      self._vel6, 0)
-            w, vc = self._vel6[:3], self._vel6[3:]
-            nrm = np.asarray(c.frame[:3])
-            if int(c.geom1) == self._ee_geom:  # normal points from geom1 to geom2
-                nrm = -nrm
-            v_cp = vc + np.cross(w, -self.settings.ee_radius * nrm)
-            slip = float(np.linalg.norm(v_cp - (v_cp @ nrm) * nrm))
-        Jc_norm = float(np.linalg.norm(self.constraint._jacobian(self._p_a())))
+            wx, wy, wz, vx, vy, vz = self._vel6.tolist()
+            nx, ny, nz = c.frame[:3].tolist()
+            if int(c.geom1) == self._ee_geom:  # the normal points from geom1 to geom2
+                nx, ny, nz = -nx, -ny, -nz
+            r = -self.settings.ee_radius  # contact point = centre - r n: v + w x (-r n)
+            ux = vx + r * (wy * nz - wz * ny)
+            uy = vy + r * (wz * nx - wx * nz)
+            uz = vz + r * (wx * ny - wy * nx)
+            un = ux * nx + uy * ny + uz * nz
+            slip = float(np.sqrt((ux - un * nx) ** 2 + (uy - un * ny) ** 2
+                                 + (uz - un * nz) ** 2))
+        Jc_norm = self._Jc_norm if self._Jc_norm is not None else float(
+            np.linalg.norm(self.constraint._jacobian(self._p_a())))
         self.lam = np.array([f_n / Jc_norm])
         self._contact = (f_n, f_t, slip)
 
@@ -434,15 +442,16 @@ class MuJoCoPlant(SMPlant):
         from ..contact_events import contact_events
 
         a = self.contact_arrays()
-        return contact_events(a["t"], a["f_n"], a["slip"], self.settings.slip_tolerance)
+        return contact_events(a["t"], a["f_n"], a["f_t"], a["slip"], self.settings.friction,
+                              self.settings.slip_tolerance)
 
     def contact_summary(self) -> dict[str, object]:
         """Counts and times of the contact events, normal-force range, deepest penetration."""
         from ..contact_events import contact_summary
 
         a = self.contact_arrays()
-        return contact_summary(a["t"], a["gap"], a["f_n"], a["slip"],
-                               self.settings.slip_tolerance)
+        return contact_summary(a["t"], a["gap"], a["f_n"], a["f_t"], a["slip"],
+                               self.settings.friction, self.settings.slip_tolerance)
 
     def mass_matrix_mujoco(self, qpos: Array) -> Array:
         """MuJoCo's joint-space inertia matrix at ``qpos`` (nv x nv, MuJoCo velocities)."""
