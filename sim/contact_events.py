@@ -47,13 +47,14 @@ def contact_events(t: Array, f_n: Array, f_t: Array, slip: Array, mu: float,
     events: list[dict[str, Any]] = []
     for kind, mask in (("separation", ~contact), ("sliding", sliding), ("sticking", sticking)):
         for a, b in _runs(mask):
-            events.append({"kind": kind, "t": float(t[a]), "duration": (b - a) * dt})
+            events.append({"kind": kind, "t": float(t[a]), "duration": round((b - a) * dt, 9)})
     slides = _runs(sliding)
     for a, b in _runs(sticking):
         before = any(sb == a for _, sb in slides)
         after = any(sa == b for sa, _ in slides)
         if before and after:
-            events.append({"kind": "stick_slip", "t": float(t[a]), "duration": (b - a) * dt})
+            events.append({"kind": "stick_slip", "t": float(t[a]),
+                           "duration": round((b - a) * dt, 9)})
     events.sort(key=lambda e: (e["t"], e["kind"]))
     return events
 

@@ -169,28 +169,34 @@ def run_sweep(out: Path, duration: float | None = None, progress: bool = True
                 print(f"[sweep] mu = {mu:g}, timeconst = {tc:g} s", file=sys.stderr)
             res = simulate(sc)
             m = compute_metrics(res)
-            rows.append({"friction": mu, "timeconst_s": tc, "status": m["status"],
+            in_contact = (m.get("contact_sliding_time_s") or 0.0) + (
+                m.get("contact_sticking_time_s") or 0.0)
+            rows.append({"in_contact_s": in_contact, "friction": mu, "timeconst_s": tc,
+                         "status": m["status"],
                          "error": m["error"], "held_s": m["sim_time_s"],
                          "rms_tracking_error_m": m["rms_tracking_error_m"],
                          "rms_force_error_n": m["rms_force_error_n"],
                          "max_penetration_m": m.get("contact_max_penetration_m"),
                          "sliding_time_s": m.get("contact_sliding_time_s"),
+                         "separation_count": m.get("contact_separation_count"),
+                         "separation_time_s": m.get("contact_separation_time_s"),
                          "sticking_time_s": m.get("contact_sticking_time_s"),
                          "stick_slip_count": m.get("contact_stick_slip_count")})
-    lines = ["| timeconst [s] | mu | outcome | contact held [s] | rms e [mm] | rms force err [N] "
-             "| max penetration [um] | sliding [s] | sticking [s] | stick-slip |",
-             "|---" * 10 + "|"]
+    lines = ["| timeconst [s] | mu | outcome | run [s] | rms e [mm] | rms force err [N] "
+             "| max penetration [um] | separations (total [s]) | sliding [s] | sticking [s] "
+             "| stick-slip |", "|---" * 11 + "|"]
     for r in rows:
         outcome = "ok" if r["status"] == "ok" else ("contact lost" if "ContactLost" in str(
             r["error"]) else r["status"])
         lines.append(f"| {r['timeconst_s']:g} | {r['friction']:g} | {outcome} | "
                      f"{r['held_s']:.3f} | {1e3 * r['rms_tracking_error_m']:.4f} | "
                      f"{r['rms_force_error_n']:.2e} | {1e6 * r['max_penetration_m']:.1f} | "
+                     f"{r['separation_count']} ({r['separation_time_s']:.3f}) | "
                      f"{r['sliding_time_s']:.3f} | {r['sticking_time_s']:.3f} | "
                      f"{r['stick_slip_count']} |")
     lines.append(f"| DEM plant (bilateral) | - | {ref_m['status']} | - | "
                  f"{1e3 * ref_m['rms_tracking_error_m']:.4f} | "
-                 f"{ref_m['rms_force_error_n']:.2e} | - | - | - | - |")
+                 f"{ref_m['rms_force_error_n']:.2e} | - | - | - | - | - |")
     table = "\n".join(lines) + "\n"
     atomic_write_text(out / "sweep.md", table)
     atomic_write_json(out / "sweep.json", {"rows": rows, "dem_reference": ref_m})
@@ -199,17 +205,19 @@ def run_sweep(out: Path, duration: float | None = None, progress: bool = True
 
 
 def sweep_figure(rows: list[dict[str, Any]], ref: dict[str, Any]) -> plt.Figure:
-    """Errors and contact time against the friction coefficient, one line per stiffness;
-    dotted: the DEM plant (bilateral, frictionless); hollow markers: runs that lost contact
-    (errors up to that instant)."""
+    """Errors and time in contact against the friction coefficient, one line per stiffness;
+    dotted: the DEM plant (bilateral, frictionless); hollow markers: runs that lost contact or
+    failed (errors up to that instant, not joined by the lines)."""
     fig, axes = plt.subplots(1, 3, figsize=(14, 4))
     for tc in TIMECONSTS:
         sel = [r for r in rows if r["timeconst_s"] == tc]
-        mu = [r["friction"] for r in sel]
         for ax, key, scale in ((axes[0], "rms_tracking_error_m", 1e3),
                                (axes[1], "rms_force_error_n", 1.0),
-                               (axes[2], "held_s", 1.0)):
-            line, = ax.plot(mu, [scale * r[key] for r in sel], "-", label=f"timeconst {tc:g} s")
+                               (axes[2], "in_contact_s", 1.0)):
+            full = key == "in_contact_s"  # errors: the line joins completed runs only
+            pts = [r for r in sel if full or r["status"] == "ok"]
+            line, = ax.plot([r["friction"] for r in pts], [scale * r[key] for r in pts], "-",
+                            label=f"timeconst {tc:g} s")
             for r in sel:
                 ax.plot(r["friction"], scale * r[key], "o", color=line.get_color(),
                         mfc=line.get_color() if r["status"] == "ok" else "none")
@@ -217,7 +225,7 @@ def sweep_figure(rows: list[dict[str, Any]], ref: dict[str, Any]) -> plt.Figure:
     axes[1].axhline(ref["rms_force_error_n"], color="k", ls=":", label="DEM plant")
     axes[0].set_ylabel("rms x1 - x1d [mm]")
     axes[1].set_ylabel("rms force error [N]")
-    axes[2].set_ylabel("contact held [s] (run length if never lost)")
+    axes[2].set_ylabel("time in contact (f_n > 0) [s]")
     axes[0].set_yscale("log")
     axes[1].set_yscale("log")
     for ax in axes:
@@ -225,8 +233,8 @@ def sweep_figure(rows: list[dict[str, Any]], ref: dict[str, Any]) -> plt.Figure:
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
     lam_d = load_scenario("paper_force_mujoco").reference.lambda_d[0]
-    fig.suptitle(f"pressing (lambda_d = {lam_d:g}) on MuJoCo: friction and contact stiffness "
-                 "(hollow: contact lost or failed; errors up to then)")
+    fig.suptitle(f"pressing (lambda_d = {lam_d:g}, 4 s) on MuJoCo: friction and contact "
+                 "stiffness (hollow: contact lost, errors up to then)")
     fig.tight_layout()
     return fig
 
