@@ -61,6 +61,15 @@ def test_free_flight_matches_pinocchio_sm(dem, q_dem, v_dem):
         p_mj = plant.mj_data.geom_xpos[plant._ee_geom]
         worst = max(worst, float(np.linalg.norm(p_ref - p_mj)))
     assert worst < 1e-9, worst
+    # the sensors (MuJoCo's end-effector position and velocity) against Pinocchio's
+    out = plant.output()
+    nc = 2 if sm.planar else 3
+    np.testing.assert_allclose(out.p[-nc:], sm.ee_placement(q).translation[:nc], atol=1e-9)
+    pin.forwardKinematics(model, data, q, v)
+    pin.updateFramePlacements(model, data)
+    v_ee = pin.getFrameVelocity(model, data, sm.ee_frame, pin.LOCAL_WORLD_ALIGNED).linear
+    assert np.linalg.norm(v_ee) > 1e-3  # it moves
+    np.testing.assert_allclose(out.pdot[-nc:], v_ee[:nc], atol=1e-9)
     # and the state maps back exactly
     q_back, v_back = plant.from_mujoco(plant.mj_data.qpos, plant.mj_data.qvel)
     np.testing.assert_allclose(np.asarray(plant.q), q_back, atol=0)
@@ -239,3 +248,26 @@ def test_viz_replays_a_mujoco_run(tmp_path):
     depth = (r.sm_ee - r.constraint["point"]) @ n / np.linalg.norm(n)
     assert np.all(depth < 1e-9) and np.all(depth > -1e-3)
     np.testing.assert_allclose(np.cross(r.force, n), 0.0, atol=1e-12)
+
+
+def test_circle_surface_is_a_cylinder_touching_at_the_start():
+    """A circle constraint becomes a solid cylinder of radius rho - r about the circle's
+    centre: the sphere on the circle just touches it; pressing (pre-loaded start) holds the
+    contact with lambda > 0 for a short run; the measured position (MuJoCo's) is the
+    Pinocchio end-effector of the logged state."""
+    sc = load_scenario("paper_force_mujoco").replace(
+        constraint={"kind": "circle", "normal": (-1.0, -1.0), "radius": 0.3},
+        sim={"duration": 0.1})
+    res = simulate(sc)
+    assert res.status == "ok", res.error
+    plant = res.setup.plant
+    m = plant.mj_model
+    g = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "surface")
+    assert m.geom_type[g] == mujoco.mjtGeom.mjGEOM_CYLINDER
+    assert m.geom_size[g][0] == pytest.approx(0.3 - plant.settings.ee_radius)
+    centre = np.asarray(res.setup.constraint.center)
+    L = res.log.trimmed()
+    assert np.linalg.norm(L["p"][0, 1:] - centre) == pytest.approx(0.3, abs=1e-3)
+    assert L["lam"][:, 0].min() > 0
+    p_pin = np.array([plant.sm.ee_placement(q).translation[:2] for q in L["q"]])
+    np.testing.assert_allclose(L["p"][:, 1:], p_pin, atol=1e-12)

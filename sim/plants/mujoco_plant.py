@@ -35,6 +35,7 @@ instant, as the other plants evaluate lambda there.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -209,11 +210,14 @@ class MuJoCoPlant(SMPlant):
     def __init__(self, sm: SMModel, constraint, settings: ContactSettings,
                  nominal_sm: Chain | None = None, disturbance: Disturbance | None = None
                  ) -> None:
-        from control import LineConstraint  # a placeholder constraint for free flight
+        from control import LineConstraint, PlaneConstraint  # placeholders for free flight
 
         self.free_flight = constraint is None
-        con = constraint if constraint is not None else LineConstraint(
-            point=np.zeros(2), normal=np.array([0.0, 1.0]))
+        con = constraint
+        if con is None:
+            con = (LineConstraint(point=np.zeros(2), normal=np.array([0.0, 1.0]))
+                   if sm.planar else PlaneConstraint(point=np.zeros(3),
+                                                     normal=np.array([0.0, 0.0, 1.0])))
         super().__init__(sm, con, 50.0, disturbance)
         self.settings = settings
         self.spec = build_spec(nominal_sm if nominal_sm is not None else sm.chain, sm.chain,
@@ -284,6 +288,8 @@ class MuJoCoPlant(SMPlant):
         mujoco.mj_resetData(self.mj_model, d)
         d.qpos[:], d.qvel[:] = self.to_mujoco(self.q, self.v)
         d.time = float(t)
+        mujoco.mj_forward(self.mj_model, d)  # kinematics and contacts of the new state
+        self._read_contact()
         self.contact_log = []
 
     def preload(self, lam_d0: Array) -> float:
@@ -425,7 +431,22 @@ class MuJoCoPlant(SMPlant):
                               self.lam)
 
     def output(self):  # type: ignore[override]
+        """The SM plant's sensors, with the end-effector position and velocity read from
+        MuJoCo itself (the sphere centre, ``mj_objectVelocity``): the camera sees the
+        simulator, not Pinocchio's kinematics of the mapped state."""
         out = super().output()
+        d, g, nc = self.mj_data, self._ee_geom, 2 if self.sm.planar else 3
+        n_u = out.p.size - nc
+        mujoco.mj_objectVelocity(self.mj_model, d, mujoco.mjtObj.mjOBJ_GEOM, g, self._vel6, 0)
+        p, pdot = out.p.copy(), out.pdot.copy()
+        p[n_u:] = d.geom_xpos[g][:nc]
+        pdot[n_u:] = self._vel6[3:3 + nc]
+        if not self.sm.planar:  # ZYX rates of the measured angular velocity
+            from pin_dem import euler
+
+            pdot[:3] = np.linalg.solve(euler.rate_matrix(p[:3]), self._vel6[:3])
+        out = dataclasses.replace(out, p=p, pdot=pdot, phi=self.constraint._phi(p[n_u:])
+                                  if not self.free_flight else out.phi)
         if not self.free_flight:
             f_n, f_t, slip = self._contact
             self.contact_log.append((self.t, self.gap(), f_n, f_t, slip))
