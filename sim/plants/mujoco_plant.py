@@ -94,16 +94,12 @@ def sm_urdf_for_mujoco(chain: Chain) -> str:
 def build_spec(nominal_sm: Chain, plant_sm: Chain, settings: ContactSettings,
                surface: dict[str, object] | None) -> mujoco.MjSpec:
     """The MuJoCo spec: ``nominal_sm``'s URDF through MuJoCo's importer, then ``plant_sm``'s
-    (perturbed) inertial parameters and joint origins, free joint, zero gravity, the
-    end-effector sphere and the surface (``None``: free flight) applied to the spec."""
+    (perturbed) inertial parameters and joint origins, free joint, the end-effector sphere and
+    the surface (``None``: free flight) applied to the spec (options: :func:`compile_model`)."""
     spec = mujoco.MjSpec.from_string(sm_urdf_for_mujoco(nominal_sm))
-    spec.option.gravity = [0.0, 0.0, 0.0]
-    spec.option.timestep = settings.timestep
-    spec.option.integrator = _INTEGRATORS[settings.integrator]
-    spec.option.cone = _CONES[settings.cone]
     # the perturbed plant: body i carries plant_sm.bodies[i], its frame at joint i-1's origin
     for i, body in enumerate(plant_sm.bodies):
-        b = spec.body(body.name)
+        b = _body(spec, body.name)
         b.mass = body.mass
         b.ipos = np.asarray(body.com)
         I = np.asarray(body.inertia)
@@ -113,7 +109,7 @@ def build_spec(nominal_sm: Chain, plant_sm: Chain, settings: ContactSettings,
             jt = plant_sm.joints[i - 1]
             b.pos = np.asarray(jt.translation)
             b.quat = _quat_wxyz(np.asarray(jt.rotation))
-    ee = spec.body(plant_sm.ee_name)
+    ee = _body(spec, plant_sm.ee_name)
     ee.pos = np.asarray(plant_sm.ee_translation)
     ee.quat = _quat_wxyz(np.asarray(plant_sm.ee_rotation))
     for j in spec.joints:
@@ -124,7 +120,7 @@ def build_spec(nominal_sm: Chain, plant_sm: Chain, settings: ContactSettings,
     if not settings.arm_contacts:  # the links' own collision geometry (if any) stays clear
         for g in spec.geoms:
             g.contype, g.conaffinity = 0, 0
-    spec.body(plant_sm.bodies[0].name).add_freejoint()
+    _body(spec, plant_sm.bodies[0].name).add_freejoint()
     friction = [settings.friction, 0.0, 0.0]
     condim = 3 if settings.friction > 0 else 1
     sphere = ee.add_geom()
@@ -164,6 +160,26 @@ def build_spec(nominal_sm: Chain, plant_sm: Chain, settings: ContactSettings,
             mujoco.mju_quatZ2Vec(quat, normal)
             body.quat = quat
     return spec
+
+
+def compile_model(spec: mujoco.MjSpec, settings: ContactSettings) -> mujoco.MjModel:
+    """The compiled model with the simulation options: gravity zero, ``timestep``, integrator,
+    friction cone (set on ``MjModel.opt``, MuJoCo's run-time options)."""
+    m = spec.compile()
+    m.opt.gravity[:] = 0.0
+    m.opt.timestep = settings.timestep
+    m.opt.integrator = int(_INTEGRATORS[settings.integrator])
+    m.opt.cone = int(_CONES[settings.cone])
+    return m
+
+
+def _body(spec: mujoco.MjSpec, name: str):  # noqa: ANN202 - an MjsBody
+    """The spec's body ``name`` (``spec.body`` in recent MuJoCo, ``find_body`` in 3.2.7)."""
+    find = getattr(spec, "body", None) or spec.find_body
+    b = find(name)
+    if b is None:
+        raise ScenarioError("robot.dem", f"MuJoCo's URDF import has no body {name!r}")
+    return b
 
 
 def _set_scalar(obj, name: str, value: float) -> None:
@@ -222,7 +238,7 @@ class MuJoCoPlant(SMPlant):
         self.settings = settings
         self.spec = build_spec(nominal_sm if nominal_sm is not None else sm.chain, sm.chain,
                                settings, None if self.free_flight else surface_of(con))
-        self.mj_model = self.spec.compile()
+        self.mj_model = compile_model(self.spec, settings)
         self.mj_data = mujoco.MjData(self.mj_model)
         m = self.mj_model
         self._ee_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "ee_sphere")
