@@ -271,3 +271,25 @@ def test_circle_surface_is_a_cylinder_touching_at_the_start():
     assert L["lam"][:, 0].min() > 0
     p_pin = np.array([plant.sm.ee_placement(q).translation[:2] for q in L["q"]])
     np.testing.assert_allclose(L["p"][:, 1:], p_pin, atol=1e-12)
+
+
+def test_armature_and_damping_from_the_scenario_keys():
+    """``armature`` adds to the active joints' diagonal of M (nothing else changes);
+    ``damping`` d dissipates kinetic energy at dE/dt = -d sum(qdot_i^2) (no torque)."""
+    chain = _sm_chain("uarm_dem")
+    sm = SMModel(chain)
+    plain = MuJoCoPlant(sm, None, ContactSettings())
+    geared = MuJoCoPlant(sm, None, ContactSettings(armature=0.01, damping=0.02,
+                                                   timestep=1e-4))
+    q, v = sm.state_from_dem(np.array([0.785, 1.6, 1.2]), np.array([0.1, -0.3, 0.5]))
+    qpos, _ = plain.to_mujoco(q, v)
+    dM = geared.mass_matrix_mujoco(qpos) - plain.mass_matrix_mujoco(qpos)
+    np.testing.assert_allclose(dM, np.diag([0.0] * 6 + [0.01, 0.01]), atol=1e-14)
+    geared.reset(q, v)
+    qpos, qvel = geared.to_mujoco(geared.q, geared.v)
+    E0 = 0.5 * qvel @ geared.mass_matrix_mujoco(qpos) @ qvel
+    geared.step(np.zeros(2), 1e-4)
+    qpos, qvel1 = geared.to_mujoco(geared.q, geared.v)
+    E1 = 0.5 * qvel1 @ geared.mass_matrix_mujoco(qpos) @ qvel1
+    rate = -0.02 * float(np.sum(0.5 * (qvel[6:] ** 2 + qvel1[6:] ** 2)))
+    assert (E1 - E0) / 1e-4 == pytest.approx(rate, rel=1e-4)
