@@ -36,17 +36,27 @@ def _torque(k: int, n: int) -> np.ndarray:
                      for i in range(n)])
 
 
-@pytest.mark.parametrize("dem, q_dem, v_dem", [
-    ("uarm_dem", [0.785, 1.6, 1.2], [0.1, -0.3, 0.5]),  # planar: Pinocchio's planar root
-    ("spatial3_dem", [0.2, -0.1, 0.3, 0.4, 0.9, -0.5], [0.05, 0.1, -0.1, 0.3, -0.2, 0.4]),
+def _perturbed_sm(dem: str):
+    from sim.scenario import UncertaintyConfig
+    from sim.uncertainty import perturb_dem
+
+    delta = UncertaintyConfig(mass=0.7, inertia=1.2, length=1.1, com=0.8)
+    return dem_to_sm(perturb_dem(chain_from_urdf(urdf_path(dem)), delta), 5.0 * 0.7)
+
+
+@pytest.mark.parametrize("dem, q_dem, v_dem, perturbed", [
+    ("uarm_dem", [0.785, 1.6, 1.2], [0.1, -0.3, 0.5], False),  # Pinocchio's planar root
+    ("uarm_dem", [0.785, 1.6, 1.2], [0.1, -0.3, 0.5], True),  # delta written into the spec
+    ("spatial3_dem", [0.2, -0.1, 0.3, 0.4, 0.9, -0.5], [0.05, 0.1, -0.1, 0.3, -0.2, 0.4],
+     False),
 ])
-def test_free_flight_matches_pinocchio_sm(dem, q_dem, v_dem):
+def test_free_flight_matches_pinocchio_sm(dem, q_dem, v_dem, perturbed):
     """1 s of free flight, the same torque history (held per 1 ms period) and RK4 at 1 ms in
     both: the end-effector paths agree far below the issue's 1e-6 m (both integrate the same
     ODE to fourth order; the coordinates differ: MuJoCo's quaternion and world linear
     velocity vs Pinocchio's planar/free-flyer root with base-frame velocities)."""
-    sm = SMModel(_sm_chain(dem))
-    plant = MuJoCoPlant(sm, None, ContactSettings(timestep=1e-3))
+    sm = SMModel(_perturbed_sm(dem) if perturbed else _sm_chain(dem))
+    plant = MuJoCoPlant(sm, None, ContactSettings(timestep=1e-3), nominal_sm=_sm_chain(dem))
     q, v = sm.state_from_dem(np.array(q_dem), np.array(v_dem))
     plant.reset(q, v)
     model, data = sm.model, sm.model.createData()
@@ -76,16 +86,23 @@ def test_free_flight_matches_pinocchio_sm(dem, q_dem, v_dem):
     assert float(np.linalg.norm(plant.q - q)) < 1e-9
 
 
-@pytest.mark.parametrize("dem", ["uarm_dem", "spatial3_dem"])
-def test_mass_matrix_matches_pinocchio_free_flyer(dem):
+@pytest.mark.parametrize("dem, perturbed", [("uarm_dem", False), ("spatial3_dem", False),
+                                            ("uarm_dem", True), ("spatial3_dem", True)])
+def test_mass_matrix_matches_pinocchio_free_flyer(dem, perturbed):
     """MuJoCo's joint-space inertia M_mj against Pinocchio's free-flyer SM at random states.
     MuJoCo's free-joint velocity is [v_world, omega_base, qdot], Pinocchio's
     [v_base, omega_base, qdot] with v_base = R^T v_world, i.e. v_pin = T v_mj,
-    T = diag(R^T, I, I); equal kinetic energies give M_mj = T^T M_pin T."""
-    chain = _sm_chain(dem)
+    T = diag(R^T, I, I); equal kinetic energies give M_mj = T^T M_pin T. ``perturbed``: the
+    spec is imported from the nominal URDF and the paper's delta written into it (masses,
+    centres of mass, inertias, link vectors), as the MuJoCo plant of a disturbed scenario."""
+    nominal = _sm_chain(dem)
+    chain = _perturbed_sm(dem) if perturbed else nominal
     sm = SMModel(chain)
     ff = RigidModel(chain, pin.JointModelFreeFlyer())
-    plant = MuJoCoPlant(sm, None, ContactSettings())
+    plant = MuJoCoPlant(sm, None, ContactSettings(), nominal_sm=nominal)
+    if perturbed:  # the spec edits matter: the nominal model is far from this one
+        assert abs(plant.mj_model.body_mass.sum() - chain.total_mass) < 1e-12
+        assert abs(nominal.total_mass - chain.total_mass) > 0.1
     rng = np.random.default_rng(7)
     n = chain.n
     for _ in range(20):
