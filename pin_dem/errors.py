@@ -59,6 +59,28 @@ class EndEffectorError(InvalidModelError):
     """The end-effector frame is missing or ambiguous."""
 
 
+class DuplicateNameError(URDFParseError):
+    """Two links (or two joints) of a URDF share a name; Pinocchio would refuse the model."""
+
+    def __init__(self, kind: str, name: str) -> None:
+        self.kind = kind
+        self.name = name
+        super().__init__(f"{kind} '{name}'", f"the name is used by more than one {kind}")
+
+
+class KinematicLoopError(InvalidModelError):
+    """The joints close a kinematic loop: a space manipulator is an open serial chain."""
+
+
+class ModelRoleError(InvalidModelError):
+    """A URDF marked as one kind of model (SM or DEM) was loaded as the other."""
+
+
+class PinDemWarning(UserWarning):
+    """Something suspicious that may still be what the user meant (e.g. a URDF with no
+    DEM marker loaded as a DEM)."""
+
+
 class InfeasibleMappingError(PinDemError, ValueError):
     """An SM <-> DEM mapping has no physical solution for the given data."""
 

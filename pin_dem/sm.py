@@ -2,7 +2,9 @@
 planar root (chains whose joint axes are all normal to one plane), zero gravity.
 
 Pinocchio conventions: free-flyer ``q = [x, y, z, qx, qy, qz, qw, theta]``, planar
-``q = [x, y, cos, sin, theta]``; base velocities are in the base (local) frame.
+``q = [x, y, cos, sin, theta]``; base velocities are in the base (local) frame. A URDF
+``continuous`` joint has two coordinates ``(cos theta, sin theta)`` in Pinocchio's q (and one
+in v): :meth:`SMModel.joint_angles` and :meth:`SMModel.set_joint_angles` convert.
 The DEM <-> SM state maps assume zero linear momentum with the centre of mass at the origin,
 which is the DEM's inertial frame.
 """
@@ -17,6 +19,7 @@ from numpy.typing import ArrayLike
 
 from . import euler
 from .description import Chain
+from .errors import DimensionError
 from .rigid import Array, RigidModel
 
 
@@ -28,6 +31,28 @@ class SMModel(RigidModel):
         root = pin.JointModelPlanar() if self.planar else pin.JointModelFreeFlyer()
         super().__init__(chain, root, urdf)
         self.n_base = 3 if self.planar else 6
+        #: (first index in q, coordinates in q) of each active joint (2 for continuous)
+        self._joint_q: list[tuple[int, int]] = []
+        for joint in chain.joints:
+            jm = self.model.joints[self.model.getJointId(joint.name)]
+            self._joint_q.append((int(jm.idx_q), int(jm.nq)))
+
+    def joint_angles(self, q: ArrayLike) -> Array:
+        """Active joint angles [rad] (n,) from Pinocchio's q (continuous joints: atan2)."""
+        qa = self._q(q)
+        return np.array([qa[i] if k == 1 else np.arctan2(qa[i + 1], qa[i])
+                         for i, k in self._joint_q])
+
+    def set_joint_angles(self, q: Array, angles: ArrayLike) -> None:
+        """Write active joint angles [rad] into Pinocchio's q in place."""
+        a = np.asarray(angles, dtype=float)
+        if a.shape != (self.n_active,):
+            raise DimensionError("joint angles", (self.n_active,), a.shape)
+        for (i, k), theta in zip(self._joint_q, a, strict=True):
+            if k == 1:
+                q[i] = theta
+            else:
+                q[i], q[i + 1] = np.cos(theta), np.sin(theta)
 
     @classmethod
     def from_urdf(cls, source: str | os.PathLike[str] | Chain, ee: str | None = None) -> SMModel:
@@ -67,23 +92,25 @@ class SMModel(RigidModel):
         momentum requires."""
         qd = np.asarray(q_dem, dtype=float)
         vd = np.asarray(v_dem, dtype=float)
-        n = self.n_active
+        nb = 1 if self.planar else 3  # DEM base coordinates: yaw, or ZYX angles
+        if qd.shape != (nb + self.n_active,):
+            raise DimensionError("q_dem", (nb + self.n_active,), qd.shape)
+        if vd.shape != (nb + self.n_active,):
+            raise DimensionError("v_dem", (nb + self.n_active,), vd.shape)
         q = self.neutral()
         v = np.zeros(self.nv)
         if self.planar:
             q[2], q[3] = np.cos(qd[0]), np.sin(qd[0])
-            q[4:] = qd[1:]
             v[2] = vd[0]
             v[3:] = vd[1:]
             R = np.array([[q[2], -q[3]], [q[3], q[2]]])
         else:
             Rb = euler.zyx_to_rotation(qd[:3])
             q[3:7] = pin.Quaternion(Rb).coeffs()
-            q[7:] = qd[3:]
             omega_world = euler.rate_matrix(qd[:3]) @ vd[:3]
             v[3:6] = Rb.T @ omega_world
             v[6:] = vd[3:]
-        assert q.shape[0] - (4 if self.planar else 7) == n
+        self.set_joint_angles(q, qd[1:] if self.planar else qd[3:])
         # place the CoM at the origin and cancel its velocity with the base translation
         pin.centerOfMass(self.model, self.data, q, v)
         com = np.array(self.data.com[0])
@@ -100,8 +127,9 @@ class SMModel(RigidModel):
         """DEM coordinates (q_b, q_m) and rates of an SM state (inverse of state_from_dem)."""
         qa, va = self._q(q), self._v(v)
         att = self.base_attitude(qa)
+        angles = self.joint_angles(qa)
         if self.planar:
-            return np.concatenate([att, qa[4:]]), np.concatenate([[va[2]], va[3:]])
+            return np.concatenate([att, angles]), np.concatenate([[va[2]], va[3:]])
         Rb = pin.Quaternion(qa[3:7]).normalized().toRotationMatrix()
         rates = np.linalg.solve(euler.rate_matrix(att), Rb @ va[3:6])
-        return np.concatenate([att, qa[7:]]), np.concatenate([rates, va[6:]])
+        return np.concatenate([att, angles]), np.concatenate([rates, va[6:]])

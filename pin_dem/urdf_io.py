@@ -1,8 +1,18 @@
 """URDF <-> :class:`~pin_dem.description.Chain`, through yourdfpy.
 
 Reading validates what Pinocchio would accept silently: the tree must be a serial chain of
-revolute joints (fixed joints are merged into their parent body, massless fixed leaves become
-frames), masses must be positive, inertias positive definite and physically realisable.
+revolute (or continuous) joints, link and joint names unique, masses positive, inertias
+positive definite and physically realisable. Fixed joints are merged into their parent body
+(parallel-axis theorem); a link with mass and zero inertia is a point mass; a link with
+neither only carries a frame.
+
+The end-effector is a link fixed below the last moving body: by default the unique leaf of
+that rigid cluster (when there are several, the unique massless one), or the one named by
+``ee``, with an optional offset in that link's frame. Its mass, if any, is merged into the
+last body; its frame is the end-effector frame.
+
+Files written here carry a marker element ``<pin_dem role="dem"/>`` (or ``"sm"``) that
+Pinocchio and yourdfpy ignore, so that a DEM loader can tell an SM URDF from a DEM URDF.
 """
 
 from __future__ import annotations
@@ -14,11 +24,14 @@ from pathlib import Path
 
 import numpy as np
 import yourdfpy
+from numpy.typing import ArrayLike
 from lxml import etree
 
 from .description import Body, Chain, Joint, check_inertia
 from .errors import (
     BranchingTreeError,
+    DuplicateNameError,
+    KinematicLoopError,
     EndEffectorError,
     InvalidInertiaError,
     InvalidModelError,
@@ -32,28 +45,65 @@ _MOVING = ("revolute", "continuous")
 _LIMIT = 1.0e3
 
 
+#: name of the marker element written into every URDF this module writes
+MARKER = "pin_dem"
+
+
+def _is_xml(text: str) -> bool:
+    return text.lstrip().startswith("<")
+
+
+def read_xml(source: str | os.PathLike[str]) -> etree._ElementTree:
+    """Strictly parse a URDF path or XML string (no recover mode, no entities).
+
+    Raises:
+        URDFParseError: no such file, a directory, unreadable or malformed XML.
+    """
+    text = str(source)
+    if not _is_xml(text):
+        path = Path(text)
+        if path.is_dir():
+            raise URDFParseError(text, "is a directory, not a URDF file")
+        if not path.exists():
+            raise URDFParseError(text, "no such file")
+    try:
+        handle: str | io.BytesIO = io.BytesIO(text.encode()) if _is_xml(text) else text
+        # strict well-formedness: on malformed XML yourdfpy falls back to lxml's recover mode
+        # and silently drops what it cannot read (a truncated file loses its end-effector
+        # offset, for instance)
+        tree = etree.parse(handle, etree.XMLParser(recover=False, resolve_entities=False))
+    except OSError as exc:
+        raise URDFParseError(text, f"cannot be read: {exc.strerror or exc}") from exc
+    except Exception as exc:  # lxml syntax errors
+        raise URDFParseError("URDF", f"cannot be parsed: {exc}") from exc
+    root = tree.getroot()
+    if root.tag != "robot":
+        raise URDFParseError("URDF", f"root element is <{root.tag}>, not <robot>")
+    for tag in ("link", "joint"):
+        seen: set[str] = set()
+        for element in root.findall(tag):
+            name = element.get("name")
+            if name in seen:
+                raise DuplicateNameError(tag, str(name))
+            seen.add(str(name))
+    return tree
+
+
+def urdf_role(source: str | os.PathLike[str]) -> str | None:
+    """The role ("dem" or "sm") written in a URDF's ``<pin_dem>`` marker, or None."""
+    marker = read_xml(source).getroot().find(MARKER)
+    return None if marker is None else marker.get("role")
+
+
 def load_urdf(source: str | os.PathLike[str]) -> yourdfpy.URDF:
     """Parse a URDF file path or XML string with yourdfpy (no meshes, no scene graph)."""
-    text = str(source)
+    tree = read_xml(source)
     try:
-        if text.lstrip().startswith("<"):
-            handle: str | io.BytesIO = io.BytesIO(text.encode())
-        else:
-            if not Path(text).is_file():
-                raise URDFParseError(text, "no such file")
-            handle = text
-        # strict well-formedness check first: on malformed XML yourdfpy falls back to lxml's
-        # recover mode and silently drops what it cannot read (a truncated file loses its
-        # end-effector offset, for instance)
-        etree.parse(handle, etree.XMLParser(recover=False, resolve_entities=False))
-        if isinstance(handle, io.BytesIO):
-            handle.seek(0)
+        handle = io.BytesIO(etree.tostring(tree))
         return yourdfpy.URDF.load(
             handle, build_scene_graph=False, load_meshes=False, load_collision_meshes=False
         )
-    except URDFParseError:
-        raise
-    except Exception as exc:  # lxml, yourdfpy and IO errors all mean the same to a user
+    except Exception as exc:  # yourdfpy's own errors mean the same to a user
         raise URDFParseError("URDF", f"cannot be parsed: {exc}") from exc
 
 
@@ -67,11 +117,14 @@ def _inertial(link: yourdfpy.Link) -> tuple[float, np.ndarray, np.ndarray] | Non
     inertia = np.zeros((3, 3)) if inert.inertia is None else np.asarray(inert.inertia, float)
     if mass < 0.0 or not np.isfinite(mass):
         raise InvalidInertiaError(link.name, f"mass must be positive, got {mass!r} kg")
+    if not np.all(np.isfinite(inertia)) or not np.all(np.isfinite(origin)):
+        raise InvalidInertiaError(link.name, "inertial origin or inertia is not finite")
     if mass == 0.0:
         if np.abs(inertia).max() > 0.0:
             raise InvalidInertiaError(link.name, "zero mass with a non-zero inertia")
-        return None
-    check_inertia(link.name, mass, inertia)
+        return None  # a frame-only link (e.g. a force-torque sensor frame)
+    if np.abs(inertia).max() > 0.0:  # zero inertia with a mass: a point mass, accepted
+        check_inertia(link.name, mass, inertia)
     rot = origin[:3, :3]
     return mass, origin[:3, 3].copy(), rot @ inertia @ rot.T
 
@@ -110,6 +163,9 @@ def _merge(name: str, cluster: _Cluster, links: dict[str, yourdfpy.Link]) -> Bod
             parts.append((mass, transform[:3, :3] @ com + transform[:3, 3], rot @ inertia @ rot.T))
     if not parts:
         raise InvalidInertiaError(name, "moving body has no mass (mass must be positive)")
+    if len(parts) == 1 and np.abs(parts[0][2]).max() == 0.0:
+        raise InvalidInertiaError(name, "moving body is a point mass (zero inertia): give "
+                                  "it an inertia")
     mass = sum(p[0] for p in parts)
     com = sum(p[0] * p[1] for p in parts) / mass
     inertia = np.zeros((3, 3))
@@ -119,36 +175,68 @@ def _merge(name: str, cluster: _Cluster, links: dict[str, yourdfpy.Link]) -> Bod
     return Body(name, mass, com, inertia)
 
 
-def chain_from_urdf(source: str | os.PathLike[str], ee: str | None = None) -> Chain:
+def _links_and_tree(robot: yourdfpy.Robot) -> tuple[dict[str, yourdfpy.Link],
+                                                     dict[str, list[yourdfpy.Joint]], str]:
+    """Links by name, child joints of each link, and the root link; loops are named."""
+    links = {link.name: link for link in robot.links}
+    children: dict[str, list[yourdfpy.Joint]] = {}
+    parents: dict[str, yourdfpy.Joint] = {}
+    for joint in robot.joints:
+        if joint.type not in _MOVING + ("fixed",):
+            raise UnsupportedJointError(joint.name, joint.type)
+        if joint.parent not in links or joint.child not in links:
+            raise URDFParseError(f"joint '{joint.name}'", "refers to an unknown link")
+        if joint.child in parents:
+            raise KinematicLoopError(
+                f"link '{joint.child}'",
+                f"has two parent joints ('{parents[joint.child].name}' and '{joint.name}'): "
+                "they close a kinematic loop; a space manipulator must be a serial chain")
+        parents[joint.child] = joint
+        children.setdefault(joint.parent, []).append(joint)
+    roots = [name for name in links if name not in parents]
+    if len(roots) != 1:
+        if not roots:  # every link has a parent: the joints go round in a loop
+            start = next(iter(links))
+            seen: list[str] = []
+            while start not in seen:
+                seen.append(start)
+                start = parents[start].parent
+            loop = seen[seen.index(start):]
+            raise KinematicLoopError(robot.name, f"the joints form a kinematic loop through "
+                                     f"links {loop}; a space manipulator must be a serial chain")
+        raise InvalidModelError(robot.name, f"expected one root link, found {roots} "
+                                "(disconnected links)")
+    return links, children, roots[0]
+
+
+def _check_origin(joint: yourdfpy.Joint) -> np.ndarray:
+    origin = np.eye(4) if joint.origin is None else np.asarray(joint.origin, float)
+    if not np.all(np.isfinite(origin[:3, 3])):
+        raise InvalidModelError(f"joint '{joint.name}'",
+                                f"origin xyz {origin[:3, 3]} is not finite")
+    if not np.all(np.isfinite(origin[:3, :3])):
+        raise InvalidModelError(f"joint '{joint.name}'", "origin rpy is not finite")
+    return origin
+
+
+def chain_from_urdf(source: str | os.PathLike[str], ee: str | None = None,
+                    ee_offset: ArrayLike | None = None) -> Chain:
     """Read a serial chain from a URDF file path or XML string.
 
     Args:
         source: URDF path or XML text.
-        ee: name of the end-effector link. By default the unique massless leaf link rigidly
-            attached to the last moving body.
+        ee: name of the end-effector link: any link (with or without mass) rigidly attached
+            to the last moving body, or that body itself. By default the unique leaf link of
+            that rigid cluster, or when there are several the unique massless one.
+        ee_offset: (3,) end-effector offset in the ``ee`` link's frame [m] (default zero).
 
     Raises:
-        URDFParseError, BranchingTreeError, UnsupportedJointError, InvalidInertiaError,
-        EndEffectorError, InvalidModelError.
+        URDFParseError, DuplicateNameError, KinematicLoopError, BranchingTreeError,
+        UnsupportedJointError, InvalidInertiaError, EndEffectorError, InvalidModelError.
     """
     urdf = load_urdf(source)
     robot = urdf.robot
-    links = {link.name: link for link in robot.links}
-    children: dict[str, list[yourdfpy.Joint]] = {}
-    parents: dict[str, str] = {}
-    for joint in robot.joints:
-        if joint.type not in _MOVING + ("fixed",):
-            raise UnsupportedJointError(joint.name, joint.type)
-        if joint.child in parents:
-            raise InvalidModelError(f"link '{joint.child}'", "has more than one parent joint")
-        if joint.parent not in links or joint.child not in links:
-            raise URDFParseError(f"joint '{joint.name}'", "refers to an unknown link")
-        parents[joint.child] = joint.name
-        children.setdefault(joint.parent, []).append(joint)
-    roots = [name for name in links if name not in parents]
-    if len(roots) != 1:
-        raise InvalidModelError(robot.name, f"expected one root link, found {roots}")
-    root = roots[0]
+    links, children, root = _links_and_tree(robot)
     # a massless root fixed to a single child (e.g. "world") is dropped
     while _inertial(links[root]) is None and len(children.get(root, [])) == 1 and \
             children[root][0].type == "fixed":
@@ -165,37 +253,53 @@ def chain_from_urdf(source: str | os.PathLike[str], ee: str | None = None) -> Ch
         if not cluster.outgoing:
             break
         joint, transform = cluster.outgoing[0]
-        placement = transform @ np.asarray(joint.origin, float)
-        axis = np.array([1.0, 0.0, 0.0]) if joint.axis is None else joint.axis
+        placement = transform @ _check_origin(joint)
+        axis = np.array([1.0, 0.0, 0.0]) if joint.axis is None else np.asarray(joint.axis)
+        if not np.all(np.isfinite(axis)) or np.linalg.norm(axis) < 1e-12:
+            raise InvalidModelError(f"joint '{joint.name}'",
+                                    f"axis {axis} is zero or not finite (give a unit vector)")
         joints.append(Joint(joint.name, placement[:3, :3], placement[:3, 3], axis))
         name = joint.child
         cluster = _cluster(name, children)
     if not joints:
         raise InvalidModelError(robot.name, "the chain has no revolute joint")
 
-    leaves = [
-        (lname, tf) for lname, tf in cluster.links
-        if lname != name and not children.get(lname) and _inertial(links[lname]) is None
-    ]
+    leaves = [(lname, tf) for lname, tf in cluster.links
+              if lname != name and not children.get(lname)]
     if ee is not None:
         found = [(lname, tf) for lname, tf in cluster.links if lname == ee]
         if not found:
             raise EndEffectorError(
-                f"end-effector '{ee}'", f"is not a link fixed to the last body '{name}'"
+                f"end-effector '{ee}'", f"is not a link fixed to the last body '{name}' "
+                f"(links there: {[lk for lk, _ in cluster.links]})"
             )
         ee_name, ee_tf = found[0]
-    elif len(leaves) == 1:
-        ee_name, ee_tf = leaves[0]
-    elif not leaves:
-        raise EndEffectorError(
-            robot.name, f"missing end-effector: no massless link fixed to the last body '{name}'"
-        )
     else:
-        raise EndEffectorError(
-            robot.name, f"ambiguous end-effector among {[lf[0] for lf in leaves]}: pass ee="
-        )
-    if ee_name == name:
-        ee_name = f"{name}_ee"
+        massless = [lf for lf in leaves if _inertial(links[lf[0]]) is None]
+        if len(leaves) == 1:
+            ee_name, ee_tf = leaves[0]
+        elif len(massless) == 1:
+            ee_name, ee_tf = massless[0]
+        elif not leaves:
+            raise EndEffectorError(
+                robot.name, f"missing end-effector: no link fixed to the last body '{name}'; "
+                f"name one with --ee (ee= in the API), e.g. --ee {name}"
+            )
+        else:
+            raise EndEffectorError(
+                robot.name, f"ambiguous end-effector among leaf links "
+                f"{[lf[0] for lf in leaves]} of the last body '{name}': choose one with --ee "
+                "LINK (ee= in the API)"
+            )
+    ee_tf = np.array(ee_tf, dtype=float)
+    if ee_offset is not None:
+        offset = np.asarray(ee_offset, dtype=float)
+        if offset.shape != (3,) or not np.all(np.isfinite(offset)):
+            raise EndEffectorError("end-effector offset",
+                                   f"must be 3 finite numbers [m], got {ee_offset!r}")
+        ee_tf[:3, 3] = ee_tf[:3, 3] + ee_tf[:3, :3] @ offset
+    if ee_name == name or ee_offset is not None and np.any(np.asarray(ee_offset) != 0):
+        ee_name = f"{ee_name}_ee"
     return Chain(robot.name, tuple(bodies), tuple(joints), ee_name, ee_tf[:3, :3], ee_tf[:3, 3])
 
 
@@ -206,11 +310,21 @@ def _origin(rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
     return tf
 
 
-def chain_to_urdf(chain: Chain, comment: str | None = None) -> str:
+def xml_comment_text(text: str) -> str:
+    """``text`` made legal inside an XML comment: no ``--`` and no trailing ``-``
+    (a command line such as ``--ee tool0`` becomes ``- -ee tool0``)."""
+    while "--" in text:
+        text = text.replace("--", "- -")
+    return text + " " if text.endswith("-") else text
+
+
+def chain_to_urdf(chain: Chain, comment: str | None = None, role: str | None = None) -> str:
     """Write ``chain`` as URDF text (deterministic; loadable by yourdfpy and Pinocchio).
 
     The root link is ``chain.bodies[0]``; the caller's root joint (passive DEM joint,
-    free-flyer or planar SM root) is added when loading the model.
+    free-flyer or planar SM root) is added when loading the model. ``comment`` goes into an
+    XML comment at the top (escaped, see :func:`xml_comment_text`); ``role`` ("dem" or "sm")
+    into the ``<pin_dem role=.../>`` marker.
     """
     links = []
     for body in chain.bodies:
@@ -249,7 +363,11 @@ def chain_to_urdf(chain: Chain, comment: str | None = None) -> str:
         load_meshes=False,
     )
     root = urdf.write_xml()
+    if role is not None:
+        if role not in ("dem", "sm"):
+            raise ValueError(f"role must be 'dem' or 'sm', got {role!r}")
+        root.getroot().append(etree.Element(MARKER, role=role))
     if comment:
-        root.getroot().insert(0, etree.Comment(f" {comment} "))
+        root.getroot().insert(0, etree.Comment(f" {xml_comment_text(comment)} "))
     text = etree.tostring(root, pretty_print=True, encoding="unicode")
     return '<?xml version="1.0"?>\n' + text.replace("-0.0 ", "0.0 ").replace('-0.0"', '0.0"')

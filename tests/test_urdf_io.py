@@ -13,6 +13,7 @@ from pin_dem.errors import (
     EndEffectorError,
     InvalidInertiaError,
     InvalidModelError,
+    KinematicLoopError,
     UnsupportedJointError,
     URDFParseError,
 )
@@ -197,7 +198,7 @@ def test_missing_file(tmp_path) -> None:
 
 def test_other_structural_errors() -> None:
     parts = good_parts() + [joint("j_twice", "base", "l2")]  # l2 gets a second parent
-    with pytest.raises(InvalidModelError, match="more than one parent"):
+    with pytest.raises(KinematicLoopError, match="kinematic loop"):
         chain_from_urdf(robot(*parts))
     with pytest.raises(URDFParseError, match="unknown link"):
         chain_from_urdf(robot(*good_parts(), joint("j3", "l2", "ghost")))
