@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 
 import numpy as np
 import pinocchio as pin
@@ -18,8 +19,14 @@ from numpy.typing import ArrayLike
 
 from . import euler, linalg
 from .description import Chain
-from .errors import NonSquareTaskJacobianError, SingularConfigurationError
+from .errors import (
+    ModelRoleError,
+    NonSquareTaskJacobianError,
+    PinDemWarning,
+    SingularConfigurationError,
+)
 from .rigid import Array, RigidModel
+from .urdf_io import MARKER, read_xml
 from .task_space import (
     TaskSpaceDynamics,
     TaskSpaceMass,
@@ -92,8 +99,34 @@ class DEMModel(RigidModel):
     def from_urdf(cls, source: str | os.PathLike[str] | Chain, ee: str | None = None,
                   singular_tol: float = SINGULAR_TOL) -> DEMModel:
         """Load a DEM URDF (root link = the DEM's first link; the passive root joint, revolute
-        about z for planar chains and spherical ZYX otherwise, is added here)."""
+        about z for planar chains and spherical ZYX otherwise, is added here).
+
+        A URDF marked as an SM (``<pin_dem role="sm"/>``, written by ``pin-dem sm``,
+        ``pin-dem mount``) is refused: map it first (``pin-dem dem``). An unmarked URDF is
+        loaded with a :class:`~pin_dem.errors.PinDemWarning`, since its root link may be a
+        spacecraft rather than the DEM's passive first link. Continuous joints are loaded as
+        revolute ones (the DEM's q are plain angles).
+
+        Raises:
+            ModelRoleError: for a URDF marked as an SM.
+        """
+        if not isinstance(source, Chain):
+            tree = read_xml(source)
+            marker = tree.getroot().find(MARKER)
+            role = None if marker is None else marker.get("role")
+            label = "URDF text" if str(source).lstrip().startswith("<") else str(source)
+            if role == "sm":
+                raise ModelRoleError(label, "is marked as a space-manipulator (SM) URDF; "
+                                     "map it to its DEM first (pin-dem dem, or sm_to_dem)")
+            if role is None:
+                warnings.warn(f"{label}: no <pin_dem role=\"dem\"/> marker; loading it as a "
+                              "DEM (its root link is taken as the passive first link; an SM "
+                              "URDF must be mapped first with pin-dem dem)", PinDemWarning,
+                              stacklevel=2)
+            continuous = any(j.get("type") == "continuous" for j in tree.getroot().iter("joint"))
         chain, urdf = cls._read(source, ee)
+        if not isinstance(source, Chain) and continuous:
+            urdf = None  # written from the chain: revolute joints, one angle each
         return cls(chain, urdf, singular_tol)
 
     # ------------------------------------------------------------------------ task vector

@@ -7,8 +7,22 @@ import sys
 from pathlib import Path
 
 
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {value}")
+    return value
+
+
 def _cmd_paper(args: argparse.Namespace) -> int:
+    from pin_dem.errors import ScenarioError
+
+    from .io import check_output_dir
     from .paper import run_paper
+
+    if args.duration is not None and not (0 < args.duration < float("inf")):
+        raise ScenarioError("sim.duration", f"--duration must be positive, got {args.duration}")
+    check_output_dir(args.out)  # validate first; run_paper creates it
 
     summary = run_paper(args.case, args.plant, Path(args.out), duration=args.duration,
                         sweep=not args.no_sweep, progress=not args.quiet)
@@ -34,9 +48,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .run import simulate
     from .scenario import load_scenario
 
+    from .io import check_output_dir
+
     sc = load_scenario(args.scenario)
-    res = simulate(sc, progress=not args.quiet)
     out = Path(args.out) if args.out else Path("results") / sc.name
+    check_output_dir(out)  # before a long run, not after it
+    res = simulate(sc, progress=not args.quiet)
     metrics = write_run(res, out)
     print(metrics_table([(sc.name, metrics)]))
     print(f"results in {out}")
@@ -47,8 +64,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_mujoco(args: argparse.Namespace) -> int:
+    from .io import check_output_dir
     from .mujoco_study import run_mujoco_study
 
+    check_output_dir(args.out)  # validate first
     summary = run_mujoco_study(Path(args.out), duration=args.duration, sweep=not args.no_sweep,
                                progress=not args.quiet)
     print(summary["table"])
@@ -61,17 +80,27 @@ def _cmd_mujoco(args: argparse.Namespace) -> int:
 def _cmd_scan(args: argparse.Namespace) -> int:
     import numpy as np
 
+    from control import LineConstraint
     from pin_dem import DEMModel
+    from pin_dem.errors import ScenarioError
 
     from .build import resolve_urdf
     from .workspace import scan
 
+    normal = np.asarray(args.normal, dtype=float)
+    if not np.all(np.isfinite(normal)) or np.linalg.norm(normal) < 1e-12:
+        raise ScenarioError("--normal", f"the line normal must be a non-zero finite vector, "
+                            f"got {normal.tolist()}")
     dem = DEMModel.from_urdf(resolve_urdf(args.dem))
     if not dem.planar:
         print("scan: only planar DEMs with the line constraint are supported", file=sys.stderr)
         return 2
-    normal = np.asarray(args.normal, dtype=float)
-    L = np.array([[1.0], [-normal[0] / normal[1]]])
+    # x2 is the coordinate the normal weighs most (d phi / d x2 != 0), x1 the other one
+    x1 = int(np.argmin(np.abs(normal)))
+    line = LineConstraint(point=np.zeros(2), normal=normal, x1_index=(x1,))
+    L = np.asarray(line.L(np.zeros(1), np.zeros(2)))
+    print(f"line normal {normal.tolist()}: x1 = {'xy'[x1]}_ef travels, x2 = "
+          f"{'yx'[x1]}_ef follows")
     grid = np.linspace(-2.6, 2.6, args.points)
     res = scan(dem, L, np.linspace(-np.pi, np.pi, args.base_points, endpoint=False),
                [grid] * dem.n_active, np.asarray(args.distances, dtype=float))
@@ -85,35 +114,45 @@ def _cmd_scan(args: argparse.Namespace) -> int:
 def add_commands(sub: argparse._SubParsersAction) -> None:
     """Register the simulation subcommands on the ``pin-dem`` parser."""
     p = sub.add_parser("paper", help="reproduce section 4 of the paper (Figures 2 and 3)")
-    p.add_argument("--case", choices=("nominal", "disturbed", "all"), default="all")
-    p.add_argument("--plant", choices=("dem", "sm", "mujoco"), default="dem")
-    p.add_argument("--out", default="results/paper")
+    p.add_argument("--case", choices=("nominal", "disturbed", "all"), default="all",
+                   help="which runs: the two paper cases alone, or all comparisons (default)")
+    p.add_argument("--plant", choices=("dem", "sm", "mujoco"), default="dem",
+                   help="plant of the paper runs: constrained DEM, free-floating SM or MuJoCo")
+    p.add_argument("--out", default="results/paper", metavar="DIR",
+                   help="output folder (default results/paper)")
     p.add_argument("--duration", type=float, default=None, help="override run length [s]")
     p.add_argument("--no-sweep", action="store_true", help="skip the adaptation-rate sweep")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=_cmd_paper)
 
     p = sub.add_parser("run", help="run one scenario TOML")
-    p.add_argument("scenario", help="path, or a name in sim/scenarios/")
-    p.add_argument("--out", default=None)
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("scenario", help="path, or a shipped name (paper_nominal, spatial_plane, "
+                   "... in sim/scenarios/)")
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="run directory to write (default results/<scenario name>)")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser("mujoco", help="the paper's cases on the DEM, SM and MuJoCo plants, "
                        "and a friction/stiffness sweep on MuJoCo (needs the mujoco extra)")
-    p.add_argument("--out", default="results/mujoco")
+    p.add_argument("--out", default="results/mujoco", metavar="DIR",
+                   help="output folder (default results/mujoco)")
     p.add_argument("--duration", type=float, default=None, help="override run length [s]")
     p.add_argument("--no-sweep", action="store_true", help="skip the friction/stiffness sweep")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=_cmd_mujoco)
 
     p = sub.add_parser("scan", help="scan start configurations of a planar DEM on a line")
-    p.add_argument("--dem", default="uarm_dem")
-    p.add_argument("--normal", type=float, nargs=2, default=(-1.0, -1.0))
-    p.add_argument("--distances", type=float, nargs="+", default=(-0.1, 0.1))
-    p.add_argument("--points", type=int, default=7)
-    p.add_argument("--base-points", type=int, default=4)
-    p.add_argument("--top", type=int, default=10)
+    p.add_argument("--dem", default="uarm_dem", help="planar DEM: shipped name or URDF path")
+    p.add_argument("--normal", type=float, nargs=2, default=(-1.0, -1.0), metavar=("NX", "NY"),
+                   help="normal of the line (default -1 -1, the paper's)")
+    p.add_argument("--distances", type=float, nargs="+", default=(-0.1, 0.1), metavar="M",
+                   help="travels of x1 along the line [m]")
+    p.add_argument("--points", type=_positive_int, default=7,
+                   help="grid points per active joint in [-2.6, 2.6] rad")
+    p.add_argument("--base-points", type=_positive_int, default=4,
+                   help="passive-angle samples in [-pi, pi)")
+    p.add_argument("--top", type=_positive_int, default=10, help="rows to print (best first)")
     p.set_defaults(func=_cmd_scan)
 
     from .viz.cli import add_viz_command

@@ -157,9 +157,9 @@ def run_paper(case: str = "all", plant: str = "dem", out: Path = Path("results/p
               progress: bool = True) -> dict[str, Any]:
     """Run the paper job, write every run directory, the comparison figures and a summary."""
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     todo = jobs(case, plant, duration) + (sweep_jobs(plant, duration)
                                           if case == "all" and sweep else [])
+    out.mkdir(parents=True, exist_ok=True)  # after the scenarios are validated
     results: dict[str, dict[str, Any]] = {}
     runs: dict[str, RunResult] = {}
     interrupted = False

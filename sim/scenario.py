@@ -24,6 +24,12 @@ else:  # pragma: no cover
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 
 
+#: lower bound of the log memory of one controller sample [bytes] (about 64 float64 columns
+#: without the network regressor) and the most a run may preallocate [bytes]
+LOG_BYTES_PER_SAMPLE = 64 * 8
+MAX_LOG_BYTES = 4 * 2**30
+
+
 def _positive(key: str, value: float) -> None:
     if not value > 0:
         raise ScenarioError(key, f"must be positive, got {value!r}")
@@ -258,6 +264,13 @@ class SimConfig:
                                 "<= 1 ms")
         if self.substeps < 1:
             raise ScenarioError(f"{key}.substeps", "must be >= 1")
+        samples = self.duration / self.dt_control + 1
+        need = samples * LOG_BYTES_PER_SAMPLE
+        if need > MAX_LOG_BYTES:  # the run preallocates its logs: refuse before allocating
+            raise ScenarioError(
+                f"{key}.duration", f"duration / dt_control = {samples:.3g} samples need about "
+                f"{need / 2**30:.3g} GiB of logs, over the limit of {MAX_LOG_BYTES / 2**30:g} "
+                "GiB: shorten sim.duration or lengthen sim.dt_control")
 
 
 @dataclass(frozen=True)

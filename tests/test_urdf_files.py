@@ -10,10 +10,10 @@ from pathlib import Path
 
 import pytest
 
-from pin_dem.examples import RECIPES, repo_urdf_dir
+from pin_dem.examples import RECIPES
 from sim.cli import main
 
-REPO = repo_urdf_dir().parent
+REPO = Path(__file__).resolve().parent.parent
 
 
 def _body(text: str) -> list[str]:

@@ -56,4 +56,5 @@
     <child link="end_effector"/>
     <origin xyz="0.4846938775510204 0.0 0.0" rpy="0.0 0.0 0.0"/>
   </joint>
+  <pin_dem role="dem"/>
 </robot>

@@ -56,4 +56,5 @@
     <child link="end_effector"/>
     <origin xyz="0.5 0.0 0.0" rpy="0.0 0.0 0.0"/>
   </joint>
+  <pin_dem role="sm"/>
 </robot>

@@ -42,4 +42,5 @@
     <child link="end_effector"/>
     <origin xyz="0.203 0.0 0.0" rpy="0.0 0.0 0.0"/>
   </joint>
+  <pin_dem role="dem"/>
 </robot>

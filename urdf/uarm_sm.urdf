@@ -42,4 +42,5 @@
     <child link="end_effector"/>
     <origin xyz="0.21077312236521126 0.0 0.0" rpy="0.0 0.0 0.0"/>
   </joint>
+  <pin_dem role="sm"/>
 </robot>

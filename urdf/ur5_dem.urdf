@@ -98,4 +98,5 @@
     <child link="tool0"/>
     <origin xyz="0.0 0.0823 0.0" rpy="-1.57079632679 0.0 0.0"/>
   </joint>
+  <pin_dem role="dem"/>
 </robot>

@@ -73,6 +73,20 @@ def cmd_viz(args: argparse.Namespace) -> int:
     if not 0 < args.fps <= 240:
         print(f"viz: --fps must be in (0, 240], got {args.fps}", file=sys.stderr)
         return 2
+    if not (0 < args.speed <= 1e3):
+        print(f"viz: --speed must be in (0, 1000], got {args.speed}", file=sys.stderr)
+        return 2
+    if args.repeat < 0:
+        print(f"viz: --repeat must be >= 0, got {args.repeat}", file=sys.stderr)
+        return 2
+    if not (0 <= args.at <= 3600):
+        print(f"viz: --at must be in [0, 3600] s, got {args.at}", file=sys.stderr)
+        return 2
+    from sim.io import check_output_file
+
+    for path in (args.output, args.screenshot):
+        if path:
+            check_output_file(path)
     replay = load_replay(args.run_dir, fps=args.fps)
     out = Path(args.output) if args.output else None
     if args.screenshot and out is None:

@@ -89,9 +89,15 @@ def read_trajectory(path: Path) -> dict[str, Array]:
         raise ReplayError(str(path), "no trajectory.csv (is this a run directory?)")
     with path.open() as fh:
         header = fh.readline().strip().split(",")
-    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    try:
+        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    except ValueError as exc:  # a cut last row, a non-number
+        raise ReplayError(str(path), f"truncated or malformed CSV ({exc})") from exc
     if data.shape[0] == 0:
         raise ReplayError(str(path), "trajectory.csv has no samples")
+    if data.shape[1] != len(header) or "t" not in header:
+        raise ReplayError(str(path), f"{data.shape[1]} columns of data for a header of "
+                          f"{len(header)} names (truncated or malformed CSV)")
     return {name: data[:, i] for i, name in enumerate(header)}
 
 
@@ -143,7 +149,11 @@ def load_replay(run_dir: str | Path, fps: float = 30.0) -> Replay:
     cfg_path = run / "config.json"
     if not cfg_path.is_file():
         raise ReplayError(str(cfg_path), "no config.json")
-    sc: Scenario = scenario_from_dict(json.loads(cfg_path.read_text())["scenario"])
+    try:
+        sc: Scenario = scenario_from_dict(json.loads(cfg_path.read_text())["scenario"])
+    except (json.JSONDecodeError, KeyError, TypeError) as exc:
+        raise ReplayError(str(cfg_path), f"not a run's config.json (broken JSON or no "
+                          f"'scenario' table: {exc})") from exc
     plant_chain = chain_from_urdf(run / "plant.urdf")
     kind = sc.plant_kind  # the MuJoCo plant logs the SM state in Pinocchio coordinates
     if kind in ("sm", "mujoco"):
