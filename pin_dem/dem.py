@@ -26,7 +26,6 @@ from .errors import (
     SingularConfigurationError,
 )
 from .rigid import Array, RigidModel
-from .urdf_io import MARKER, read_xml
 from .task_space import (
     TaskSpaceDynamics,
     TaskSpaceMass,
@@ -34,6 +33,7 @@ from .task_space import (
     task_coriolis,
     task_inertia,
 )
+from .urdf_io import MARKER, read_xml
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 

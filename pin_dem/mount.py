@@ -111,7 +111,8 @@ def mount_arm(arm: str | os.PathLike[str], base_mass: float, base_inertia: Array
         base_inertia: principal moments (Ixx, Iyy, Izz) about the spacecraft centre of mass,
             in its frame [kg m^2].
         base_size: box visual edges [m] (default: the homogeneous box of that inertia).
-        at, rpy: mounting pose of the arm's base frame in the spacecraft frame [m], [rad].
+        at: position of the arm's base frame in the spacecraft frame [m].
+        rpy: its orientation, URDF roll, pitch, yaw [rad].
         ee: end-effector link; other massless leaf links without a visual on the last body
             are dropped, so that the SM's end-effector is unambiguous.
         name: robot name (default ``<arm name>_sm``).

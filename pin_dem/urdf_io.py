@@ -24,17 +24,17 @@ from pathlib import Path
 
 import numpy as np
 import yourdfpy
-from numpy.typing import ArrayLike
 from lxml import etree
+from numpy.typing import ArrayLike
 
 from .description import Body, Chain, Joint, check_inertia
 from .errors import (
     BranchingTreeError,
     DuplicateNameError,
-    KinematicLoopError,
     EndEffectorError,
     InvalidInertiaError,
     InvalidModelError,
+    KinematicLoopError,
     UnsupportedJointError,
     URDFParseError,
 )
@@ -288,7 +288,7 @@ def chain_from_urdf(source: str | os.PathLike[str], ee: str | None = None,
         else:
             raise EndEffectorError(
                 robot.name, f"ambiguous end-effector among leaf links "
-                f"{[lf[0] for lf in leaves]} of the last body '{name}': choose one with --ee "
+                f"{sorted(lf[0] for lf in leaves)} of the last body '{name}': choose one with --ee "
                 "LINK (ee= in the API)"
             )
     ee_tf = np.array(ee_tf, dtype=float)

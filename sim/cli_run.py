@@ -43,12 +43,11 @@ def _cmd_paper(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from .io import check_output_dir
     from .outputs import write_run
     from .paper import metrics_table
     from .run import simulate
     from .scenario import load_scenario
-
-    from .io import check_output_dir
 
     sc = load_scenario(args.scenario)
     out = Path(args.out) if args.out else Path("results") / sc.name

@@ -10,6 +10,7 @@ import pytest
 from pin_dem import DEMModel, SMModel, chain_from_urdf, chain_to_urdf
 from pin_dem.errors import (
     BranchingTreeError,
+    DuplicateNameError,
     EndEffectorError,
     InvalidInertiaError,
     InvalidModelError,
@@ -296,3 +297,105 @@ def test_committed_files_parse() -> None:
     for name in ("uarm_dem", "uarm_sm", "spatial3_sm", "spatial3_dem", "ur5_sm", "ur5_dem"):
         chain = chain_from_urdf(urdf_path(name))
         assert chain.n >= 2
+
+
+# ------------------------------------------------- issue 8: everyday mistakes, named
+def test_duplicate_names_rejected() -> None:
+    """Defect: duplicates were accepted, then Pinocchio refused the DEM."""
+    with pytest.raises(DuplicateNameError, match="link 'l1'"):
+        chain_from_urdf(robot(*good_parts(), link("l1")))
+    parts = good_parts()
+    parts[5] = joint("j1", "l1", "l2")  # second joint named j1
+    with pytest.raises(DuplicateNameError, match="joint 'j1'"):
+        chain_from_urdf(robot(*parts))
+
+
+def test_directory_is_not_a_urdf(tmp_path) -> None:
+    with pytest.raises(URDFParseError, match="is a directory"):
+        chain_from_urdf(tmp_path)
+
+
+def test_nan_origin_reported_as_origin() -> None:
+    parts = good_parts()
+    parts[5] = joint("j2", "l1", "l2", xyz="nan 0 0")
+    with pytest.raises(InvalidModelError, match="joint 'j2'.*origin xyz"):
+        chain_from_urdf(robot(*parts))
+    parts[5] = joint("j2", "l1", "l2", rpy="0 nan 0")
+    with pytest.raises(InvalidModelError, match="joint 'j2'.*origin rpy"):
+        chain_from_urdf(robot(*parts))
+
+
+def test_zero_axis_reported_as_zero() -> None:
+    parts = good_parts()
+    parts[5] = joint("j2", "l1", "l2", axis="0 0 0")
+    with pytest.raises(InvalidModelError, match="joint 'j2'.*axis.*zero"):
+        chain_from_urdf(robot(*parts))
+
+
+def test_kinematic_loop_reported_as_loop() -> None:
+    parts = [link("a"), link("b"), joint("ab", "a", "b"), joint("ba", "b", "a")]
+    with pytest.raises(KinematicLoopError, match="loop"):
+        chain_from_urdf(robot(*parts))
+
+
+def test_dem_model_refuses_or_warns_on_sm_urdfs() -> None:
+    from pin_dem.errors import ModelRoleError, PinDemWarning
+
+    with pytest.raises(ModelRoleError, match="pin-dem dem"):
+        DEMModel.from_urdf(urdf_path("uarm_sm"))
+    with pytest.warns(PinDemWarning, match="marker"):
+        DEMModel.from_urdf(robot(*good_parts()))
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        DEMModel.from_urdf(urdf_path("uarm_dem"))  # marked: no warning
+
+
+# ------------------------------------------------------ issue 8: end-effector choice
+def test_massive_end_effector_link_is_the_default() -> None:
+    """SPART-style: the last link Link_EE has mass; its frame is the end-effector and its mass
+    is merged into the last moving body."""
+    parts = good_parts()[:3] + good_parts()[4:6] + [
+        link("Link_EE", 0.5, "0.05 0 0"), joint("ee_fixed", "l2", "Link_EE", "fixed",
+                                               xyz="0.2 0 0")]
+    chain = chain_from_urdf(robot(*parts))
+    assert chain.ee_name == "Link_EE"
+    np.testing.assert_allclose(chain.ee_translation, [0.2, 0, 0])
+    assert chain.bodies[-1].mass == pytest.approx(1.5)
+    np.testing.assert_allclose(chain.bodies[-1].com, [(0.1 + 0.5 * 0.25) / 1.5, 0, 0])
+
+
+def test_massless_leaf_preferred_over_massive_leaves() -> None:
+    parts = good_parts() + [link("finger", 0.1, "0 0 0"),
+                            joint("finger_fixed", "l2", "finger", "fixed", xyz="0 0.1 0")]
+    assert chain_from_urdf(robot(*parts)).ee_name == "tip"
+    assert chain_from_urdf(robot(*parts), ee="finger").ee_name == "finger"
+
+
+def test_two_massive_leaves_are_ambiguous() -> None:
+    parts = good_parts()[:3] + good_parts()[4:6] + [
+        link("f1", 0.1, "0 0 0"), link("f2", 0.1, "0 0 0"),
+        joint("f1_fixed", "l2", "f1", "fixed"), joint("f2_fixed", "l2", "f2", "fixed")]
+    with pytest.raises(EndEffectorError, match="ambiguous.*'f1', 'f2'.*--ee"):
+        chain_from_urdf(robot(*parts))
+
+
+def test_frame_only_links_and_point_masses() -> None:
+    """A zero-mass zero-inertia link in the middle (force-torque frame) merges silently; a
+    point mass (mass, zero inertia) is accepted and merged by the parallel-axis theorem."""
+    zero = 'ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"'
+    parts = good_parts() + [link("ft_frame", 0.0, "0 0 0", zero),
+                            joint("ft_fixed", "l1", "ft_frame", "fixed", xyz="0.1 0 0"),
+                            link("point", 0.2, "0 0 0", zero),
+                            joint("point_fixed", "l1", "point", "fixed", xyz="0 0.1 0")]
+    chain = chain_from_urdf(robot(*parts), ee="tip")
+    l1 = chain.bodies[1]
+    assert l1.mass == pytest.approx(1.2)
+    com = (1.0 * np.array([0.1, 0, 0]) + 0.2 * np.array([0, 0.1, 0])) / 1.2
+    np.testing.assert_allclose(l1.com, com, atol=1e-15)
+    d_point = np.array([0, 0.1, 0]) - com
+    d_link = np.array([0.1, 0, 0]) - com
+    expected = np.diag([0.01, 0.02, 0.02]) + sum(
+        m * (d @ d * np.eye(3) - np.outer(d, d)) for m, d in ((0.2, d_point), (1.0, d_link)))
+    np.testing.assert_allclose(l1.inertia, expected, atol=1e-15)

@@ -89,6 +89,10 @@ def read_trajectory(path: Path) -> dict[str, Array]:
         raise ReplayError(str(path), "no trajectory.csv (is this a run directory?)")
     with path.open() as fh:
         header = fh.readline().strip().split(",")
+    with path.open("rb") as fh:
+        fh.seek(max(path.stat().st_size - 1, 0))
+        if fh.read(1) != b"\n":  # every row written by a run ends with a newline
+            raise ReplayError(str(path), "truncated CSV (the last row is incomplete)")
     try:
         data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     except ValueError as exc:  # a cut last row, a non-number
