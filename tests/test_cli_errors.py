@@ -136,6 +136,19 @@ def test_unwritable_output_folder(tmp_path: Path, capsys: pytest.CaptureFixture[
         ro.chmod(0o700)
 
 
+def test_unwritable_output_folder_even_as_root(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                               monkeypatch: pytest.MonkeyPatch) -> None:
+    """The same check with the permission answer simulated (root may write anywhere)."""
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    real = os.access
+    monkeypatch.setattr(os, "access", lambda p, mode: False if Path(p) == ro else real(p, mode))
+    _one_line_error(capsys, main(["dem", SM, "-o", str(ro / "x.urdf")]), "not writable")
+    _one_line_error(capsys, main(["run", "paper_nominal", "--out", str(ro / "r"), "--quiet"]),
+                    "not writable")
+    assert not (ro / "r").exists()
+
+
 def test_os_errors_are_wrapped_in_main(tmp_path: Path, capsys: pytest.CaptureFixture[str],
                                        monkeypatch: pytest.MonkeyPatch) -> None:
     """Whatever subcommand raises an OSError, main prints one line and returns 2."""
