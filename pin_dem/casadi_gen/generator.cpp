@@ -1,0 +1,157 @@
+// pin-dem model-term generator: Pinocchio's own algorithms templated on casadi::SX.
+//
+// Reads a kinematic tree as numbers (written by pin_dem.casadi_terms.model_text), rebuilds
+// the Pinocchio model with addJoint / appendBodyToJoint / addFrame, casts it to casadi::SX
+// and saves one casadi::Function
+//
+//   terms(q[nq], v[nv]) -> (M[nv x nv], nle[nv], pos[3], rot[3 x 3], J[6 x nv], acc[6])
+//
+// M from crba (symmetrised), nle = C(q, v) v (+ g, zero here) from nonLinearEffects, and for
+// the one frame given: its placement, its LOCAL_WORLD_ALIGNED Jacobian [linear; angular] and
+// its classical acceleration at qddot = 0 [linear; angular] (the drift J_dot v).
+//
+// usage: pin_dem_casadi_gen MODEL.txt OUT.casadi
+#include <pinocchio/autodiff/casadi.hpp>
+#include <pinocchio/multibody.hpp>
+#include <pinocchio/algorithm/crba.hpp>
+#include <pinocchio/algorithm/rnea.hpp>
+#include <pinocchio/algorithm/kinematics.hpp>
+#include <pinocchio/algorithm/jacobian.hpp>
+#include <pinocchio/algorithm/frames.hpp>
+
+#include <casadi/casadi.hpp>
+
+#include <fstream>
+#include <iostream>
+#include <stdexcept>
+#include <string>
+
+namespace pin = pinocchio;
+
+static pin::SE3 read_se3(std::istream & in)
+{
+  Eigen::Matrix3d R;
+  Eigen::Vector3d t;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j)
+      in >> R(i, j);
+  in >> t[0] >> t[1] >> t[2];
+  return pin::SE3(R, t);
+}
+
+static pin::Inertia read_inertia(std::istream & in)
+{
+  double m, cx, cy, cz, xx, xy, yy, xz, yz, zz;
+  in >> m >> cx >> cy >> cz >> xx >> xy >> yy >> xz >> yz >> zz;
+  Eigen::Matrix3d I;
+  I << xx, xy, xz, xy, yy, yz, xz, yz, zz;
+  return pin::Inertia(m, Eigen::Vector3d(cx, cy, cz), I);
+}
+
+static pin::Model read_model(std::istream & in)
+{
+  std::string magic, word;
+  int version = 0, njoints = 0;
+  in >> magic >> version;
+  if (magic != "pin-dem-model" || version != 1)
+    throw std::runtime_error("not a pin-dem-model 1 file");
+  pin::Model model;
+  model.gravity.setZero();
+  in >> word >> njoints;
+  for (int i = 0; i < njoints; ++i)
+  {
+    std::string type;
+    int parent;
+    in >> word >> type >> parent;
+    const pin::SE3 placement = read_se3(in);
+    const pin::Inertia inertia = read_inertia(in);
+    const std::string name = "j" + std::to_string(i + 1);
+    pin::JointIndex id;
+    if (type == "RX")
+      id = model.addJoint(parent, pin::JointModelRX(), placement, name);
+    else if (type == "RY")
+      id = model.addJoint(parent, pin::JointModelRY(), placement, name);
+    else if (type == "RZ")
+      id = model.addJoint(parent, pin::JointModelRZ(), placement, name);
+    else if (type == "RU")
+    {
+      Eigen::Vector3d axis;
+      in >> axis[0] >> axis[1] >> axis[2];
+      id = model.addJoint(parent, pin::JointModelRevoluteUnaligned(axis), placement, name);
+    }
+    else if (type == "SZYX")
+      id = model.addJoint(parent, pin::JointModelSphericalZYX(), placement, name);
+    else
+      throw std::runtime_error("unsupported joint type " + type);
+    model.appendBodyToJoint(id, inertia, pin::SE3::Identity());
+  }
+  int parent;
+  in >> word >> parent;
+  if (word != "frame")
+    throw std::runtime_error("expected the frame line");
+  const pin::SE3 fplace = read_se3(in);
+  model.addFrame(pin::Frame("ee", parent, 0, fplace, pin::OP_FRAME));
+  if (!in)
+    throw std::runtime_error("truncated model file");
+  return model;
+}
+
+int main(int argc, char ** argv)
+{
+  if (argc != 3)
+  {
+    std::cerr << "usage: " << argv[0] << " MODEL.txt OUT.casadi\n";
+    return 2;
+  }
+  try
+  {
+    std::ifstream in(argv[1]);
+    if (!in)
+      throw std::runtime_error(std::string("cannot read ") + argv[1]);
+    const pin::Model model = read_model(in);
+    typedef casadi::SX SX;
+    typedef pin::ModelTpl<SX> ADModel;
+    typedef ADModel::Data ADData;
+    const ADModel ad = model.cast<SX>();
+    ADData d_m(ad), d_n(ad), d_k(ad);
+    const pin::FrameIndex ee = ad.getFrameId("ee");
+
+    SX q_sx = SX::sym("q", model.nq), v_sx = SX::sym("v", model.nv);
+    ADModel::ConfigVectorType q(model.nq);
+    ADModel::TangentVectorType v(model.nv), a(model.nv);
+    pin::casadi::copy(q_sx, q);
+    pin::casadi::copy(v_sx, v);
+    a.setZero();
+
+    pin::crba(ad, d_m, q);
+    d_m.M.triangularView<Eigen::StrictlyLower>() = d_m.M.transpose().triangularView<Eigen::StrictlyLower>();
+    pin::nonLinearEffects(ad, d_n, q, v);
+
+    pin::forwardKinematics(ad, d_k, q, v, a);
+    pin::computeJointJacobians(ad, d_k, q);
+    pin::updateFramePlacements(ad, d_k);
+    ADData::Matrix6x J(6, model.nv);
+    J.setZero();
+    pin::getFrameJacobian(ad, d_k, ee, pin::LOCAL_WORLD_ALIGNED, J);
+    const pin::MotionTpl<SX> acc =
+      pin::getFrameClassicalAcceleration(ad, d_k, ee, pin::LOCAL_WORLD_ALIGNED);
+    Eigen::Matrix<SX, 6, 1> acc6 = acc.toVector();
+
+    SX M_sx, nle_sx, pos_sx, rot_sx, J_sx, acc_sx;
+    pin::casadi::copy(d_m.M, M_sx);
+    pin::casadi::copy(d_n.nle, nle_sx);
+    pin::casadi::copy(d_k.oMf[ee].translation(), pos_sx);
+    pin::casadi::copy(d_k.oMf[ee].rotation(), rot_sx);
+    pin::casadi::copy(J, J_sx);
+    pin::casadi::copy(acc6, acc_sx);
+    casadi::Function f("terms", {q_sx, v_sx}, {M_sx, nle_sx, pos_sx, rot_sx, J_sx, acc_sx},
+                       {"q", "v"}, {"M", "nle", "pos", "rot", "J", "acc"});
+    f.save(argv[2]);
+  }
+  catch (const std::exception & e)
+  {
+    std::cerr << "pin_dem_casadi_gen: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}

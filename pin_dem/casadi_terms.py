@@ -1,0 +1,206 @@
+"""Pinocchio's own algorithms on CasADi symbols: a model's dynamics terms as a
+``casadi.Function``, generated once per model and cached (the ``[fast]`` extra).
+
+No pip wheel ships the Python module ``pinocchio.casadi``, but the ``pin`` wheel ships
+Pinocchio's headers with ``pinocchio/autodiff/casadi.hpp`` (the algorithms templated on
+``casadi::SX``). A small C++ program (``casadi_gen/generator.cpp``) is compiled once per
+machine against those headers, the ``casadi`` wheel's headers and ``libcasadi``, and Eigen's
+headers from ``cmeel-eigen``. It reads a kinematic tree as numbers (:func:`model_text`),
+rebuilds it with ``addJoint`` / ``appendBodyToJoint`` / ``addFrame``, runs ``crba``,
+``nonLinearEffects``, ``computeJointJacobians`` and the frame algorithms on symbols and saves
+
+``terms(q, v) -> (M, nle, pos, rot, J, acc)``
+
+M(q) [kg m^2] (symmetric), nle = C(q, v) v [N m] (gravity is zero), and for one frame its
+position [m], rotation, LOCAL_WORLD_ALIGNED Jacobian [linear; angular] and classical
+acceleration at qddot = 0 [linear; angular] (the drift Jdot v) [m/s^2, rad/s^2].
+
+Cache: ``$PIN_DEM_CACHE`` or ``~/.cache/pin-dem``. The generator binary is keyed by its source
+and the pin / casadi versions, a model's terms by the hash of its :func:`model_text` and the
+generator key, so a user's own robot is compiled once.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from collections.abc import Iterator
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import PinDemError
+
+_SOURCE = Path(__file__).with_name("casadi_gen") / "generator.cpp"
+_DEFINES = ["-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
+            "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_FUSION_INVOKE_MAX_ARITY=12"]
+_JOINTS = {"JointModelRX": "RX", "JointModelRY": "RY", "JointModelRZ": "RZ",
+           "JointModelRevoluteUnaligned": "RU", "JointModelSphericalZYX": "SZYX"}
+
+
+class CompiledPathUnavailable(PinDemError):
+    """The compiled path cannot run here (extra not installed, no C++ compiler, a build or
+    model the generator does not support); the message says why in one line."""
+
+
+def cache_dir() -> Path:
+    """``$PIN_DEM_CACHE`` or ``~/.cache/pin-dem`` (created)."""
+    d = Path(os.environ.get("PIN_DEM_CACHE") or Path.home() / ".cache" / "pin-dem")
+    d.mkdir(parents=True, exist_ok=True)
+    return d
+
+
+def _casadi() -> Any:
+    try:
+        import casadi
+    except ImportError:
+        raise CompiledPathUnavailable(
+            "casadi is not installed (pip install 'pin-dem[fast]')") from None
+    return casadi
+
+
+def _prefixes() -> tuple[Path, Path]:
+    """(cmeel prefix with Pinocchio's and Eigen's headers, casadi package folder)."""
+    casadi = _casadi()
+    cas = Path(casadi.__file__).parent
+    prefix = Path(pin.__file__).resolve()
+    while prefix.name and not (prefix / "cmeel.prefix").is_dir():
+        prefix = prefix.parent
+    cm = prefix / "cmeel.prefix"
+    if not (cm / "include" / "pinocchio" / "autodiff" / "casadi.hpp").is_file():
+        raise CompiledPathUnavailable("the pin wheel's C++ headers (cmeel.prefix/include/"
+                                      "pinocchio/autodiff/casadi.hpp) were not found")
+    if not (cm / "include" / "eigen3" / "Eigen").is_dir():
+        raise CompiledPathUnavailable("Eigen's headers are missing (pip install cmeel-eigen)")
+    if not (cas / "include" / "casadi" / "casadi.hpp").is_file():
+        raise CompiledPathUnavailable("the casadi wheel has no C++ headers")
+    return cm, cas
+
+
+def generator_key() -> str:
+    """Hash of the generator source, the pin and casadi versions and the compiler."""
+    h = hashlib.sha256(_SOURCE.read_bytes())
+    for dist in ("pin", "casadi", "cmeel-eigen"):
+        try:
+            h.update(f"{dist}={metadata.version(dist)};".encode())
+        except metadata.PackageNotFoundError:
+            h.update(f"{dist}=?;".encode())
+    h.update(" ".join(_DEFINES).encode())
+    return h.hexdigest()[:16]
+
+
+@contextlib.contextmanager
+def _lock(path: Path) -> Iterator[None]:
+    """An exclusive file lock (two processes never build the same thing at once)."""
+    with open(path, "w") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+def generator_path(build: bool = True, verbose: bool = True) -> Path:
+    """The generator binary, built into the cache on first use (about 1.5 min and 3.5 GB of
+    memory at -O1 on a 2-core machine). Raises :class:`CompiledPathUnavailable`."""
+    key = generator_key()
+    d = cache_dir() / f"generator-{key}"
+    exe = d / "pin_dem_casadi_gen"
+    if exe.is_file():
+        return exe
+    if not build:
+        raise CompiledPathUnavailable(f"the term generator is not built ({exe})")
+    cxx = os.environ.get("CXX") or shutil.which("g++") or shutil.which("c++")
+    if cxx is None:
+        raise CompiledPathUnavailable("no C++ compiler (g++) to build the term generator")
+    cm, cas = _prefixes()
+    d.mkdir(parents=True, exist_ok=True)
+    with _lock(d / ".lock"):
+        if exe.is_file():
+            return exe
+        tmp = d / f"pin_dem_casadi_gen.{os.getpid()}.tmp"
+        cmd = [cxx, "-std=c++17", "-O1", *_DEFINES, f"-I{cm / 'include'}",
+               f"-I{cm / 'include' / 'eigen3'}", f"-I{cas / 'include'}", str(_SOURCE),
+               "-o", str(tmp), f"-L{cas}", "-lcasadi", f"-Wl,-rpath,{cas}"]
+        if verbose:
+            print("pin-dem: building the CasADi term generator once (about 1.5 min, 3.5 GB "
+                  f"of memory) into {d}", flush=True)
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            (d / "build.log").write_text(proc.stderr)
+            first = next((ln for ln in proc.stderr.splitlines() if "error" in ln), "")
+            raise CompiledPathUnavailable(f"building the term generator failed: {first[:200]} "
+                                          f"(log: {d / 'build.log'})")
+        tmp.replace(exe)
+    return exe
+
+
+def _num(x: Any) -> str:
+    return " ".join(repr(float(a)) for a in np.asarray(x, dtype=float).ravel())
+
+
+def model_text(model: pin.Model, frame: int) -> str:
+    """The kinematic tree of ``model`` and frame ``frame`` as the generator reads it: per
+    joint its type, parent, placement (R row-major, t) and inertia (m, com, Ixx Ixy Iyy Ixz
+    Iyz Izz about the com); then the frame's parent joint and placement. Exact decimal
+    round-trip of every number (``repr``)."""
+    if np.any(np.asarray(model.gravity.linear) != 0.0):
+        raise CompiledPathUnavailable("the generator assumes zero gravity")
+    lines = ["pin-dem-model 1", f"joints {model.njoints - 1}"]
+    for i in range(1, model.njoints):
+        jm = model.joints[i]
+        kind = _JOINTS.get(jm.shortname())
+        if kind is None:
+            raise CompiledPathUnavailable(f"joint type {jm.shortname()} is not supported by "
+                                          "the term generator")
+        M, Y = model.jointPlacements[i], model.inertias[i]
+        In = np.asarray(Y.inertia)
+        sym6 = [In[0, 0], In[0, 1], In[1, 1], In[0, 2], In[1, 2], In[2, 2]]
+        row = (f"joint {kind} {model.parents[i]} {_num(M.rotation)} {_num(M.translation)} "
+               f"{_num(Y.mass)} {_num(Y.lever)} {_num(sym6)}")
+        if kind == "RU":
+            row += " " + _num(jm.extract().axis)
+        lines.append(row)
+    f = model.frames[frame]
+    lines.append(f"frame {f.parentJoint} {_num(f.placement.rotation)} "
+                 f"{_num(f.placement.translation)}")
+    return "\n".join(lines) + "\n"
+
+
+def model_key(model: pin.Model, frame: int) -> str:
+    """Content hash of a model's terms (model text and generator)."""
+    h = hashlib.sha256(model_text(model, frame).encode())
+    h.update(generator_key().encode())
+    return h.hexdigest()[:24]
+
+
+def model_terms(model: pin.Model, frame: int, verbose: bool = True) -> Any:
+    """``terms(q, v) -> (M, nle, pos, rot, J, acc)`` of ``model`` (see module doc) as a
+    ``casadi.Function``, from the cache or generated now."""
+    casadi = _casadi()
+    text = model_text(model, frame)
+    key = model_key(model, frame)
+    d = cache_dir() / "terms"
+    d.mkdir(parents=True, exist_ok=True)
+    out = d / f"{key}.casadi"
+    if not out.is_file():
+        exe = generator_path(verbose=verbose)
+        with tempfile.TemporaryDirectory(dir=d) as tmp:
+            src, dst = Path(tmp) / "model.txt", Path(tmp) / "terms.casadi"
+            src.write_text(text)
+            proc = subprocess.run([str(exe), str(src), str(dst)], capture_output=True,
+                                  text=True)
+            if proc.returncode != 0:
+                raise CompiledPathUnavailable(f"term generation failed: "
+                                              f"{proc.stderr.strip()[:200]}")
+            (d / f"{key}.txt").write_text(text)
+            dst.replace(out)
+    return casadi.Function.load(str(out))
