@@ -35,7 +35,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .scenario import load_scenario
 
     sc = load_scenario(args.scenario)
-    res = simulate(sc, progress=not args.quiet)
+    res = simulate(sc, progress=not args.quiet, backend=args.backend)
     out = Path(args.out) if args.out else Path("results") / sc.name
     metrics = write_run(res, out)
     print(metrics_table([(sc.name, metrics)]))
@@ -96,6 +96,10 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("run", help="run one scenario TOML")
     p.add_argument("scenario", help="path, or a name in sim/scenarios/")
     p.add_argument("--out", default=None)
+    p.add_argument("--backend", choices=("python", "compiled", "compiled-c"), default="python",
+                   help="closed loop in Python (default), compiled in CasADi's virtual "
+                        "machine, or compiled to C (the [fast] extra; falls back to Python "
+                        "with one line saying why)")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_cmd_run)
 

@@ -108,15 +108,32 @@ def _absmax(a: Array) -> float:
     return max(map(abs, a.tolist()))
 
 
-def simulate(sc: Scenario | Setup, progress: bool = False, reference: bool = False) -> RunResult:
+#: closed-loop backends of :func:`simulate`
+BACKENDS = ("python", "compiled", "compiled-c")
+
+
+def simulate(sc: Scenario | Setup, progress: bool = False, reference: bool = False,
+             backend: str = "python") -> RunResult:
     """Run the closed loop of a scenario (or of an already built setup).
+
+    ``backend="compiled"`` runs the whole loop as one CasADi function per period in CasADi's
+    virtual machine, ``"compiled-c"`` as generated C (:mod:`sim.compiled`, the ``[fast]``
+    extra); where that is not possible (extra or toolchain missing, a scenario it does not
+    compile) the run falls back to the Python loop with one line on stderr saying why.
 
     ``reference=True`` runs the slow, clear twin of every hot-path step (validated
     measurements, ``plant.step_reference``, ``controller.step_reference``, det J from a fresh
     task Jacobian of the plant's DEM, row-by-row logging): the same trajectory to rounding,
     kept for the regression tests and the benchmark's before/after.
     """
+    if backend not in BACKENDS:
+        raise PinDemError(f"unknown backend {backend!r}, expected one of {BACKENDS}")
     setup = sc if isinstance(sc, Setup) else build(sc)
+    if backend != "python" and not reference:
+        from .compiled import try_compiled
+        res = try_compiled(setup, progress, codegen=backend == "compiled-c")
+        if res is not None:
+            return res
     sc = setup.scenario
     plant, ctrl, ref, con = setup.plant, setup.controller, setup.reference, setup.constraint
     nominal = setup.nominal

@@ -1,0 +1,200 @@
+r"""The CasADi twin of :class:`control.AdaptiveNNHinfController` (affine constraints, scalar
+adaptation weight) and of :class:`control.QuinticReference`, for the compiled period.
+
+The equations' readable home is :mod:`control` (:mod:`control.hinf_controller`,
+:mod:`control.adaptive_law`, :mod:`control.network`, :mod:`control.reference`); this module
+re-expresses them on CasADi symbols, with every constant read from the built controller, and
+``tests/test_compiled.py`` holds it to ``simulate(reference=True)`` to 1e-10:
+
+- s~1 = x1 - x1^d, s~2 = x1dot - x1dot^d + p s~1 (eq. 9); lambda_c = lambda^d - k_lambda
+  (lambda - lambda^d) (eq. 20);
+- x_e = [q_m, qdot_m, p_a^d, pdot_a^d, pddot_a^d] (eq. 14), Xi = blockdiag(tanh(W_k x_e +
+  b_k)^T) (eqs. 11-12);
+- tau = G^{-1} [Xi Theta - k0 T s~2 - J_c^T lambda_c] (eq. 23) with G = J_bar_aa ("paper")
+  or J_bar_aa - M_efau M_efuu^{-1} J_bar_ua ("coupled"), from the nominal model at q;
+- Theta <- Theta + dt Thetadot, Thetadot = -Z^{-1} Xi^T L s~2 projected on ||Theta|| =
+  M_theta when pointing outward, then the radial map onto the ball (eq. 22, scalar Z).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from pin_dem.dem import SINGULAR_TOL
+
+from ..build import Setup
+
+
+@dataclass(frozen=True)
+class LawConstants:
+    """Numbers of the law, the constraint and the reference, read from a built setup."""
+
+    variant: str
+    n: int
+    n_u: int
+    nb: int
+    p: float
+    k0: float
+    k_lambda: float
+    dt: float
+    L: np.ndarray
+    T: np.ndarray
+    Jc: np.ndarray
+    normal: np.ndarray
+    point: np.ndarray
+    i1: tuple[int, ...]
+    i2: int
+    W: np.ndarray          # stacked hidden weights (sum p_k, 5 n), empty without network
+    b: np.ndarray
+    offsets: tuple[int, ...]
+    Z_inv: float
+    M_theta: float
+    x1_start: np.ndarray
+    x1_end: np.ndarray
+    t0: float
+    tf: float
+    lam_d: np.ndarray
+    lam_ramp: float
+    singular_tol: float
+
+    @property
+    def n_theta(self) -> int:
+        return int(self.offsets[-1]) if self.offsets else 0
+
+    @classmethod
+    def from_setup(cls, setup: Setup) -> LawConstants:
+        ctrl: Any = setup.controller
+        con: Any = setup.constraint
+        ref: Any = setup.reference
+        sc = setup.scenario
+        net, lw = ctrl.network, ctrl.law
+        r = con.r
+        W = np.asarray(net._W) if net is not None else np.zeros((0, 5 * ctrl.n))
+        b = np.asarray(net._b) if net is not None else np.zeros(0)
+        offsets = tuple(net.offsets) if net is not None else ()
+        lam_ramp = float(sc.reference.lambda_ramp)
+        lam_d = np.asarray(sc.reference.lambda_d if lam_ramp > 0 else ref.lambda_d, float)
+        return cls(
+            variant=ctrl.variant, n=ctrl.n, n_u=ctrl.n_u, nb=ctrl._nb, p=ctrl.gains.p,
+            k0=ctrl.gains.k0, k_lambda=ctrl.gains.k_lambda, dt=ctrl.dt,
+            L=np.asarray(con.L(np.zeros(r), np.zeros(con.n))), T=np.asarray(con.T),
+            Jc=np.asarray(con.J_c(np.zeros(con.n))), normal=np.asarray(con.normal),
+            point=np.asarray(con.point), i1=tuple(con.x1_index), i2=int(con.x2_index[0]),
+            W=W, b=b, offsets=offsets, Z_inv=float(lw.Z_inv) if lw is not None else 0.0,
+            M_theta=float(lw.M_theta) if lw is not None else 0.0,
+            x1_start=np.asarray(ref.x1_start), x1_end=np.asarray(ref.x1_end),
+            t0=float(ref.t0), tf=float(ref.tf), lam_d=lam_d, lam_ramp=lam_ramp,
+            singular_tol=float(getattr(setup.nominal, "singular_tol", SINGULAR_TOL)))
+
+
+@dataclass
+class LawOutput:
+    """Symbols of one controller sample."""
+
+    tau: Any
+    Theta_next: Any
+    Xi: Any
+    s_tilde: Any
+    x1: Any
+    x1d: Any
+    lam_d: Any
+    ratio_nominal: Any
+
+
+def quintic(K: LawConstants, t: Any) -> tuple[Any, Any, Any]:
+    """(s, s', s'') of :func:`control.reference.quintic` on symbols."""
+    T = K.tf - K.t0
+    tau = ca.fmin(ca.fmax((t - K.t0) / T, 0.0), 1.0)
+    s = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)
+    inside = ca.logic_and(tau > 0.0, tau < 1.0)
+    ds = ca.if_else(inside, 30.0 * tau**2 * (1.0 - tau) ** 2 / T, 0.0)
+    dds = ca.if_else(inside, 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / T**2, 0.0)
+    return s, ds, dds
+
+
+def reference(K: LawConstants, t: Any) -> tuple[Any, Any, Any, Any]:
+    """x1^d, x1dot^d, x1ddot^d and lambda^d at t (the setup's QuinticReference)."""
+    s, ds, dds = quintic(K, t)
+    d = ca.DM(K.x1_end - K.x1_start)
+    x1d = d * s + ca.DM(K.x1_start)
+    if K.lam_ramp > 0:
+        u = ca.fmin(ca.fmax(t / K.lam_ramp, 0.0), 1.0)
+        lam_d = ca.DM(K.lam_d) * (u * u * (3.0 - 2.0 * u))
+    else:
+        lam_d = ca.DM(K.lam_d)
+    return x1d, d * ds, d * dds, lam_d
+
+
+def lift(K: LawConstants, x1: Any) -> Any:
+    """[x1; sigma(x1)] in p_a ordering for the hyperplane (``_Hyperplane._lift``)."""
+    nu, p0 = K.normal, K.point
+    i1 = list(K.i1)
+    n = len(nu)
+    x2 = p0[K.i2] - ca.dot(ca.DM(nu[i1]), x1 - ca.DM(p0[i1])) / nu[K.i2]
+    parts: list[Any] = [None] * n
+    for j, i in enumerate(i1):
+        parts[i] = x1[j]
+    parts[K.i2] = x2
+    return ca.vertcat(*parts)
+
+
+def step(K: LawConstants, t: Any, q: Any, qdot_m: Any, p: Any, pdot: Any, lam: Any,
+         Theta: Any, J_nom: Any, M_nom: Any) -> LawOutput:
+    """tau (eq. 23) and Theta after one period (eq. 22) from one measurement (module doc)."""
+    nu_, nb, n = K.n_u, K.nb, K.n
+    i1 = list(K.i1)
+    x1 = p[nu_:][i1]
+    x1dot = pdot[nu_:][i1]
+    x1d, x1d_dot, x1d_ddot, lam_d = reference(K, t)
+    s1 = x1 - x1d
+    s2 = (x1dot - x1d_dot) + K.p * s1                                   # eq. (9)
+    lam_c = lam_d - K.k_lambda * (lam - lam_d)                          # eq. (20)
+    L = ca.DM(K.L)
+    nth = K.n_theta
+    if nth:
+        pad = lift(K, x1d)
+        x_e = ca.vertcat(q[nb:], qdot_m, pad, ca.mtimes(L, x1d_dot),
+                         ca.mtimes(L, x1d_ddot))                       # eq. (14)
+        hid = ca.tanh(ca.mtimes(ca.DM(K.W), x_e) + ca.DM(K.b))          # eq. (11)
+        o = K.offsets
+        Xi = ca.SX.zeros(n, nth)
+        for k in range(n):
+            Xi[k, o[k]:o[k + 1]] = hid[o[k]:o[k + 1]].T                 # eq. (12)
+        h = ca.mtimes(Xi, Theta)
+    else:
+        Xi, h = ca.SX.zeros(n, 0), ca.SX.zeros(n)
+    bracket = h - K.k0 * ca.mtimes(ca.DM(K.T), s2) - ca.mtimes(ca.DM(K.Jc).T, lam_c)
+    J_inv = ca.inv(J_nom)
+    det = ca.det(J_nom)
+    norms = 1
+    for i in range(J_nom.shape[0]):
+        norms = norms * ca.norm_2(J_nom[i, :])
+    ratio_nominal = ca.fabs(det) / norms
+    J_inv_T = J_inv.T
+    J_bar_aa = J_inv_T[nu_:, nb:]
+    if K.variant == "paper":
+        G = J_bar_aa
+    else:  # coupled: G = J_bar_aa - M_efau M_efuu^{-1} J_bar_ua
+        M_ef = ca.mtimes([J_inv_T, M_nom, J_inv])
+        M_ef = 0.5 * (M_ef + M_ef.T)
+        G = J_bar_aa - ca.mtimes(M_ef[nu_:, :nu_],
+                                 ca.solve(M_ef[:nu_, :nu_], J_inv_T[:nu_, nb:]))
+    tau = ca.solve(G, bracket)                                          # eq. (23)
+    if nth:                                                             # eq. (22)
+        y = ca.mtimes(Xi.T, ca.mtimes(L, s2))
+        d0 = -K.Z_inv * y
+        nrm2 = ca.dot(Theta, Theta)
+        out = ca.dot(Theta, d0)
+        ZiT = K.Z_inv * Theta
+        on_ball = ca.logic_and(nrm2 >= (1.0 - 1e-12) ** 2 * K.M_theta**2, out > 0.0)
+        d = ca.if_else(on_ball, d0 - (out / ca.dot(Theta, ZiT)) * ZiT, d0)
+        Th = Theta + K.dt * d
+        nrm = ca.sqrt(ca.dot(Th, Th))
+        Theta_next = ca.if_else(nrm > K.M_theta, Th * (K.M_theta / nrm), Th)
+    else:
+        Theta_next = Theta
+    return LawOutput(tau, Theta_next, Xi, ca.vertcat(s1, s2), x1, x1d, lam_d, ratio_nominal)

@@ -1,0 +1,238 @@
+"""Run the compiled period over whole trajectories: ``mapaccum`` chunks in CasADi's virtual
+machine (no C compiler at run time) or as generated C (``gcc -O3``), ``map`` over trials.
+
+The checks of :func:`sim.run.simulate` (non-finite state or torque, constraint drift, a
+near-singular task Jacobian of the plant or of the nominal model) run on each chunk's log
+rows; the first failing sample is found exactly (every sample of the chunk is logged) and the
+run keeps the samples up to it, as the Python loop does.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from pin_dem.casadi_terms import CompiledPathUnavailable, cache_dir
+
+from ..build import Setup, build
+from ..run import RunLog, RunResult
+from ..scenario import Scenario
+from .period import Layout, build_period
+
+#: default number of periods per chunk (work lost past a failure vs call overhead)
+CHUNK = 250
+
+
+def _compile_c(F: Any, verbose: bool) -> Any:
+    """``F`` as generated C compiled with ``cc -O3`` (cached by the function's content)."""
+    cc = os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc")
+    if cc is None:
+        raise CompiledPathUnavailable("no C compiler (gcc) for the generated C")
+    key = hashlib.sha256(F.serialize().encode()).hexdigest()[:24]
+    d = cache_dir() / "periods"
+    d.mkdir(parents=True, exist_ok=True)
+    so = d / f"{F.name()}_{key}.so"
+    if not so.is_file():
+        t0 = time.perf_counter()
+        cwd = os.getcwd()
+        tmp = d / f"tmp_{key}_{os.getpid()}"
+        tmp.mkdir(exist_ok=True)
+        try:
+            os.chdir(tmp)
+            F.generate(f"{F.name()}_{key}.c")
+        finally:
+            os.chdir(cwd)
+        src = tmp / f"{F.name()}_{key}.c"
+        out = tmp / so.name
+        proc = subprocess.run([cc, "-O3", "-shared", "-fPIC", str(src), "-o", str(out), "-lm"],
+                              capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise CompiledPathUnavailable(f"compiling the generated C failed: "
+                                          f"{proc.stderr.strip()[:200]}")
+        out.replace(so)
+        shutil.rmtree(tmp, ignore_errors=True)
+        if verbose:
+            print(f"pin-dem: compiled the closed-loop period to C in "
+                  f"{time.perf_counter() - t0:.1f} s", file=sys.stderr)
+    return ca.external(F.name(), str(so))
+
+
+class _Evaluator:
+    """Calls a chunk function through CasADi's buffer interface (no DM conversions):
+    ``(X, Y) = ev(x0, s)`` with X (nx, chunk T), Y (ny, chunk T) views of its buffers."""
+
+    def __init__(self, f: Any, nx: int, ny: int, chunk: int, trials: int) -> None:
+        self._buf, self._eval = f.buffer()
+        self._x = np.zeros(nx * trials)
+        self._s = np.zeros(chunk * trials)
+        # CasADi's column-major (rows, cols) is numpy's C-order (cols, rows)
+        self._X = np.zeros((chunk * trials, nx))
+        self._Y = np.zeros((chunk * trials, ny))
+        self._buf.set_arg(0, memoryview(self._x))
+        self._buf.set_arg(1, memoryview(self._s))
+        self._buf.set_res(0, memoryview(self._X))
+        self._buf.set_res(1, memoryview(self._Y))
+        self._T = trials
+
+    def __call__(self, x0: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        self._x[:] = np.asarray(x0).ravel(order="F")
+        self._s[:] = np.tile(s, self._T)
+        self._eval()
+        return self._X.T, self._Y.T
+
+
+@dataclass
+class CompiledLoop:
+    """A setup's period, chunked (``chunk`` periods per call), in the VM or as C."""
+
+    setup: Setup
+    layout: Layout
+    period: Any
+    chunk: int
+    codegen: bool
+    _chunk_fn: Any = None
+
+    @classmethod
+    def build(cls, setup: Setup, chunk: int = CHUNK, codegen: bool = False,
+              verbose: bool = True) -> CompiledLoop:
+        F, layout = build_period(setup, verbose=verbose)
+        return cls(setup, layout, F, int(chunk), codegen)
+
+    def chunk_fn(self) -> Any:
+        """``chunk(x0, s[1 x chunk]) -> (X, Y)`` (mapaccum of the period)."""
+        if self._chunk_fn is None:
+            f = self.period.mapaccum("chunk", self.chunk, [0], [0])
+            self._chunk_fn = _compile_c(f, True) if self.codegen else f
+        return self._chunk_fn
+
+    def batch_fn(self, trials: int, threads: int = 1) -> Any:
+        """``map`` of the chunk over ``trials`` trials (columns)."""
+        f = self.chunk_fn()
+        return f.map(trials, "thread", threads) if threads > 1 else f.map(trials)
+
+    def x0(self, amplitude: np.ndarray | None = None) -> np.ndarray:
+        """Initial state [q, v, tau_prev = 0, Theta0, P] of the setup's plant and controller,
+        P = the disturbance amplitude (the scenario's unless given)."""
+        p, c = self.setup.plant, self.setup.controller
+        th = np.asarray(getattr(c, "_Theta0", np.zeros(0)))
+        dist = self.setup.scenario.disturbance
+        n = self.layout.n
+        if amplitude is None:
+            amplitude = np.asarray(dist.amplitude, float) if dist.kind != "none" \
+                else np.zeros(n)
+        return np.concatenate([p.q, p.v, np.zeros(n), th, amplitude])
+
+    def evaluator(self, trials: int = 1, threads: int = 1) -> _Evaluator:
+        """A zero-copy caller of the chunk function (mapped over ``trials``)."""
+        f = self.chunk_fn() if trials == 1 else self.batch_fn(trials, threads)
+        return _Evaluator(f, self.layout.nx, self.layout.ny, self.chunk, trials)
+
+    def n_samples(self) -> int:
+        sc = self.setup.scenario
+        return int(round(sc.sim.duration / sc.sim.dt_control)) + 1
+
+    def run(self, progress: bool = False) -> RunResult:
+        """The whole trajectory of the setup (one trial), checked chunk by chunk."""
+        setup, lay = self.setup, self.layout
+        sc = setup.scenario
+        N, S, C = self.n_samples(), sc.sim.substeps, self.chunk
+        sl = lay.slices()
+        sizes = {k: s for k, s in lay.sizes.items()
+                 if k not in ("ratio", "ratio_nominal") and not (k == "Xi" and s == 0)}
+        log = RunLog(N, sizes)
+        ev = self.evaluator()
+        x = self.x0()
+        status, error = "ok", None
+        t_wall = time.perf_counter()
+        k = 0
+        try:
+            while k < N:
+                X, Y = ev(x, (np.arange(k, k + C) * S).astype(float))
+                take = min(C, N - k)
+                fail = _first_failure(Y[:, :take], sl, sc, setup)
+                stop = take if fail is None else fail[0]
+                for name in sizes:
+                    log.data[name][k:k + stop] = Y[sl[name], :stop].T
+                log.count = k + stop
+                if fail is not None:
+                    status, error = "failed", fail[1]
+                    break
+                x = X[:, take - 1].copy()
+                k += take
+                if progress:
+                    from ..run import _progress
+                    _progress(sc.name, min(k, N) - 1, N, t_wall)
+        except KeyboardInterrupt:
+            status, error = "interrupted", "KeyboardInterrupt"
+        wall = time.perf_counter() - t_wall
+        if progress:
+            print("", file=sys.stderr)
+        return RunResult(setup, log, status, error, wall)
+
+
+def _first_failure(Y: np.ndarray, sl: dict[str, slice], sc: Scenario,
+                   setup: Setup) -> tuple[int, str] | None:
+    """(number of samples to keep, error) at the first failing sample of a chunk, or None.
+
+    As :func:`sim.run.simulate`: a singular nominal Jacobian or a non-finite torque stops the
+    controller before the sample is logged; non-finite state, drift and a near-singular plant
+    Jacobian stop after it is logged."""
+    tau, q, phi = Y[sl["tau"]], Y[sl["q"]], Y[sl["phi"]]
+    rn, rp = Y[sl["ratio_nominal"]][0], Y[sl["ratio"]][0]
+    t = Y[sl["t"]][0]
+    tol = setup.nominal.singular_tol
+    bad_ctrl = ~(np.isfinite(rn) & (rn >= tol)) | ~np.isfinite(tau).all(axis=0)
+    bad_after = (~np.isfinite(q).all(axis=0) | (np.abs(phi).max(axis=0)
+                 > sc.sim.max_constraint_violation) | (rp < sc.sim.min_hadamard))
+    i_c = int(np.argmax(bad_ctrl)) if bad_ctrl.any() else Y.shape[1]
+    i_a = int(np.argmax(bad_after)) if bad_after.any() else Y.shape[1]
+    if i_c >= Y.shape[1] and i_a >= Y.shape[1]:
+        return None
+    if i_c <= i_a:
+        k = i_c
+        if not (np.isfinite(rn[k]) and rn[k] >= tol):
+            return k, (f"SingularConfigurationError: nominal task Jacobian singular at "
+                       f"t = {t[k]:.4f} s (Hadamard ratio {rn[k]:.2e} < {tol:g})")
+        return k, f"ControllerError: non-finite torque {tau[:, k]}"
+    k = i_a
+    if not np.isfinite(q[:, k]).all():
+        why = "non-finite state or torque"
+    elif np.abs(phi[:, k]).max() > sc.sim.max_constraint_violation:
+        why = (f"constraint drift |phi| = {np.abs(phi[:, k]).max():.3e} m beyond "
+               f"{sc.sim.max_constraint_violation:g} m")
+    else:
+        why = f"task Jacobian near singular (Hadamard ratio {rp[k]:.2e})"
+    return k + 1, f"SimulationDiverged: at t = {t[k]:.4f} s: {why}"
+
+
+def simulate_compiled(sc: Scenario | Setup, progress: bool = False, codegen: bool = False,
+                      chunk: int = CHUNK) -> RunResult:
+    """:func:`sim.run.simulate` on the compiled period (raises CompiledPathUnavailable)."""
+    setup = sc if isinstance(sc, Setup) else build(sc)
+    return CompiledLoop.build(setup, chunk=chunk, codegen=codegen).run(progress)
+
+
+def run_trials(loop: CompiledLoop, x0: np.ndarray, threads: int = 1) -> np.ndarray:
+    """Many trials of one setup at once: ``map`` of the chunk over the columns of ``x0``
+    (nx, T) (e.g. ``loop.x0(amplitude)`` per trial), whole trajectories; returns the final
+    states (nx, T). No per-sample checks or logs (a campaign inspects the finals)."""
+    T, C = x0.shape[1], loop.chunk
+    ev = loop.evaluator(T, threads)
+    N, S = loop.n_samples(), loop.setup.scenario.sim.substeps
+    x, k = x0, 0
+    while k < N - 1:
+        X, _ = ev(x, (np.arange(k, k + C) * S).astype(float))
+        take = min(C, N - 1 - k)
+        x = X.reshape(loop.layout.nx, T, C)[:, :, take - 1].copy()
+        k += take
+    return x

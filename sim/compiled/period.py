@@ -1,0 +1,239 @@
+r"""One closed-loop control period of a built :class:`~sim.build.Setup` as a CasADi SX
+function, on the dynamics terms Pinocchio generates for the plant's and the nominal DEM
+(:mod:`pin_dem.casadi_terms`).
+
+``period(x, s) -> (x_next, y)`` with the state ``x = [q, v, tau_prev, Theta, P]``, the
+number of plant substeps ``s`` taken so far (the sample time is ``t = s h``, as the plant
+counts it), the per-trial parameters ``P = [tau_d amplitude (n)]`` (carried unchanged) and
+the log row ``y``
+(:data:`LOG`, the same quantities :func:`sim.run.simulate` logs). One period is exactly the
+Python loop's:
+
+1. sensors at (t, q, v): task vector p, pdot = J v (plant's terms), phi, and lambda from the
+   constrained accelerations under the torque held over the previous period (tau_prev, zero
+   at t = 0), as the plant's :meth:`~sim.plants.base.ConstrainedPlant.step` leaves it;
+2. the controller on the nominal model (:mod:`sim.compiled.law`, the CasADi twin of
+   :class:`control.AdaptiveNNHinfController`): tau and Theta advanced by dt;
+3. the plant: classical RK4 on [q; v] with tau held (zero-order hold) and tau_d(t)
+   evaluated at every stage, the constraint row solved in closed form (Schur complement)
+
+.. math::
+    \ddot q = \ddot q_0 + M^{-1} A^T \lambda, \quad \ddot q_0 = M^{-1}(B_\tau(\tau + \tau_d)
+      - C\dot q), \quad \lambda = -(A M^{-1} A^T)^{-1} (\gamma + A \ddot q_0)
+
+with ``A = J_c J_a`` and ``gamma = J_c a_drift + 2 alpha phidot + alpha^2 phi`` (Baumgarte,
+the plant's KKT system of :mod:`sim.plants.base`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from control import LineConstraint, PlaneConstraint
+from pin_dem.casadi_terms import CompiledPathUnavailable, model_terms
+from pin_dem.dem import DEMModel
+
+from ..build import Setup
+from . import law
+from .law import LawConstants
+
+#: ordered log quantities of one row y (sizes resolved per setup)
+LOG = ("t", "q", "v", "tau", "taud", "lam", "lamd", "x1", "x1d", "phi", "p", "pdot",
+       "s_tilde", "theta_norm", "det_j", "q_dem", "Xi", "ratio", "ratio_nominal")
+
+
+def unsupported(setup: Setup) -> str | None:
+    """Why the compiled period cannot run ``setup`` (None when it can)."""
+    sc = setup.scenario
+    if sc.robot.plant != "dem":
+        return f"plant '{sc.robot.plant}' (only the DEM plant is compiled)"
+    if not setup.plant_dem.planar:
+        return "spatial DEM (only the planar DEM is compiled so far)"
+    if not isinstance(setup.constraint, (LineConstraint, PlaneConstraint)):
+        return f"constraint {type(setup.constraint).__name__} (only affine ones are compiled)"
+    if sc.controller.kind not in ("adaptive_hinf", "hinf_no_nn"):
+        return f"controller '{sc.controller.kind}' (only the adaptive H-infinity law is " \
+               "compiled)"
+    if sc.disturbance.kind not in ("none", "paper"):
+        return f"disturbance '{sc.disturbance.kind}'"
+    ctrl = setup.controller
+    lw = getattr(ctrl, "law", None)
+    if lw is not None and not lw._scalar:
+        return "a matrix adaptation weight Z"
+    return None
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Sizes of the state and of the log row."""
+
+    nq: int
+    nv: int
+    n: int
+    m: int
+    n_theta: int
+    sizes: dict[str, int]
+
+    @property
+    def nx(self) -> int:
+        return self.nq + self.nv + 2 * self.n + self.n_theta
+
+    @property
+    def ny(self) -> int:
+        return sum(self.sizes.values())
+
+    def slices(self) -> dict[str, slice]:
+        out, o = {}, 0
+        for name, s in self.sizes.items():
+            out[name] = slice(o, o + s)
+            o += s
+        return out
+
+
+def _task(dem: DEMModel, q: Any, pos: Any, J6: Any) -> tuple[Any, Any]:
+    """(p, J) of the DEM from the generated terms (planar: the angle map of pin_dem.dem)."""
+    signs, phi0 = dem._phi_signs, dem._phi0
+    phi = ca.dot(ca.DM(signs), q) + phi0
+    p = ca.vertcat(phi, pos[0], pos[1])
+    return p, J6[[5, 0, 1], :]
+
+
+def _hadamard(J: Any) -> tuple[Any, Any]:
+    """(det J, |det J| / prod of row norms), as pin_dem.task_space.hadamard_ratio."""
+    det = ca.det(J)
+    norms = 1
+    for i in range(J.shape[0]):
+        norms = norms * ca.norm_2(J[i, :])
+    return det, ca.if_else(norms > 0, ca.fabs(det) / norms, 0.0)
+
+
+def _chol_solve(M: Any, B: Any) -> Any:
+    """M^{-1} B for a symmetric positive definite M (an SX Cholesky, unrolled)."""
+    n = M.shape[0]
+    L = [[None] * n for _ in range(n)]
+    for j in range(n):
+        s = M[j, j]
+        for k in range(j):
+            s = s - L[j][k] * L[j][k]
+        L[j][j] = ca.sqrt(s)
+        for i in range(j + 1, n):
+            s = M[i, j]
+            for k in range(j):
+                s = s - L[i][k] * L[j][k]
+            L[i][j] = s / L[j][j]
+    cols = []
+    for c in range(B.shape[1]):
+        y = [None] * n
+        for i in range(n):
+            s = B[i, c]
+            for k in range(i):
+                s = s - L[i][k] * y[k]
+            y[i] = s / L[i][i]
+        x = [None] * n
+        for i in reversed(range(n)):
+            s = y[i]
+            for k in range(i + 1, n):
+                s = s - L[k][i] * x[k]
+            x[i] = s / L[i][i]
+        cols.append(ca.vertcat(*x))
+    return ca.horzcat(*cols)
+
+
+def _disturbance(setup: Setup, t: Any, amp: Any) -> Any:
+    """tau_d(t) of :func:`sim.disturbance.make_disturbance` (amplitude a trial parameter)."""
+    cfg = setup.scenario.disturbance
+    n = setup.nominal.n_active
+    if cfg.kind == "none":
+        return ca.SX.zeros(n)
+    shift = cfg.t_on if cfg.time_origin == "onset" else 0.0
+    omega = 2.0 * np.pi * cfg.frequency
+    s = t - shift
+    val = amp * (ca.exp(-cfg.decay * s) * ca.sin(omega * s))
+    return ca.if_else(t < cfg.t_on, ca.SX.zeros(n), val)
+
+
+def build_period(setup: Setup, verbose: bool = True) -> tuple[Any, Layout]:
+    """The period function (module doc) and its layout. Raises CompiledPathUnavailable."""
+    why = unsupported(setup)
+    if why is not None:
+        raise CompiledPathUnavailable(f"not compiled: {why}")
+    sc = setup.scenario
+    plant, nominal, con = setup.plant, setup.nominal, setup.constraint
+    pdem = setup.plant_dem
+    f_plant = model_terms(plant.model, plant.ee, verbose=verbose)
+    f_nom = model_terms(nominal.model, nominal.ee_frame, verbose=verbose)
+    K = LawConstants.from_setup(setup)
+    nq, nv, n, m = plant.rigid.nq, plant.rigid.nv, nominal.n_active, con.m
+    nb, nc = nv - n, con.n
+    nth = K.n_theta
+    dt, substeps = sc.sim.dt_control, sc.sim.substeps
+    alpha = plant.alpha
+    Jc = ca.DM(con._jacobian(np.zeros(nc)))  # affine: constant J_c, zero Hessian
+    nu, p0 = ca.DM(con.normal), ca.DM(con.point)
+
+    x = ca.SX.sym("x", nq + nv + n + nth + n)
+    s_k = ca.SX.sym("s")  # substeps taken so far: t = s h exactly as the plant counts time
+    h = dt / substeps
+    t = s_k * h
+    q, v = x[:nq], x[nq:nq + nv]
+    tau_prev, Theta = x[nq + nv:nq + nv + n], x[nq + nv + n:nq + nv + n + nth]
+    P = x[nq + nv + n + nth:]
+
+    def accel(tt: Any, qq: Any, vv: Any, tau: Any) -> tuple[Any, Any, Any]:
+        """Constrained qddot, lambda and the terms (module doc)."""
+        M, nle, pos, _, J6, acc = f_plant(qq, vv)
+        J_a, drift, p_a = J6[:nc, :], acc[:nc], pos[:nc]
+        A = ca.mtimes(Jc, J_a)
+        phi = ca.dot(nu, p_a - p0)
+        gamma = ca.mtimes(Jc, drift) + (2.0 * alpha) * ca.mtimes(A, vv) + alpha**2 * phi
+        tau_full = ca.vertcat(ca.SX.zeros(nb), tau + _disturbance(setup, tt, P))
+        Y = _chol_solve(M, ca.horzcat(tau_full - nle, A.T))
+        qdd0, Z = Y[:, 0], Y[:, 1:]
+        S = ca.mtimes(A, Z)
+        rhs = -(gamma + ca.mtimes(A, qdd0))
+        lam = rhs / S if m == 1 else ca.solve(S, rhs)
+        return qdd0 + ca.mtimes(Z, lam), lam, (pos, J6, phi)
+
+    # 1. sensors (lambda from the torque held over the last period)
+    _, lam, (pos, J6, phi) = accel(t, q, v, tau_prev)
+    p, J = _task(pdem, q, pos, J6)
+    pdot = ca.mtimes(J, v)
+    det_j, ratio = _hadamard(J)
+    # 2. controller on the nominal model
+    M_nom, _, _, _, J6_nom, _ = f_nom(q, ca.SX.zeros(nv))
+    _, J_nom = _task(nominal, q, pos, J6_nom)
+    out = law.step(K, t, q, v[nb:], p, pdot, lam, Theta, J_nom, M_nom)
+    tau = out.tau
+    # 3. plant: RK4 with tau held
+    qk, vk = q, v
+    for j in range(substeps):
+        tk = t if j == 0 else (s_k + j) * h
+        k1v, k1a = vk, accel(tk, qk, vk, tau)[0]
+        q2, v2 = qk + (0.5 * h) * k1v, vk + (0.5 * h) * k1a
+        k2a = accel(tk + 0.5 * h, q2, v2, tau)[0]
+        q3, v3 = qk + (0.5 * h) * v2, vk + (0.5 * h) * k2a
+        k3a = accel(tk + 0.5 * h, q3, v3, tau)[0]
+        q4, v4 = qk + h * v3, vk + h * k3a
+        k4a = accel(tk + h, q4, v4, tau)[0]
+        qk = qk + (h / 6.0) * (k1v + 2.0 * v2 + 2.0 * v3 + v4)
+        vk = vk + (h / 6.0) * (k1a + 2.0 * k2a + 2.0 * k3a + k4a)
+    x_next = ca.vertcat(qk, vk, tau, out.Theta_next, P)
+
+    sizes = {"t": 1, "q": nq, "v": nv, "tau": n, "taud": n, "lam": m, "lamd": m,
+             "x1": con.r, "x1d": con.r, "phi": m, "p": pdem.task_dim, "pdot": pdem.task_dim,
+             "s_tilde": 2 * con.r, "theta_norm": 1, "det_j": 1, "q_dem": nominal.nq,
+             "Xi": n * nth if nth else 0, "ratio": 1, "ratio_nominal": 1}
+    rows = {"t": t, "q": q, "v": v, "tau": tau, "taud": _disturbance(setup, t, P), "lam": lam,
+            "lamd": out.lam_d, "x1": out.x1, "x1d": out.x1d, "phi": phi, "p": p,
+            "pdot": pdot, "s_tilde": out.s_tilde,
+            "theta_norm": ca.sqrt(ca.dot(out.Theta_next, out.Theta_next)) if nth
+            else ca.SX(0.0),
+            "det_j": det_j, "q_dem": q, "Xi": ca.vec(out.Xi.T) if nth else ca.SX(0, 1),
+            "ratio": ratio, "ratio_nominal": out.ratio_nominal}
+    y = ca.vertcat(*[rows[k] for k in sizes])
+    F = ca.Function("period", [x, s_k], [x_next, y], ["x", "s"], ["x_next", "y"])
+    return F, Layout(nq, nv, n, m, nth, sizes)
