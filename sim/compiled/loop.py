@@ -16,7 +16,6 @@ import subprocess
 import sys
 import time
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import casadi as ca
@@ -78,10 +77,10 @@ class _Evaluator:
         # CasADi's column-major (rows, cols) is numpy's C-order (cols, rows)
         self._X = np.zeros((chunk * trials, nx))
         self._Y = np.zeros((chunk * trials, ny))
-        self._buf.set_arg(0, memoryview(self._x))
-        self._buf.set_arg(1, memoryview(self._s))
-        self._buf.set_res(0, memoryview(self._X))
-        self._buf.set_res(1, memoryview(self._Y))
+        self._buf.set_arg(0, self._x.data)
+        self._buf.set_arg(1, self._s.data)
+        self._buf.set_res(0, self._X.reshape(-1).data)
+        self._buf.set_res(1, self._Y.reshape(-1).data)
         self._T = trials
 
     def __call__(self, x0: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -114,7 +114,7 @@ def _hadamard(J: Any) -> tuple[Any, Any]:
 def _chol_solve(M: Any, B: Any) -> Any:
     """M^{-1} B for a symmetric positive definite M (an SX Cholesky, unrolled)."""
     n = M.shape[0]
-    L = [[None] * n for _ in range(n)]
+    L: list[list[Any]] = [[None] * n for _ in range(n)]
     for j in range(n):
         s = M[j, j]
         for k in range(j):
@@ -127,13 +127,13 @@ def _chol_solve(M: Any, B: Any) -> Any:
             L[i][j] = s / L[j][j]
     cols = []
     for c in range(B.shape[1]):
-        y = [None] * n
+        y: list[Any] = [None] * n
         for i in range(n):
             s = B[i, c]
             for k in range(i):
                 s = s - L[i][k] * y[k]
             y[i] = s / L[i][i]
-        x = [None] * n
+        x: list[Any] = [None] * n
         for i in reversed(range(n)):
             s = y[i]
             for k in range(i + 1, n):
@@ -162,7 +162,8 @@ def build_period(setup: Setup, verbose: bool = True) -> tuple[Any, Layout]:
     if why is not None:
         raise CompiledPathUnavailable(f"not compiled: {why}")
     sc = setup.scenario
-    plant, nominal, con = setup.plant, setup.nominal, setup.constraint
+    plant, nominal = setup.plant, setup.nominal
+    con: Any = setup.constraint
     pdem = setup.plant_dem
     f_plant = model_terms(plant.model, plant.ee, verbose=verbose)
     f_nom = model_terms(nominal.model, nominal.ee_frame, verbose=verbose)

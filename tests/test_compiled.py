@@ -1,0 +1,166 @@
+"""The compiled batch path (sim.compiled, the [fast] extra) against the Python loop.
+
+The generated terms are held to double-precision Pinocchio; the compiled closed loop (its own
+CasADi expression of the plant, the law, the reference and the disturbance) to
+``simulate(reference=True)`` to 1e-10 on every logged quantity, on every shipped scenario it
+compiles and on random perturbed ones. The generator is built once per machine into the cache
+(about 2 min on a busy 2-core machine); the tests skip only when casadi or a C++ compiler is
+missing, and fail if the build itself fails.
+"""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+casadi = pytest.importorskip("casadi", reason="the [fast] extra (casadi) is not installed")
+if shutil.which("g++") is None:
+    pytest.skip("no g++ to build the CasADi term generator", allow_module_level=True)
+
+from pin_dem import DEMModel  # noqa: E402
+from pin_dem.casadi_terms import model_terms  # noqa: E402
+from pin_dem.examples import urdf_path  # noqa: E402
+from sim.build import build  # noqa: E402
+from sim.compiled.loop import CompiledLoop, run_trials  # noqa: E402
+from sim.compiled.period import unsupported  # noqa: E402
+from sim.run import simulate  # noqa: E402
+from sim.scenario import load_scenario  # noqa: E402
+
+pytestmark = pytest.mark.slow
+TOL = 1e-10
+
+
+def _max_log_difference(a, b) -> tuple[str, float]:
+    la, lb = a.log.trimmed(), b.log.trimmed()
+    worst = ("", 0.0)
+    for name, arr in lb.items():
+        d = float(np.abs(la[name] - arr).max()) if arr.size else 0.0
+        if not d <= worst[1]:
+            worst = (name, d)
+    return worst
+
+
+@pytest.mark.parametrize("name", ["uarm_dem", "spatial3_dem"])
+def test_terms_equal_double_pinocchio(name):
+    dem = DEMModel.from_urdf(urdf_path(name))
+    rng = np.random.default_rng(1)
+    for model, fid in ((dem.model, dem.ee_frame), (dem._vmodel, dem._vee)):
+        f = model_terms(model, fid)
+        data = model.createData()
+        for _ in range(3):
+            q, v = rng.uniform(-1.2, 1.2, model.nq), rng.uniform(-2, 2, model.nv)
+            M, nle, pos, rot, J, acc = (np.array(a) for a in f(q, v))
+            Mr = pin.crba(model, data, q)
+            Mr = np.triu(Mr) + np.triu(Mr, 1).T
+            nle_r = pin.nonLinearEffects(model, data, q, v)
+            pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+            pin.computeJointJacobians(model, data, q)
+            pin.updateFramePlacements(model, data)
+            lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+            Jr = pin.getFrameJacobian(model, data, fid, lwa)
+            acc_r = pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector
+            for got, want in ((M, Mr), (nle.ravel(), nle_r),
+                              (pos.ravel(), data.oMf[fid].translation),
+                              (rot, data.oMf[fid].rotation), (J, Jr), (acc.ravel(), acc_r)):
+                np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+
+
+SHIPPED = ["paper_nominal", "paper_disturbed", "paper_force", "paper_nominal_sm",
+           "paper_disturbed_sm", "spatial_plane"]
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_shipped_scenarios_match_reference_twin(name):
+    """1.5 s of each shipped scenario (the disturbance starts at 1 s), or the reason it is
+    not compiled."""
+    sc = load_scenario(name).replace(sim={"duration": 1.5})
+    setup = build(sc)
+    why = unsupported(setup)
+    if why is not None:
+        assert name.endswith("_sm") or name == "spatial_plane", why
+        pytest.skip(f"not compiled: {why}")
+    ref = simulate(sc, reference=True)
+    res = CompiledLoop.build(setup).run()
+    assert (res.status, res.log.count) == (ref.status, ref.log.count) == ("ok", 1501)
+    name_, diff = _max_log_difference(res, ref)
+    assert diff < TOL, (name_, diff)
+
+
+def _random_scenario(seed: int):
+    rng = np.random.default_rng(seed)
+    base = load_scenario(["paper_nominal", "paper_disturbed", "paper_force"][seed % 3])
+    q0 = np.array([0.785, 1.6, 1.2]) + rng.uniform(-0.1, 0.1, 3)
+    return base.replace(
+        initial={"q": tuple(q0)},
+        reference={"distance": (float(rng.uniform(-0.08, 0.08)),),
+                   "t_f": float(rng.uniform(0.5, 1.2))},
+        uncertainty={k: float(rng.uniform(0.8, 1.2)) for k in
+                     ("mass", "inertia", "length", "com")},
+        controller={"variant": ["paper", "coupled"][seed % 2],
+                    "k0": float(rng.uniform(30, 80)), "p": float(rng.uniform(1, 3)),
+                    "k_lambda": float(rng.uniform(0, 0.8)),
+                    "Z_inv": float(rng.choice([1.0, 100.0])),
+                    # a small ball so that the projection of eq. (22) acts
+                    "M_theta": float(rng.choice([50.0, 0.002]))},
+        sim={"duration": 1.2, "baumgarte": float(rng.uniform(20, 80))})
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_random_perturbed_scenarios_match_reference_twin(seed):
+    sc = _random_scenario(seed)
+    ref = simulate(sc, reference=True)
+    res = CompiledLoop.build(build(sc)).run()
+    assert (res.status, res.log.count) == (ref.status, ref.log.count)
+    name, diff = _max_log_difference(res, ref)
+    assert diff < TOL, (name, diff)
+    if sc.controller.M_theta < 1:  # the projection acted: ||Theta|| sits on the bound
+        assert res.log.data["theta_norm"].max() == pytest.approx(sc.controller.M_theta,
+                                                                   rel=1e-12)
+
+
+def test_failure_stops_at_the_same_sample_as_python():
+    """A drift threshold the run crosses part-way: the chunked run recovers the exact sample
+    and keeps the samples before it, as the Python loop."""
+    sc = load_scenario("paper_disturbed").replace(sim={"duration": 1.0,
+                                                       "max_constraint_violation": 2e-13})
+    py = simulate(sc)
+    res = CompiledLoop.build(build(sc), chunk=64).run()
+    assert py.status == res.status == "failed"
+    assert 1 < py.log.count < 1001
+    assert res.log.count == py.log.count
+    assert "constraint drift" in res.error and "constraint drift" in py.error
+    np.testing.assert_allclose(res.log.trimmed()["q"], py.log.trimmed()["q"], atol=1e-12)
+
+
+def test_generated_c_equals_virtual_machine_and_trials_map():
+    sc = load_scenario("paper_disturbed").replace(sim={"duration": 1.3})
+    setup = build(sc)
+    vm = CompiledLoop.build(setup)
+    c = CompiledLoop.build(setup, codegen=True)
+    a, b = vm.run(), c.run()
+    assert b.status == "ok"
+    assert _max_log_difference(a, b)[1] < 1e-12
+    # two trials in one map: the scenario's and one with twice the disturbance
+    x0 = np.column_stack([c.x0(), c.x0(2 * np.asarray(sc.disturbance.amplitude))])
+    xf = run_trials(c, x0, threads=2)
+    nq = setup.plant.rigid.nq
+    last = a.log.trimmed()
+    # the final state after N - 1 periods: q, v at the last sample
+    np.testing.assert_allclose(xf[:nq, 0], last["q"][-1], atol=1e-12)
+    assert np.abs(xf[:nq, 1] - last["q"][-1]).max() > 1e-9  # the other trial differs
+
+
+def test_backend_dispatch_and_fallback(capsys):
+    sc = load_scenario("paper_nominal").replace(sim={"duration": 0.3})
+    res = simulate(sc, backend="compiled")
+    py = simulate(sc)
+    assert _max_log_difference(res, py)[1] < TOL
+    assert capsys.readouterr().err == ""  # no fallback line
+    sm = simulate(load_scenario("paper_nominal_sm").replace(sim={"duration": 0.05}),
+                  backend="compiled")
+    assert sm.status == "ok"
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "running the Python loop" in err and "plant 'sm'" in err
