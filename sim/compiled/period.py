@@ -236,5 +236,8 @@ def build_period(setup: Setup, verbose: bool = True) -> tuple[Any, Layout]:
             "det_j": det_j, "q_dem": q, "Xi": ca.vec(out.Xi.T) if nth else ca.SX(0, 1),
             "ratio": ratio, "ratio_nominal": out.ratio_nominal}
     y = ca.vertcat(*[rows[k] for k in sizes])
+    # merge identical subexpressions (e.g. the plant's and the nominal model's sin/cos of q,
+    # the network's repeated hidden rows): about 30 % fewer instructions, same values
+    x_next, y = ca.cse([x_next, y])
     F = ca.Function("period", [x, s_k], [x_next, y], ["x", "s"], ["x_next", "y"])
     return F, Layout(nq, nv, n, m, nth, sizes)

@@ -1,0 +1,125 @@
+"""Cost of one closed-loop control period on the compiled path (sim.compiled) beside today's
+Python loop (``simulate``), all measured in one run on ``paper_disturbed`` (4 s at 1 kHz):
+
+- ``python``: ``simulate(scenario)`` (the fast Python loop) and ``simulate(reference=True)``;
+- ``vm``: the compiled period in ``mapaccum`` chunks in CasADi's virtual machine (no C compiler
+  at run time), a whole checked run (``run``) and the bare chunk calls (``bare``);
+- ``c``: the same as generated C (``gcc -O3``);
+- trials per second of whole 4 s runs through ``map`` over 16 trials, 1 and 2 threads.
+
+    python benchmarks/bench_compiled.py            # ~1 min, writes results/bench/compiled.json
+    python benchmarks/bench_compiled.py --quick    # shorter runs, for the smoke test
+
+Ratios are to ``python`` in the same run (the machine may be shared: read ratios, not
+absolutes). Medians over repeats.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from sim.build import build
+from sim.compiled.loop import CompiledLoop, run_trials
+from sim.run import simulate
+from sim.scenario import load_scenario
+
+REPO = Path(__file__).resolve().parent.parent
+DEFAULT_OUTPUT = REPO / "results" / "bench" / "compiled.json"
+
+
+def _median(f, repeats: int) -> float:
+    out = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        f()
+        out.append(time.perf_counter() - t0)
+    return statistics.median(out)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("-o", "--output", default=str(DEFAULT_OUTPUT))
+    ap.add_argument("--scenario", default="paper_disturbed")
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args(argv)
+    sc = load_scenario(args.scenario)
+    if args.quick:
+        sc = sc.replace(sim={"duration": 0.5})
+    reps = 2 if args.quick else 5
+    trials = 4 if args.quick else 16
+    N = int(round(sc.sim.duration / sc.sim.dt_control)) + 1
+    setup_time = {}
+    t0 = time.perf_counter()
+    vm = CompiledLoop.build(build(sc))
+    vm.chunk_fn()
+    setup_time["vm_build_s"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    c = CompiledLoop.build(build(sc), codegen=True)
+    c.chunk_fn()
+    setup_time["c_build_and_compile_s"] = time.perf_counter() - t0
+
+    # interleaved rounds: on a shared machine every variant sees the same load
+    cases = {"python": (lambda: simulate(sc), N)}
+    for name, loop in (("vm", vm), ("c", c)):
+        cases[f"{name}_run"] = (loop.run, N)
+        ev = loop.evaluator()
+        x0 = loop.x0()
+        s = np.arange(loop.chunk, dtype=float)
+        n_calls = max(N // loop.chunk, 1)
+
+        def bare(ev=ev, x0=x0, s=s, n_calls=n_calls) -> None:
+            for _ in range(n_calls):
+                ev(x0, s)
+
+        cases[f"{name}_bare"] = (bare, n_calls * loop.chunk)
+    for name, loop in (("vm", vm), ("c", c)):
+        xs = np.repeat(loop.x0()[:, None], trials, axis=1)
+        for threads in (1, 2):
+            cases[f"trials_{name}_{threads}_threads"] = (
+                lambda loop=loop, xs=xs, threads=threads: run_trials(loop, xs, threads),
+                N * trials)
+    times: dict[str, list[float]] = {k: [] for k in cases}
+    for _ in range(reps):
+        for k, (f, _n) in cases.items():
+            t0 = time.perf_counter()
+            f()
+            times[k].append(time.perf_counter() - t0)
+    us = {k: statistics.median(times[k]) / cases[k][1] * 1e6 for k in cases
+          if not k.startswith("trials_")}
+    us["python_reference"] = _median(lambda: simulate(sc, reference=True), 1) / N * 1e6
+    tps = {k[len("trials_"):]: trials / statistics.median(times[k]) for k in cases
+           if k.startswith("trials_")}
+    tps["python_1_process"] = 1e6 / (us["python"] * N)
+    ratio = {k: us["python"] / v for k, v in us.items() if k != "python"}
+    out = {
+        "scenario": sc.name, "duration_s": sc.sim.duration, "samples": N,
+        "instructions_per_period": int(vm.period.n_instructions()),
+        "us_per_period": us, "speedup_vs_python": ratio, "trials_per_s": tps,
+        "trials_in_map": trials, **setup_time,
+        "machine": {"python": sys.version.split()[0], "platform": platform.platform()},
+    }
+    path = Path(args.output)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(out, indent=2) + "\n")
+    print(f"{sc.name}: {N} samples, {out['instructions_per_period']} SX instructions per "
+          "period")
+    for k, v in us.items():
+        extra = f"  ({ratio[k]:.0f}x faster than python)" if k in ratio and ratio[k] > 1 \
+            else ""
+        print(f"  {k:18s} {v:9.2f} us/period{extra}")
+    for k, v in tps.items():
+        print(f"  {k:18s} {v:9.1f} trials/s ({sc.sim.duration:g} s runs)")
+    print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
