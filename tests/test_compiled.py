@@ -80,7 +80,7 @@ def test_shipped_scenarios_match_reference_twin(name):
     setup = build(sc)
     why = unsupported(setup)
     if why is not None:
-        assert name.endswith("_sm") or name == "spatial_plane", why
+        assert name.endswith("_sm"), why
         pytest.skip(f"not compiled: {why}")
     ref = simulate(sc, reference=True)
     res = CompiledLoop.build(setup).run()
@@ -131,8 +131,21 @@ def test_failure_stops_at_the_same_sample_as_python():
     assert py.status == res.status == "failed"
     assert 1 < py.log.count < 1001
     assert res.log.count == py.log.count
-    assert "constraint drift" in res.error and "constraint drift" in py.error
+    assert "constraint drift" in res.error and res.error == py.error
     np.testing.assert_allclose(res.log.trimmed()["q"], py.log.trimmed()["q"], atol=1e-12)
+
+
+def test_spatial_paper_variant_diverges_at_the_same_sample():
+    """The literal law on the spatial plane scenario runs into a near-singular J (see the
+    scenario's description): both paths stop at the same sample with the same error."""
+    sc = load_scenario("spatial_plane").replace(controller={"variant": "paper"},
+                                                sim={"duration": 1.0})
+    ref = simulate(sc, reference=True)
+    res = CompiledLoop.build(build(sc), chunk=100).run()
+    assert ref.status == res.status == "failed"
+    assert res.log.count == ref.log.count < 1001
+    assert res.error == ref.error
+    assert _max_log_difference(res, ref)[1] < TOL
 
 
 def test_generated_c_equals_virtual_machine_and_trials_map():

@@ -103,6 +103,7 @@ class LawOutput:
     x1d: Any
     lam_d: Any
     ratio_nominal: Any
+    det_nominal: Any
 
 
 def quintic(K: LawConstants, t: Any) -> tuple[Any, Any, Any]:
@@ -197,4 +198,5 @@ def step(K: LawConstants, t: Any, q: Any, qdot_m: Any, p: Any, pdot: Any, lam: A
         Theta_next = ca.if_else(nrm > K.M_theta, Th * (K.M_theta / nrm), Th)
     else:
         Theta_next = Theta
-    return LawOutput(tau, Theta_next, Xi, ca.vertcat(s1, s2), x1, x1d, lam_d, ratio_nominal)
+    return LawOutput(tau, Theta_next, Xi, ca.vertcat(s1, s2), x1, x1d, lam_d, ratio_nominal,
+                     det)

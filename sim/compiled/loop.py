@@ -22,6 +22,7 @@ import casadi as ca
 import numpy as np
 
 from pin_dem.casadi_terms import CompiledPathUnavailable, cache_dir
+from pin_dem.errors import ControllerError, SimulationDiverged, SingularConfigurationError
 
 from ..build import Setup, build
 from ..run import RunLog, RunResult
@@ -146,8 +147,9 @@ class CompiledLoop:
         sc = setup.scenario
         N, S, C = self.n_samples(), sc.sim.substeps, self.chunk
         sl = lay.slices()
+        checks = ("ratio", "ratio_nominal", "det_nominal")  # not logged by simulate
         sizes = {k: s for k, s in lay.sizes.items()
-                 if k not in ("ratio", "ratio_nominal") and not (k == "Xi" and s == 0)}
+                 if k not in checks and not (k == "Xi" and s == 0)}
         log = RunLog(N, sizes)
         ev = self.evaluator()
         x = self.x0()
@@ -188,6 +190,7 @@ def _first_failure(Y: np.ndarray, sl: dict[str, slice], sc: Scenario,
     Jacobian stop after it is logged."""
     tau, q, phi = Y[sl["tau"]], Y[sl["q"]], Y[sl["phi"]]
     rn, rp = Y[sl["ratio_nominal"]][0], Y[sl["ratio"]][0]
+    det_nom = Y[sl["det_nominal"]][0]
     t = Y[sl["t"]][0]
     tol = setup.nominal.singular_tol
     bad_ctrl = ~(np.isfinite(rn) & (rn >= tol)) | ~np.isfinite(tau).all(axis=0)
@@ -197,12 +200,14 @@ def _first_failure(Y: np.ndarray, sl: dict[str, slice], sc: Scenario,
     i_a = int(np.argmax(bad_after)) if bad_after.any() else Y.shape[1]
     if i_c >= Y.shape[1] and i_a >= Y.shape[1]:
         return None
+    exc: Exception
     if i_c <= i_a:
         k = i_c
         if not (np.isfinite(rn[k]) and rn[k] >= tol):
-            return k, (f"SingularConfigurationError: nominal task Jacobian singular at "
-                       f"t = {t[k]:.4f} s (Hadamard ratio {rn[k]:.2e} < {tol:g})")
-        return k, f"ControllerError: non-finite torque {tau[:, k]}"
+            exc = SingularConfigurationError(q[:, k], float(det_nom[k]), float(rn[k]), tol)
+        else:
+            exc = ControllerError(f"non-finite torque {tau[:, k]}")
+        return k, f"{type(exc).__name__}: {exc}"
     k = i_a
     if not np.isfinite(q[:, k]).all():
         why = "non-finite state or torque"
@@ -211,7 +216,8 @@ def _first_failure(Y: np.ndarray, sl: dict[str, slice], sc: Scenario,
                f"{sc.sim.max_constraint_violation:g} m")
     else:
         why = f"task Jacobian near singular (Hadamard ratio {rp[k]:.2e})"
-    return k + 1, f"SimulationDiverged: at t = {t[k]:.4f} s: {why}"
+    exc = SimulationDiverged(float(t[k]), why, q[:, k])
+    return k + 1, f"{type(exc).__name__}: {exc}"
 
 
 def simulate_compiled(sc: Scenario | Setup, progress: bool = False, codegen: bool = False,

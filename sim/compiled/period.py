@@ -41,18 +41,12 @@ from ..build import Setup
 from . import law
 from .law import LawConstants
 
-#: ordered log quantities of one row y (sizes resolved per setup)
-LOG = ("t", "q", "v", "tau", "taud", "lam", "lamd", "x1", "x1d", "phi", "p", "pdot",
-       "s_tilde", "theta_norm", "det_j", "q_dem", "Xi", "ratio", "ratio_nominal")
-
 
 def unsupported(setup: Setup) -> str | None:
     """Why the compiled period cannot run ``setup`` (None when it can)."""
     sc = setup.scenario
     if sc.robot.plant != "dem":
         return f"plant '{sc.robot.plant}' (only the DEM plant is compiled)"
-    if not setup.plant_dem.planar:
-        return "spatial DEM (only the planar DEM is compiled so far)"
     if not isinstance(setup.constraint, (LineConstraint, PlaneConstraint)):
         return f"constraint {type(setup.constraint).__name__} (only affine ones are compiled)"
     if sc.controller.kind not in ("adaptive_hinf", "hinf_no_nn"):
@@ -94,12 +88,30 @@ class Layout:
         return out
 
 
-def _task(dem: DEMModel, q: Any, pos: Any, J6: Any) -> tuple[Any, Any]:
-    """(p, J) of the DEM from the generated terms (planar: the angle map of pin_dem.dem)."""
-    signs, phi0 = dem._phi_signs, dem._phi0
-    phi = ca.dot(ca.DM(signs), q) + phi0
-    p = ca.vertcat(phi, pos[0], pos[1])
-    return p, J6[[5, 0, 1], :]
+def _zyx(R: Any) -> Any:
+    """ZYX angles of a rotation matrix (:func:`pin_dem.euler.rotation_to_zyx`)."""
+    return ca.vertcat(ca.atan2(R[1, 0], R[0, 0]),
+                      ca.atan2(-R[2, 0], ca.sqrt(R[2, 1] ** 2 + R[2, 2] ** 2)),
+                      ca.atan2(R[2, 1], R[2, 2]))
+
+
+def _rate_matrix(a: Any) -> Any:
+    """E(angles), omega = E d(angles)/dt (:func:`pin_dem.euler.rate_matrix`)."""
+    cy, sy, cp, sp = ca.cos(a[0]), ca.sin(a[0]), ca.cos(a[1]), ca.sin(a[1])
+    return ca.vertcat(ca.horzcat(0.0, -sy, cy * cp), ca.horzcat(0.0, cy, sy * cp),
+                      ca.horzcat(1.0, 0.0, -sp))
+
+
+def _task(dem: DEMModel, q: Any, pos: Any, rot: Any, J6: Any) -> tuple[Any, Any]:
+    """(p, J = dp/dq) of the DEM from the generated terms, as :class:`pin_dem.DEMModel`:
+    planar [phi_ef, x, y] with the continuous angle sum and J6[[5, 0, 1]]; spatial
+    [yaw, pitch, roll, x, y, z] and [E^{-1} J6_angular; J6_linear]."""
+    if dem.planar:
+        signs, phi0 = dem._phi_signs, dem._phi0
+        phi = ca.dot(ca.DM(signs), q) + phi0
+        return ca.vertcat(phi, pos[0], pos[1]), J6[[5, 0, 1], :]
+    ang = _zyx(rot)
+    return ca.vertcat(ang, pos), ca.vertcat(ca.solve(_rate_matrix(ang), J6[3:, :]), J6[:3, :])
 
 
 def _hadamard(J: Any) -> tuple[Any, Any]:
@@ -186,7 +198,7 @@ def build_period(setup: Setup, verbose: bool = True) -> tuple[Any, Layout]:
 
     def accel(tt: Any, qq: Any, vv: Any, tau: Any) -> tuple[Any, Any, Any]:
         """Constrained qddot, lambda and the terms (module doc)."""
-        M, nle, pos, _, J6, acc = f_plant(qq, vv)
+        M, nle, pos, rot, J6, acc = f_plant(qq, vv)
         J_a, drift, p_a = J6[:nc, :], acc[:nc], pos[:nc]
         A = ca.mtimes(Jc, J_a)
         phi = ca.dot(nu, p_a - p0)
@@ -197,16 +209,16 @@ def build_period(setup: Setup, verbose: bool = True) -> tuple[Any, Layout]:
         S = ca.mtimes(A, Z)
         rhs = -(gamma + ca.mtimes(A, qdd0))
         lam = rhs / S if m == 1 else ca.solve(S, rhs)
-        return qdd0 + ca.mtimes(Z, lam), lam, (pos, J6, phi)
+        return qdd0 + ca.mtimes(Z, lam), lam, (pos, rot, J6, phi)
 
     # 1. sensors (lambda from the torque held over the last period)
-    _, lam, (pos, J6, phi) = accel(t, q, v, tau_prev)
-    p, J = _task(pdem, q, pos, J6)
+    _, lam, (pos, rot, J6, phi) = accel(t, q, v, tau_prev)
+    p, J = _task(pdem, q, pos, rot, J6)
     pdot = ca.mtimes(J, v)
     det_j, ratio = _hadamard(J)
     # 2. controller on the nominal model
-    M_nom, _, _, _, J6_nom, _ = f_nom(q, ca.SX.zeros(nv))
-    _, J_nom = _task(nominal, q, pos, J6_nom)
+    M_nom, _, pos_nom, rot_nom, J6_nom, _ = f_nom(q, ca.SX.zeros(nv))
+    _, J_nom = _task(nominal, q, pos_nom, rot_nom, J6_nom)
     out = law.step(K, t, q, v[nb:], p, pdot, lam, Theta, J_nom, M_nom)
     tau = out.tau
     # 3. plant: RK4 with tau held
@@ -227,14 +239,14 @@ def build_period(setup: Setup, verbose: bool = True) -> tuple[Any, Layout]:
     sizes = {"t": 1, "q": nq, "v": nv, "tau": n, "taud": n, "lam": m, "lamd": m,
              "x1": con.r, "x1d": con.r, "phi": m, "p": pdem.task_dim, "pdot": pdem.task_dim,
              "s_tilde": 2 * con.r, "theta_norm": 1, "det_j": 1, "q_dem": nominal.nq,
-             "Xi": n * nth if nth else 0, "ratio": 1, "ratio_nominal": 1}
+             "Xi": n * nth if nth else 0, "ratio": 1, "ratio_nominal": 1, "det_nominal": 1}
     rows = {"t": t, "q": q, "v": v, "tau": tau, "taud": _disturbance(setup, t, P), "lam": lam,
             "lamd": out.lam_d, "x1": out.x1, "x1d": out.x1d, "phi": phi, "p": p,
             "pdot": pdot, "s_tilde": out.s_tilde,
             "theta_norm": ca.sqrt(ca.dot(out.Theta_next, out.Theta_next)) if nth
             else ca.SX(0.0),
             "det_j": det_j, "q_dem": q, "Xi": ca.vec(out.Xi.T) if nth else ca.SX(0, 1),
-            "ratio": ratio, "ratio_nominal": out.ratio_nominal}
+            "ratio": ratio, "ratio_nominal": out.ratio_nominal, "det_nominal": out.det_nominal}
     y = ca.vertcat(*[rows[k] for k in sizes])
     # merge identical subexpressions (e.g. the plant's and the nominal model's sin/cos of q,
     # the network's repeated hidden rows): about 30 % fewer instructions, same values
