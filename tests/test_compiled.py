@@ -93,7 +93,12 @@ def _random_scenario(seed: int):
     rng = np.random.default_rng(seed)
     base = load_scenario(["paper_nominal", "paper_disturbed", "paper_force"][seed % 3])
     q0 = np.array([0.785, 1.6, 1.2]) + rng.uniform(-0.1, 0.1, 3)
+    # the line of the paper, or a circle through the start (either side, curving either way)
+    constraint = {"kind": "line"} if seed % 4 < 2 else {
+        "kind": "circle", "radius": float(rng.uniform(0.3, 0.8)),
+        "normal": tuple(float(a) for a in rng.choice([-1.0, 1.0]) * np.array([1.0, 1.0]))}
     return base.replace(
+        constraint=constraint,
         initial={"q": tuple(q0)},
         reference={"distance": (float(rng.uniform(-0.08, 0.08)),),
                    "t_f": float(rng.uniform(0.5, 1.2))},
@@ -108,7 +113,7 @@ def _random_scenario(seed: int):
         sim={"duration": 1.2, "baumgarte": float(rng.uniform(20, 80))})
 
 
-@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("seed", range(6))
 def test_random_perturbed_scenarios_match_reference_twin(seed):
     sc = _random_scenario(seed)
     ref = simulate(sc, reference=True)

@@ -41,11 +41,15 @@ class LawConstants:
     k0: float
     k_lambda: float
     dt: float
-    L: np.ndarray
+    kind: str              # "hyperplane" (line, plane) or "circle"
+    L: np.ndarray          # hyperplane: constant L, J_c
     T: np.ndarray
     Jc: np.ndarray
     normal: np.ndarray
     point: np.ndarray
+    center: np.ndarray     # circle: centre [m], radius [m], branch +-1
+    radius: float
+    branch: int
     i1: tuple[int, ...]
     i2: int
     W: np.ndarray          # stacked hidden weights (sum p_k, 5 n), empty without network
@@ -78,12 +82,20 @@ class LawConstants:
         offsets = tuple(net.offsets) if net is not None else ()
         lam_ramp = float(sc.reference.lambda_ramp)
         lam_d = np.asarray(sc.reference.lambda_d if lam_ramp > 0 else ref.lambda_d, float)
+        nc = con.n
+        affine = bool(con.is_affine)
+        z = np.zeros(nc)
         return cls(
             variant=ctrl.variant, n=ctrl.n, n_u=ctrl.n_u, nb=ctrl._nb, p=ctrl.gains.p,
             k0=ctrl.gains.k0, k_lambda=ctrl.gains.k_lambda, dt=ctrl.dt,
-            L=np.asarray(con.L(np.zeros(r), np.zeros(con.n))), T=np.asarray(con.T),
-            Jc=np.asarray(con.J_c(np.zeros(con.n))), normal=np.asarray(con.normal),
-            point=np.asarray(con.point), i1=tuple(con.x1_index), i2=int(con.x2_index[0]),
+            kind="hyperplane" if affine else "circle",
+            L=np.asarray(con.L(np.zeros(r), z)) if affine else np.zeros((nc, r)),
+            T=np.asarray(con.T), Jc=np.asarray(con.J_c(z)) if affine else np.zeros((1, nc)),
+            normal=np.asarray(getattr(con, "normal", z)),
+            point=np.asarray(getattr(con, "point", z)),
+            center=np.asarray(getattr(con, "center", z)),
+            radius=float(getattr(con, "radius", 0.0)), branch=int(getattr(con, "branch", 1)),
+            i1=tuple(con.x1_index), i2=int(con.x2_index[0]),
             W=W, b=b, offsets=offsets, Z_inv=float(lw.Z_inv) if lw is not None else 0.0,
             M_theta=float(lw.M_theta) if lw is not None else 0.0,
             x1_start=np.asarray(ref.x1_start), x1_end=np.asarray(ref.x1_end),
@@ -130,17 +142,68 @@ def reference(K: LawConstants, t: Any) -> tuple[Any, Any, Any, Any]:
     return x1d, d * ds, d * dds, lam_d
 
 
-def lift(K: LawConstants, x1: Any) -> Any:
-    """[x1; sigma(x1)] in p_a ordering for the hyperplane (``_Hyperplane._lift``)."""
-    nu, p0 = K.normal, K.point
-    i1 = list(K.i1)
-    n = len(nu)
-    x2 = p0[K.i2] - ca.dot(ca.DM(nu[i1]), x1 - ca.DM(p0[i1])) / nu[K.i2]
-    parts: list[Any] = [None] * n
-    for j, i in enumerate(i1):
+def _join(K: LawConstants, x1: Any, x2: Any) -> Any:
+    parts: list[Any] = [None] * (len(K.i1) + 1)
+    for j, i in enumerate(K.i1):
         parts[i] = x1[j]
     parts[K.i2] = x2
     return ca.vertcat(*parts)
+
+
+def lift(K: LawConstants, x1: Any) -> Any:
+    """[x1; sigma(x1)] in p_a ordering: the hyperplane's closed form
+    (``_Hyperplane._lift``) or the circle's branch (:meth:`CircleConstraint.sigma`)."""
+    i1 = list(K.i1)
+    if K.kind == "circle":
+        c, i, j = K.center, K.i1[0], K.i2
+        h2 = K.radius**2 - (x1[0] - c[i]) ** 2
+        return _join(K, x1, c[j] + K.branch * ca.sqrt(h2))
+    nu, p0 = K.normal, K.point
+    x2 = p0[K.i2] - ca.dot(ca.DM(nu[i1]), x1 - ca.DM(p0[i1])) / nu[K.i2]
+    return _join(K, x1, x2)
+
+
+def constraint_phi(K: LawConstants, p_a: Any) -> Any:
+    """phi(p_a), eq. (4): nu^T (p_a - p_0), or (|p_a - c|^2 - rho^2) / (2 rho)."""
+    if K.kind == "circle":
+        d = p_a - ca.DM(K.center)
+        return (ca.dot(d, d) - K.radius**2) / (2.0 * K.radius)
+    return ca.dot(ca.DM(K.normal), p_a - ca.DM(K.point))
+
+
+def constraint_jacobian(K: LawConstants, p_a: Any) -> Any:
+    """J_c(p_a) (1, n): nu^T, or (p_a - c)^T / rho."""
+    if K.kind == "circle":
+        return ((p_a - ca.DM(K.center)) / K.radius).T
+    return ca.DM(K.Jc)
+
+
+def constraint_curvature(K: LawConstants, pdot_a: Any) -> Any:
+    """H[pdot_a, pdot_a]: zero for a hyperplane, |pdot_a|^2 / rho for the circle."""
+    if K.kind == "circle":
+        return ca.dot(pdot_a, pdot_a) / K.radius
+    return 0.0
+
+
+def constraint_L(K: LawConstants, p_a: Any) -> Any:
+    """L = [I; Gamma] (n, r) at a point of the constraint, Gamma = -A2^{-1} A1 (eq. 6)."""
+    if K.kind != "circle":
+        return ca.DM(K.L)
+    Jc = constraint_jacobian(K, p_a)
+    gamma = -(Jc[0, K.i1[0]] / Jc[0, K.i2])
+    return _join(K, ca.DM([1.0]), gamma)
+
+
+def constraint_Ldot(K: LawConstants, x1dot: Any, p_a: Any) -> Any:
+    """dL/dt along x1dot (n, r): A2 Gamma_dot = -(H . (L x1dot)) L (circle; zero for a
+    hyperplane)."""
+    if K.kind != "circle":
+        return ca.DM.zeros(*K.L.shape)
+    Jc = constraint_jacobian(K, p_a)
+    L = constraint_L(K, p_a)
+    Jcd = (ca.mtimes(L, x1dot) / K.radius).T
+    gd = -(ca.mtimes(Jcd, L) / Jc[0, K.i2])
+    return _join(K, ca.DM([0.0]), gd)
 
 
 def step(K: LawConstants, t: Any, q: Any, qdot_m: Any, p: Any, pdot: Any, lam: Any,
@@ -154,12 +217,15 @@ def step(K: LawConstants, t: Any, q: Any, qdot_m: Any, p: Any, pdot: Any, lam: A
     s1 = x1 - x1d
     s2 = (x1dot - x1d_dot) + K.p * s1                                   # eq. (9)
     lam_c = lam_d - K.k_lambda * (lam - lam_d)                          # eq. (20)
-    L = ca.DM(K.L)
+    p_on = lift(K, x1)
+    L = constraint_L(K, p_on)
+    Jc = constraint_jacobian(K, p_on)
     nth = K.n_theta
     if nth:
         pad = lift(K, x1d)
-        x_e = ca.vertcat(q[nb:], qdot_m, pad, ca.mtimes(L, x1d_dot),
-                         ca.mtimes(L, x1d_ddot))                       # eq. (14)
+        Ld = constraint_L(K, pad)
+        pddd = ca.mtimes(Ld, x1d_ddot) + ca.mtimes(constraint_Ldot(K, x1d_dot, pad), x1d_dot)
+        x_e = ca.vertcat(q[nb:], qdot_m, pad, ca.mtimes(Ld, x1d_dot), pddd)  # eq. (14)
         hid = ca.tanh(ca.mtimes(ca.DM(K.W), x_e) + ca.DM(K.b))          # eq. (11)
         o = K.offsets
         Xi = ca.SX.zeros(n, nth)
@@ -168,7 +234,7 @@ def step(K: LawConstants, t: Any, q: Any, qdot_m: Any, p: Any, pdot: Any, lam: A
         h = ca.mtimes(Xi, Theta)
     else:
         Xi, h = ca.SX.zeros(n, 0), ca.SX.zeros(n)
-    bracket = h - K.k0 * ca.mtimes(ca.DM(K.T), s2) - ca.mtimes(ca.DM(K.Jc).T, lam_c)
+    bracket = h - K.k0 * ca.mtimes(ca.DM(K.T), s2) - ca.mtimes(Jc.T, lam_c)
     J_inv = ca.inv(J_nom)
     det = ca.det(J_nom)
     norms = 1

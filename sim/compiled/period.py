@@ -33,7 +33,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from control import LineConstraint, PlaneConstraint
+from control import CircleConstraint, LineConstraint, PlaneConstraint
 from pin_dem.casadi_terms import CompiledPathUnavailable, model_terms
 from pin_dem.dem import DEMModel
 
@@ -47,8 +47,8 @@ def unsupported(setup: Setup) -> str | None:
     sc = setup.scenario
     if sc.robot.plant != "dem":
         return f"plant '{sc.robot.plant}' (only the DEM plant is compiled)"
-    if not isinstance(setup.constraint, (LineConstraint, PlaneConstraint)):
-        return f"constraint {type(setup.constraint).__name__} (only affine ones are compiled)"
+    if not isinstance(setup.constraint, (LineConstraint, PlaneConstraint, CircleConstraint)):
+        return f"constraint {type(setup.constraint).__name__}"
     if sc.controller.kind not in ("adaptive_hinf", "hinf_no_nn"):
         return f"controller '{sc.controller.kind}' (only the adaptive H-infinity law is " \
                "compiled)"
@@ -185,8 +185,6 @@ def build_period(setup: Setup, verbose: bool = True) -> tuple[Any, Layout]:
     nth = K.n_theta
     dt, substeps = sc.sim.dt_control, sc.sim.substeps
     alpha = plant.alpha
-    Jc = ca.DM(con._jacobian(np.zeros(nc)))  # affine: constant J_c, zero Hessian
-    nu, p0 = ca.DM(con.normal), ca.DM(con.point)
 
     x = ca.SX.sym("x", nq + nv + n + nth + n)
     s_k = ca.SX.sym("s")  # substeps taken so far: t = s h exactly as the plant counts time
@@ -200,9 +198,11 @@ def build_period(setup: Setup, verbose: bool = True) -> tuple[Any, Layout]:
         """Constrained qddot, lambda and the terms (module doc)."""
         M, nle, pos, rot, J6, acc = f_plant(qq, vv)
         J_a, drift, p_a = J6[:nc, :], acc[:nc], pos[:nc]
+        Jc = law.constraint_jacobian(K, p_a)
         A = ca.mtimes(Jc, J_a)
-        phi = ca.dot(nu, p_a - p0)
-        gamma = ca.mtimes(Jc, drift) + (2.0 * alpha) * ca.mtimes(A, vv) + alpha**2 * phi
+        phi = law.constraint_phi(K, p_a)
+        gamma = ca.mtimes(Jc, drift) + law.constraint_curvature(K, ca.mtimes(J_a, vv))
+        gamma = gamma + (2.0 * alpha) * ca.mtimes(A, vv) + alpha**2 * phi
         tau_full = ca.vertcat(ca.SX.zeros(nb), tau + _disturbance(setup, tt, P))
         Y = _chol_solve(M, ca.horzcat(tau_full - nle, A.T))
         qdd0, Z = Y[:, 0], Y[:, 1:]
