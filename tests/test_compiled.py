@@ -126,6 +126,23 @@ def test_random_perturbed_scenarios_match_reference_twin(seed):
                                                                    rel=1e-12)
 
 
+@pytest.mark.parametrize("name,kind", [("paper_disturbed", "hinf_no_nn"),
+                                       ("paper_disturbed", "pd_force"),
+                                       ("spatial_plane", "pd_force")])
+def test_baselines_match_reference_twin(name, kind):
+    sc = load_scenario(name).replace(controller={"kind": kind}, sim={"duration": 1.1})
+    ref = simulate(sc, reference=True)
+    res = CompiledLoop.build(build(sc)).run()
+    assert (res.status, res.log.count) == (ref.status, ref.log.count) == ("ok", 1101)
+    name_, diff = _max_log_difference(res, ref)
+    assert diff < TOL, (name_, diff)
+
+
+def test_model_based_baseline_is_not_compiled():
+    sc = load_scenario("paper_nominal").replace(controller={"kind": "model_based"})
+    assert "model_based" in (unsupported(build(sc)) or "")
+
+
 def test_failure_stops_at_the_same_sample_as_python():
     """A drift threshold the run crosses part-way: the chunked run recovers the exact sample
     and keeps the samples before it, as the Python loop."""

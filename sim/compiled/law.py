@@ -33,6 +33,7 @@ from ..build import Setup
 class LawConstants:
     """Numbers of the law, the constraint and the reference, read from a built setup."""
 
+    law: str               # "adaptive_hinf" (with or without network) or "pd_force"
     variant: str
     n: int
     n_u: int
@@ -64,6 +65,8 @@ class LawConstants:
     lam_d: np.ndarray
     lam_ramp: float
     singular_tol: float
+    k_p: float = 0.0       # pd_force only
+    k_d: float = 0.0
 
     @property
     def n_theta(self) -> int:
@@ -75,7 +78,7 @@ class LawConstants:
         con: Any = setup.constraint
         ref: Any = setup.reference
         sc = setup.scenario
-        net, lw = ctrl.network, ctrl.law
+        net, lw = getattr(ctrl, "network", None), getattr(ctrl, "law", None)
         r = con.r
         W = np.asarray(net._W) if net is not None else np.zeros((0, 5 * ctrl.n))
         b = np.asarray(net._b) if net is not None else np.zeros(0)
@@ -85,8 +88,11 @@ class LawConstants:
         nc = con.n
         affine = bool(con.is_affine)
         z = np.zeros(nc)
+        pd = sc.controller.kind == "pd_force"
         return cls(
-            variant=ctrl.variant, n=ctrl.n, n_u=ctrl.n_u, nb=ctrl._nb, p=ctrl.gains.p,
+            law="pd_force" if pd else "adaptive_hinf",
+            k_p=float(getattr(ctrl, "k_p", 0.0)), k_d=float(getattr(ctrl, "k_d", 0.0)),
+            variant=getattr(ctrl, "variant", "paper"), n=ctrl.n, n_u=ctrl.n_u, nb=ctrl._nb, p=ctrl.gains.p,
             k0=ctrl.gains.k0, k_lambda=ctrl.gains.k_lambda, dt=ctrl.dt,
             kind="hyperplane" if affine else "circle",
             L=np.asarray(con.L(np.zeros(r), z)) if affine else np.zeros((nc, r)),
@@ -208,7 +214,8 @@ def constraint_Ldot(K: LawConstants, x1dot: Any, p_a: Any) -> Any:
 
 def step(K: LawConstants, t: Any, q: Any, qdot_m: Any, p: Any, pdot: Any, lam: Any,
          Theta: Any, J_nom: Any, M_nom: Any) -> LawOutput:
-    """tau (eq. 23) and Theta after one period (eq. 22) from one measurement (module doc)."""
+    """tau (eq. 23) and Theta after one period (eq. 22) from one measurement (module doc);
+    or the PD + force baseline's tau = J_am^T [-L (k_p s~1 + k_d s~1dot) - J_c^T lambda_c]."""
     nu_, nb, n = K.n_u, K.nb, K.n
     i1 = list(K.i1)
     x1 = p[nu_:][i1]
@@ -234,13 +241,20 @@ def step(K: LawConstants, t: Any, q: Any, qdot_m: Any, p: Any, pdot: Any, lam: A
         h = ca.mtimes(Xi, Theta)
     else:
         Xi, h = ca.SX.zeros(n, 0), ca.SX.zeros(n)
-    bracket = h - K.k0 * ca.mtimes(ca.DM(K.T), s2) - ca.mtimes(Jc.T, lam_c)
     J_inv = ca.inv(J_nom)
     det = ca.det(J_nom)
     norms = 1
     for i in range(J_nom.shape[0]):
         norms = norms * ca.norm_2(J_nom[i, :])
     ratio_nominal = ca.fabs(det) / norms
+    if K.law == "pd_force":  # control.baselines.PDForceController
+        s1dot = x1dot - x1d_dot
+        f = -ca.mtimes(L, K.k_p * s1 + K.k_d * s1dot) - ca.mtimes(Jc.T, lam_c)
+        tau = ca.mtimes(J_nom[nu_:, nb:].T, f)
+        # the baseline inverts nothing: no singularity stop of its own (ratio 1)
+        return LawOutput(tau, Theta, Xi, ca.vertcat(s1, s2), x1, x1d, lam_d, ca.SX(1.0),
+                         det)
+    bracket = h - K.k0 * ca.mtimes(ca.DM(K.T), s2) - ca.mtimes(Jc.T, lam_c)
     J_inv_T = J_inv.T
     J_bar_aa = J_inv_T[nu_:, nb:]
     if K.variant == "paper":

@@ -49,9 +49,8 @@ def unsupported(setup: Setup) -> str | None:
         return f"plant '{sc.robot.plant}' (only the DEM plant is compiled)"
     if not isinstance(setup.constraint, (LineConstraint, PlaneConstraint, CircleConstraint)):
         return f"constraint {type(setup.constraint).__name__}"
-    if sc.controller.kind not in ("adaptive_hinf", "hinf_no_nn"):
-        return f"controller '{sc.controller.kind}' (only the adaptive H-infinity law is " \
-               "compiled)"
+    if sc.controller.kind not in ("adaptive_hinf", "hinf_no_nn", "pd_force"):
+        return f"controller '{sc.controller.kind}' (not compiled)"
     if sc.disturbance.kind not in ("none", "paper"):
         return f"disturbance '{sc.disturbance.kind}'"
     ctrl = setup.controller
