@@ -6,12 +6,16 @@ import argparse
 import sys
 from pathlib import Path
 
+#: sim.run.BACKENDS, spelled out so that building the parser imports no numerics
+BACKENDS = ("python", "compiled", "compiled-c")
+
 
 def _cmd_paper(args: argparse.Namespace) -> int:
     from .paper import run_paper
 
     summary = run_paper(args.case, args.plant, Path(args.out), duration=args.duration,
-                        sweep=not args.no_sweep, progress=not args.quiet)
+                        sweep=not args.no_sweep, progress=not args.quiet,
+                        backend=args.backend)
     print(summary["table"])
     for key, value in summary.get("ratios", {}).items():
         print(f"rms tracking error, adaptive / network-off ({key}): {value:.3f}")
@@ -90,13 +94,15 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default="results/paper")
     p.add_argument("--duration", type=float, default=None, help="override run length [s]")
     p.add_argument("--no-sweep", action="store_true", help="skip the adaptation-rate sweep")
+    p.add_argument("--backend", choices=BACKENDS, default="python",
+                   help="closed loop of every run (see pin-dem run --backend)")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_cmd_paper)
 
     p = sub.add_parser("run", help="run one scenario TOML")
     p.add_argument("scenario", help="path, or a name in sim/scenarios/")
     p.add_argument("--out", default=None)
-    p.add_argument("--backend", choices=("python", "compiled", "compiled-c"), default="python",
+    p.add_argument("--backend", choices=BACKENDS, default="python",
                    help="closed loop in Python (default), compiled in CasADi's virtual "
                         "machine, or compiled to C (the [fast] extra; falls back to Python "
                         "with one line saying why)")

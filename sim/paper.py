@@ -154,8 +154,9 @@ def _ratio(results: dict[str, dict[str, Any]], a: str, b: str) -> float | None:
 
 def run_paper(case: str = "all", plant: str = "dem", out: Path = Path("results/paper"),
               duration: float | None = None, sweep: bool = True,
-              progress: bool = True) -> dict[str, Any]:
-    """Run the paper job, write every run directory, the comparison figures and a summary."""
+              progress: bool = True, backend: str = "python") -> dict[str, Any]:
+    """Run the paper job, write every run directory, the comparison figures and a summary
+    (``backend`` as in :func:`sim.run.simulate`)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     todo = jobs(case, plant, duration) + (sweep_jobs(plant, duration)
@@ -166,7 +167,8 @@ def run_paper(case: str = "all", plant: str = "dem", out: Path = Path("results/p
     for i, job in enumerate(todo):
         if progress:
             print(f"[{i + 1}/{len(todo)}] {job.label}", file=sys.stderr)
-        res = simulate(job.scenario, progress=progress)  # failures come back as a status
+        # failures come back as a status
+        res = simulate(job.scenario, progress=progress, backend=backend)
         try:
             results[job.label] = write_run(res, out / job.label, job.title)
         except Exception as exc:  # outputs of one run must not cost the others

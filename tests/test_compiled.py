@@ -188,6 +188,11 @@ def test_generated_c_equals_virtual_machine_and_trials_map():
     assert np.abs(xf[:nq, 1] - last["q"][-1]).max() > 1e-9  # the other trial differs
 
 
+def test_cli_backends_are_the_simulate_backends():
+    from sim import cli_run, run
+    assert cli_run.BACKENDS == run.BACKENDS
+
+
 def test_backend_dispatch_and_fallback(capsys):
     sc = load_scenario("paper_nominal").replace(sim={"duration": 0.3})
     res = simulate(sc, backend="compiled")

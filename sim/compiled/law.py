@@ -92,7 +92,8 @@ class LawConstants:
         return cls(
             law="pd_force" if pd else "adaptive_hinf",
             k_p=float(getattr(ctrl, "k_p", 0.0)), k_d=float(getattr(ctrl, "k_d", 0.0)),
-            variant=getattr(ctrl, "variant", "paper"), n=ctrl.n, n_u=ctrl.n_u, nb=ctrl._nb, p=ctrl.gains.p,
+            variant=getattr(ctrl, "variant", "paper"), n=ctrl.n, n_u=ctrl.n_u, nb=ctrl._nb,
+            p=ctrl.gains.p,
             k0=ctrl.gains.k0, k_lambda=ctrl.gains.k_lambda, dt=ctrl.dt,
             kind="hyperplane" if affine else "circle",
             L=np.asarray(con.L(np.zeros(r), z)) if affine else np.zeros((nc, r)),
