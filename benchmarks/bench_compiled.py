@@ -5,7 +5,8 @@ Python loop (``simulate``), all measured in one run on ``paper_disturbed`` (4 s 
 - ``vm``: the compiled period in ``mapaccum`` chunks in CasADi's virtual machine (no C compiler
   at run time), a whole checked run (``run``) and the bare chunk calls (``bare``);
 - ``c``: the same as generated C (``gcc -O3``);
-- trials per second of whole 4 s runs through ``map`` over 16 trials, 1 and 2 threads.
+- trials per second of whole 4 s runs through ``map`` over 16 trials: 1 and 2 threads of
+  CasADi's map, and 2 worker processes with 8 trials each.
 
     python benchmarks/bench_compiled.py            # ~1 min, writes results/bench/compiled.json
     python benchmarks/bench_compiled.py --quick    # shorter runs, for the smoke test
@@ -18,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
 import platform
 import statistics
 import sys
@@ -33,6 +35,23 @@ from sim.scenario import load_scenario
 
 REPO = Path(__file__).resolve().parent.parent
 DEFAULT_OUTPUT = REPO / "results" / "bench" / "compiled.json"
+
+
+_WORKER: dict = {}
+
+
+def _worker_init(name: str, duration: float, codegen: bool) -> None:
+    """Build the loop once per worker process (not timed)."""
+    sc = load_scenario(name).replace(sim={"duration": duration})
+    loop = CompiledLoop.build(build(sc), codegen=codegen, verbose=False)
+    loop.chunk_fn()
+    _WORKER["loop"] = loop
+
+
+def _worker_trials(trials: int) -> int:
+    loop = _WORKER["loop"]
+    run_trials(loop, np.repeat(loop.x0()[:, None], trials, axis=1))
+    return trials
 
 
 def _median(f, repeats: int) -> float:
@@ -86,12 +105,24 @@ def main(argv: list[str] | None = None) -> int:
             cases[f"trials_{name}_{threads}_threads"] = (
                 lambda loop=loop, xs=xs, threads=threads: run_trials(loop, xs, threads),
                 N * trials)
+    pools = {}
+    for name, codegen in (("vm", False), ("c", True)):
+        pool = multiprocessing.get_context("spawn").Pool(
+            2, _worker_init, (sc.name, sc.sim.duration, codegen))
+        pool.map(_worker_trials, [1, 1])  # warm up both workers
+        pools[name] = pool
+        cases[f"trials_{name}_2_processes"] = (
+            lambda pool=pool: pool.map(_worker_trials, [trials // 2, trials - trials // 2]),
+            N * trials)
     times: dict[str, list[float]] = {k: [] for k in cases}
     for _ in range(reps):
         for k, (f, _n) in cases.items():
             t0 = time.perf_counter()
             f()
             times[k].append(time.perf_counter() - t0)
+    for pool in pools.values():
+        pool.close()
+        pool.join()
     us = {k: statistics.median(times[k]) / cases[k][1] * 1e6 for k in cases
           if not k.startswith("trials_")}
     us["python_reference"] = _median(lambda: simulate(sc, reference=True), 1) / N * 1e6

@@ -196,8 +196,14 @@ def model_terms(model: pin.Model, frame: int, verbose: bool = True) -> Any:
         with tempfile.TemporaryDirectory(dir=d) as tmp:
             src, dst = Path(tmp) / "model.txt", Path(tmp) / "terms.casadi"
             src.write_text(text)
+            # this environment's libcasadi first (the binary's rpath names the venv that
+            # built it, which may be gone; the key pins the casadi version)
+            _, cas = _prefixes()
+            env = dict(os.environ)
+            env["LD_LIBRARY_PATH"] = os.pathsep.join(
+                [str(cas)] + ([env["LD_LIBRARY_PATH"]] if env.get("LD_LIBRARY_PATH") else []))
             proc = subprocess.run([str(exe), str(src), str(dst)], capture_output=True,
-                                  text=True)
+                                  text=True, env=env)
             if proc.returncode != 0:
                 raise CompiledPathUnavailable(f"term generation failed: "
                                               f"{proc.stderr.strip()[:200]}")

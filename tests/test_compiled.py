@@ -45,6 +45,9 @@ def _max_log_difference(a, b) -> tuple[str, float]:
 
 @pytest.mark.parametrize("name", ["uarm_dem", "spatial3_dem"])
 def test_terms_equal_double_pinocchio(name):
+    """Every output of the generated terms against the same Pinocchio algorithm in double
+    (C and dJ on the revolute twin only: on SphericalZYX Pinocchio itself is wrong for them,
+    see pin_dem.dem.revolute_zyx_twin)."""
     dem = DEMModel.from_urdf(urdf_path(name))
     rng = np.random.default_rng(1)
     for model, fid in ((dem.model, dem.ee_frame), (dem._vmodel, dem._vee)):
@@ -52,7 +55,8 @@ def test_terms_equal_double_pinocchio(name):
         data = model.createData()
         for _ in range(3):
             q, v = rng.uniform(-1.2, 1.2, model.nq), rng.uniform(-2, 2, model.nv)
-            M, nle, pos, rot, J, acc = (np.array(a) for a in f(q, v))
+            o = {k: np.array(a) for k, a in f(q=q, v=v).items()}
+            M, nle, pos, rot, J, acc = (o[k] for k in ("M", "nle", "pos", "rot", "J", "acc"))
             Mr = pin.crba(model, data, q)
             Mr = np.triu(Mr) + np.triu(Mr, 1).T
             nle_r = pin.nonLinearEffects(model, data, q, v)
@@ -66,6 +70,13 @@ def test_terms_equal_double_pinocchio(name):
                               (pos.ravel(), data.oMf[fid].translation),
                               (rot, data.oMf[fid].rotation), (J, Jr), (acc.ravel(), acc_r)):
                 np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+            if model is dem._vmodel:
+                C = pin.computeCoriolisMatrix(model, data, q, v)
+                pin.computeJointJacobiansTimeVariation(model, data, q, v)
+                pin.updateFramePlacements(model, data)
+                dJ = pin.getFrameJacobianTimeVariation(model, data, fid, lwa)
+                np.testing.assert_allclose(o["C"], C, rtol=0, atol=1e-12)
+                np.testing.assert_allclose(o["dJ"], dJ, rtol=0, atol=1e-12)
 
 
 SHIPPED = ["paper_nominal", "paper_disturbed", "paper_force", "paper_nominal_sm",
@@ -128,7 +139,9 @@ def test_random_perturbed_scenarios_match_reference_twin(seed):
 
 @pytest.mark.parametrize("name,kind", [("paper_disturbed", "hinf_no_nn"),
                                        ("paper_disturbed", "pd_force"),
-                                       ("spatial_plane", "pd_force")])
+                                       ("paper_disturbed", "model_based"),
+                                       ("spatial_plane", "pd_force"),
+                                       ("spatial_plane", "model_based")])
 def test_baselines_match_reference_twin(name, kind):
     sc = load_scenario(name).replace(controller={"kind": kind}, sim={"duration": 1.1})
     ref = simulate(sc, reference=True)
@@ -136,11 +149,6 @@ def test_baselines_match_reference_twin(name, kind):
     assert (res.status, res.log.count) == (ref.status, ref.log.count) == ("ok", 1101)
     name_, diff = _max_log_difference(res, ref)
     assert diff < TOL, (name_, diff)
-
-
-def test_model_based_baseline_is_not_compiled():
-    sc = load_scenario("paper_nominal").replace(controller={"kind": "model_based"})
-    assert "model_based" in (unsupported(build(sc)) or "")
 
 
 def test_failure_stops_at_the_same_sample_as_python():
@@ -204,3 +212,18 @@ def test_backend_dispatch_and_fallback(capsys):
     assert sm.status == "ok"
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "running the Python loop" in err and "plant 'sm'" in err
+
+
+def test_bench_compiled_quick(tmp_path):
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    repo = Path(__file__).resolve().parent.parent
+    out = tmp_path / "compiled.json"
+    subprocess.run([sys.executable, str(repo / "benchmarks" / "bench_compiled.py"), "--quick",
+                    "-o", str(out)], check=True, capture_output=True, timeout=600)
+    data = json.loads(out.read_text())
+    assert set(data["us_per_period"]) >= {"python", "vm_run", "c_run", "vm_bare", "c_bare"}
+    assert all(v > 0 for v in data["trials_per_s"].values())

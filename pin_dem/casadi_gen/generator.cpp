@@ -4,11 +4,15 @@
 // the Pinocchio model with addJoint / appendBodyToJoint / addFrame, casts it to casadi::SX
 // and saves one casadi::Function
 //
-//   terms(q[nq], v[nv]) -> (M[nv x nv], nle[nv], pos[3], rot[3 x 3], J[6 x nv], acc[6])
+//   terms(q[nq], v[nv]) -> (M[nv x nv], nle[nv], pos[3], rot[3 x 3], J[6 x nv], acc[6],
+//                           C[nv x nv], dJ[6 x nv])
 //
 // M from crba (symmetrised), nle = C(q, v) v (+ g, zero here) from nonLinearEffects, and for
 // the one frame given: its placement, its LOCAL_WORLD_ALIGNED Jacobian [linear; angular] and
-// its classical acceleration at qddot = 0 [linear; angular] (the drift J_dot v).
+// its classical acceleration at qddot = 0 [linear; angular] (the drift J_dot v); C the
+// Coriolis matrix of computeCoriolisMatrix and dJ the frame Jacobian's time variation
+// (LOCAL_WORLD_ALIGNED; both assume constant joint motion subspaces: exact for revolute
+// joints, not for SphericalZYX, see pin_dem.dem.revolute_zyx_twin).
 //
 // usage: pin_dem_casadi_gen MODEL.txt OUT.casadi
 #include <pinocchio/autodiff/casadi.hpp>
@@ -113,7 +117,7 @@ int main(int argc, char ** argv)
     typedef pin::ModelTpl<SX> ADModel;
     typedef ADModel::Data ADData;
     const ADModel ad = model.cast<SX>();
-    ADData d_m(ad), d_n(ad), d_k(ad);
+    ADData d_m(ad), d_n(ad), d_k(ad), d_c(ad), d_d(ad);
     const pin::FrameIndex ee = ad.getFrameId("ee");
 
     SX q_sx = SX::sym("q", model.nq), v_sx = SX::sym("v", model.nv);
@@ -137,15 +141,25 @@ int main(int argc, char ** argv)
       pin::getFrameClassicalAcceleration(ad, d_k, ee, pin::LOCAL_WORLD_ALIGNED);
     Eigen::Matrix<SX, 6, 1> acc6 = acc.toVector();
 
-    SX M_sx, nle_sx, pos_sx, rot_sx, J_sx, acc_sx;
+    pin::computeCoriolisMatrix(ad, d_c, q, v);
+    pin::computeJointJacobiansTimeVariation(ad, d_d, q, v);
+    pin::updateFramePlacements(ad, d_d);
+    ADData::Matrix6x dJ(6, model.nv);
+    dJ.setZero();
+    pin::getFrameJacobianTimeVariation(ad, d_d, ee, pin::LOCAL_WORLD_ALIGNED, dJ);
+
+    SX M_sx, nle_sx, pos_sx, rot_sx, J_sx, acc_sx, C_sx, dJ_sx;
+    pin::casadi::copy(d_c.C, C_sx);
+    pin::casadi::copy(dJ, dJ_sx);
     pin::casadi::copy(d_m.M, M_sx);
     pin::casadi::copy(d_n.nle, nle_sx);
     pin::casadi::copy(d_k.oMf[ee].translation(), pos_sx);
     pin::casadi::copy(d_k.oMf[ee].rotation(), rot_sx);
     pin::casadi::copy(J, J_sx);
     pin::casadi::copy(acc6, acc_sx);
-    casadi::Function f("terms", {q_sx, v_sx}, {M_sx, nle_sx, pos_sx, rot_sx, J_sx, acc_sx},
-                       {"q", "v"}, {"M", "nle", "pos", "rot", "J", "acc"});
+    casadi::Function f("terms", {q_sx, v_sx},
+                       {M_sx, nle_sx, pos_sx, rot_sx, J_sx, acc_sx, C_sx, dJ_sx}, {"q", "v"},
+                       {"M", "nle", "pos", "rot", "J", "acc", "C", "dJ"});
     f.save(argv[2]);
   }
   catch (const std::exception & e)

@@ -33,7 +33,8 @@ from ..build import Setup
 class LawConstants:
     """Numbers of the law, the constraint and the reference, read from a built setup."""
 
-    law: str               # "adaptive_hinf" (with or without network) or "pd_force"
+    law: str               # "adaptive_hinf" (with or without network), "pd_force",
+    #                        "model_based"
     variant: str
     n: int
     n_u: int
@@ -88,12 +89,12 @@ class LawConstants:
         nc = con.n
         affine = bool(con.is_affine)
         z = np.zeros(nc)
-        pd = sc.controller.kind == "pd_force"
+        kind = sc.controller.kind
         return cls(
-            law="pd_force" if pd else "adaptive_hinf",
+            law=kind if kind in ("pd_force", "model_based") else "adaptive_hinf",
             k_p=float(getattr(ctrl, "k_p", 0.0)), k_d=float(getattr(ctrl, "k_d", 0.0)),
-            variant=getattr(ctrl, "variant", "paper"), n=ctrl.n, n_u=ctrl.n_u, nb=ctrl._nb,
-            p=ctrl.gains.p,
+            variant=getattr(ctrl, "variant", "paper"), n=ctrl.n, n_u=ctrl.n_u,
+            nb=int(ctrl.model.nv) - ctrl.n, p=ctrl.gains.p,
             k0=ctrl.gains.k0, k_lambda=ctrl.gains.k_lambda, dt=ctrl.dt,
             kind="hyperplane" if affine else "circle",
             L=np.asarray(con.L(np.zeros(r), z)) if affine else np.zeros((nc, r)),
@@ -213,8 +214,25 @@ def constraint_Ldot(K: LawConstants, x1dot: Any, p_a: Any) -> Any:
     return _join(K, ca.DM([0.0]), gd)
 
 
+def _eliminate_passive(K: LawConstants, M_ef: Any, J_inv_T: Any,
+                       C_ef: Any | None = None) -> tuple[Any, Any, Any, Any]:
+    """(J~, M~, C~_a, C~_u) of :func:`control.reduced_model.eliminate_passive`."""
+    nu_, nb = K.n_u, K.nb
+    Muu, Mau = M_ef[:nu_, :nu_], M_ef[nu_:, :nu_]
+    G = ca.solve(Muu, ca.horzcat(M_ef[:nu_, nu_:], J_inv_T[:nu_, nb:]))
+    na = Mau.shape[0]
+    Mt = M_ef[nu_:, nu_:] - ca.mtimes(Mau, G[:, :na])
+    Jt = J_inv_T[nu_:, nb:] - ca.mtimes(Mau, G[:, na:])
+    if C_ef is None:
+        return Jt, 0.5 * (Mt + Mt.T), None, None
+    H = ca.solve(Muu, ca.horzcat(C_ef[:nu_, nu_:], C_ef[:nu_, :nu_]))
+    Ca = C_ef[nu_:, nu_:] - ca.mtimes(Mau, H[:, :na])
+    Cu = C_ef[nu_:, :nu_] - ca.mtimes(Mau, H[:, na:])
+    return Jt, 0.5 * (Mt + Mt.T), Ca, Cu
+
+
 def step(K: LawConstants, t: Any, q: Any, qdot_m: Any, p: Any, pdot: Any, lam: Any,
-         Theta: Any, J_nom: Any, M_nom: Any) -> LawOutput:
+         Theta: Any, J_nom: Any, M_nom: Any, rates: Any = None) -> LawOutput:
     """tau (eq. 23) and Theta after one period (eq. 22) from one measurement (module doc);
     or the PD + force baseline's tau = J_am^T [-L (k_p s~1 + k_d s~1dot) - J_c^T lambda_c]."""
     nu_, nb, n = K.n_u, K.nb, K.n
@@ -248,6 +266,23 @@ def step(K: LawConstants, t: Any, q: Any, qdot_m: Any, p: Any, pdot: Any, lam: A
     for i in range(J_nom.shape[0]):
         norms = norms * ca.norm_2(J_nom[i, :])
     ratio_nominal = ca.fabs(det) / norms
+    if K.law == "model_based":  # control.baselines.ModelBasedHinfController
+        v_est = ca.solve(J_nom, pdot)                                   # J^{-1} pdot
+        C_nom, Jdot = rates(v_est)
+        J_inv_T = J_inv.T
+        M_ef = ca.mtimes([J_inv_T, M_nom, J_inv])
+        M_ef = 0.5 * (M_ef + M_ef.T)
+        C_ef = ca.mtimes([J_inv_T, C_nom - ca.mtimes([M_nom, J_inv, Jdot]), J_inv])  # eq. (3)
+        Jt, Mt, Ca, Cu = _eliminate_passive(K, M_ef, J_inv_T, C_ef)
+        s1dot = x1dot - x1d_dot
+        xr_dot = x1d_dot - K.p * s1
+        xr_ddot = x1d_ddot - K.p * s1dot
+        pr_dot = ca.mtimes(L, xr_dot)
+        pr_ddot = ca.mtimes(L, xr_ddot) + ca.mtimes(constraint_Ldot(K, x1dot, p_on), xr_dot)
+        h = ca.mtimes(Mt, pr_ddot) + ca.mtimes(Ca, pr_dot) + ca.mtimes(Cu, pdot[:nu_])
+        bracket = h - K.k0 * ca.mtimes(ca.DM(K.T), s2) - ca.mtimes(Jc.T, lam_c)
+        return LawOutput(ca.solve(Jt, bracket), Theta, Xi, ca.vertcat(s1, s2), x1, x1d,
+                         lam_d, ratio_nominal, det)
     if K.law == "pd_force":  # control.baselines.PDForceController
         s1dot = x1dot - x1d_dot
         f = -ca.mtimes(L, K.k_p * s1 + K.k_d * s1dot) - ca.mtimes(Jc.T, lam_c)

@@ -49,7 +49,7 @@ def unsupported(setup: Setup) -> str | None:
         return f"plant '{sc.robot.plant}' (only the DEM plant is compiled)"
     if not isinstance(setup.constraint, (LineConstraint, PlaneConstraint, CircleConstraint)):
         return f"constraint {type(setup.constraint).__name__}"
-    if sc.controller.kind not in ("adaptive_hinf", "hinf_no_nn", "pd_force"):
+    if sc.controller.kind not in ("adaptive_hinf", "hinf_no_nn", "pd_force", "model_based"):
         return f"controller '{sc.controller.kind}' (not compiled)"
     if sc.disturbance.kind not in ("none", "paper"):
         return f"disturbance '{sc.disturbance.kind}'"
@@ -111,6 +111,23 @@ def _task(dem: DEMModel, q: Any, pos: Any, rot: Any, J6: Any) -> tuple[Any, Any]
         return ca.vertcat(phi, pos[0], pos[1]), J6[[5, 0, 1], :]
     ang = _zyx(rot)
     return ca.vertcat(ang, pos), ca.vertcat(ca.solve(_rate_matrix(ang), J6[3:, :]), J6[:3, :])
+
+
+def _task_dot(dem: DEMModel, p: Any, J: Any, dJ6: Any, v: Any) -> Any:
+    """dJ/dt along v from the frame Jacobian's time variation, as
+    ``DEMModel._Jdot_from_data``: planar rows [5, 0, 1]; spatial
+    [E^{-1} (dJ6_angular - Edot E^{-1} J6_angular); dJ6_linear]."""
+    if dem.planar:
+        return dJ6[[5, 0, 1], :]
+    a = p[:3]
+    rates = ca.mtimes(J[:3, :], v)
+    cy, sy, cp, sp = ca.cos(a[0]), ca.sin(a[0]), ca.cos(a[1]), ca.sin(a[1])
+    dy, dp = rates[0], rates[1]
+    Edot = ca.vertcat(ca.horzcat(0.0, -cy * dy, -sy * cp * dy - cy * sp * dp),
+                      ca.horzcat(0.0, -sy * dy, cy * cp * dy - sy * sp * dp),
+                      ca.horzcat(0.0, 0.0, -cp * dp))
+    top = ca.solve(_rate_matrix(a), dJ6[3:, :] - ca.mtimes(Edot, J[:3, :]))
+    return ca.vertcat(top, dJ6[:3, :])
 
 
 def _hadamard(J: Any) -> tuple[Any, Any]:
@@ -177,7 +194,8 @@ def build_period(setup: Setup, verbose: bool = True) -> tuple[Any, Layout]:
     con: Any = setup.constraint
     pdem = setup.plant_dem
     f_plant = model_terms(plant.model, plant.ee, verbose=verbose)
-    f_nom = model_terms(nominal.model, nominal.ee_frame, verbose=verbose)
+    # the nominal DEM's velocity-dependent terms on its exact revolute twin (pin_dem.dem)
+    f_nom = model_terms(nominal._vmodel, nominal._vee, verbose=verbose)
     K = LawConstants.from_setup(setup)
     nq, nv, n, m = plant.rigid.nq, plant.rigid.nv, nominal.n_active, con.m
     nb, nc = nv - n, con.n
@@ -195,7 +213,8 @@ def build_period(setup: Setup, verbose: bool = True) -> tuple[Any, Layout]:
 
     def accel(tt: Any, qq: Any, vv: Any, tau: Any) -> tuple[Any, Any, Any]:
         """Constrained qddot, lambda and the terms (module doc)."""
-        M, nle, pos, rot, J6, acc = f_plant(qq, vv)
+        T_ = f_plant(q=qq, v=vv)
+        M, nle, pos, rot, J6, acc = (T_[k] for k in ("M", "nle", "pos", "rot", "J", "acc"))
         J_a, drift, p_a = J6[:nc, :], acc[:nc], pos[:nc]
         Jc = law.constraint_jacobian(K, p_a)
         A = ca.mtimes(Jc, J_a)
@@ -216,9 +235,15 @@ def build_period(setup: Setup, verbose: bool = True) -> tuple[Any, Layout]:
     pdot = ca.mtimes(J, v)
     det_j, ratio = _hadamard(J)
     # 2. controller on the nominal model
-    M_nom, _, pos_nom, rot_nom, J6_nom, _ = f_nom(q, ca.SX.zeros(nv))
-    _, J_nom = _task(nominal, q, pos_nom, rot_nom, J6_nom)
-    out = law.step(K, t, q, v[nb:], p, pdot, lam, Theta, J_nom, M_nom)
+    T0 = f_nom(q=q, v=ca.SX.zeros(nv))
+    p_nom, J_nom = _task(nominal, q, T0["pos"], T0["rot"], T0["J"])
+
+    def rates(v_est: Any) -> tuple[Any, Any]:
+        """Nominal C(q, v_est) and Jdot(q, v_est) (the model-based baseline)."""
+        Tv = f_nom(q=q, v=v_est)
+        return Tv["C"], _task_dot(nominal, p_nom, J_nom, Tv["dJ"], v_est)
+
+    out = law.step(K, t, q, v[nb:], p, pdot, lam, Theta, J_nom, T0["M"], rates)
     tau = out.tau
     # 3. plant: RK4 with tau held
     qk, vk = q, v
