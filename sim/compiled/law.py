@@ -1,8 +1,11 @@
-r"""The CasADi twin of :class:`control.AdaptiveNNHinfController` (affine constraints, scalar
-adaptation weight) and of :class:`control.QuinticReference`, for the compiled period.
+r"""The CasADi twin of the controllers of :mod:`control` (:class:`AdaptiveNNHinfController`
+in both variants, with or without network, scalar adaptation weight; the baselines
+:class:`ModelBasedHinfController` and :class:`PDForceController`), of the constraints (line,
+plane, circle) and of :class:`control.QuinticReference`, for the compiled period.
 
 The equations' readable home is :mod:`control` (:mod:`control.hinf_controller`,
-:mod:`control.adaptive_law`, :mod:`control.network`, :mod:`control.reference`); this module
+:mod:`control.adaptive_law`, :mod:`control.network`, :mod:`control.reference`,
+:mod:`control.baselines`, :mod:`control.constraints`); this module
 re-expresses them on CasADi symbols, with every constant read from the built controller, and
 ``tests/test_compiled.py`` holds it to ``simulate(reference=True)`` to 1e-10:
 
