@@ -115,17 +115,23 @@ def main(argv: list[str] | None = None) -> int:
             lambda pool=pool: pool.map(_worker_trials, [trials // 2, trials - trials // 2]),
             N * trials)
     times: dict[str, list[float]] = {k: [] for k in cases}
+    cpu: dict[str, list[float]] = {k: [] for k in cases}
     for _ in range(reps):
         for k, (f, _n) in cases.items():
-            t0 = time.perf_counter()
+            c0, t0 = time.process_time(), time.perf_counter()
             f()
             times[k].append(time.perf_counter() - t0)
+            cpu[k].append(time.process_time() - c0)
     for pool in pools.values():
         pool.close()
         pool.join()
     us = {k: statistics.median(times[k]) / cases[k][1] * 1e6 for k in cases
           if not k.startswith("trials_")}
     us["python_reference"] = _median(lambda: simulate(sc, reference=True), 1) / N * 1e6
+    # CPU time of this process (robust to other load on a shared machine; not meaningful for
+    # the worker-process cases, whose work runs elsewhere)
+    cpu_us = {k: statistics.median(cpu[k]) / cases[k][1] * 1e6 for k in cases
+              if not k.startswith("trials_")}
     tps = {k[len("trials_"):]: trials / statistics.median(times[k]) for k in cases
            if k.startswith("trials_")}
     tps["python_1_process"] = 1e6 / (us["python"] * N)
@@ -134,6 +140,9 @@ def main(argv: list[str] | None = None) -> int:
         "scenario": sc.name, "duration_s": sc.sim.duration, "samples": N,
         "instructions_per_period": int(vm.period.n_instructions()),
         "us_per_period": us, "speedup_vs_python": ratio, "trials_per_s": tps,
+        "cpu_us_per_period": cpu_us,
+        "cpu_speedup_vs_python": {k: cpu_us["python"] / v for k, v in cpu_us.items()
+                                  if k != "python"},
         "trials_in_map": trials, **setup_time,
         "machine": {"python": sys.version.split()[0], "platform": platform.platform()},
     }
@@ -146,6 +155,9 @@ def main(argv: list[str] | None = None) -> int:
         extra = f"  ({ratio[k]:.0f}x faster than python)" if k in ratio and ratio[k] > 1 \
             else ""
         print(f"  {k:18s} {v:9.2f} us/period{extra}")
+    for k, v in cpu_us.items():
+        print(f"  cpu {k:14s} {v:9.2f} us/period of process CPU time "
+              f"({cpu_us['python'] / v:.0f}x)")
     for k, v in tps.items():
         print(f"  {k:18s} {v:9.1f} trials/s ({sc.sim.duration:g} s runs)")
     print(f"wrote {path}")
