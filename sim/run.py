@@ -120,6 +120,7 @@ def simulate(sc: Scenario | Setup, progress: bool = False, reference: bool = Fal
     virtual machine, ``"compiled-c"`` as generated C (:mod:`sim.compiled`, the ``[fast]``
     extra); where that is not possible (extra or toolchain missing, a scenario it does not
     compile) the run falls back to the Python loop with one line on stderr saying why.
+    ``reference=True`` always runs the Python reference twin (the backend is ignored).
 
     ``reference=True`` runs the slow, clear twin of every hot-path step (validated
     measurements, ``plant.step_reference``, ``controller.step_reference``, det J from a fresh
