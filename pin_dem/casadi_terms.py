@@ -28,6 +28,7 @@ import hashlib
 import os
 import shutil
 import subprocess
+import sys
 import tempfile
 from collections.abc import Iterator
 from importlib import metadata
@@ -109,8 +110,8 @@ def _lock(path: Path) -> Iterator[None]:
 
 
 def generator_path(build: bool = True, verbose: bool = True) -> Path:
-    """The generator binary, built into the cache on first use (about 1.5 min and 3.5 GB of
-    memory at -O1 on a 2-core machine). Raises :class:`CompiledPathUnavailable`."""
+    """The generator binary, built into the cache on first use (2-3 min of CPU and 3.9 GB of
+    memory at -O1). Raises :class:`CompiledPathUnavailable`."""
     key = generator_key()
     d = cache_dir() / f"generator-{key}"
     exe = d / "pin_dem_casadi_gen"
@@ -131,8 +132,8 @@ def generator_path(build: bool = True, verbose: bool = True) -> Path:
                f"-I{cm / 'include' / 'eigen3'}", f"-I{cas / 'include'}", str(_SOURCE),
                "-o", str(tmp), f"-L{cas}", "-lcasadi", f"-Wl,-rpath,{cas}"]
         if verbose:
-            print("pin-dem: building the CasADi term generator once (about 1.5 min, 3.5 GB "
-                  f"of memory) into {d}", flush=True)
+            print("pin-dem: building the CasADi term generator once (2-3 min of CPU, 4 GB "
+                  f"of memory) into {d}", file=sys.stderr, flush=True)
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
             (d / "build.log").write_text(proc.stderr)
