@@ -6,6 +6,9 @@ import argparse
 import sys
 from pathlib import Path
 
+#: sim.run.BACKENDS, spelled out so that building the parser imports no numerics
+BACKENDS = ("python", "compiled", "compiled-c")
+
 
 def _positive_int(text: str) -> int:
     value = int(text)
@@ -25,7 +28,8 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     check_output_dir(args.out)  # validate first; run_paper creates it
 
     summary = run_paper(args.case, args.plant, Path(args.out), duration=args.duration,
-                        sweep=not args.no_sweep, progress=not args.quiet)
+                        sweep=not args.no_sweep, progress=not args.quiet,
+                        backend=args.backend)
     print(summary["table"])
     for key, value in summary.get("ratios", {}).items():
         print(f"rms tracking error, adaptive / network-off ({key}): {value:.3f}")
@@ -52,7 +56,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     sc = load_scenario(args.scenario)
     out = Path(args.out) if args.out else Path("results") / sc.name
     check_output_dir(out)  # before a long run, not after it
-    res = simulate(sc, progress=not args.quiet)
+    res = simulate(sc, progress=not args.quiet, backend=args.backend)
     metrics = write_run(res, out)
     print(metrics_table([(sc.name, metrics)]))
     print(f"results in {out}")
@@ -121,6 +125,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    help="output folder (default results/paper)")
     p.add_argument("--duration", type=float, default=None, help="override run length [s]")
     p.add_argument("--no-sweep", action="store_true", help="skip the adaptation-rate sweep")
+    p.add_argument("--backend", choices=BACKENDS, default="python",
+                   help="closed loop of every run (see pin-dem run --backend)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=_cmd_paper)
 
@@ -129,6 +135,10 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    "... in sim/scenarios/)")
     p.add_argument("--out", default=None, metavar="DIR",
                    help="run directory to write (default results/<scenario name>)")
+    p.add_argument("--backend", choices=BACKENDS, default="python",
+                   help="closed loop in Python (default), compiled in CasADi's virtual "
+                        "machine, or compiled to C (the [fast] extra; falls back to Python "
+                        "with one line saying why)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=_cmd_run)
 
