@@ -1,0 +1,66 @@
+"""Save (or check) the fast-path trajectories of every shipped scenario.
+
+    python benchmarks/save_trajectories.py                 # write results/baseline/<name>.npz
+    python benchmarks/save_trajectories.py --check DIR     # compare today's runs against DIR
+
+Every log of ``simulate`` (q, v, tau, lambda, p, s~, Theta norm, det J, ...) over the
+scenario's full duration. Saved before a change to the loop, checked after it: the maximum
+relative difference per log (absolute for phi, which sits at rounding level).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from sim.run import simulate
+from sim.scenario import load_scenario
+
+REPO = Path(__file__).resolve().parent.parent
+DEFAULT_DIR = REPO / "results" / "baseline"
+SCENARIOS = sorted(p.stem for p in (REPO / "sim" / "scenarios").glob("*.toml"))
+
+
+def trajectories(name: str, reference: bool = False) -> tuple[dict[str, np.ndarray], str]:
+    res = simulate(load_scenario(name), reference=reference)
+    return res.log.trimmed(), res.status
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--dir", type=Path, default=DEFAULT_DIR)
+    ap.add_argument("--check", action="store_true", help="compare against the saved files")
+    ap.add_argument("--reference", action="store_true", help="run simulate(reference=True)")
+    args = ap.parse_args(argv)
+    args.dir.mkdir(parents=True, exist_ok=True)
+    worst = 0.0
+    for name in SCENARIOS:
+        logs, status = trajectories(name, args.reference)
+        path = args.dir / f"{name}.npz"
+        if not args.check:
+            np.savez(path, status=np.array(status), **logs)
+            print(f"{name}: {status}, {len(logs['t'])} samples -> {path}")
+            continue
+        saved = np.load(path)
+        errs = {}
+        for key, ref in logs.items():
+            old = saved[key]
+            if old.shape != ref.shape:
+                errs[key] = np.inf
+                continue
+            diff = float(np.abs(ref - old).max()) if old.size else 0.0
+            errs[key] = diff if key == "phi" else diff / max(float(np.abs(old).max()), 1e-12)
+        key = max(errs, key=lambda k: errs[k])
+        worst = max(worst, max(v for k, v in errs.items() if k != "phi"))
+        print(f"{name}: status {status} (saved {saved['status']}), worst relative difference "
+              f"{errs[key]:.2e} in {key}, phi {errs.get('phi', 0.0):.2e} m")
+    if args.check:
+        print(f"worst relative difference over all scenarios and logs: {worst:.2e}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
