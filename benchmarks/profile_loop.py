@@ -1,0 +1,51 @@
+"""Where a period of ``simulate`` goes: pyinstrument's flat self-time profile of the loop only
+(build and imports excluded).
+
+    python benchmarks/profile_loop.py [SCENARIO] [--baseline] [--top N]
+
+``--baseline`` profiles the frozen copy of the loop before issue 11
+(``benchmarks/baseline_loop.py``) instead of today's ``simulate``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from pyinstrument import Profiler
+from pyinstrument.renderers import ConsoleRenderer
+
+from sim.build import build
+from sim.run import simulate
+from sim.scenario import load_scenario
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("scenario", nargs="?", default="paper_disturbed")
+    ap.add_argument("--baseline", action="store_true")
+    ap.add_argument("--top", type=int, default=30)
+    args = ap.parse_args(argv)
+    setup = build(load_scenario(args.scenario))
+    if args.baseline:
+        from baseline_loop import simulate_baseline  # type: ignore[import-not-found]
+        run = simulate_baseline
+    else:
+        run = simulate
+    prof = Profiler(interval=1e-4)
+    prof.start()
+    res = run(setup)
+    prof.stop()
+    print(f"{args.scenario}: {1e6 * res.wall_time / res.log.count:.1f} us per period "
+          f"(under the profiler)")
+    print(prof.output(ConsoleRenderer(flat=True, show_all=True, unicode=False, color=False,
+                                      time="percent_of_total"))
+          .split("\n", 8)[-1].split("\n")[: args.top + 2].__iter__().__next__() if False else
+          "\n".join(prof.output(ConsoleRenderer(flat=True, show_all=True, unicode=False,
+                                                color=False, time="percent_of_total"))
+                    .splitlines()[: args.top + 8]))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
