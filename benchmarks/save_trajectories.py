@@ -5,7 +5,9 @@
 
 Every log of ``simulate`` (q, v, tau, lambda, p, s~, Theta norm, det J, ...) over the
 scenario's full duration. Saved before a change to the loop, checked after it: the maximum
-relative difference per log (absolute for phi, which sits at rounding level).
+difference per log in units of max(max |x|, 1) (SI units: relative for logs above 1, absolute
+below; lambda and tau carry alpha^2 times phi's rounding, ~1e-13 N, whatever the
+implementation), phi absolutely [m].
 """
 
 from __future__ import annotations
@@ -52,13 +54,13 @@ def main(argv: list[str] | None = None) -> int:
                 errs[key] = np.inf
                 continue
             diff = float(np.abs(ref - old).max()) if old.size else 0.0
-            errs[key] = diff if key == "phi" else diff / max(float(np.abs(old).max()), 1e-12)
+            errs[key] = diff if key == "phi" else diff / max(float(np.abs(old).max()), 1.0)
         key = max(errs, key=lambda k: errs[k])
         worst = max(worst, max(v for k, v in errs.items() if k != "phi"))
-        print(f"{name}: status {status} (saved {saved['status']}), worst relative difference "
+        print(f"{name}: status {status} (saved {saved['status']}), worst difference "
               f"{errs[key]:.2e} in {key}, phi {errs.get('phi', 0.0):.2e} m")
     if args.check:
-        print(f"worst relative difference over all scenarios and logs: {worst:.2e}")
+        print(f"worst difference over all scenarios and logs: {worst:.2e}")
     return 0
 
 

@@ -104,6 +104,26 @@ class ConstrainedPlant(ABC):
         self._gamma = np.zeros(self.m)
         self._tau_d = np.zeros(self.n)
         self._K = np.zeros((4, 2 * rigid.nv))  # RK4 stage derivatives [v_i; a_i]
+        self._x = np.zeros(2 * rigid.nv)  # an RK4 stage state [q_i; v_i]
+        #: view of the active rows of the generalized force (written in place per stage)
+        self._tau_active = self._tau_full[self.nb:]
+        #: one affine row (every shipped constraint: line, plane): gamma in Python floats,
+        #: A = J_c J_a from one product of the padded normal with the 6-row frame Jacobian
+        self._affine1 = self._affine and self.m == 1
+        if self._affine1:
+            assert self._Jc_const is not None
+            self._Jc6 = np.zeros((1, 6))
+            self._Jc6[0, :self._nc] = self._Jc_const[0]
+            self._nu = self._Jc_const[0].tolist()
+            self._p0 = [float(x) for x in getattr(constraint, "point", np.zeros(self._nc))]
+        #: tau_d at the last stage time (stages 2 and 3 share t + h/2, the sampling instant
+        #: and the next period's first stage share t)
+        self._td_t: float | None = None
+        #: the end-effector frame at the last prepared plant state: LWA Jacobian (6, nv) and
+        #: placement; the sensors read them instead of a kinematics pass of their own
+        self._J6: Array | None = None
+        self._oMf: pin.SE3 | None = None
+        self._phi_val = np.zeros(self.m)
         self.t = 0.0
         self._t0, self._steps, self._h = 0.0, 0, 0.0  # t = t0 + steps h, not a running sum
         self.q = _frozen(rigid.neutral())
@@ -132,6 +152,7 @@ class ConstrainedPlant(ABC):
         self.q, self.v, self.t = _frozen(q.copy()), _frozen(v.copy()), float(t)
         self._t0, self._steps, self._h = float(t), 0, 0.0
         self._prepared = None
+        self._td_t = None
 
     def accel(self, t: float, q: Array, v: Array, tau: Array) -> Array:
         """Constrained accelerations at (t, q, v) under active torques ``tau``; sets
@@ -152,37 +173,69 @@ class ConstrainedPlant(ABC):
 
         ``A = J_c J_a`` (m, nv) and ``gamma = J_c a_drift + H[pdot_a, pdot_a] + 2 alpha phidot
         + alpha^2 phi`` with ``A qddot = -gamma``; M and the nonlinear effects stay in
-        ``self.data`` for :meth:`_solve`.
+        ``self.data`` for :meth:`_solve`. At the plant's own state the frame Jacobian,
+        placement and phi are kept for the sensors (:meth:`output`).
         """
         model, data, ee, nc = self.model, self.data, self.ee, self._nc
         # M, nle, joint Jacobians and the accelerations at qddot = 0 (gravity is zero)
         pin.computeAllTerms(model, data, q, v)
-        pin.updateFramePlacement(model, data, ee)
-        p_a = data.oMf[ee].translation[:nc]
-        J_a = pin.getFrameJacobian(model, data, ee, _LWA)[:nc]
-        drift = pin.getFrameClassicalAcceleration(model, data, ee, _LWA).linear[:nc]
+        oMf = pin.updateFramePlacement(model, data, ee)
+        J6 = pin.getFrameJacobian(model, data, ee, _LWA)
+        drift = pin.getFrameClassicalAcceleration(model, data, ee, _LWA).linear
         c, alpha, A = self.constraint, self.alpha, self._A
-        if self._Jc_const is not None:  # affine: constant J_c, zero Hessian
-            Jc = self._Jc_const
-            gamma = Jc @ drift
+        own = q is self.q and v is self.v
+        if self._affine1:  # one affine row: gamma in floats, no temporaries
+            np.dot(self._Jc6, J6, out=A)
+            nu, p0 = self._nu, self._p0
+            dl = drift.tolist()
+            pl = oMf.translation.tolist()
+            g = 0.0
+            phi = 0.0
+            for i in range(nc):
+                g += nu[i] * dl[i]
+                phi += nu[i] * (pl[i] - p0[i])
+            Av = 0.0
+            for a_i, v_i in zip(A[0].tolist(), v.tolist(), strict=True):
+                Av += a_i * v_i
+            g += (2.0 * alpha) * Av  # phidot = J_c J_a v
+            g += alpha**2 * phi
+            self._gamma[0] = g
+            if own:
+                self._phi_val = np.array((phi,))
         else:
-            Jc = c._jacobian(p_a)
-            pdot_a = J_a @ v
-            gamma = Jc @ drift + np.einsum("ijk,j,k->i", c._hessian(p_a), pdot_a, pdot_a)
-        np.dot(Jc, J_a, out=A)
-        gamma += (2.0 * alpha) * (A @ v)  # phidot = J_c J_a v
-        gamma += alpha**2 * c._phi(p_a)
-        self._gamma[:] = gamma
-        self._tau_d[:] = self.disturbance(t)
-        self._prepared = (t, q, v) if (q is self.q and v is self.v) else None
+            p_a = oMf.translation[:nc]
+            J_a = J6[:nc]
+            drift = drift[:nc]
+            if self._Jc_const is not None:  # affine: constant J_c, zero Hessian
+                Jc = self._Jc_const
+                gamma = Jc @ drift
+            else:
+                Jc = c._jacobian(p_a)
+                pdot_a = J_a @ v
+                gamma = Jc @ drift + np.einsum("ijk,j,k->i", c._hessian(p_a), pdot_a, pdot_a)
+            np.dot(Jc, J_a, out=A)
+            gamma += (2.0 * alpha) * (A @ v)  # phidot = J_c J_a v
+            phi_v = c._phi(p_a)
+            gamma += alpha**2 * phi_v
+            self._gamma[:] = gamma
+            if own:
+                self._phi_val = phi_v
+        if t != self._td_t:
+            self._tau_d = self.disturbance(t)
+            self._td_t = t
+        if own:
+            self._prepared = (t, q, v)
+            self._J6, self._oMf = J6, oMf
+        else:
+            self._prepared = None
 
     def _solve(self, tau: Array) -> Array:
         """KKT solve with the prepared kinematics: qddot (a new array); sets ``self.lam``."""
-        tau_full = self._tau_full
-        np.add(tau, self._tau_d, out=tau_full[self.nb:])
-        ddq = pin.forwardDynamics(self.model, self.data, tau_full, self._A, self._gamma, 0.0)
+        np.add(tau, self._tau_d, out=self._tau_active)
+        ddq = pin.forwardDynamics(self.model, self.data, self._tau_full, self._A, self._gamma,
+                                  0.0)  # a fresh array
         self.lam = self.data.lambda_c[: self.m].copy()
-        return ddq.copy()
+        return ddq
 
     def step(self, tau: Array, dt: float, substeps: int = 1) -> None:
         """Advance by ``dt`` [s] with the active torque ``tau`` [N m] held constant."""
@@ -208,24 +261,40 @@ class ConstrainedPlant(ABC):
 
     def _rk4(self, tau: Array, h: float) -> tuple[Array, Array]:
         """Classical RK4 on x = [q; v] in a vector space (as :func:`pin_dem.integrators.rk4_step`),
-        stage derivatives k_i = [v_i; a_i] kept as the rows of one buffer."""
-        nv, K, t = self.rigid.nv, self._K, self.t
-        x0 = np.concatenate([self.q, self.v])
+        stage derivatives k_i = [v_i; a_i] kept as the rows of one buffer, stage states written
+        into one buffer (its halves are the q_i, v_i views the stage reads)."""
+        nv, K, t, x = self.rigid.nv, self._K, self.t, self._x
+        xq, xv = x[:nv], x[nv:]
+        x0 = np.concatenate((self.q, self.v))
         K[0, :nv] = self.v
         K[0, nv:] = self.accel(t, self.q, self.v, tau)
         for i, c in ((1, 0.5 * h), (2, 0.5 * h), (3, h)):
-            x = x0 + c * K[i - 1]
-            K[i, :nv] = x[nv:]
-            K[i, nv:] = self.accel(t + c, x[:nv], x[nv:], tau)
+            np.multiply(K[i - 1], c, out=x)
+            x += x0
+            K[i, :nv] = xv
+            K[i, nv:] = self.accel(t + c, xq, xv, tau)
         x0 += (h / 6.0) * (_RK4_WEIGHTS @ K)
         return x0[:nv], x0[nv:]
+
+    def _sensor_frame(self) -> tuple[Array, pin.SE3]:
+        """End-effector LWA frame Jacobian (6, nv) and placement at the current state: the
+        ones the last evaluation at the plant's own state computed (the sampling pass of
+        :meth:`step`), or a kinematics pass of the sensors' own Data."""
+        key = self._prepared
+        if key is not None and key[1] is self.q and key[2] is self.v and self._J6 is not None:
+            assert self._oMf is not None
+            return self._J6, self._oMf
+        model, data = self.model, self._sensor_data
+        pin.computeJointJacobians(model, data, self.q)
+        oMf = pin.updateFramePlacement(model, data, self.ee)
+        return pin.getFrameJacobian(model, data, self.ee, _LWA), oMf
 
     # ------------------------------------------------- slow, clear twins (regression tests)
     def accel_reference(self, t: float, q: Array, v: Array, tau: Array) -> Array:
         """The straightforward twin of :meth:`accel` (checked constraint calls, a second
         zero-acceleration kinematics pass for the drift, no reuse); sets ``self.lam``."""
         model, data = self.model, self.data
-        self._prepared = None
+        self._prepared, self._td_t = None, None
         pin.computeAllTerms(model, data, q, v)
         pin.updateFramePlacement(model, data, self.ee)
         p_a = data.oMf[self.ee].translation[self._pos_rows]

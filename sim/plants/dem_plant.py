@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 
 from pin_dem import euler
 from pin_dem.dem import DEMModel
 
-from .base import _LWA, ConstrainedPlant, Disturbance, PlantOutput
+from .base import ConstrainedPlant, Disturbance, PlantOutput
 
 
 class DEMPlant(ConstrainedPlant):
@@ -24,24 +23,23 @@ class DEMPlant(ConstrainedPlant):
         return True
 
     def output(self) -> PlantOutput:
-        dem, model, data = self.dem, self.model, self._sensor_data
-        pin.computeJointJacobians(model, data, self.q)
-        pin.updateFramePlacement(model, data, self.ee)
-        oMf = data.oMf[self.ee]
-        # measured task velocity from the true frame velocity (what a camera would see)
-        J6 = pin.getFrameJacobian(model, data, self.ee, _LWA)
-        w_v = J6 @ self.v
-        p = dem.task_vector_from_placement(self.q, oMf)
+        dem = self.dem
+        # the frame of the sampling pass (or a sensor pass): measured task velocity from the
+        # true frame velocity (what a camera would see)
+        J6, oMf = self._sensor_frame()
+        q, v = self.q, self.v  # read-only, replaced (never written) by step: no copies
         if dem.planar:
-            pdot = np.array([w_v[5], w_v[0], w_v[1]])
-            self._J = J6[dem._rows]
+            J = self._J = J6[dem._rows]
+            pdot = J @ v
+            p = dem.task_vector_from_placement(q, oMf)
         else:
+            w_v = J6 @ v
+            p = dem.task_vector_from_placement(q, oMf)
             E = euler.rate_matrix(p[:3])
             pdot = np.concatenate([np.linalg.solve(E, w_v[3:]), w_v[:3]])
             self._J = np.vstack([np.linalg.solve(E, J6[3:]), J6[:3]])
-        p_a = p[dem.n_u:]
-        return PlantOutput(self.t, self.q.copy(), self.v[self.nb:].copy(), p, pdot,
-                           self.lam.copy(), self.constraint._phi(p_a))
+        phi = self._phi_val if self._J6 is J6 else self.constraint._phi(p[dem.n_u:])
+        return PlantOutput(self.t, q, v[self.nb:], p, pdot, self.lam, phi)
 
     def task_jacobian(self) -> np.ndarray:
         """J(q) = dp/dq of the plant's DEM at the last :meth:`output` (a diagnostic: det J)."""

@@ -10,12 +10,11 @@ end-effector pose and velocity in the inertial frame (camera).
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 
 from pin_dem import euler
 from pin_dem.sm import SMModel
 
-from .base import _LWA, ConstrainedPlant, Disturbance, PlantOutput
+from .base import ConstrainedPlant, Disturbance, PlantOutput
 
 
 class SMPlant(ConstrainedPlant):
@@ -50,11 +49,8 @@ class SMPlant(ConstrainedPlant):
         if self._att_prev is not None:
             q_dem[:nb] -= 2.0 * np.pi * np.round((q_dem[:nb] - self._att_prev) / (2.0 * np.pi))
         self._att_prev = q_dem[:nb].copy()
-        data = self._sensor_data
-        pin.computeJointJacobians(self.model, data, self.q)
-        pin.updateFramePlacement(self.model, data, self.ee)
-        oMf = data.oMf[self.ee]
-        w_v = pin.getFrameJacobian(self.model, data, self.ee, _LWA) @ self.v
+        J6, oMf = self._sensor_frame()  # the sampling pass's frame (or a sensor pass)
+        w_v = J6 @ self.v
         if sm.planar:
             # continuous EE angle: the unwrapped base attitude plus the joint angles
             phi_ef = float(self._phi_signs @ q_dem) + self._phi0
@@ -65,5 +61,5 @@ class SMPlant(ConstrainedPlant):
             p = np.concatenate([ang, oMf.translation])
             pdot = np.concatenate([np.linalg.solve(euler.rate_matrix(ang), w_v[3:]), w_v[:3]])
         n_u = 1 if sm.planar else 3
-        return PlantOutput(self.t, q_dem, v_dem[-self.n:].copy(), p, pdot, self.lam.copy(),
-                           self.constraint.phi(p[n_u:]))
+        return PlantOutput(self.t, q_dem, v_dem[-self.n:], p, pdot, self.lam,
+                           self.constraint._phi(p[n_u:]))
