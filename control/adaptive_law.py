@@ -130,7 +130,8 @@ class AdaptiveLaw:
         """
         y = Xi.T @ (L @ s2)
         d, proj = self.rate(Theta, y)
-        Theta += dt * d
+        d *= dt
+        Theta += d
         return self.project(Theta) or proj
 
     def project(self, Theta: Array) -> bool:

@@ -18,6 +18,7 @@ with L, J_c from the *nominal* constraint at the point [x1; sigma(x1)].
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Any
@@ -123,16 +124,18 @@ class ConstrainedController(Controller):
         self._x1d, self._x1d_dot, self._x1d_ddot = np.zeros(r), np.zeros(r), np.zeros(r)
         self._lam_d, self._lam_c = np.zeros(m), np.zeros(m)
         self._s = np.zeros(2 * r)
+        self._s1, self._s2 = self._s[:r], self._s[r:]
         self._tau = np.zeros(n)
         self._bracket = np.zeros(n)
         self._ready = False
         self._ref_ok: Reference | None = None        # last reference whose sizes were checked
         self._s_ro, self._lam_c_ro, self._tau_ro = (_ro_view(self._s), _ro_view(self._lam_c),
                                                     _ro_view(self._tau))
+        self._x1d_ro, self._lam_d_ro = _ro_view(self._x1d), _ro_view(self._lam_d)
         # per-step quantities (set by _sense)
         self.x1 = np.zeros(r)
         self.x1dot = np.zeros(r)
-        self.p_on = np.zeros(n)
+        self._p_on: Array | None = np.zeros(n)
         self.L = np.zeros((n, r))
         self.J_c = np.zeros((m, n))
         #: affine constraint: L and J_c are constant, computed (and checked) once here
@@ -140,6 +143,11 @@ class ConstrainedController(Controller):
         if self._affine:
             self._L_const = _ro_view(constraint.L(np.zeros(r), np.zeros(n)))
             self._Jc_const = _ro_view(constraint.J_c(np.zeros(n)))
+            self._JcT_const = self._Jc_const.T.copy()
+        #: x1 and x1dot read from p and pdot in one index each
+        self._x1p = self.n_u + self._x1i
+        #: -k0 [0 T] acting on s~ = [s~1; s~2]: the feedback term of eq. (23) in one product
+        self._k0T = np.hstack([np.zeros((n, r)), -self.gains.k0 * self._T])
 
     # ---- accessors ---------------------------------------------------------------------
     @property
@@ -151,6 +159,28 @@ class ConstrainedController(Controller):
     def lambda_c(self) -> Array:
         """lambda_c of the last step (read-only view)."""
         return self._lam_c_ro
+
+    @property
+    def p_on(self) -> Array:
+        """The point [x1; sigma(x1)] on the nominal constraint at the last step (an affine
+        constraint evaluates it on demand: the fast step does not need it)."""
+        if self._p_on is None:
+            self._p_on = self.constraint._lift(self.x1)
+        return self._p_on
+
+    @p_on.setter
+    def p_on(self, value: Array) -> None:
+        self._p_on = value
+
+    @property
+    def x1d(self) -> Array:
+        """x1^d of the last step's reference sample (read-only view) [m]."""
+        return self._x1d_ro
+
+    @property
+    def lambda_d(self) -> Array:
+        """lambda^d of the last step's reference sample (read-only view)."""
+        return self._lam_d_ro
 
     @property
     def tau(self) -> Array:
@@ -213,16 +243,17 @@ class ConstrainedController(Controller):
         if not (self._affine and self._ready):
             self._sense_reference(meas, ref)
             return
-        self._check_inputs(meas, ref)
-        p_a = meas.p[self.n_u:]
-        x1 = self.x1 = p_a[self._x1i]
-        x1dot = self.x1dot = meas.pdot[self.n_u:][self._x1i]
+        if not (self._ready and is_trusted(meas) and ref is self._ref_ok):
+            self._check_inputs(meas, ref)
+        x1 = self.x1 = meas.p[self._x1p]
+        x1dot = self.x1dot = meas.pdot[self._x1p]
         ref.fill(meas.t, self._x1d, self._x1d_dot, self._x1d_ddot, self._lam_d)
         s, r = self._s, self.r
-        np.subtract(x1, self._x1d, out=s[:r])
-        np.subtract(x1dot, self._x1d_dot, out=s[r:])
-        s[r:] += self.gains.p * s[:r]
-        self.p_on = self.constraint._lift(x1)
+        s1, s2 = self._s1, self._s2
+        np.subtract(x1, self._x1d, out=s1)
+        np.subtract(x1dot, self._x1d_dot, out=s2)
+        s2 += self.gains.p * s1  # eq. (9)
+        self._p_on = None
         self.L = self._L_const
         self.J_c = self._Jc_const
         np.subtract(meas.lam, self._lam_d, out=self._lam_c)
@@ -256,10 +287,9 @@ class ConstrainedController(Controller):
     def _hinf_bracket(self, h: Array) -> Array:
         """H - k0 T s~2 - J_c^T lambda_c (n,), the bracket of eq. (23)."""
         b = self._bracket
-        np.dot(self._T, self.s2, out=b)
-        b *= -self.gains.k0
+        np.dot(self._k0T, self._s, out=b)  # -k0 T s~2
         b += h
-        b -= self.J_c.T @ self._lam_c
+        b -= (self._JcT_const if self._affine else self.J_c.T) @ self._lam_c
         return b
 
     def step_reference(self, meas: Measurement, ref: Reference) -> Array:
@@ -268,7 +298,7 @@ class ConstrainedController(Controller):
         return self.step(meas, ref)
 
     def _finish(self, tau: Array) -> Array:
-        if not np.isfinite(tau).all():
+        if not math.isfinite(sum(tau.tolist())):  # NaN and inf propagate through the sum
             raise ControllerError(f"non-finite torque {tau}")
         self._tau[:] = tau
         return tau

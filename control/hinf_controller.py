@@ -147,14 +147,16 @@ class AdaptiveNNHinfController(ConstrainedController):
         x1d, x1dd, x1ddd = self._x1d, self._x1d_dot, self._x1d_ddot
         if self._affine and not reference:  # constant L, Ldot = 0
             pad = c._lift(x1d)
-            pdd = self._L_const @ x1dd
-            pddd = self._L_const @ x1ddd
+            pdd, pddd = self._L_const @ x1dd, self._L_const @ x1ddd
         else:
             pad = c.lift(x1d, self.p_on[self._x2i])
             Ld = c.L(x1d, pad)
             pdd = Ld @ x1dd
             pddd = Ld @ x1ddd + c.Ldot(x1d, x1dd, pad) @ x1dd
-        network_input_into(self._x_e, meas.q[self._nb:], meas.qdot_m, pad, pdd, pddd)
+        if reference:
+            network_input_into(self._x_e, meas.q[self._nb:], meas.qdot_m, pad, pdd, pddd)
+        else:
+            np.concatenate((meas.q[self._nb:], meas.qdot_m, pad, pdd, pddd), out=self._x_e)
         self.network.xi_into(self._x_e, self._Xi, self._work)
         np.dot(self._Xi, self._Theta, out=self._h)
         return self._h
@@ -165,7 +167,7 @@ class AdaptiveNNHinfController(ConstrainedController):
         b = self._hinf_bracket(self._network_term(meas))
         nu, nb = self.n_u, self._nb
         if self.variant == "paper":  # G = J_bar_aa = (J^{-T})[a, active] = (J^{-1})[active, a]^T
-            _, J_inv = self.model.task_jacobian_inverse(meas.q)
+            _, J_inv = self.model._task_jacobian_inverse(meas.q)  # trusted q (a measurement)
             G = J_inv[nb:, nu:].T
         else:  # G = J~ = J_bar_aa - M_au M_uu^{-1} J_bar_ua
             tm = self.model.task_mass(meas.q)

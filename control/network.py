@@ -54,6 +54,8 @@ class NeuralNetwork:
     offsets: tuple[int, ...] = field(init=False)
     _W: Array = field(init=False, repr=False)
     _b: Array = field(init=False, repr=False)
+    #: flat indices of the diagonal blocks of Xi (n, sum p_k), row k holding xi_k^T
+    _diag: NDArray[np.intp] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         if len(self.weights) == 0 or len(self.weights) != len(self.biases):
@@ -92,6 +94,9 @@ class NeuralNetwork:
         b_all.setflags(write=False)
         object.__setattr__(self, "_W", W_all)
         object.__setattr__(self, "_b", b_all)
+        total = int(sum(sizes))
+        rows = np.repeat(np.arange(len(sizes)), sizes)
+        object.__setattr__(self, "_diag", rows * total + np.arange(total))
 
     # ---- constructors ------------------------------------------------------------------
     @classmethod
@@ -154,9 +159,7 @@ class NeuralNetwork:
         h = np.dot(self._W, x_e, out=work) if work is not None else self._W @ x_e
         h += self._b
         np.tanh(h, out=h)
-        o = self.offsets
-        for k in range(self.n):
-            Xi[k, o[k]:o[k + 1]] = h[o[k]:o[k + 1]]
+        Xi.put(self._diag, h)  # the diagonal blocks, in one write
         return Xi
 
     def Xi(self, x_e: ArrayLike) -> Array:

@@ -85,7 +85,6 @@ class DEMModel(RigidModel):
         self.n_u = self.task_dim - self.n_active
         self.singular_tol = float(singular_tol)
         self.square = self.task_dim == self.nv
-        self._tril = np.tril_indices(self.nv, -1)
         if not self.planar:  # velocity-dependent terms and task kinematics on the exact twin
             self._vmodel = revolute_zyx_twin(self.urdf)
             self._vdata = self._vmodel.createData()
@@ -93,7 +92,9 @@ class DEMModel(RigidModel):
         if self.planar:
             # phi_ef = sum_i s_i q_i + phi_0 (continuous, no 2 pi wrap)
             self._phi_signs, self._phi0 = chain.planar_angle_map()
-            self._rows = [5, 0, 1]  # [omega_z, v_x, v_y] of the LWA frame Jacobian
+            #: [omega_z, v_x, v_y] of the LWA frame Jacobian (an index array: a list index
+            #: is converted on every use)
+            self._rows = np.array([5, 0, 1])
 
     @classmethod
     def from_urdf(cls, source: str | os.PathLike[str] | Chain, ee: str | None = None,
@@ -203,21 +204,22 @@ class DEMModel(RigidModel):
         return J_inv
 
     def _symmetric_mass(self, M: Array) -> Array:
-        """CRBA's upper triangle mirrored into a full symmetric copy."""
-        M = M.copy()
-        il = self._tril
-        M[il] = M.T[il]
-        return M
+        """CRBA's upper triangle mirrored into the full symmetric matrix (``M`` is CRBA's own
+        fresh copy: written in place)."""
+        return linalg.symmetrize_upper(M, self._tril)
 
     def task_jacobian_inverse(self, q: ArrayLike) -> tuple[Array, Array]:
         """(J, J^{-1}) at q from one Jacobian pass and one LU factorisation, with the
         singularity check of :meth:`check_singular`; for laws that need no inertia."""
         self._require_square()
-        qa = self._q(q)
-        pin.computeJointJacobians(self._vmodel, self._vdata, qa)
+        return self._task_jacobian_inverse(self._q(q))
+
+    def _task_jacobian_inverse(self, q: Array) -> tuple[Array, Array]:
+        """:meth:`task_jacobian_inverse` for a trusted float (nq,) q of a square DEM."""
+        pin.computeJointJacobians(self._vmodel, self._vdata, q)
         pin.updateFramePlacement(self._vmodel, self._vdata, self._vee)
-        J = self._J_from_data(None if self.planar else self._p_from_data(qa))  # type: ignore[arg-type]
-        return J, self._checked_inverse(qa, J)
+        J = self._J_from_data(None if self.planar else self._p_from_data(q))  # type: ignore[arg-type]
+        return J, self._checked_inverse(q, J)
 
     def task_mass(self, q: ArrayLike) -> TaskSpaceMass:
         """M, p, J, J^{-1}, J^{-T}, M_ef at q (no velocity needed)."""

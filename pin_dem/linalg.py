@@ -62,6 +62,13 @@ def inv_det(A: Array) -> tuple[Array, float]:
     return X, _det_from_lu(lu, piv)
 
 
+def symmetrize_upper(M: Array, tril: tuple[NDArray[np.intp], NDArray[np.intp]]) -> Array:
+    """Mirror the upper triangle of the square ``M`` into its strict lower triangle, in place
+    (``tril = numpy.tril_indices(n, -1)``, computed once by the caller); returns ``M``."""
+    M[tril] = M.T[tril]
+    return M
+
+
 def ratio_from_det(J: Array, det: float) -> float:
     """|det J| / prod of the row norms of J (the Hadamard ratio, in [0, 1])."""
     norms = 1.0
@@ -71,7 +78,21 @@ def ratio_from_det(J: Array, det: float) -> float:
 
 
 def hadamard_ratio_fast(J: Array) -> tuple[float, float]:
-    """(det J, |det J| / prod of row norms), as :func:`pin_dem.task_space.hadamard_ratio`."""
-    lu, piv, info = _dgetrf(J)
-    det = 0.0 if info > 0 else _det_from_lu(lu, piv)
-    return det, ratio_from_det(J, det)
+    """(det J, |det J| / prod of row norms), as :func:`pin_dem.task_space.hadamard_ratio`:
+    the 2x2 and 3x3 determinants in closed form (cofactor expansion), larger ones from LAPACK's
+    LU (dgetrf)."""
+    rows = J.tolist()
+    n = len(rows)
+    if n == 3:
+        (a, b, c), (d, e, f), (g, h, i) = rows
+        det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    elif n == 2:
+        (a, b), (c, d) = rows
+        det = a * d - b * c
+    else:
+        lu, piv, info = _dgetrf(J)
+        det = 0.0 if info > 0 else _det_from_lu(lu, piv)
+    norms = 1.0
+    for row in rows:
+        norms *= math.sqrt(sum(x * x for x in row))
+    return det, (abs(det) / norms if norms > 0 else 0.0)

@@ -13,6 +13,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from . import linalg
 from .description import Chain
 from .errors import DimensionError, InvalidModelError
 from .urdf_io import chain_from_urdf, chain_to_urdf
@@ -60,6 +61,7 @@ class RigidModel:
         B.setflags(write=False)
         #: input matrix B_tau = [0; I_n] of eq. (1): torques act on the active joints only
         self.B_tau = B
+        self._tril = np.tril_indices(self.nv, -1)
 
     # ----------------------------------------------------------------- construction helpers
     @staticmethod
@@ -100,8 +102,8 @@ class RigidModel:
 
     def mass_matrix(self, q: ArrayLike) -> Array:
         """Joint-space inertia matrix M(q) [kg m^2] (CRBA), symmetric."""
-        M = pin.crba(self.model, self.data, self._q(q))
-        return np.triu(M) + np.triu(M, 1).T
+        M = pin.crba(self.model, self.data, self._q(q))  # a fresh copy, upper triangle set
+        return linalg.symmetrize_upper(M, self._tril)
 
     def coriolis_matrix(self, q: ArrayLike, v: ArrayLike) -> Array:
         """Coriolis matrix C(q, v) with ``Mdot - 2C`` skew-symmetric (Pinocchio's)."""
@@ -129,7 +131,7 @@ class RigidModel:
         dq, dv, dtau = pin.computeABADerivatives(
             self._vmodel, self._vdata, self._q(q), self._v(v), self.tau_full(tau)
         )
-        Minv = np.triu(dtau) + np.triu(dtau, 1).T
+        Minv = linalg.symmetrize_upper(np.array(dtau), self._tril)
         return np.array(dq), np.array(dv), Minv
 
     def ee_placement(self, q: ArrayLike) -> pin.SE3:

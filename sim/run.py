@@ -36,6 +36,17 @@ class _Regressor(Protocol):
 
 
 @runtime_checkable
+class _ReferenceSampler(Protocol):
+    """A controller that keeps the reference sample of its last step (x1^d, lambda^d)."""
+
+    @property
+    def x1d(self) -> Array: ...
+
+    @property
+    def lambda_d(self) -> Array: ...
+
+
+@runtime_checkable
 class _ReferenceStepper(Protocol):
     """A controller with a slow, clear twin of ``step``."""
 
@@ -141,6 +152,13 @@ def simulate(sc: Scenario | Setup, progress: bool = False, reference: bool = Fal
     # the plant's own task Jacobian (DEM plant) or one of the plant's DEM (SM plant), det J
     plant_J = getattr(plant, "task_jacobian", None)
     D = log.data
+    # the fast path writes into the preallocated logs through local names
+    Dt, Dq, Dv, Dtau, Dtaud, Dlam, Dlamd, Dx1d, Dphi, Dp, Dpdot, Ds, Dtheta, Dqdem = (
+        D[name] for name in ("t", "q", "v", "tau", "taud", "lam", "lamd", "x1d", "phi", "p",
+                             "pdot", "s_tilde", "theta_norm", "q_dem"))
+    DXi = D.get("Xi")
+    sampler = ctrl if isinstance(ctrl, _ReferenceSampler) else None
+    diverged = False
     status, error = "ok", None
     t_wall = time.perf_counter()
     step_every = max(N // 50, 1)
@@ -156,8 +174,8 @@ def simulate(sc: Scenario | Setup, progress: bool = False, reference: bool = Fal
             if k == 0:
                 ctrl.reset(meas, ref)
             tau = step_reference(meas, ref) if reference else ctrl.step(meas, ref)
-            ref.fill(out.t, x1d, x1d_dot, x1d_ddot, lam_d)
             if reference:
+                ref.fill(out.t, x1d, x1d_dot, x1d_ddot, lam_d)
                 row = log.row(k)
                 row["t"][0] = out.t
                 row["q"][:] = plant.q
@@ -179,29 +197,38 @@ def simulate(sc: Scenario | Setup, progress: bool = False, reference: bool = Fal
                     row["Xi"][:] = regressor.Xi.ravel()
                 det, ratio = hadamard_ratio(setup.plant_dem.task_jacobian(out.q_dem))
             else:
-                D["t"][k, 0] = out.t
-                D["q"][k] = plant.q
-                D["v"][k] = plant.v
-                D["tau"][k] = tau
-                D["taud"][k] = plant.disturbance(out.t)
-                D["lam"][k] = out.lam
-                D["lamd"][k] = lam_d
-                D["x1d"][k] = x1d
-                D["phi"][k] = out.phi
-                D["p"][k] = out.p  # x1 = p_a[x1_index] is filled from p after the loop
-                D["pdot"][k] = out.pdot
-                D["s_tilde"][k] = ctrl.s_tilde
+                Dt[k, 0] = out.t
+                Dq[k] = plant.q
+                Dv[k] = plant.v
+                Dtau[k] = tau
+                Dtaud[k] = plant.disturbance_at(out.t)
+                Dlam[k] = out.lam
+                if sampler is not None:  # the controller's own reference sample at out.t
+                    Dlamd[k] = sampler.lambda_d
+                    Dx1d[k] = sampler.x1d
+                else:
+                    ref.fill(out.t, x1d, x1d_dot, x1d_ddot, lam_d)
+                    Dlamd[k] = lam_d
+                    Dx1d[k] = x1d
+                Dphi[k] = out.phi
+                Dp[k] = out.p  # x1 = p_a[x1_index] is filled from p after the loop
+                Dpdot[k] = out.pdot
+                Ds[k] = ctrl.s_tilde
                 Theta = ctrl.Theta
-                D["theta_norm"][k, 0] = math.sqrt(Theta @ Theta) if Theta.size else 0.0
-                D["q_dem"][k] = out.q_dem
+                Dtheta[k, 0] = math.sqrt(Theta @ Theta) if Theta.size else 0.0
+                Dqdem[k] = out.q_dem
                 if regressor is not None:
-                    D["Xi"][k] = regressor.Xi.ravel()
+                    DXi[k] = regressor.Xi.ravel()
                 J = plant_J() if plant_J is not None else \
                     setup.plant_dem.task_jacobian(out.q_dem)
                 det, ratio = linalg.hadamard_ratio_fast(J)
+                # one float sum per sample: NaN and inf propagate through it
+                if not math.isfinite(sum(plant.q.tolist()) + sum(tau.tolist())):
+                    diverged = True
             D["det_j"][k, 0] = det
             log.count = k + 1
-            if not (np.isfinite(plant.q).all() and np.isfinite(tau).all()):
+            if diverged or (reference and not (np.isfinite(plant.q).all()
+                                               and np.isfinite(tau).all())):
                 raise SimulationDiverged(out.t, "non-finite state or torque", plant.q)
             if _absmax(out.phi) > max_phi:
                 raise SimulationDiverged(out.t, f"constraint drift |phi| = "

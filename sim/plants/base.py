@@ -276,6 +276,10 @@ class ConstrainedPlant(ABC):
         x0 += (h / 6.0) * (_RK4_WEIGHTS @ K)
         return x0[:nv], x0[nv:]
 
+    def disturbance_at(self, t: float) -> Array:
+        """tau_d(t) [N m]: the value of the last evaluation when it was at t."""
+        return self._tau_d if t == self._td_t else self.disturbance(t)
+
     def _sensor_frame(self) -> tuple[Array, pin.SE3]:
         """End-effector LWA frame Jacobian (6, nv) and placement at the current state: the
         ones the last evaluation at the plant's own state computed (the sampling pass of
