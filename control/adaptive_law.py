@@ -70,6 +70,8 @@ class AdaptiveLaw:
     M_theta: float = 100.0
     Z_inv: Array | float = field(init=False, repr=False)
     _scalar: bool = field(init=False, repr=False)
+    #: ||Theta||^2 below which the flow is never projected (the boundary test of ``rate``)
+    _inner2: float = field(init=False, repr=False)
     _z_eig: Array = field(init=False, repr=False)    # eigenvalues of Z (ascending)
     _z_vec: Array = field(init=False, repr=False)    # its orthonormal eigenvectors
 
@@ -80,6 +82,7 @@ class AdaptiveLaw:
             raise AdaptiveLawError(f"n_params must be >= 1, got {self.n_params}")
         if not (np.isfinite(self.M_theta) and self.M_theta > 0):
             raise AdaptiveLawError(f"M_theta must be positive, got {self.M_theta}")
+        object.__setattr__(self, "_inner2", (1.0 - 1e-12) ** 2 * self.M_theta**2)
         Z = np.asarray(self.Z, dtype=float)
         if Z.ndim == 0:
             if not (np.isfinite(Z) and Z > 0):
@@ -129,6 +132,11 @@ class AdaptiveLaw:
         Returns True when the projection (either one) acted.
         """
         y = Xi.T @ (L @ s2)
+        if self._scalar and float(Theta @ Theta) < self._inner2:
+            # inside the ball: Thetadot = -Z^{-1} y, no projection of the flow
+            np.multiply(y, -dt * self.Z_inv, out=y)
+            Theta += y
+            return self.project(Theta)
         d, proj = self.rate(Theta, y)
         d *= dt
         Theta += d

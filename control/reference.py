@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -63,6 +63,7 @@ class QuinticReference(Reference):
     t0: float = 0.0
     lambda_d: float | ArrayLike | Callable[[float], ArrayLike] = 0.0
     m: int = 1
+    _blend: tuple[tuple[float, float], ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         a = np.atleast_1d(np.asarray(self.x1_start, dtype=float)).copy()
@@ -80,6 +81,9 @@ class QuinticReference(Reference):
         b.setflags(write=False)
         object.__setattr__(self, "x1_start", a)
         object.__setattr__(self, "x1_end", b)
+        #: (x1_start_i, x1_end_i - x1_start_i) per coordinate, as floats for :meth:`fill`
+        object.__setattr__(self, "_blend", tuple(zip(a.tolist(), (b - a).tolist(),
+                                                     strict=True)))
         if not callable(self.lambda_d):
             lam = np.asarray(self.lambda_d, dtype=float)
             if lam.ndim > 1 or lam.size not in (1, self.m):
@@ -98,11 +102,11 @@ class QuinticReference(Reference):
     def fill(self, t: float, x1d: Array, x1d_dot: Array, x1d_ddot: Array, lam_d: Array) -> None:
         """Quintic blend and lambda^d at t."""
         s, ds, dds = quintic(t, self.t0, self.tf)
-        d = self.x1_end - self.x1_start
-        np.multiply(d, s, out=x1d)
-        x1d += self.x1_start
-        np.multiply(d, ds, out=x1d_dot)
-        np.multiply(d, dds, out=x1d_ddot)
+        # r is 1 to 3: element-wise in floats (each numpy call costs more than the arithmetic)
+        for i, (a, d) in enumerate(self._blend):
+            x1d[i] = d * s + a
+            x1d_dot[i] = d * ds
+            x1d_ddot[i] = d * dds
         if callable(self.lambda_d):
             lam = np.asarray(self.lambda_d(t), dtype=float)
             if lam.size != self.m:

@@ -140,13 +140,14 @@ class DEMModel(RigidModel):
         position."""
         if self.planar:
             phi = float(self._phi_signs @ q) + self._phi0
-            return np.array([phi, oMf.translation[0], oMf.translation[1]])
+            x, y, _ = oMf.translation.tolist()  # one read of the translation (a copy each)
+            return np.array((phi, x, y))
         return np.concatenate([euler.rotation_to_zyx(oMf.rotation), oMf.translation])
 
     def _J_from_data(self, p: Array) -> Array:
         J6 = pin.getFrameJacobian(self._vmodel, self._vdata, self._vee, _LWA)
         if self.planar:
-            return J6[self._rows, :]
+            return J6.take(self._rows, 0)
         E = euler.rate_matrix(p[:3])
         return np.vstack([np.linalg.solve(E, J6[3:]), J6[:3]])
 
@@ -197,8 +198,8 @@ class DEMModel(RigidModel):
 
     def _checked_inverse(self, q: Array, J: Array) -> Array:
         """J^{-1} and the check of :meth:`check_singular` from one LU factorisation."""
-        J_inv, det = linalg.inv_det(J)
-        ratio = linalg.ratio_from_det(J, det)
+        det, ratio = linalg.hadamard_ratio_fast(J)
+        J_inv = linalg.inv(J) if det != 0.0 else np.full(J.shape, np.nan)
         if not (math.isfinite(ratio) and ratio >= self.singular_tol):
             raise SingularConfigurationError(q, det, ratio, self.singular_tol)
         return J_inv

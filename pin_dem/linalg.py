@@ -40,6 +40,12 @@ def solve(A: Array, b: Array) -> Array:
     return x
 
 
+def inv(A: Array) -> Array:
+    """A^{-1} (LAPACK dgesv on the identity); NaN entries if A is exactly singular."""
+    _, _, X, info = _dgesv(A, _eye(A.shape[0]))
+    return X if info == 0 else np.full(A.shape, np.nan)
+
+
 def _det_from_lu(lu: Array, piv: NDArray[np.int32]) -> float:
     """det A from LU factors: prod(diag U) times the sign of the row permutation (pure Python:
     for n <= 6 this beats numpy's reductions several times over)."""
@@ -94,5 +100,5 @@ def hadamard_ratio_fast(J: Array) -> tuple[float, float]:
         det = 0.0 if info > 0 else _det_from_lu(lu, piv)
     norms = 1.0
     for row in rows:
-        norms *= math.sqrt(sum(x * x for x in row))
+        norms *= math.hypot(*row)
     return det, (abs(det) / norms if norms > 0 else 0.0)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from pin_dem.errors import ScenarioError
@@ -27,6 +29,6 @@ def make_disturbance(cfg: DisturbanceConfig, n: int) -> Disturbance:
         if t < t_on:
             return zero
         s = t - shift
-        return amp * (np.exp(-decay * s) * np.sin(omega * s))
+        return amp * (math.exp(-decay * s) * math.sin(omega * s))  # scalar math: no ufuncs
 
     return tau_d

@@ -194,10 +194,7 @@ class ConstrainedPlant(ABC):
             for i in range(nc):
                 g += nu[i] * dl[i]
                 phi += nu[i] * (pl[i] - p0[i])
-            Av = 0.0
-            for a_i, v_i in zip(A[0].tolist(), v.tolist(), strict=True):
-                Av += a_i * v_i
-            g += (2.0 * alpha) * Av  # phidot = J_c J_a v
+            g += (2.0 * alpha) * A.dot(v).item()  # phidot = J_c J_a v
             g += alpha**2 * phi
             self._gamma[0] = g
             if own:
@@ -229,13 +226,22 @@ class ConstrainedPlant(ABC):
         else:
             self._prepared = None
 
-    def _solve(self, tau: Array) -> Array:
-        """KKT solve with the prepared kinematics: qddot (a new array); sets ``self.lam``."""
+    def _solve(self, tau: Array, sense: bool = True) -> Array:
+        """KKT solve with the prepared kinematics: qddot (a new array); sets ``self.lam``
+        unless ``sense`` is False (the inner Runge-Kutta stages: nobody reads their lambda)."""
         np.add(tau, self._tau_d, out=self._tau_active)
         ddq = pin.forwardDynamics(self.model, self.data, self._tau_full, self._A, self._gamma,
                                   0.0)  # a fresh array
-        self.lam = self.data.lambda_c[: self.m].copy()
+        if sense:
+            self.lam = self.data.lambda_c[: self.m].copy()
         return ddq
+
+    def _accel_stage(self, t: float, q: Array, v: Array, tau: Array) -> Array:
+        """:meth:`accel` inside a Runge-Kutta step (lambda not kept)."""
+        key = self._prepared
+        if key is None or not (q is key[1] and v is key[2] and t == key[0]):
+            self._prepare(t, q, v)
+        return self._solve(tau, False)
 
     def step(self, tau: Array, dt: float, substeps: int = 1) -> None:
         """Advance by ``dt`` [s] with the active torque ``tau`` [N m] held constant."""
@@ -245,7 +251,7 @@ class ConstrainedPlant(ABC):
             if self.vector_space:
                 q, v = self._rk4(tau, h)
             else:
-                q, v = rk4_step(self.model, lambda t, q, v: self.accel(t, q, v, tau),
+                q, v = rk4_step(self.model, lambda t, q, v: self._accel_stage(t, q, v, tau),
                                 self.t, self.q, self.v, h, False)
             self.q, self.v = _frozen(q), _frozen(v)
             self._advance_time(h)
@@ -267,12 +273,12 @@ class ConstrainedPlant(ABC):
         xq, xv = x[:nv], x[nv:]
         x0 = np.concatenate((self.q, self.v))
         K[0, :nv] = self.v
-        K[0, nv:] = self.accel(t, self.q, self.v, tau)
+        K[0, nv:] = self._accel_stage(t, self.q, self.v, tau)
         for i, c in ((1, 0.5 * h), (2, 0.5 * h), (3, h)):
             np.multiply(K[i - 1], c, out=x)
             x += x0
             K[i, :nv] = xv
-            K[i, nv:] = self.accel(t + c, xq, xv, tau)
+            K[i, nv:] = self._accel_stage(t + c, xq, xv, tau)
         x0 += (h / 6.0) * (_RK4_WEIGHTS @ K)
         return x0[:nv], x0[nv:]
 

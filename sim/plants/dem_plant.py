@@ -29,7 +29,7 @@ class DEMPlant(ConstrainedPlant):
         J6, oMf = self._sensor_frame()
         q, v = self.q, self.v  # read-only, replaced (never written) by step: no copies
         if dem.planar:
-            J = self._J = J6[dem._rows]
+            J = self._J = J6.take(dem._rows, 0)
             pdot = J @ v
             p = dem.task_vector_from_placement(q, oMf)
         else:
