@@ -112,6 +112,7 @@ class AdaptiveNNHinfController(ConstrainedController):
             self._Xi = np.zeros((n, 0))
             self._work = np.zeros(0)
         self._Theta_ro = _ro_view(self._Theta)
+        self._Xi_ro = _ro_view(self._Xi)  # Xi is written in place: one view serves
         self._x_e = np.zeros(5 * n)
         self._h = np.zeros(n)
         self._nb = int(model.nq) - n
@@ -125,7 +126,7 @@ class AdaptiveNNHinfController(ConstrainedController):
     @property
     def Xi(self) -> Array:
         """Regressor of the last step (read-only view)."""
-        return _ro_view(self._Xi)
+        return self._Xi_ro
 
     @property
     def x_e(self) -> Array:

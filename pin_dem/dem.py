@@ -198,8 +198,7 @@ class DEMModel(RigidModel):
 
     def _checked_inverse(self, q: Array, J: Array) -> Array:
         """J^{-1} and the check of :meth:`check_singular` from one LU factorisation."""
-        det, ratio = linalg.hadamard_ratio_fast(J)
-        J_inv = linalg.inv(J) if det != 0.0 else np.full(J.shape, np.nan)
+        J_inv, det, ratio = linalg.inv_hadamard(J)
         if not (math.isfinite(ratio) and ratio >= self.singular_tol):
             raise SingularConfigurationError(q, det, ratio, self.singular_tol)
         return J_inv

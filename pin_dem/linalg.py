@@ -33,7 +33,15 @@ def _eye(n: int) -> Array:
 
 
 def solve(A: Array, b: Array) -> Array:
-    """x with A x = b (LAPACK dgesv); :class:`numpy.linalg.LinAlgError` if A is singular."""
+    """x with A x = b: Cramer's rule for a 2x2 A and a vector b, LAPACK dgesv otherwise;
+    :class:`numpy.linalg.LinAlgError` if A is (exactly) singular."""
+    if A.shape == (2, 2) and b.ndim == 1:
+        (a11, a12), (a21, a22) = A.tolist()
+        b1, b2 = b.tolist()
+        det = a11 * a22 - a12 * a21
+        if det == 0.0 or not math.isfinite(det):
+            raise np.linalg.LinAlgError("singular matrix (2x2 determinant 0)")
+        return np.array(((a22 * b1 - a12 * b2) / det, (a11 * b2 - a21 * b1) / det))
     _, _, x, info = _dgesv(A, b)
     if info != 0:
         raise np.linalg.LinAlgError(f"singular matrix (dgesv info = {info})")
@@ -81,6 +89,34 @@ def ratio_from_det(J: Array, det: float) -> float:
     for row in J.tolist():
         norms *= math.sqrt(sum(x * x for x in row))
     return abs(det) / norms if norms > 0 else 0.0
+
+
+def inv_hadamard(J: Array) -> tuple[Array, float, float]:
+    """(J^{-1}, det J, Hadamard ratio) of a square J: the adjugate over the determinant for
+    2x2 and 3x3 (closed forms), one LAPACK LU (dgesv) otherwise. An exactly singular J gives
+    det = 0 and a NaN inverse (no exception): the caller reports it with its own data."""
+    rows = J.tolist()
+    n = len(rows)
+    if n == 3:
+        (a, b, c), (d, e, f), (g, h, i) = rows
+        A, B, C = e * i - f * h, f * g - d * i, d * h - e * g  # cofactors of row 0
+        det = a * A + b * B + c * C
+        inv = np.array(((A, c * h - b * i, b * f - c * e),
+                        (B, a * i - c * g, c * d - a * f),
+                        (C, b * g - a * h, a * e - b * d))) / det if det != 0.0 else None
+    elif n == 2:
+        (a, b), (c, d) = rows
+        det = a * d - b * c
+        inv = np.array(((d, -b), (-c, a))) / det if det != 0.0 else None
+    else:
+        lu, piv, X, info = _dgesv(J, _eye(n))
+        det = 0.0 if info > 0 else _det_from_lu(lu, piv)
+        inv = X if info == 0 else None
+    norms = 1.0
+    for row in rows:
+        norms *= math.hypot(*row)
+    ratio = abs(det) / norms if norms > 0 else 0.0
+    return (np.full(J.shape, np.nan) if inv is None else inv), det, ratio
 
 
 def hadamard_ratio_fast(J: Array) -> tuple[float, float]:

@@ -272,13 +272,11 @@ class ConstrainedPlant(ABC):
         nv, K, t, x = self.rigid.nv, self._K, self.t, self._x
         xq, xv = x[:nv], x[nv:]
         x0 = np.concatenate((self.q, self.v))
-        K[0, :nv] = self.v
-        K[0, nv:] = self._accel_stage(t, self.q, self.v, tau)
+        np.concatenate((self.v, self._accel_stage(t, self.q, self.v, tau)), out=K[0])
         for i, c in ((1, 0.5 * h), (2, 0.5 * h), (3, h)):
             np.multiply(K[i - 1], c, out=x)
             x += x0
-            K[i, :nv] = xv
-            K[i, nv:] = self._accel_stage(t + c, xq, xv, tau)
+            np.concatenate((xv, self._accel_stage(t + c, xq, xv, tau)), out=K[i])
         x0 += (h / 6.0) * (_RK4_WEIGHTS @ K)
         return x0[:nv], x0[nv:]
 
