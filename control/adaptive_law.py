@@ -41,6 +41,7 @@ increases for Theta* in the ball (the radial map can increase it for a non-scala
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -136,7 +137,7 @@ class AdaptiveLaw:
             # inside the ball: Thetadot = -Z^{-1} y, no projection of the flow
             np.multiply(y, -dt * self.Z_inv, out=y)
             Theta += y
-            return self.project(Theta)
+            return float(Theta @ Theta) > self.M_theta**2 and self.project(Theta)
         d, proj = self.rate(Theta, y)
         d *= dt
         Theta += d
@@ -148,7 +149,7 @@ class AdaptiveLaw:
         Returns True when it moved ``Theta`` (i.e. ||Theta|| > M_theta on entry).
         """
         M = self.M_theta
-        nrm = float(np.sqrt(Theta @ Theta))
+        nrm = math.sqrt(float(Theta @ Theta))
         if nrm <= M:
             return False
         if not self._scalar:

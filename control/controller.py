@@ -121,7 +121,9 @@ class ConstrainedController(Controller):
         self._T = constraint.T
         # buffers
         r, m, n = self.r, self.m, self.n
-        self._x1d, self._x1d_dot, self._x1d_ddot = np.zeros(r), np.zeros(r), np.zeros(r)
+        #: x1^d, its rate and acceleration as the rows of one (3, r) buffer
+        self._x1ref = np.zeros((3, r))
+        self._x1d, self._x1d_dot, self._x1d_ddot = self._x1ref
         self._lam_d, self._lam_c = np.zeros(m), np.zeros(m)
         self._s = np.zeros(2 * r)
         self._s1, self._s2 = self._s[:r], self._s[r:]

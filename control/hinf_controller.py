@@ -114,6 +114,11 @@ class AdaptiveNNHinfController(ConstrainedController):
         self._Theta_ro = _ro_view(self._Theta)
         self._Xi_ro = _ro_view(self._Xi)  # Xi is written in place: one view serves
         self._x_e = np.zeros(5 * n)
+        #: x_e[2n:] as the (3, n) rows p_a^d, pdot_a^d, pddot_a^d (written by one product)
+        self._x_e_ref = self._x_e[2 * n:].reshape(3, n)
+        if self._affine:
+            self._LT = np.ascontiguousarray(self._L_const.T)
+            self._lift_c = constraint._lift(np.zeros(self.r))  # p_a^d at x1^d = 0
         self._h = np.zeros(n)
         self._nb = int(model.nq) - n
         self.projected = False
@@ -146,9 +151,15 @@ class AdaptiveNNHinfController(ConstrainedController):
             return self._h
         c = self.constraint
         x1d, x1dd, x1ddd = self._x1d, self._x1d_dot, self._x1d_ddot
-        if self._affine and not reference:  # constant L, Ldot = 0
-            pad = c._lift(x1d)
-            pdd, pddd = self._L_const @ x1dd, self._L_const @ x1ddd
+        if self._affine and not reference:
+            # constant L, Ldot = 0: [p_a^d; pdot_a^d; pddot_a^d] = (I_3 kron L)[x1d; ..] + [c; 0; 0]
+            # with the lift p_a^d = L x1^d + c, one product into x_e (eq. 14)
+            n, x_e = self.n, self._x_e
+            np.dot(self._x1ref, self._LT, out=self._x_e_ref)
+            x_e[2 * n:3 * n] += self._lift_c
+            x_e[:n] = meas.q[self._nb:]
+            x_e[n:2 * n] = meas.qdot_m
+            return self._xi_theta()
         else:
             pad = c.lift(x1d, self.p_on[self._x2i])
             Ld = c.L(x1d, pad)
@@ -158,6 +169,11 @@ class AdaptiveNNHinfController(ConstrainedController):
             network_input_into(self._x_e, meas.q[self._nb:], meas.qdot_m, pad, pdd, pddd)
         else:
             np.concatenate((meas.q[self._nb:], meas.qdot_m, pad, pdd, pddd), out=self._x_e)
+        return self._xi_theta()
+
+    def _xi_theta(self) -> Array:
+        """Xi(x_e) Theta at the current x_e (eq. 12)."""
+        assert self.network is not None
         self.network.xi_into(self._x_e, self._Xi, self._work)
         np.dot(self._Xi, self._Theta, out=self._h)
         return self._h

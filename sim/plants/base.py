@@ -119,6 +119,10 @@ class ConstrainedPlant(ABC):
         #: tau_d at the last stage time (stages 2 and 3 share t + h/2, the sampling instant
         #: and the next period's first stage share t)
         self._td_t: float | None = None
+        #: the tau (object, held by step()) and the tau_d time the active generalized force
+        #: was last formed from; cleared outside step()
+        self._tau_in: Array | None = None
+        self._td_in: float | None = None
         #: the end-effector frame at the last prepared plant state: LWA Jacobian (6, nv) and
         #: placement; the sensors read them instead of a kinematics pass of their own
         self._J6: Array | None = None
@@ -166,6 +170,7 @@ class ConstrainedPlant(ABC):
         key = self._prepared
         if key is None or not (q is key[1] and v is key[2] and t == key[0]):
             self._prepare(t, q, v)
+        self._tau_in = None  # a caller's tau may be a buffer it rewrites: form the force anew
         return self._solve(tau)
 
     def _prepare(self, t: float, q: Array, v: Array) -> None:
@@ -229,7 +234,10 @@ class ConstrainedPlant(ABC):
     def _solve(self, tau: Array, sense: bool = True) -> Array:
         """KKT solve with the prepared kinematics: qddot (a new array); sets ``self.lam``
         unless ``sense`` is False (the inner Runge-Kutta stages: nobody reads their lambda)."""
-        np.add(tau, self._tau_d, out=self._tau_active)
+        # within one step() tau is held: the active force changes only with the stage time
+        if tau is not self._tau_in or self._td_t != self._td_in:
+            np.add(tau, self._tau_d, out=self._tau_active)
+            self._tau_in, self._td_in = tau, self._td_t
         ddq = pin.forwardDynamics(self.model, self.data, self._tau_full, self._A, self._gamma,
                                   0.0)  # a fresh array
         if sense:
@@ -247,6 +255,7 @@ class ConstrainedPlant(ABC):
         """Advance by ``dt`` [s] with the active torque ``tau`` [N m] held constant."""
         tau = np.asarray(tau, dtype=float)
         h = dt / substeps
+        self._tau_in = None
         for _ in range(substeps):
             if self.vector_space:
                 q, v = self._rk4(tau, h)
@@ -255,7 +264,12 @@ class ConstrainedPlant(ABC):
                                 self.t, self.q, self.v, h, False)
             self.q, self.v = _frozen(q), _frozen(v)
             self._advance_time(h)
-        self.accel(self.t, self.q, self.v, tau)  # lambda at the sampling instant
+        # lambda at the sampling instant (its force equals the last stage's: same tau, t)
+        key = self._prepared
+        if key is None or not (key[1] is self.q and key[2] is self.v and key[0] == self.t):
+            self._prepare(self.t, self.q, self.v)
+        self._solve(tau)
+        self._tau_in = None
 
     def _advance_time(self, h: float) -> None:
         """t <- t0 + k h with an integer step count (a running sum drifts: after 1000 steps of
