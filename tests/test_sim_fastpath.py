@@ -3,10 +3,15 @@ fast model against a straightforward one): ``simulate(reference=True)`` runs the
 measurement, ``plant.step_reference`` (checked constraint calls, a separate zero-acceleration
 pass for the drift, :func:`pin_dem.integrators.rk4_step`), ``controller.step_reference``
 (``numpy.linalg``, the generic constraint path) and det J from a fresh task Jacobian.
-Every logged quantity must agree to 1e-10 relative over 0.2 s (phi, at rounding level, to
-1e-13 m); over the full 4 s paper runs q, tau and lambda agree to ~3e-11."""
+Every logged quantity must agree to 1e-12 in units of max(max |x|, 1) (SI: relative above 1,
+absolute below), phi (at rounding level) to 1e-13 m, over 0.2 s of the paper cases and over the
+full run of every shipped scenario. lambda is held to 3e-12 N: the Baumgarte term alpha^2 phi
+(alpha = 50/s) turns phi's rounding (~3e-16 m) into ~1e-12 N whatever the implementation (the
+twin and the pre-issue-11 loop already differed by 1.2e-12 N on spatial_plane)."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,9 +25,11 @@ from sim.paper import _sc
 from sim.run import simulate
 from sim.scenario import load_scenario
 
-RTOL = 1e-10
-#: phi sits at rounding level (~1e-16 m): compared absolutely [m]
-ATOL = {"phi": 1e-13}
+TOL = 1e-12
+#: phi sits at rounding level (~1e-16 m) [m]; lambda carries alpha^2 times its rounding [N]
+ATOL = {"phi": 1e-13, "lam": 3e-12}
+SHIPPED = sorted(p.stem for p in (Path(__file__).resolve().parent.parent / "sim" /
+                                  "scenarios").glob("*.toml"))
 CASES = [
     ("nominal", "dem", {"variant": "paper"}),
     ("nominal", "dem", {"variant": "coupled"}),
@@ -42,11 +49,9 @@ def _compare(fast: dict[str, np.ndarray], slow: dict[str, np.ndarray]) -> None:
         got = fast[key]
         assert got.shape == ref.shape, key
         diff = float(np.abs(got - ref).max()) if ref.size else 0.0
-        if key in ATOL:
-            assert diff <= ATOL[key], f"{key}: max difference {diff:.2e}"
-            continue
-        err = diff / max(float(np.abs(ref).max()), 1e-12)
-        assert err <= RTOL, f"{key}: relative max difference {err:.2e}"
+        scale = max(float(np.abs(ref).max()) if ref.size else 0.0, 1.0)
+        tol = ATOL.get(key, TOL) * (1.0 if key in ATOL else scale)
+        assert diff <= tol, f"{key}: max difference {diff:.2e} (tolerance {tol:.1e})"
 
 
 @pytest.mark.parametrize(("case", "plant", "controller"), CASES)
@@ -58,11 +63,14 @@ def test_fast_loop_matches_reference_loop(case: str, plant: str, controller: dic
     _compare(fast.log.trimmed(), slow.log.trimmed())
 
 
-@pytest.mark.parametrize("name", ["spatial_plane", "paper_force"])
-def test_fast_loop_matches_reference_on_other_scenarios(name: str) -> None:
-    sc = load_scenario(name).replace(sim={"duration": 0.1})
+@pytest.mark.slow
+@pytest.mark.parametrize("name", SHIPPED)
+def test_fast_loop_matches_reference_on_every_shipped_scenario(name: str) -> None:
+    """The whole run of each shipped scenario (4 s, 4001 samples)."""
+    sc = load_scenario(name)
     fast, slow = simulate(sc), simulate(sc, reference=True)
-    assert fast.status == slow.status
+    assert fast.status == slow.status == "ok", (fast.error, slow.error)
+    assert fast.log.count == slow.log.count == int(round(sc.sim.duration / sc.sim.dt_control)) + 1
     _compare(fast.log.trimmed(), slow.log.trimmed())
 
 
@@ -119,6 +127,10 @@ def test_small_linalg_matches_numpy() -> None:
         inv, det = linalg.inv_det(A)
         np.testing.assert_allclose(inv, np.linalg.inv(A), rtol=1e-13, atol=1e-15)
         assert det == pytest.approx(np.linalg.det(A), rel=1e-13)
+        inv2, det2, ratio2 = linalg.inv_hadamard(A)
+        np.testing.assert_allclose(inv2, np.linalg.inv(A), rtol=1e-12, atol=1e-14)
+        assert det2 == pytest.approx(np.linalg.det(A), rel=1e-13)
+        assert ratio2 == pytest.approx(hadamard_ratio(A)[1], rel=1e-13)
         d_fast, r_fast = linalg.hadamard_ratio_fast(A)
         d_ref, r_ref = hadamard_ratio(A)
         assert d_fast == pytest.approx(d_ref, rel=1e-13)
@@ -127,3 +139,12 @@ def test_small_linalg_matches_numpy() -> None:
     assert linalg.hadamard_ratio_fast(singular)[1] == pytest.approx(0.0, abs=1e-15)
     with pytest.raises(np.linalg.LinAlgError):
         linalg.solve(np.zeros((2, 2)), np.ones(2))
+    with pytest.raises(np.linalg.LinAlgError):
+        linalg.solve(np.zeros((3, 3)), np.ones(3))
+    inv_s, det_s, ratio_s = linalg.inv_hadamard(np.array([[1.0, 2.0, 3.0], [2.0, 4.0, 6.0],
+                                                           [0.0, 1.0, 1.0]]))
+    assert det_s == 0.0 and ratio_s == 0.0 and np.isnan(inv_s).all()
+    M = rng.normal(size=(4, 4))
+    tril = np.tril_indices(4, -1)
+    S = linalg.symmetrize_upper(np.triu(M), tril)
+    np.testing.assert_array_equal(S, np.triu(M) + np.triu(M, 1).T)
