@@ -224,6 +224,9 @@ def build_parser() -> argparse.ArgumentParser:
     except ImportError as exc:  # pragma: no cover - only while sim is incomplete
         if "cli_run" not in str(exc):
             raise
+    from sim import bench
+
+    bench.add_command(sub)
     return parser
 
 
