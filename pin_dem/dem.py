@@ -131,8 +131,13 @@ class DEMModel(RigidModel):
         return cls(chain, urdf, singular_tol)
 
     # ------------------------------------------------------------------------ task vector
+    def _frame(self) -> pin.SE3:
+        """The end-effector placement from the joint placements in the data (updated there;
+        the returned SE3 is cheaper to read than ``data.oMf[...]``)."""
+        return pin.updateFramePlacement(self._vmodel, self._vdata, self._vee)
+
     def _p_from_data(self, q: Array) -> Array:
-        return self.task_vector_from_placement(q, self._vdata.oMf[self._vee])
+        return self.task_vector_from_placement(q, self._frame())
 
     def task_vector_from_placement(self, q: Array, oMf: pin.SE3) -> Array:
         """p from q and an end-effector placement computed elsewhere (e.g. a plant's Data):
@@ -148,27 +153,27 @@ class DEMModel(RigidModel):
         J6 = pin.getFrameJacobian(self._vmodel, self._vdata, self._vee, _LWA)
         if self.planar:
             return J6.take(self._rows, 0)
-        E = euler.rate_matrix(p[:3])
-        return np.vstack([np.linalg.solve(E, J6[3:]), J6[:3]])
+        # [E^{-1} J_w; J_v] with the closed-form inverse of the ZYX rate matrix
+        return np.vstack((euler.rate_matrix_inverse(p[:3]) @ J6[3:], J6[:3]))
 
     def task_vector(self, q: ArrayLike) -> Array:
         """Task vector p(q): end-effector orientation then position (eq. 3)."""
         qa = self._q(q)
-        pin.framesForwardKinematics(self._vmodel, self._vdata, qa)
+        pin.forwardKinematics(self._vmodel, self._vdata, qa)
         return self._p_from_data(qa)
 
     def task_jacobian(self, q: ArrayLike) -> Array:
         """J(q) = dp/dq, shape (task_dim, nv)."""
         qa = self._q(q)
         pin.computeJointJacobians(self._vmodel, self._vdata, qa)
-        pin.updateFramePlacement(self._vmodel, self._vdata, self._vee)
+        if self.planar:  # p is not needed for the planar rows
+            return self._J_from_data(None)  # type: ignore[arg-type]
         return self._J_from_data(self._p_from_data(qa))
 
     def task_jacobian_dot(self, q: ArrayLike, v: ArrayLike) -> Array:
         """dJ/dt along v."""
         qa, va = self._q(q), self._v(v)
         pin.computeJointJacobiansTimeVariation(self._vmodel, self._vdata, qa, va)
-        pin.updateFramePlacement(self._vmodel, self._vdata, self._vee)
         p = self._p_from_data(qa)
         return self._Jdot_from_data(p, self._J_from_data(p), va)
 
@@ -177,12 +182,11 @@ class DEMModel(RigidModel):
                                                _LWA)
         if self.planar:
             return dJ6[self._rows, :]
-        E = euler.rate_matrix(p[:3])
         rates = J[:3] @ v
         Edot = euler.rate_matrix_dot(p[:3], rates)
         # d/dt (E^{-1} J_w) = E^{-1} (dJ_w - Edot E^{-1} J_w)
-        top = np.linalg.solve(E, dJ6[3:] - Edot @ J[:3])
-        return np.vstack([top, dJ6[:3]])
+        top = euler.rate_matrix_inverse(p[:3]) @ (dJ6[3:] - Edot @ J[:3])
+        return np.vstack((top, dJ6[:3]))
 
     # ------------------------------------------------------------------------- eq. (3)
     def _require_square(self) -> None:
@@ -217,7 +221,6 @@ class DEMModel(RigidModel):
     def _task_jacobian_inverse(self, q: Array) -> tuple[Array, Array]:
         """:meth:`task_jacobian_inverse` for a trusted float (nq,) q of a square DEM."""
         pin.computeJointJacobians(self._vmodel, self._vdata, q)
-        pin.updateFramePlacement(self._vmodel, self._vdata, self._vee)
         J = self._J_from_data(None if self.planar else self._p_from_data(q))  # type: ignore[arg-type]
         return J, self._checked_inverse(q, J)
 
@@ -227,7 +230,6 @@ class DEMModel(RigidModel):
         qa = self._q(q).copy()
         M = self._symmetric_mass(pin.crba(self.model, self.data, qa))
         pin.computeJointJacobians(self._vmodel, self._vdata, qa)
-        pin.updateFramePlacement(self._vmodel, self._vdata, self._vee)
         p = self._p_from_data(qa)
         J = self._J_from_data(p)
         J_inv = self._checked_inverse(qa, J)
@@ -241,8 +243,7 @@ class DEMModel(RigidModel):
         # computeCoriolisMatrix also leaves the joint Jacobians and their time variation in
         # the data (it is built from them): no separate computeJointJacobiansTimeVariation
         # pass. The Jdot finite-difference tests hold this to 1e-7.
-        C = np.array(pin.computeCoriolisMatrix(self._vmodel, self._vdata, qa, va))
-        pin.updateFramePlacement(self._vmodel, self._vdata, self._vee)
+        C = pin.computeCoriolisMatrix(self._vmodel, self._vdata, qa, va)  # a fresh copy
         p = self._p_from_data(qa)
         J = self._J_from_data(p)
         J_inv = self._checked_inverse(qa, J)

@@ -21,6 +21,8 @@ Array = NDArray[np.float64]
 _dgesv = lapack.dgesv
 _dgetrf = lapack.dgetrf
 _EYE: dict[int, Array] = {}
+#: per size n, the flat indices of the strict lower triangle and of its mirror image
+_TRIL_FLAT: dict[int, tuple[NDArray[np.intp], NDArray[np.intp]]] = {}
 
 
 def _eye(n: int) -> Array:
@@ -79,7 +81,13 @@ def inv_det(A: Array) -> tuple[Array, float]:
 def symmetrize_upper(M: Array, tril: tuple[NDArray[np.intp], NDArray[np.intp]]) -> Array:
     """Mirror the upper triangle of the square ``M`` into its strict lower triangle, in place
     (``tril = numpy.tril_indices(n, -1)``, computed once by the caller); returns ``M``."""
-    M[tril] = M.T[tril]
+    n = M.shape[0]
+    i, j = tril
+    lower, upper = _TRIL_FLAT.get(n, (None, None))
+    if lower is None:
+        lower, upper = i * n + j, j * n + i
+        _TRIL_FLAT[n] = (lower, upper)
+    M.put(lower, M.take(upper))  # flat indices: cheaper than a 2-D fancy index
     return M
 
 

@@ -35,9 +35,9 @@ class DEMPlant(ConstrainedPlant):
         else:
             w_v = J6 @ v
             p = dem.task_vector_from_placement(q, oMf)
-            E = euler.rate_matrix(p[:3])
-            pdot = np.concatenate([np.linalg.solve(E, w_v[3:]), w_v[:3]])
-            self._J = np.vstack([np.linalg.solve(E, J6[3:]), J6[:3]])
+            E_inv = euler.rate_matrix_inverse(p[:3])
+            pdot = np.concatenate((E_inv @ w_v[3:], w_v[:3]))
+            self._J = np.vstack((E_inv @ J6[3:], J6[:3]))
         phi = self._phi_val if self._J6 is J6 else self.constraint._phi(p[dem.n_u:])
         return PlantOutput(self.t, q, v[self.nb:], p, pdot, self.lam, phi)
 

@@ -59,7 +59,7 @@ class SMPlant(ConstrainedPlant):
         else:
             ang = euler.rotation_to_zyx(oMf.rotation)
             p = np.concatenate([ang, oMf.translation])
-            pdot = np.concatenate([np.linalg.solve(euler.rate_matrix(ang), w_v[3:]), w_v[:3]])
+            pdot = np.concatenate((euler.rate_matrix_inverse(ang) @ w_v[3:], w_v[:3]))
         n_u = 1 if sm.planar else 3
         return PlantOutput(self.t, q_dem, v_dem[-self.n:], p, pdot, self.lam,
                            self.constraint._phi(p[n_u:]))
