@@ -93,7 +93,9 @@ class RigidModel:
             return t
         if t.shape != (self.n_active,):
             raise DimensionError("tau", (self.n_active,), t.shape)
-        return self.B_tau @ t
+        full = np.zeros(self.nv)
+        full[self.n_base:] = t  # B_tau tau without the product
+        return full
 
     # -------------------------------------------------------------------- joint space
     def neutral(self) -> Array:
