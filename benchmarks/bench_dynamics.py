@@ -26,95 +26,13 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from pin_dem import DEMModel, SMModel
-from pin_dem.examples import urdf_path
+from sim.bench import QUERY_MODELS, query_calls
 
 REPO = Path(__file__).resolve().parent.parent
 DEFAULT_OUTPUT = REPO / "results" / "bench" / "dynamics.json"
-_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
-JOINT_SPACE = ("mass_matrix", "coriolis_matrix", "forward_dynamics", "inverse_dynamics",
-               "forward_dynamics_derivatives")
-TASK_SPACE = ("task_vector", "task_jacobian", "task_jacobian_dot", "task_mass",
-              "task_dynamics")
-
-#: (label, class, URDF, queries)
-MODELS = (
-    ("uarm_dem", DEMModel, "uarm_dem", JOINT_SPACE + TASK_SPACE),
-    ("spatial3_dem", DEMModel, "spatial3_dem", JOINT_SPACE + TASK_SPACE),
-    ("ur5_sm", SMModel, "ur5_sm", JOINT_SPACE),
-    ("ur5_dem", DEMModel, "ur5_dem", JOINT_SPACE),
-)
-
-
-def _state(rigid: DEMModel | SMModel, seed: int = 0) -> tuple[np.ndarray, ...]:
-    rng = np.random.default_rng(seed)
-    nb = 1 if rigid.planar else 3
-    q_dem = rng.uniform(-0.8, 0.8, nb + rigid.n_active)
-    v_dem = rng.uniform(-0.5, 0.5, nb + rigid.n_active)
-    if isinstance(rigid, SMModel):
-        q, v = rigid.state_from_dem(q_dem, v_dem)
-    else:
-        q, v = q_dem, v_dem
-    tau = rng.uniform(-1.0, 1.0, rigid.n_active)
-    return q, v, tau, rigid.B_tau @ tau, rng.uniform(-1.0, 1.0, rigid.nv)
-
-
-def _calls(rigid: DEMModel | SMModel) -> dict[str, tuple[Callable[[], object],
-                                                          Callable[[], object]]]:
-    """query -> (pin_dem call, the raw Pinocchio calls it makes)."""
-    q, v, tau, tau_full, a = _state(rigid)
-    m, d = rigid.model, rigid.data
-    vm, vd = rigid._vmodel, rigid._vdata  # the spatial DEM's exact twin (pin_dem.dem)
-    out: dict[str, tuple[Callable[[], object], Callable[[], object]]] = {
-        "mass_matrix": (lambda: rigid.mass_matrix(q), lambda: pin.crba(m, d, q)),
-        "coriolis_matrix": (lambda: rigid.coriolis_matrix(q, v),
-                            lambda: pin.computeCoriolisMatrix(vm, vd, q, v)),
-        "forward_dynamics": (lambda: rigid.forward_dynamics(q, v, tau),
-                             lambda: pin.aba(m, d, q, v, tau_full)),
-        "inverse_dynamics": (lambda: rigid.inverse_dynamics(q, v, a),
-                             lambda: pin.rnea(m, d, q, v, a)),
-        "forward_dynamics_derivatives": (
-            lambda: rigid.forward_dynamics_derivatives(q, v, tau),
-            lambda: pin.computeABADerivatives(vm, vd, q, v, tau_full)),
-    }
-    if isinstance(rigid, DEMModel):
-        dem = rigid
-        ee = dem._vee
-
-        def raw_jacobian() -> object:
-            pin.computeJointJacobians(vm, vd, q)
-            pin.updateFramePlacement(vm, vd, ee)
-            return pin.getFrameJacobian(vm, vd, ee, _LWA)
-
-        def raw_jacobian_dot() -> object:
-            pin.computeJointJacobiansTimeVariation(vm, vd, q, v)
-            pin.updateFramePlacement(vm, vd, ee)
-            return pin.getFrameJacobianTimeVariation(vm, vd, ee, _LWA)
-
-        def raw_task_mass() -> object:
-            pin.crba(m, d, q)
-            return raw_jacobian()
-
-        def raw_task_dynamics() -> object:
-            pin.crba(m, d, q)
-            pin.computeCoriolisMatrix(vm, vd, q, v)
-            pin.updateFramePlacement(vm, vd, ee)
-            pin.getFrameJacobian(vm, vd, ee, _LWA)
-            return pin.getFrameJacobianTimeVariation(vm, vd, ee, _LWA)
-
-        out.update({
-            "task_vector": (lambda: dem.task_vector(q),
-                            lambda: pin.framesForwardKinematics(vm, vd, q)),
-            "task_jacobian": (lambda: dem.task_jacobian(q), raw_jacobian),
-            "task_jacobian_dot": (lambda: dem.task_jacobian_dot(q, v), raw_jacobian_dot),
-        })
-        if dem.square:
-            out.update({
-                "task_mass": (lambda: dem.task_mass(q), raw_task_mass),
-                "task_dynamics": (lambda: dem.task_dynamics(q, v), raw_task_dynamics),
-            })
-    return out
+#: (label, class, URDF, queries): the models of ``pin-dem bench``
+MODELS = QUERY_MODELS
 
 
 def time_us(fn: Callable[[], object], repeat: int, budget: float) -> float:
@@ -129,9 +47,11 @@ def time_us(fn: Callable[[], object], repeat: int, budget: float) -> float:
 def run(quick: bool = False) -> dict[str, object]:
     repeat, budget = (3, 2e-4) if quick else (7, 2e-2)
     rows = []
+    from pin_dem.examples import urdf_path
+
     for label, cls, urdf, queries in MODELS:
         rigid = cls.from_urdf(urdf_path(urdf))
-        calls = _calls(rigid)
+        calls = query_calls(rigid)
         for query in queries:
             ours, raw = calls[query]
             wrapper_us = time_us(ours, repeat, budget)

@@ -250,7 +250,6 @@ class ConstrainedController(Controller):
         x1 = self.x1 = meas.p[self._x1p]
         x1dot = self.x1dot = meas.pdot[self._x1p]
         ref.fill(meas.t, self._x1d, self._x1d_dot, self._x1d_ddot, self._lam_d)
-        s, r = self._s, self.r
         s1, s2 = self._s1, self._s2
         np.subtract(x1, self._x1d, out=s1)
         np.subtract(x1dot, self._x1d_dot, out=s2)

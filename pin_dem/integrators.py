@@ -14,6 +14,8 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from . import linalg
+
 Array = NDArray[np.float64]
 #: acceleration callback a(t, q, v) -> qddot
 Accel = Callable[[float, Array, Array], Array]
@@ -49,7 +51,7 @@ def rk4_step(model: pin.Model, accel: Accel, t: float, q: Array, v: Array,
 
     def omega_dot(omega: Array, vel: Array) -> Array:
         Jr = pin.dIntegrate(model, q, omega, arg1)
-        return np.linalg.solve(Jr, vel)
+        return linalg.solve(Jr, vel)  # LAPACK dgesv without numpy.linalg's dispatch
 
     a1 = accel(t, q, v)
     k1 = v

@@ -83,10 +83,10 @@ def symmetrize_upper(M: Array, tril: tuple[NDArray[np.intp], NDArray[np.intp]]) 
     (``tril = numpy.tril_indices(n, -1)``, computed once by the caller); returns ``M``."""
     n = M.shape[0]
     i, j = tril
-    lower, upper = _TRIL_FLAT.get(n, (None, None))
-    if lower is None:
-        lower, upper = i * n + j, j * n + i
-        _TRIL_FLAT[n] = (lower, upper)
+    flat = _TRIL_FLAT.get(n)
+    if flat is None:
+        flat = _TRIL_FLAT[n] = (i * n + j, j * n + i)
+    lower, upper = flat
     M.put(lower, M.take(upper))  # flat indices: cheaper than a 2-D fancy index
     return M
 

@@ -306,8 +306,9 @@ def mjcf_from_pinocchio(model: pin.Model, name: str = "robot") -> str:
         Y = model.inertias[i]
         I = np.asarray(Y.inertia)
         mass = max(float(Y.mass), 1e-9)
-        inertial = (f'{ind}  <inertial pos="{fmt(Y.lever)}" mass="{mass:.17g}" fullinertia="'
-                    f'{fmt([I[0, 0] + 1e-12, I[1, 1] + 1e-12, I[2, 2] + 1e-12, I[0, 1], I[0, 2], I[1, 2]])}"/>\n')
+        full = [I[0, 0] + 1e-12, I[1, 1] + 1e-12, I[2, 2] + 1e-12, I[0, 1], I[0, 2], I[1, 2]]
+        inertial = (f'{ind}  <inertial pos="{fmt(Y.lever)}" mass="{mass:.17g}" '
+                    f'fullinertia="{fmt(full)}"/>\n')
         inner = "".join(body(c, depth + 1) for c in children.get(i, []))
         return (f'{ind}<body name="b{i}" pos="{fmt(M.translation)}" '
                 f'quat="{quat.w:.17g} {quat.x:.17g} {quat.y:.17g} {quat.z:.17g}">\n'
@@ -506,59 +507,65 @@ def _random_spatial_dem(n: int, seed: int) -> DEMModel:
 
 def bench_scaling(joints: list[int], repeat: int, budget: float) -> list[dict[str, Any]]:
     """Plant period (RK4 step under a plane constraint + sensors) against n (module doc)."""
-    from control import PlaneConstraint
-
-    from .plants import DEMPlant
-
     try:
         import mujoco
     except ImportError:
         mujoco = None
     rows = []
     for n in joints:
-        dem = _random_spatial_dem(n, seed=n)
-        rng = np.random.default_rng(1)
-        q0 = rng.uniform(-0.3, 0.3, dem.nq)
-        p_a0 = dem.task_vector(q0)[3:]
-        plane = PlaneConstraint(point=p_a0, normal=np.array([0.0, 0.0, 1.0]))
-        plant = DEMPlant(dem, plane)
-        plant.reset(q0, np.zeros(dem.nv))
-        tau = np.zeros(dem.n_active)
-        plant.accel(plant.t, plant.q, plant.v, tau)
-
-        def period() -> None:
-            plant.output()
-            plant.step(tau, 1e-3)
-
-        m, d, ee = plant.model, plant.data, plant.ee
-        q, v = q0, np.full(dem.nv, 0.1)
-        A, gamma, tf = np.ones((1, dem.nv)), np.zeros(1), np.zeros(dem.nv)
-
-        def floor() -> None:
-            for _ in range(4):
-                pin.computeAllTerms(m, d, q, v)
-                pin.updateFramePlacement(m, d, ee)
-                pin.getFrameJacobian(m, d, ee, _LWA)
-                pin.getFrameClassicalAcceleration(m, d, ee, _LWA)
-            for _ in range(5):
-                pin.forwardDynamics(m, d, tf, A, gamma, 0.0)
-
-        row: dict[str, Any] = {"n_joints": n, "nv": dem.nv,
-                               "plant_period_us": time_us(period, repeat, budget),
-                               "pinocchio_floor_us": time_us(floor, repeat, budget),
-                               "mass_matrix_us": time_us(lambda: dem.mass_matrix(q), repeat,
-                                                         budget),
-                               "crba_us": time_us(lambda: pin.crba(m, d, q), repeat, budget)}
-        if mujoco is not None:
-            mj = mujoco.MjModel.from_xml_string(mjcf_from_pinocchio(dem._vmodel, f"r{n}"))
-            md = mujoco.MjData(mj)
-            md.qpos[:] = q0
-            row["mujoco_rk4_step_us"] = time_us(lambda: mujoco.mj_step(mj, md), repeat,
-                                                budget)
+        row = _scaling_row(n, repeat, budget, mujoco)
         rows.append(row)
         print(f"  n = {n}: plant period {row['plant_period_us']:.1f} us, Pinocchio floor "
               f"{row['pinocchio_floor_us']:.1f} us", file=sys.stderr)
     return rows
+
+
+def _scaling_row(n: int, repeat: int, budget: float, mujoco: Any) -> dict[str, Any]:
+    """One n of :func:`bench_scaling`."""
+    from control import PlaneConstraint
+
+    from .plants import DEMPlant
+
+    dem = _random_spatial_dem(n, seed=n)
+    rng = np.random.default_rng(1)
+    q0 = rng.uniform(-0.3, 0.3, dem.nq)
+    p_a0 = dem.task_vector(q0)[3:]
+    plane = PlaneConstraint(point=p_a0, normal=np.array([0.0, 0.0, 1.0]))
+    plant = DEMPlant(dem, plane)
+    plant.reset(q0, np.zeros(dem.nv))
+    tau = np.zeros(dem.n_active)
+    plant.accel(plant.t, plant.q, plant.v, tau)
+
+    def period() -> None:
+        plant.output()
+        plant.step(tau, 1e-3)
+
+    m, d, ee = plant.model, plant.data, plant.ee
+    q, v = q0, np.full(dem.nv, 0.1)
+    A, gamma, tf = np.ones((1, dem.nv)), np.zeros(1), np.zeros(dem.nv)
+
+    def floor() -> None:
+        for _ in range(4):
+            pin.computeAllTerms(m, d, q, v)
+            pin.updateFramePlacement(m, d, ee)
+            pin.getFrameJacobian(m, d, ee, _LWA)
+            pin.getFrameClassicalAcceleration(m, d, ee, _LWA)
+        for _ in range(5):
+            pin.forwardDynamics(m, d, tf, A, gamma, 0.0)
+
+    row: dict[str, Any] = {"n_joints": n, "nv": dem.nv,
+                           "plant_period_us": time_us(period, repeat, budget),
+                           "pinocchio_floor_us": time_us(floor, repeat, budget),
+                           "mass_matrix_us": time_us(lambda: dem.mass_matrix(q), repeat,
+                                                     budget),
+                           "crba_us": time_us(lambda: pin.crba(m, d, q), repeat, budget)}
+    if mujoco is not None:
+        mj = mujoco.MjModel.from_xml_string(mjcf_from_pinocchio(dem._vmodel, f"r{n}"))
+        md = mujoco.MjData(mj)
+        md.qpos[:] = q0
+        row["mujoco_rk4_step_us"] = time_us(lambda: mujoco.mj_step(mj, md), repeat,
+                                            budget)
+    return row
 
 
 def plot_scaling(rows: list[dict[str, Any]], folder: Path) -> list[Path]:

@@ -217,7 +217,7 @@ def simulate(sc: Scenario | Setup, progress: bool = False, reference: bool = Fal
                 Theta = ctrl.Theta
                 Dtheta[k, 0] = math.sqrt(Theta @ Theta) if Theta.size else 0.0
                 Dqdem[k] = out.q_dem
-                if regressor is not None:
+                if DXi is not None and regressor is not None:
                     DXi[k] = regressor.Xi.ravel()
                 J = plant_J() if plant_J is not None else \
                     setup.plant_dem.task_jacobian(out.q_dem)

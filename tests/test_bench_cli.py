@@ -1,0 +1,71 @@
+"""``pin-dem bench --quick`` runs every section and writes the report it promises (a smoke
+test: benchmarks are never timed or asserted here). MuJoCo and roboticstoolbox-python are
+optional ([bench] extra): without them their section says so instead of failing."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from sim import bench
+
+
+def test_bench_quick_writes_every_section(tmp_path: Path) -> None:
+    out = tmp_path / "bench.json"
+    proc = subprocess.run(
+        [sys.executable, "-m", "sim.cli", "bench", "--quick", "--json", str(out), "--out",
+         str(tmp_path / "fig")], capture_output=True, text=True, timeout=600, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(out.read_text())
+    assert report["meta"]["quick"] is True
+    assert {"queries", "closed_loop", "floor", "external", "scaling", "trials"} <= set(report)
+    loops = {r["loop"] for r in report["closed_loop"]}
+    assert {"python", "python_reference"} <= loops
+    scenarios = {r["scenario"] for r in report["closed_loop"]}
+    shipped = {p.stem for p in bench.SCENARIO_DIR.glob("*.toml")}
+    assert scenarios == shipped
+    assert all(r["us_per_period"] > 0 for r in report["closed_loop"])
+    assert report["floor"]["period_us"] > 0
+    for key in ("mujoco", "rtb"):
+        ext = report["external"][key]
+        assert ext["available"] or "not installed" in ext["reason"]
+    assert [r["processes"] for r in report["trials"]] == [1, 2]
+    assert (tmp_path / "fig" / "scaling.png").is_file()
+    assert (tmp_path / "fig" / "scaling.svg").is_file()
+    assert "floor" in proc.stdout
+
+
+def test_register_loop_adds_an_entry() -> None:
+    """A backend (e.g. a compiled one) joins the closed-loop table through the registry."""
+    calls = []
+
+    def run(setup):  # noqa: ANN001, ANN202
+        calls.append(setup.scenario.name)
+        return bench.simulate(setup)
+
+    bench.register_loop("test_backend", run, "a test entry")
+    try:
+        rows = bench.bench_closed_loop(0.01, 1, loops=["python", "test_backend"])
+    finally:
+        del bench.LOOPS["test_backend"]
+    assert {r["loop"] for r in rows} == {"python", "test_backend"}
+    assert len(calls) == len({p.stem for p in bench.SCENARIO_DIR.glob("*.toml")})
+
+
+def test_mjcf_and_dh_models_agree_with_pinocchio() -> None:
+    """The converted models the comparison times are the same robots (else the ratios would
+    compare different work)."""
+    import pytest
+
+    pytest.importorskip("mujoco")
+    ext = bench.bench_mujoco(1, 1e-4)
+    assert ext["agreement"]["arm_mass_matrix_rel"] < 1e-10
+    assert ext["agreement"]["arm_accel_at_rest_rel"] < 1e-8  # 1e-12 inertia regularisation
+    pytest.importorskip("roboticstoolbox")
+    rtb = bench.bench_rtb(1, 1e-4)
+    assert max(rtb["agreement"].values()) < 1e-12
+    assert np.isfinite([r["rtb_us"] for r in rtb["results"]]).all()
