@@ -1,7 +1,11 @@
 """Where a period of ``simulate`` goes: pyinstrument's flat self-time profile of the loop only
 (build and imports excluded).
 
-    python benchmarks/profile_loop.py [SCENARIO] [--baseline] [--top N]
+    PYTHONPATH=benchmarks python benchmarks/profile_loop.py [SCENARIO] [--baseline] [--top N]
+
+pyinstrument only sees Python frames (its overhead doubles the period); for the split by
+library (numpy, Pinocchio, interpreter) use py-spy with native frames and
+``benchmarks/spy_summary.py``.
 
 ``--baseline`` profiles the frozen copy of the loop before issue 11
 (``benchmarks/baseline_loop.py``) instead of today's ``simulate``.
@@ -38,12 +42,9 @@ def main(argv: list[str] | None = None) -> int:
     prof.stop()
     print(f"{args.scenario}: {1e6 * res.wall_time / res.log.count:.1f} us per period "
           f"(under the profiler)")
-    print(prof.output(ConsoleRenderer(flat=True, show_all=True, unicode=False, color=False,
-                                      time="percent_of_total"))
-          .split("\n", 8)[-1].split("\n")[: args.top + 2].__iter__().__next__() if False else
-          "\n".join(prof.output(ConsoleRenderer(flat=True, show_all=True, unicode=False,
-                                                color=False, time="percent_of_total"))
-                    .splitlines()[: args.top + 8]))
+    text = prof.output(ConsoleRenderer(flat=True, show_all=True, unicode=False, color=False,
+                                       time="percent_of_total"))
+    print("\n".join(text.splitlines()[: args.top + 8]))
     return 0
 
 
