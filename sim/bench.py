@@ -511,17 +511,24 @@ def bench_scaling(joints: list[int], repeat: int, budget: float) -> list[dict[st
         import mujoco
     except ImportError:
         mujoco = None
+    calls = {n: _scaling_calls(n, mujoco) for n in joints}
+    best = {n: dict.fromkeys(calls[n], math.inf) for n in joints}
+    # round robin over n: a slow spell of a shared machine hits every n alike
+    for _ in range(repeat):
+        for n in joints:
+            for key, fn in calls[n].items():
+                best[n][key] = min(best[n][key], time_us(fn, 1, budget))
     rows = []
     for n in joints:
-        row = _scaling_row(n, repeat, budget, mujoco)
-        rows.append(row)
-        print(f"  n = {n}: plant period {row['plant_period_us']:.1f} us, Pinocchio floor "
-              f"{row['pinocchio_floor_us']:.1f} us", file=sys.stderr)
+        dem_nv = n + 3
+        rows.append({"n_joints": n, "nv": dem_nv, **best[n]})
+        print(f"  n = {n}: plant period {best[n]['plant_period_us']:.1f} us, Pinocchio floor "
+              f"{best[n]['pinocchio_floor_us']:.1f} us", file=sys.stderr)
     return rows
 
 
-def _scaling_row(n: int, repeat: int, budget: float, mujoco: Any) -> dict[str, Any]:
-    """One n of :func:`bench_scaling`."""
+def _scaling_calls(n: int, mujoco: Any) -> dict[str, Callable[[], object]]:
+    """The timed calls of one n of :func:`bench_scaling`."""
     from control import PlaneConstraint
 
     from .plants import DEMPlant
@@ -553,24 +560,21 @@ def _scaling_row(n: int, repeat: int, budget: float, mujoco: Any) -> dict[str, A
         for _ in range(5):
             pin.forwardDynamics(m, d, tf, A, gamma, 0.0)
 
-    row: dict[str, Any] = {"n_joints": n, "nv": dem.nv,
-                           "plant_period_us": time_us(period, repeat, budget),
-                           "pinocchio_floor_us": time_us(floor, repeat, budget),
-                           "mass_matrix_us": time_us(lambda: dem.mass_matrix(q), repeat,
-                                                     budget),
-                           "crba_us": time_us(lambda: pin.crba(m, d, q), repeat, budget)}
+    calls: dict[str, Callable[[], object]] = {
+        "plant_period_us": period, "pinocchio_floor_us": floor,
+        "mass_matrix_us": lambda: dem.mass_matrix(q), "crba_us": lambda: pin.crba(m, d, q)}
     if mujoco is not None:
         mj = mujoco.MjModel.from_xml_string(mjcf_from_pinocchio(dem._vmodel, f"r{n}"))
         md = mujoco.MjData(mj)
         md.qpos[:] = q0
-        row["mujoco_rk4_step_us"] = time_us(lambda: mujoco.mj_step(mj, md), repeat,
-                                            budget)
-    return row
+        calls["mujoco_rk4_step_us"] = lambda: mujoco.mj_step(mj, md)
+    return calls
 
 
 def plot_scaling(rows: list[dict[str, Any]], folder: Path) -> list[Path]:
     """us per period against n (log scale), PNG + SVG."""
     import matplotlib
+    import matplotlib.ticker
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -587,6 +591,10 @@ def plot_scaling(rows: list[dict[str, Any]], folder: Path) -> list[Path]:
     ax.set_xlabel("active joints n (random spatial chains, ZYX passive root)")
     ax.set_ylabel("CPU time per 1 ms period [us]")
     ax.set_yscale("log")
+    ticks = [t for t in (5, 10, 20, 50, 100, 200, 500, 1000)
+             if min(ax.get_ylim()) <= t <= max(ax.get_ylim())]
+    ax.set_yticks(ticks, [str(t) for t in ticks])
+    ax.yaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
