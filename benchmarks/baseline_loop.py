@@ -387,7 +387,7 @@ def adopt(setup: Setup) -> Setup:
     elif type(plant) is SMPlant:
         plant.__class__ = SMPlantV0
     else:
-        raise TypeError(f"no frozen copy of {type(plant).__name__}")
+        raise NotImplementedError(f"no frozen copy of {type(plant).__name__}")
     plant._adopt_v0()
     if type(setup.controller) is AdaptiveNNHinfController:
         setup.controller.__class__ = AdaptiveHinfV0

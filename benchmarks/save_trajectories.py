@@ -46,6 +46,9 @@ def main(argv: list[str] | None = None) -> int:
             np.savez(path, status=np.array(status), **logs)
             print(f"{name}: {status}, {len(logs['t'])} samples -> {path}")
             continue
+        if not path.is_file():
+            print(f"{name}: no saved trajectories in {args.dir}")
+            continue
         saved = np.load(path)
         errs = {}
         for key, ref in logs.items():

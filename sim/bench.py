@@ -207,9 +207,14 @@ def bench_queries(repeat: int, budget: float) -> list[dict[str, Any]]:
 
 # ------------------------------------------------------------------------ closed loop
 def _per_period(entry: LoopEntry, scenario: Any) -> float:
+    """us per period of one run; NaN when the entry does not run this plant (the frozen
+    baseline has no copy of the MuJoCo plant)."""
     setup = build(scenario)
     t0 = time.thread_time()
-    res = entry.run(setup)
+    try:
+        res = entry.run(setup)
+    except NotImplementedError:
+        return math.nan
     cpu = time.thread_time() - t0
     if res.status != "ok":
         raise RuntimeError(f"{entry.name} on {scenario.name}: {res.error}")
@@ -228,13 +233,16 @@ def bench_closed_loop(duration: float | None, repeat: int,
         best = {n: math.inf for n in names}
         for _ in range(repeat):
             for n in names:
-                best[n] = min(best[n], _per_period(LOOPS[n], sc))
+                us = _per_period(LOOPS[n], sc)
+                best[n] = us if math.isnan(us) else min(best[n], us)
         for n in names:
+            if math.isnan(best[n]):
+                continue  # not available for this plant
             rows.append({"scenario": path.stem, "loop": n, "us_per_period": best[n],
                          "ratio_to_python": best[n] / best["python"] if "python" in best
                          else None})
-        print(f"  {path.stem}: " + ", ".join(f"{n} {best[n]:.1f} us" for n in names),
-              file=sys.stderr)
+        print(f"  {path.stem}: " + ", ".join(f"{n} {best[n]:.1f} us" for n in names
+                                               if not math.isnan(best[n])), file=sys.stderr)
     return rows
 
 

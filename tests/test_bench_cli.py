@@ -25,9 +25,8 @@ def test_bench_quick_writes_every_section(tmp_path: Path) -> None:
     assert {"queries", "closed_loop", "floor", "external", "scaling", "trials"} <= set(report)
     loops = {r["loop"] for r in report["closed_loop"]}
     assert {"python", "python_reference"} <= loops
-    scenarios = {r["scenario"] for r in report["closed_loop"]}
     shipped = {p.stem for p in bench.SCENARIO_DIR.glob("*.toml")}
-    assert scenarios == shipped
+    assert {r["scenario"] for r in report["closed_loop"] if r["loop"] == "python"} == shipped
     assert all(r["us_per_period"] > 0 for r in report["closed_loop"])
     assert report["floor"]["period_us"] > 0
     for key in ("mujoco", "rtb"):

@@ -28,8 +28,10 @@ from sim.scenario import load_scenario
 TOL = 1e-12
 #: phi sits at rounding level (~1e-16 m) [m]; lambda carries alpha^2 times its rounding [N]
 ATOL = {"phi": 1e-13, "lam": 3e-12}
+#: shipped scenarios with a clear twin (the MuJoCo plant's reference step is its own step)
 SHIPPED = sorted(p.stem for p in (Path(__file__).resolve().parent.parent / "sim" /
-                                  "scenarios").glob("*.toml"))
+                                  "scenarios").glob("*.toml")
+                 if load_scenario(p.stem).plant_kind != "mujoco")
 CASES = [
     ("nominal", "dem", {"variant": "paper"}),
     ("nominal", "dem", {"variant": "coupled"}),
