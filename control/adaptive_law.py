@@ -41,6 +41,7 @@ increases for Theta* in the ball (the radial map can increase it for a non-scala
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -70,6 +71,8 @@ class AdaptiveLaw:
     M_theta: float = 100.0
     Z_inv: Array | float = field(init=False, repr=False)
     _scalar: bool = field(init=False, repr=False)
+    #: ||Theta||^2 below which the flow is never projected (the boundary test of ``rate``)
+    _inner2: float = field(init=False, repr=False)
     _z_eig: Array = field(init=False, repr=False)    # eigenvalues of Z (ascending)
     _z_vec: Array = field(init=False, repr=False)    # its orthonormal eigenvectors
 
@@ -80,6 +83,7 @@ class AdaptiveLaw:
             raise AdaptiveLawError(f"n_params must be >= 1, got {self.n_params}")
         if not (np.isfinite(self.M_theta) and self.M_theta > 0):
             raise AdaptiveLawError(f"M_theta must be positive, got {self.M_theta}")
+        object.__setattr__(self, "_inner2", (1.0 - 1e-12) ** 2 * self.M_theta**2)
         Z = np.asarray(self.Z, dtype=float)
         if Z.ndim == 0:
             if not (np.isfinite(Z) and Z > 0):
@@ -129,8 +133,14 @@ class AdaptiveLaw:
         Returns True when the projection (either one) acted.
         """
         y = Xi.T @ (L @ s2)
+        if self._scalar and float(Theta @ Theta) < self._inner2:
+            # inside the ball: Thetadot = -Z^{-1} y, no projection of the flow
+            np.multiply(y, -dt * self.Z_inv, out=y)
+            Theta += y
+            return float(Theta @ Theta) > self.M_theta**2 and self.project(Theta)
         d, proj = self.rate(Theta, y)
-        Theta += dt * d
+        d *= dt
+        Theta += d
         return self.project(Theta) or proj
 
     def project(self, Theta: Array) -> bool:
@@ -139,7 +149,7 @@ class AdaptiveLaw:
         Returns True when it moved ``Theta`` (i.e. ||Theta|| > M_theta on entry).
         """
         M = self.M_theta
-        nrm = float(np.sqrt(Theta @ Theta))
+        nrm = math.sqrt(float(Theta @ Theta))
         if nrm <= M:
             return False
         if not self._scalar:

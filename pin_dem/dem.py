@@ -85,7 +85,6 @@ class DEMModel(RigidModel):
         self.n_u = self.task_dim - self.n_active
         self.singular_tol = float(singular_tol)
         self.square = self.task_dim == self.nv
-        self._tril = np.tril_indices(self.nv, -1)
         if not self.planar:  # velocity-dependent terms and task kinematics on the exact twin
             self._vmodel = revolute_zyx_twin(self.urdf)
             self._vdata = self._vmodel.createData()
@@ -93,7 +92,9 @@ class DEMModel(RigidModel):
         if self.planar:
             # phi_ef = sum_i s_i q_i + phi_0 (continuous, no 2 pi wrap)
             self._phi_signs, self._phi0 = chain.planar_angle_map()
-            self._rows = [5, 0, 1]  # [omega_z, v_x, v_y] of the LWA frame Jacobian
+            #: [omega_z, v_x, v_y] of the LWA frame Jacobian (an index array: a list index
+            #: is converted on every use)
+            self._rows = np.array([5, 0, 1])
 
     @classmethod
     def from_urdf(cls, source: str | os.PathLike[str] | Chain, ee: str | None = None,
@@ -130,8 +131,13 @@ class DEMModel(RigidModel):
         return cls(chain, urdf, singular_tol)
 
     # ------------------------------------------------------------------------ task vector
+    def _frame(self) -> pin.SE3:
+        """The end-effector placement from the joint placements in the data (updated there;
+        the returned SE3 is cheaper to read than ``data.oMf[...]``)."""
+        return pin.updateFramePlacement(self._vmodel, self._vdata, self._vee)
+
     def _p_from_data(self, q: Array) -> Array:
-        return self.task_vector_from_placement(q, self._vdata.oMf[self._vee])
+        return self.task_vector_from_placement(q, self._frame())
 
     def task_vector_from_placement(self, q: Array, oMf: pin.SE3) -> Array:
         """p from q and an end-effector placement computed elsewhere (e.g. a plant's Data):
@@ -139,34 +145,35 @@ class DEMModel(RigidModel):
         position."""
         if self.planar:
             phi = float(self._phi_signs @ q) + self._phi0
-            return np.array([phi, oMf.translation[0], oMf.translation[1]])
+            x, y, _ = oMf.translation.tolist()  # one read of the translation (a copy each)
+            return np.array((phi, x, y))
         return np.concatenate([euler.rotation_to_zyx(oMf.rotation), oMf.translation])
 
     def _J_from_data(self, p: Array) -> Array:
         J6 = pin.getFrameJacobian(self._vmodel, self._vdata, self._vee, _LWA)
         if self.planar:
-            return J6[self._rows, :]
-        E = euler.rate_matrix(p[:3])
-        return np.vstack([np.linalg.solve(E, J6[3:]), J6[:3]])
+            return J6.take(self._rows, 0)
+        # [E^{-1} J_w; J_v] with the closed-form inverse of the ZYX rate matrix
+        return np.vstack((euler.rate_matrix_inverse(p[:3]) @ J6[3:], J6[:3]))
 
     def task_vector(self, q: ArrayLike) -> Array:
         """Task vector p(q): end-effector orientation then position (eq. 3)."""
         qa = self._q(q)
-        pin.framesForwardKinematics(self._vmodel, self._vdata, qa)
+        pin.forwardKinematics(self._vmodel, self._vdata, qa)
         return self._p_from_data(qa)
 
     def task_jacobian(self, q: ArrayLike) -> Array:
         """J(q) = dp/dq, shape (task_dim, nv)."""
         qa = self._q(q)
         pin.computeJointJacobians(self._vmodel, self._vdata, qa)
-        pin.updateFramePlacement(self._vmodel, self._vdata, self._vee)
+        if self.planar:  # p is not needed for the planar rows
+            return self._J_from_data(None)  # type: ignore[arg-type]
         return self._J_from_data(self._p_from_data(qa))
 
     def task_jacobian_dot(self, q: ArrayLike, v: ArrayLike) -> Array:
         """dJ/dt along v."""
         qa, va = self._q(q), self._v(v)
         pin.computeJointJacobiansTimeVariation(self._vmodel, self._vdata, qa, va)
-        pin.updateFramePlacement(self._vmodel, self._vdata, self._vee)
         p = self._p_from_data(qa)
         return self._Jdot_from_data(p, self._J_from_data(p), va)
 
@@ -175,12 +182,11 @@ class DEMModel(RigidModel):
                                                _LWA)
         if self.planar:
             return dJ6[self._rows, :]
-        E = euler.rate_matrix(p[:3])
         rates = J[:3] @ v
         Edot = euler.rate_matrix_dot(p[:3], rates)
         # d/dt (E^{-1} J_w) = E^{-1} (dJ_w - Edot E^{-1} J_w)
-        top = np.linalg.solve(E, dJ6[3:] - Edot @ J[:3])
-        return np.vstack([top, dJ6[:3]])
+        top = euler.rate_matrix_inverse(p[:3]) @ (dJ6[3:] - Edot @ J[:3])
+        return np.vstack((top, dJ6[:3]))
 
     # ------------------------------------------------------------------------- eq. (3)
     def _require_square(self) -> None:
@@ -196,28 +202,27 @@ class DEMModel(RigidModel):
 
     def _checked_inverse(self, q: Array, J: Array) -> Array:
         """J^{-1} and the check of :meth:`check_singular` from one LU factorisation."""
-        J_inv, det = linalg.inv_det(J)
-        ratio = linalg.ratio_from_det(J, det)
+        J_inv, det, ratio = linalg.inv_hadamard(J)
         if not (math.isfinite(ratio) and ratio >= self.singular_tol):
             raise SingularConfigurationError(q, det, ratio, self.singular_tol)
         return J_inv
 
     def _symmetric_mass(self, M: Array) -> Array:
-        """CRBA's upper triangle mirrored into a full symmetric copy."""
-        M = M.copy()
-        il = self._tril
-        M[il] = M.T[il]
-        return M
+        """CRBA's upper triangle mirrored into the full symmetric matrix (``M`` is CRBA's own
+        fresh copy: written in place)."""
+        return linalg.symmetrize_upper(M, self._tril)
 
     def task_jacobian_inverse(self, q: ArrayLike) -> tuple[Array, Array]:
         """(J, J^{-1}) at q from one Jacobian pass and one LU factorisation, with the
         singularity check of :meth:`check_singular`; for laws that need no inertia."""
         self._require_square()
-        qa = self._q(q)
-        pin.computeJointJacobians(self._vmodel, self._vdata, qa)
-        pin.updateFramePlacement(self._vmodel, self._vdata, self._vee)
-        J = self._J_from_data(None if self.planar else self._p_from_data(qa))  # type: ignore[arg-type]
-        return J, self._checked_inverse(qa, J)
+        return self._task_jacobian_inverse(self._q(q))
+
+    def _task_jacobian_inverse(self, q: Array) -> tuple[Array, Array]:
+        """:meth:`task_jacobian_inverse` for a trusted float (nq,) q of a square DEM."""
+        pin.computeJointJacobians(self._vmodel, self._vdata, q)
+        J = self._J_from_data(None if self.planar else self._p_from_data(q))  # type: ignore[arg-type]
+        return J, self._checked_inverse(q, J)
 
     def task_mass(self, q: ArrayLike) -> TaskSpaceMass:
         """M, p, J, J^{-1}, J^{-T}, M_ef at q (no velocity needed)."""
@@ -225,7 +230,6 @@ class DEMModel(RigidModel):
         qa = self._q(q).copy()
         M = self._symmetric_mass(pin.crba(self.model, self.data, qa))
         pin.computeJointJacobians(self._vmodel, self._vdata, qa)
-        pin.updateFramePlacement(self._vmodel, self._vdata, self._vee)
         p = self._p_from_data(qa)
         J = self._J_from_data(p)
         J_inv = self._checked_inverse(qa, J)
@@ -239,8 +243,7 @@ class DEMModel(RigidModel):
         # computeCoriolisMatrix also leaves the joint Jacobians and their time variation in
         # the data (it is built from them): no separate computeJointJacobiansTimeVariation
         # pass. The Jdot finite-difference tests hold this to 1e-7.
-        C = np.array(pin.computeCoriolisMatrix(self._vmodel, self._vdata, qa, va))
-        pin.updateFramePlacement(self._vmodel, self._vdata, self._vee)
+        C = pin.computeCoriolisMatrix(self._vmodel, self._vdata, qa, va)  # a fresh copy
         p = self._p_from_data(qa)
         J = self._J_from_data(p)
         J_inv = self._checked_inverse(qa, J)
