@@ -36,6 +36,7 @@ import timeit
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -64,15 +65,19 @@ class LoopEntry:
     name: str
     run: Callable[[Setup], RunResult]
     description: str
+    #: untimed preparation (e.g. building a compiled period); returns the timed run
+    prepare: Callable[[Setup], Callable[[], RunResult]] | None = None
 
 
 LOOPS: dict[str, LoopEntry] = {}
 
 
-def register_loop(name: str, run: Callable[[Setup], RunResult], description: str) -> None:
+def register_loop(name: str, run: Callable[[Setup], RunResult], description: str,
+                  prepare: Callable[[Setup], Callable[[], RunResult]] | None = None) -> None:
     """Add a closed-loop entry to the benchmark (e.g. a compiled backend:
-    ``register_loop("compiled", lambda s: simulate(s, backend="compiled"), "...")``)."""
-    LOOPS[name] = LoopEntry(name, run, description)
+    ``register_loop("compiled", lambda s: simulate(s, backend="compiled"), "...")``);
+    ``prepare(setup)``, when given, does the untimed work and returns the timed run."""
+    LOOPS[name] = LoopEntry(name, run, description, prepare)
 
 
 register_loop("python", simulate, "sim.run.simulate (the fast Python path)")
@@ -95,6 +100,35 @@ def _register_baseline() -> None:
 
 
 _register_baseline()
+
+
+def _register_compiled() -> None:
+    """The compiled batch path (``[fast]`` extra), in CasADi's virtual machine and as
+    generated C; absent when casadi is not installed (no Python fallback is timed under a
+    compiled name)."""
+    from .compiled import available
+
+    if available() is not None:
+        return
+    from .compiled.loop import CompiledLoop, simulate_compiled
+
+    def prepared(codegen: bool) -> Callable[[Setup], Callable[[], RunResult]]:
+        def prepare(setup: Setup) -> Callable[[], RunResult]:
+            loop = CompiledLoop.build(setup, codegen=codegen)
+            if codegen:
+                loop.chunk_fn()  # generate and compile the C (cached) outside the timing
+            return loop.run
+        return prepare
+
+    register_loop("compiled", lambda s: simulate_compiled(s),
+                  "simulate(backend='compiled'): CasADi VM over mapaccum chunks "
+                  "(period built before timing)", prepared(False))
+    register_loop("compiled-c", lambda s: simulate_compiled(s, codegen=True),
+                  "simulate(backend='compiled-c'): generated C, gcc -O3 (compiled before "
+                  "timing)", prepared(True))
+
+
+_register_compiled()
 
 
 # ---------------------------------------------------------------------------- timing
@@ -209,11 +243,14 @@ def bench_queries(repeat: int, budget: float) -> list[dict[str, Any]]:
 def _per_period(entry: LoopEntry, scenario: Any) -> float:
     """us per period of one run; NaN when the entry does not run this plant (the frozen
     baseline has no copy of the MuJoCo plant)."""
+    from .compiled import CompiledPathUnavailable
+
     setup = build(scenario)
-    t0 = time.thread_time()
     try:
-        res = entry.run(setup)
-    except NotImplementedError:
+        run = entry.prepare(setup) if entry.prepare is not None else partial(entry.run, setup)
+        t0 = time.thread_time()
+        res = run()
+    except (NotImplementedError, CompiledPathUnavailable):
         return math.nan
     cpu = time.thread_time() - t0
     if res.status != "ok":
