@@ -166,3 +166,6 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
 
     from .viz.cli import add_viz_command
     add_viz_command(sub)
+
+    from .campaign.cli import add_montecarlo_command
+    add_montecarlo_command(sub)

@@ -7,6 +7,7 @@ Unknown keys, wrong types and impossible values raise :class:`ScenarioError` nam
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import sys
 import typing
@@ -113,20 +114,35 @@ class PlantConfig:
 
 @dataclass(frozen=True)
 class UncertaintyConfig:
-    """Multiplicative factors applied to the plant only (the paper's delta)."""
+    """Multiplicative factors applied to the plant only (the paper's delta).
+
+    ``mass``, ``inertia``, ``length`` and ``com`` act on every link; the optional per-link
+    tuples ``link_*`` (one entry per body of the DEM chain, base body first; empty = all 1)
+    multiply them link by link. ``link_length[i]`` scales the link vector leaving body i (the
+    translation of joint i, or of the end-effector for the last body).
+    """
 
     mass: float = 1.0
     inertia: float = 1.0
     length: float = 1.0
     com: float = 1.0
+    link_mass: tuple[float, ...] = ()
+    link_inertia: tuple[float, ...] = ()
+    link_length: tuple[float, ...] = ()
+    link_com: tuple[float, ...] = ()
 
     def validate(self, key: str) -> None:
         for name in ("mass", "inertia", "length", "com"):
             _positive(f"{key}.{name}", getattr(self, name))
+        for name in ("link_mass", "link_inertia", "link_length", "link_com"):
+            for i, v in enumerate(getattr(self, name)):
+                _positive(f"{key}.{name}[{i}]", v)
 
     @property
     def nominal(self) -> bool:
-        return (self.mass, self.inertia, self.length, self.com) == (1.0, 1.0, 1.0, 1.0)
+        links = (self.link_mass, self.link_inertia, self.link_length, self.link_com)
+        return (self.mass, self.inertia, self.length, self.com) == (1.0, 1.0, 1.0, 1.0) \
+            and all(v == 1.0 for t in links for v in t)
 
 
 @dataclass(frozen=True)
@@ -181,7 +197,7 @@ class ReferenceConfig:
 
 @dataclass(frozen=True)
 class DisturbanceConfig:
-    """tau_d(t) = amplitude e^{-decay t} sin(2 pi frequency t) for t >= t_on [N m].
+    """tau_d(t) = amplitude e^{-decay t} sin(2 pi frequency t + phase) for t >= t_on [N m].
 
     ``time_origin = "absolute"`` is the paper as written (t is absolute time);
     ``"onset"`` uses t - t_on in the envelope and the sine.
@@ -192,6 +208,7 @@ class DisturbanceConfig:
     amplitude: tuple[float, ...] = (0.02, 0.01)  # [N m]
     decay: float = 2.0  # [1/s]
     frequency: float = 1.0  # [Hz]
+    phase: float = 0.0  # [rad] (the paper: 0)
     time_origin: str = "absolute"
 
     def validate(self, key: str) -> None:
@@ -273,6 +290,51 @@ class SimConfig:
                 "GiB: shorten sim.duration or lengthen sim.dt_control")
 
 
+_Range = tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class MonteCarloConfig:
+    """Distributions of a Monte Carlo campaign (``pin-dem montecarlo``).
+
+    Every entry is a uniform range ``[low, high]`` (``low == high`` fixes the value). The
+    defaults sit around the paper's section 4 delta = [0.7 m, 1.2 I, 1.1 W, 0.8 l_c] and its
+    disturbance. One trial draws, in this order: a mass, inertia, length and centre-of-mass
+    factor per link of the DEM chain (absolute factors: they replace the scenario's
+    ``[uncertainty]``), a factor on ``disturbance.amplitude``, the disturbance frequency and
+    phase, an offset of every ``initial.q`` entry, the surface tilt and offset, and the sensor
+    noise standard deviations on q, qdot and lambda.
+    """
+
+    mass: _Range = (0.6, 0.8)  # per-link mass factor (paper 0.7)
+    inertia: _Range = (1.1, 1.3)  # per-link inertia factor (paper 1.2)
+    length: _Range = (1.05, 1.15)  # per-link length factor (paper 1.1)
+    com: _Range = (0.7, 0.9)  # per-link centre-of-mass factor (paper 0.8)
+    disturbance_amplitude: _Range = (0.5, 1.5)  # factor on disturbance.amplitude
+    disturbance_frequency: _Range = (0.5, 2.0)  # [Hz] (paper 1)
+    disturbance_phase: _Range = (0.0, 2.0 * math.pi)  # [rad] (paper 0)
+    start_q: _Range = (-0.05, 0.05)  # [rad] offset added to each initial.q entry
+    surface_tilt: _Range = (-0.02, 0.02)  # [rad] real surface vs the controller's
+    surface_offset: _Range = (-0.002, 0.002)  # [m] real surface vs the controller's
+    noise_q: _Range = (0.0, 1e-4)  # [rad] standard deviation
+    noise_qdot: _Range = (0.0, 1e-3)  # [rad/s] standard deviation
+    noise_lambda: _Range = (0.0, 1e-3)  # [N] standard deviation
+
+    def validate(self, key: str) -> None:
+        for f in dataclasses.fields(self):
+            lo_hi = getattr(self, f.name)
+            k = f"{key}.{f.name}"
+            if len(lo_hi) != 2:
+                raise ScenarioError(k, f"needs [low, high], got {list(lo_hi)}")
+            if lo_hi[0] > lo_hi[1]:
+                raise ScenarioError(k, f"low {lo_hi[0]!r} above high {lo_hi[1]!r}")
+            if f.name in ("mass", "inertia", "length", "com", "disturbance_amplitude"):
+                _positive(f"{k}[0]", lo_hi[0])
+            if f.name.startswith("noise_") or f.name == "disturbance_frequency":
+                if lo_hi[0] < 0:
+                    raise ScenarioError(k, "must be >= 0")
+
+
 @dataclass(frozen=True)
 class Scenario:
     """A complete, validated scenario."""
@@ -290,6 +352,7 @@ class Scenario:
     network: NetworkConfig = field(default_factory=NetworkConfig)
     sim: SimConfig = field(default_factory=SimConfig)
     plant: PlantConfig = field(default_factory=PlantConfig)
+    montecarlo: MonteCarloConfig = field(default_factory=MonteCarloConfig)
 
     def __post_init__(self) -> None:
         if self.plant.kind and self.robot.plant not in ("dem", self.plant.kind):
@@ -386,3 +449,30 @@ def load_scenario(path: str | Path) -> Scenario:
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(str(path), f"invalid TOML: {exc}") from exc
     return scenario_from_dict(data)
+
+
+def _toml_value(key: str, value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value)  # a TOML basic string
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(key, v) for v in value) + "]"
+    raise ScenarioError(key, f"cannot write {type(value).__name__} to TOML")
+
+
+def scenario_to_toml(sc: Scenario, header: str = "") -> str:
+    """The TOML text of ``sc``: ``load_scenario`` of it gives back an equal scenario."""
+    lines = [f"# {line}" for line in header.splitlines()]
+    sections = []
+    for key, value in sc.to_dict().items():
+        if isinstance(value, dict):
+            sections.append((key, value))
+        else:
+            lines.append(f"{key} = {_toml_value(key, value)}")
+    for name, table in sections:
+        lines += ["", f"[{name}]"]
+        lines += [f"{k} = {_toml_value(f'{name}.{k}', v)}" for k, v in table.items()]
+    return "\n".join(lines) + "\n"

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from pin_dem.description import Body, Chain, Joint
+from pin_dem.errors import ScenarioError
 
 from .scenario import UncertaintyConfig
 
@@ -13,17 +14,30 @@ from .scenario import UncertaintyConfig
 def perturb_dem(dem: Chain, delta: UncertaintyConfig) -> Chain:
     """The DEM with masses x ``delta.mass``, inertias x ``delta.inertia``, link vectors W_i
     (joint and end-effector translations) x ``delta.length`` and centre-of-mass offsets l_ci
-    x ``delta.com``."""
+    x ``delta.com``, each times its per-link factor ``delta.link_*[i]`` when given."""
     if delta.nominal:
         return dem
+    nb = len(dem.bodies)
+
+    def per_link(name: str, overall: float) -> np.ndarray:
+        factors = getattr(delta, f"link_{name}")
+        if not factors:
+            return np.full(nb, overall)
+        if len(factors) != nb:
+            raise ScenarioError(f"uncertainty.link_{name}", f"needs one entry per body of "
+                                f"{dem.name} ({nb}), got {len(factors)}")
+        return overall * np.asarray(factors, dtype=float)
+
+    mass, inertia = per_link("mass", delta.mass), per_link("inertia", delta.inertia)
+    length, com = per_link("length", delta.length), per_link("com", delta.com)
     bodies = tuple(
-        Body(b.name, b.mass * delta.mass, np.asarray(b.com) * delta.com,
-             np.asarray(b.inertia) * delta.inertia)
-        for b in dem.bodies
+        Body(b.name, b.mass * mass[i], np.asarray(b.com) * com[i],
+             np.asarray(b.inertia) * inertia[i])
+        for i, b in enumerate(dem.bodies)
     )
-    joints = tuple(
-        Joint(j.name, j.rotation, np.asarray(j.translation) * delta.length, j.axis)
-        for j in dem.joints
+    joints = tuple(  # joints[i] leaves body i: its translation is body i's link vector
+        Joint(j.name, j.rotation, np.asarray(j.translation) * length[i], j.axis)
+        for i, j in enumerate(dem.joints)
     )
     return Chain(f"{dem.name}_perturbed", bodies, joints, dem.ee_name, dem.ee_rotation,
-                 np.asarray(dem.ee_translation) * delta.length)
+                 np.asarray(dem.ee_translation) * length[-1])

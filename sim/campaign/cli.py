@@ -1,0 +1,78 @@
+"""``pin-dem montecarlo``: a Monte Carlo robustness campaign of one scenario."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .sampling import CONTROLLERS
+
+
+def _cmd_montecarlo(args: argparse.Namespace) -> int:
+    from ..scenario import load_scenario
+    from .table import CampaignError
+
+    try:
+        import distributed  # noqa: F401
+        import pyarrow  # noqa: F401
+    except ImportError as exc:
+        raise CampaignError(f"montecarlo needs the [dist] extra ({exc.name} is missing): "
+                            "pip install 'pin-dem[dist]'") from exc
+    from .runner import CampaignSpec, run_campaign
+    from .summary import write_summary
+
+    if args.scheduler and args.workers:
+        raise CampaignError("give either --scheduler or --workers, not both")
+    base = load_scenario(args.scenario)
+    if args.duration is not None:
+        base = base.replace(sim={"duration": args.duration})
+    controllers = tuple(c.strip() for c in args.controllers.split(",") if c.strip())
+    seed = base.seed if args.seed is None else args.seed
+    spec = CampaignSpec(base, args.trials, controllers, seed, args.backend)
+    spec.validate()
+    out = Path(args.out)
+    if not args.summary_only:
+        command = ["pin-dem", *sys.argv[1:]] if Path(sys.argv[0]).name == "pin-dem" else None
+        try:
+            info = run_campaign(spec, out, scheduler=args.scheduler, workers=args.workers,
+                                flush_every=args.flush_every, progress=not args.quiet,
+                                command=command)
+        except KeyboardInterrupt:
+            print(f"interrupted: every finished row is in {out / 'table'}; rerun the same "
+                  "command to run the missing ones", file=sys.stderr)
+            return 130
+        if info["to_run"]:
+            rate = info["to_run"] / info["wall_time_s"] if info["wall_time_s"] else 0.0
+            print(f"ran {info['to_run']} runs on {info['workers']} workers in "
+                  f"{info['wall_time_s']:.1f} s ({rate:.2f} runs/s)")
+    summary = write_summary(out, spec)
+    print(summary["table_md"])
+    print(f"summary in {out / 'summary.md'}")
+    return 0
+
+
+def add_montecarlo_command(sub: argparse._SubParsersAction) -> None:
+    """Register ``pin-dem montecarlo``."""
+    p = sub.add_parser("montecarlo", help="Monte Carlo robustness campaign on dask.distributed")
+    p.add_argument("scenario", help="scenario TOML (its [montecarlo] table gives the "
+                   "distributions), or a name in sim/scenarios/")
+    p.add_argument("--trials", type=int, required=True, help="number of trials (draws)")
+    p.add_argument("--controllers", default="paper,coupled,nn_off,model_based,pd",
+                   help=f"comma-separated, the first is the main one ({', '.join(CONTROLLERS)})")
+    p.add_argument("--seed", type=int, default=None, help="campaign seed (default: the "
+                   "scenario's seed)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", default=None, help="address of a running dask "
+                       "scheduler, tcp://HOST:PORT (default: a LocalCluster)")
+    where.add_argument("--workers", type=int, default=None, help="LocalCluster worker "
+                       "processes (default: one per core)")
+    p.add_argument("--backend", choices=("python", "compiled"), default="python")
+    p.add_argument("--duration", type=float, default=None, help="override sim.duration [s]")
+    p.add_argument("--flush-every", type=int, default=20,
+                   help="rows per Parquet part file (also flushed every 10 s)")
+    p.add_argument("--summary-only", action="store_true",
+                   help="write the summary from the table without running")
+    p.add_argument("--out", required=True, help="campaign directory")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_cmd_montecarlo)

@@ -1,0 +1,145 @@
+"""One Monte Carlo trial's draw from a scenario's ``[montecarlo]`` table, and its scenario.
+
+A trial's random stream is ``numpy.random.SeedSequence(seed, spawn_key=(trial,))``, the
+``trial``-th child that ``SeedSequence(seed).spawn`` would give: a draw depends on (seed,
+trial) alone, never on the worker, the order, or how many trials run. Every parameter is drawn
+in a fixed order whether or not the scenario can apply it, so adding a key to the scenario
+schema does not shift the other draws.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from pin_dem.errors import ScenarioError
+
+from ..scenario import MonteCarloConfig, Scenario
+
+#: controller names of a campaign -> the [controller] keys they set (gains from the scenario)
+CONTROLLERS: dict[str, dict[str, str]] = {
+    "paper": {"kind": "adaptive_hinf", "variant": "paper"},
+    "coupled": {"kind": "adaptive_hinf", "variant": "coupled"},
+    "nn_off": {"kind": "hinf_no_nn", "variant": "paper"},
+    "model_based": {"kind": "model_based", "variant": "paper"},
+    "pd": {"kind": "pd_force", "variant": "paper"},
+}
+
+
+def trial_seed_sequence(seed: int, trial: int) -> np.random.SeedSequence:
+    """The random stream of trial ``trial`` of a campaign seeded ``seed``."""
+    if seed < 0 or trial < 0:
+        raise ScenarioError("montecarlo", f"seed and trial must be >= 0, got {seed}, {trial}")
+    return np.random.SeedSequence(seed, spawn_key=(trial,))
+
+
+@dataclass(frozen=True)
+class TrialDraw:
+    """The drawn parameters of one trial (SI units, see :class:`MonteCarloConfig`)."""
+
+    trial: int
+    seed: int  # campaign seed
+    mass: tuple[float, ...]  # per-link factors
+    inertia: tuple[float, ...]
+    length: tuple[float, ...]
+    com: tuple[float, ...]
+    disturbance_amplitude: float  # factor on disturbance.amplitude
+    disturbance_frequency: float  # [Hz]
+    disturbance_phase: float  # [rad]
+    start_q: tuple[float, ...]  # [rad] offsets of initial.q
+    surface_tilt: float  # [rad]
+    surface_offset: float  # [m]
+    noise_q: float  # [rad]
+    noise_qdot: float  # [rad/s]
+    noise_lambda: float  # [N]
+    sim_seed: int  # the trial scenario's ``seed`` (for the sensor-noise stream)
+
+    def columns(self) -> dict[str, Any]:
+        """Flat ``p_*`` columns of the campaign table."""
+        out: dict[str, Any] = {}
+        for f in dataclasses.fields(self):
+            if f.name in ("trial", "seed"):
+                continue
+            value = getattr(self, f.name)
+            if isinstance(value, tuple):
+                out.update({f"p_{f.name}_{i}": float(v) for i, v in enumerate(value)})
+            elif f.name == "sim_seed":
+                out["sim_seed"] = int(value)
+            else:
+                out[f"p_{f.name}"] = float(value)
+        return out
+
+
+def draw_trial(mc: MonteCarloConfig, seed: int, trial: int, n_links: int, nq: int
+               ) -> TrialDraw:
+    """Draw trial ``trial``: ``n_links`` bodies in the DEM chain, ``nq`` entries of q."""
+    rng = np.random.default_rng(trial_seed_sequence(seed, trial))
+
+    def u(lo_hi: tuple[float, ...], size: int | None = None) -> Any:
+        return rng.uniform(lo_hi[0], lo_hi[1], size)
+
+    mass = tuple(u(mc.mass, n_links).tolist())
+    inertia = tuple(u(mc.inertia, n_links).tolist())
+    length = tuple(u(mc.length, n_links).tolist())
+    com = tuple(u(mc.com, n_links).tolist())
+    amp, freq, phase = u(mc.disturbance_amplitude), u(mc.disturbance_frequency), \
+        u(mc.disturbance_phase)
+    start_q = tuple(u(mc.start_q, nq).tolist())
+    tilt, offset = u(mc.surface_tilt), u(mc.surface_offset)
+    nq_, nqd, nlam = u(mc.noise_q), u(mc.noise_qdot), u(mc.noise_lambda)
+    sim_seed = int(rng.integers(0, 2**31 - 1))
+    return TrialDraw(trial, seed, mass, inertia, length, com, float(amp), float(freq),
+                     float(phase), start_q, float(tilt), float(offset), float(nq_),
+                     float(nqd), float(nlam), sim_seed)
+
+
+def _has(obj: Any, *names: str) -> bool:
+    return all(hasattr(obj, n) for n in names)
+
+
+def trial_scenario(base: Scenario, draw: TrialDraw, controller: str
+                   ) -> tuple[Scenario, dict[str, bool]]:
+    """The scenario of one (trial, controller) and which drawn groups it applies.
+
+    Mass/inertia/length/com factors and the start offset always apply. The disturbance draw
+    applies when the scenario has a disturbance (kind != "none"). The surface tilt/offset
+    (``constraint.plant_tilt_rad``, ``constraint.plant_offset_m``) and the sensor noise
+    (``[sensor] noise_q, noise_qdot, noise_lambda``) apply only when this version of the
+    scenario schema has those keys; the row records it (``applied_*``).
+    """
+    if controller not in CONTROLLERS:
+        raise ScenarioError("--controllers", f"unknown controller {controller!r} "
+                            f"(choose from {', '.join(CONTROLLERS)})")
+    q0 = np.asarray(base.initial.q, dtype=float)
+    if q0.size != len(draw.start_q):
+        raise ScenarioError("initial.q", f"the draw has {len(draw.start_q)} offsets for "
+                            f"{q0.size} entries")
+    sections: dict[str, Any] = {
+        "name": f"{base.name}_mc{draw.trial:05d}_{controller}",
+        "seed": draw.sim_seed,
+        "uncertainty": {"mass": 1.0, "inertia": 1.0, "length": 1.0, "com": 1.0,
+                        "link_mass": draw.mass, "link_inertia": draw.inertia,
+                        "link_length": draw.length, "link_com": draw.com},
+        "initial": {"q": tuple((q0 + np.asarray(draw.start_q)).tolist())},
+        "controller": CONTROLLERS[controller],
+    }
+    applied = {"applied_disturbance": base.disturbance.kind != "none",
+               "applied_surface": _has(base.constraint, "plant_tilt_rad", "plant_offset_m"),
+               "applied_sensor": _has(base, "sensor") and _has(
+                   getattr(base, "sensor", None), "noise_q", "noise_qdot", "noise_lambda")}
+    if applied["applied_disturbance"]:
+        amp = tuple(a * draw.disturbance_amplitude for a in base.disturbance.amplitude)
+        sections["disturbance"] = {"amplitude": amp, "frequency": draw.disturbance_frequency,
+                                   "phase": draw.disturbance_phase}
+    if applied["applied_surface"]:
+        sections["constraint"] = {"plant_tilt_rad": draw.surface_tilt,
+                                  "plant_offset_m": draw.surface_offset}
+    if applied["applied_sensor"]:
+        sections["sensor"] = {"noise_q": draw.noise_q, "noise_qdot": draw.noise_qdot,
+                              "noise_lambda": draw.noise_lambda}
+    plain = {k: sections.pop(k) for k in ("name", "seed")}
+    sc = dataclasses.replace(base.replace(**sections), **plain)
+    return sc, applied

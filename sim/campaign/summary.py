@@ -1,0 +1,297 @@
+"""Summary of a campaign table: ``summary.md``, ``summary.json`` and figures (PNG + SVG).
+
+Success is ``status == "ok"`` (statuses are taken as the run reports them). Success rates carry
+a 95 % Wilson score interval (``scipy.stats.binomtest(...).proportion_ci("wilson")``). The
+paired comparison of the main controller (the first listed) against each baseline uses the
+trials both ran: the success pairs with an exact McNemar test (a two-sided binomial test on
+the discordant pairs), and, on the trials both finished ``ok``, the per-trial differences
+main - baseline of the rms tracking and force errors with a sign test and a Wilcoxon
+signed-rank test (``scipy.stats``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+from ..io import atomic_write_json, atomic_write_text
+from ..scenario import scenario_to_toml
+from .runner import CampaignSpec
+from .sampling import draw_trial, trial_scenario
+from .table import CampaignError, duplicate_keys, read_table, rows_of
+from .trial import chain_sizes
+
+#: metrics compared per trial (lower is better) and shown as distributions
+PAIRED_METRICS = ("rms_tracking_error_m", "rms_force_error_n")
+N_WORST = 5
+
+
+def wilson(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval of a success rate k / n."""
+    if n == 0:
+        return float("nan"), float("nan")
+    ci = stats.binomtest(k, n).proportion_ci(confidence_level=level, method="wilson")
+    return float(ci.low), float(ci.high)
+
+
+def _finite(values: list[Any]) -> np.ndarray:
+    a = np.asarray([np.nan if v is None else v for v in values], dtype=float)
+    return a[np.isfinite(a)]
+
+
+def _quantiles(a: np.ndarray) -> dict[str, float]:
+    if a.size == 0:
+        return {"n": 0}
+    q = np.quantile(a, [0.5, 0.9])
+    return {"n": int(a.size), "median": float(q[0]), "p90": float(q[1]),
+            "max": float(a.max()), "mean": float(a.mean())}
+
+
+def paired(by_key: dict[tuple[int, str], dict[str, Any]], trials: list[int], main: str,
+           base: str) -> dict[str, Any]:
+    """Paired comparison of ``main`` against ``base`` over the trials both ran."""
+    both = [t for t in trials if (t, main) in by_key and (t, base) in by_key]
+    ok_m = [by_key[(t, main)]["status"] == "ok" for t in both]
+    ok_b = [by_key[(t, base)]["status"] == "ok" for t in both]
+    only_m = sum(a and not b for a, b in zip(ok_m, ok_b, strict=True))
+    only_b = sum(b and not a for a, b in zip(ok_m, ok_b, strict=True))
+    out: dict[str, Any] = {
+        "trials": len(both), "both_ok": sum(a and b for a, b in zip(ok_m, ok_b, strict=True)),
+        "main_only_ok": only_m, "baseline_only_ok": only_b,
+        "mcnemar_exact_p": (float(stats.binomtest(only_m, only_m + only_b).pvalue)
+                            if only_m + only_b else 1.0),
+    }
+    both_ok = [t for t, a, b in zip(both, ok_m, ok_b, strict=True) if a and b]
+    for metric in PAIRED_METRICS:
+        d = np.array([by_key[(t, main)].get(metric, np.nan) - by_key[(t, base)].get(
+            metric, np.nan) for t in both_ok], dtype=float)
+        d = d[np.isfinite(d)]
+        entry: dict[str, Any] = {"n": int(d.size)}
+        if d.size:
+            pos, neg = int((d > 0).sum()), int((d < 0).sum())
+            entry.update(median_difference=float(np.median(d)), mean_difference=float(d.mean()),
+                         main_better=neg, baseline_better=pos,
+                         sign_test_p=(float(stats.binomtest(neg, pos + neg).pvalue)
+                                      if pos + neg else 1.0))
+            nz = d[d != 0]
+            entry["wilcoxon_p"] = float(stats.wilcoxon(nz).pvalue) if nz.size >= 2 else \
+                float("nan")
+        out[metric] = entry
+    return out
+
+
+def _worst(rows: list[dict[str, Any]], controller: str, k: int) -> list[dict[str, Any]]:
+    mine = [r for r in rows if r["controller"] == controller]
+
+    def badness(r: dict[str, Any]) -> tuple[int, float]:
+        e = r.get("rms_tracking_error_m")
+        e = float("inf") if e is None or not math.isfinite(e) else e
+        return (0 if r["status"] == "ok" else 1, e)
+
+    return sorted(mine, key=badness, reverse=True)[:k]
+
+
+def write_summary(out: Path, spec: CampaignSpec) -> dict[str, Any]:
+    """Write ``summary.md``, ``summary.json``, ``figures/`` and ``worst/`` of a campaign."""
+    out = Path(out)
+    table = read_table(out)
+    all_rows = rows_of(table)
+    dups = duplicate_keys((r["trial"], r["controller"]) for r in all_rows)
+    if dups:
+        raise CampaignError(f"{out / 'table'} holds (trial, controller) {dups[0]} twice")
+    rows = [r for r in all_rows if r["trial"] < spec.trials and r["controller"] in
+            spec.controllers]
+    if not rows:
+        raise CampaignError(f"{out / 'table'} holds no rows of this campaign yet")
+    by_key = {(r["trial"], r["controller"]): r for r in rows}
+    trials = sorted({r["trial"] for r in rows})
+    per: dict[str, Any] = {}
+    for c in spec.controllers:
+        mine = [r for r in rows if r["controller"] == c]
+        n, k = len(mine), sum(r["status"] == "ok" for r in mine)
+        lo, hi = wilson(k, n)
+        reasons = Counter(r["reason"].split(":")[0] for r in mine if r["status"] != "ok")
+        ok_rows = [r for r in mine if r["status"] == "ok"]
+        per[c] = {"runs": n, "ok": k, "success_rate": k / n if n else float("nan"),
+                  "wilson95": [lo, hi],
+                  "outcomes": dict(Counter(r["status"] for r in mine)),
+                  "reasons": dict(reasons.most_common(5)),
+                  **{m: _quantiles(_finite([r.get(m) for r in ok_rows]))
+                     for m in PAIRED_METRICS}}
+    main = spec.controllers[0]
+    comparisons = {b: paired(by_key, trials, main, b) for b in spec.controllers[1:]}
+    worst = _write_worst(out, spec, rows, main)
+    applied = {f: sorted({bool(r.get(f)) for r in rows}) for f in
+               ("applied_disturbance", "applied_surface", "applied_sensor")}
+    summary: dict[str, Any] = {
+        "scenario": spec.base.name, "seed": spec.seed, "trials_requested": spec.trials,
+        "trials_in_table": len(trials), "rows": len(rows), "backend": spec.backend,
+        "duration_s": spec.base.sim.duration, "controllers": per, "main": main,
+        "paired": comparisons, "worst": worst, "applied": applied,
+        "montecarlo": spec.base.montecarlo.__dict__,
+    }
+    summary["table_md"] = _table_md(per)
+    _figures(out, spec, rows, per, comparisons)
+    atomic_write_json(out / "summary.json", summary)
+    atomic_write_text(out / "summary.md", _markdown(summary, spec))
+    return summary
+
+
+def _write_worst(out: Path, spec: CampaignSpec, rows: list[dict[str, Any]], main: str
+                 ) -> list[dict[str, Any]]:
+    n_links, nq = chain_sizes(spec.base)
+    folder = out / "worst"
+    result = []
+    for r in _worst(rows, main, N_WORST):
+        draw = draw_trial(spec.base.montecarlo, spec.seed, r["trial"], n_links, nq)
+        sc, _ = trial_scenario(spec.base, draw, r["controller"])
+        path = folder / f"trial_{r['trial']:05d}_{r['controller']}.toml"
+        atomic_write_text(path, scenario_to_toml(sc, header=(
+            f"trial {r['trial']} ({r['controller']}) of the campaign in {out}, seed "
+            f"{spec.seed}: status {r['status']}\nreplay: pin-dem run {path}")))
+        result.append({"trial": r["trial"], "controller": r["controller"],
+                       "status": r["status"], "reason": r["reason"],
+                       "rms_tracking_error_m": r.get("rms_tracking_error_m"),
+                       "rms_force_error_n": r.get("rms_force_error_n"),
+                       "parameters": {k: v for k, v in r.items() if k.startswith("p_")},
+                       "scenario_toml": str(path),
+                       "replay": f"pin-dem run {path} --out {out / 'replay' / path.stem}"})
+    return result
+
+
+def _fmt(x: Any, spec: str = ".3g") -> str:
+    return "nan" if x is None or (isinstance(x, float) and not math.isfinite(x)) else \
+        format(x, spec)
+
+
+def _table_md(per: dict[str, Any]) -> str:
+    lines = ["| controller | runs | ok | success rate [95% Wilson] | outcomes | median rms "
+             "tracking [m] | median rms force [N] |", "|---|---|---|---|---|---|---|"]
+    for c, p in per.items():
+        lo, hi = p["wilson95"]
+        outc = ", ".join(f"{k} {v}" for k, v in sorted(p["outcomes"].items()))
+        lines.append(f"| {c} | {p['runs']} | {p['ok']} | {p['success_rate']:.3f} "
+                     f"[{lo:.3f}, {hi:.3f}] | {outc} | "
+                     f"{_fmt(p['rms_tracking_error_m'].get('median'))} | "
+                     f"{_fmt(p['rms_force_error_n'].get('median'))} |")
+    return "\n".join(lines)
+
+
+def _markdown(s: dict[str, Any], spec: CampaignSpec) -> str:
+    L = [f"# Monte Carlo campaign: {s['scenario']}", "",
+         f"{s['trials_in_table']} of {s['trials_requested']} trials in the table, "
+         f"{s['rows']} rows, seed {s['seed']}, backend {s['backend']}, "
+         f"{s['duration_s']:g} s per run. Success = status `ok`; rates with a 95 % Wilson "
+         "interval; error distributions over the `ok` runs.", "",
+         "Applied draw groups (values seen in the rows): " + ", ".join(
+             f"{k} {v}" for k, v in s["applied"].items()) + " (the surface and sensor draws "
+         "apply only once the scenario schema has those keys).", "", s["table_md"], ""]
+    for c, p in s["controllers"].items():
+        if p["reasons"]:
+            L.append(f"- {c}, reasons of the runs not ok: " + "; ".join(
+                f"{k} ({v})" for k, v in p["reasons"].items()))
+    L += ["", f"## Paired: {s['main']} against each baseline (same draws)", "",
+          "| baseline | trials | both ok | only main ok | only baseline ok | McNemar p | "
+          "tracking: median diff [m] (main better / worse), sign p, Wilcoxon p | force: "
+          "median diff [N] (main better / worse), sign p, Wilcoxon p |",
+          "|---|---|---|---|---|---|---|---|"]
+    for b, c in s["paired"].items():
+        cells = []
+        for m in PAIRED_METRICS:
+            e = c[m]
+            cells.append("n = 0" if not e["n"] else (
+                f"{_fmt(e['median_difference'])} ({e['main_better']} / "
+                f"{e['baseline_better']}), {_fmt(e['sign_test_p'])}, "
+                f"{_fmt(e['wilcoxon_p'])}"))
+        L.append(f"| {b} | {c['trials']} | {c['both_ok']} | {c['main_only_ok']} | "
+                 f"{c['baseline_only_ok']} | {_fmt(c['mcnemar_exact_p'])} | {cells[0]} | "
+                 f"{cells[1]} |")
+    L += ["", "Differences are main - baseline on the trials both finished `ok` (negative: "
+          "the main controller is better).", "", f"## Worst trials of {s['main']}", ""]
+    for w in s["worst"]:
+        params = ", ".join(f"{k[2:]} {v:.4g}" for k, v in w["parameters"].items()
+                           if v is not None)
+        L += [f"- trial {w['trial']}: {w['status']} {w['reason']} (rms tracking "
+              f"{_fmt(w['rms_tracking_error_m'])} m, rms force "
+              f"{_fmt(w['rms_force_error_n'])} N)", f"  - parameters: {params}",
+              f"  - replay: `{w['replay']}`"]
+    L += ["", "Figures: `figures/success_rate`, `figures/errors`, `figures/outcomes`, "
+          "`figures/paired` (PNG + SVG)."]
+    return "\n".join(L) + "\n"
+
+
+def _figures(out: Path, spec: CampaignSpec, rows: list[dict[str, Any]], per: dict[str, Any],
+             comparisons: dict[str, Any]) -> None:
+    import matplotlib.pyplot as plt
+
+    from ..figures import save
+
+    names = list(per)
+    x = np.arange(len(names))
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    rate = np.array([per[c]["success_rate"] for c in names])
+    lo = np.array([per[c]["wilson95"][0] for c in names])
+    hi = np.array([per[c]["wilson95"][1] for c in names])
+    ax.bar(x, rate, color="tab:blue", alpha=0.7)
+    ax.errorbar(x, rate, yerr=[rate - lo, hi - rate], fmt="none", ecolor="k", capsize=4)
+    ax.set_xticks(x, names)
+    ax.set_ylim(0, 1.05)
+    ax.set_ylabel("success rate (status ok)")
+    ax.set_title(f"{spec.base.name}: {per[names[0]]['runs']} trials, 95% Wilson interval")
+    save(fig, out / "figures" / "success_rate")
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+    for ax, metric, label in zip(axes, PAIRED_METRICS, ("rms tracking error [m]",
+                                                        "rms contact-force error [N]"),
+                                 strict=True):
+        data = [_finite([r.get(metric) for r in rows if r["controller"] == c and
+                         r["status"] == "ok"]) for c in names]
+        data = [d[d > 0] if d.size else d for d in data]
+        pos = [i for i, d in enumerate(data) if d.size]
+        if pos:
+            ax.boxplot([data[i] for i in pos], positions=pos, showfliers=True)
+            ax.set_yscale("log")
+        ax.set_xticks(x, names)
+        ax.set_ylabel(label)
+        ax.set_title(f"{label.split(' [')[0]} (runs with status ok)")
+    save(fig, out / "figures" / "errors")
+
+    statuses = sorted({r["status"] for r in rows})
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    bottom = np.zeros(len(names))
+    for s in statuses:
+        h = np.array([per[c]["outcomes"].get(s, 0) for c in names], dtype=float)
+        ax.bar(x, h, bottom=bottom, label=s)
+        bottom += h
+    ax.set_xticks(x, names)
+    ax.set_ylabel("runs")
+    ax.set_title("outcome per controller")
+    ax.legend(fontsize=8)
+    save(fig, out / "figures" / "outcomes")
+
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    by_key = {(r["trial"], r["controller"]): r for r in rows}
+    main = names[0]
+    for b in names[1:]:
+        d = np.array([by_key[(t, main)]["rms_tracking_error_m"] -
+                      by_key[(t, b)]["rms_tracking_error_m"]
+                      for t in sorted({r["trial"] for r in rows})
+                      if (t, main) in by_key and (t, b) in by_key
+                      and by_key[(t, main)]["status"] == "ok"
+                      and by_key[(t, b)]["status"] == "ok"], dtype=float)
+        d = d[np.isfinite(d)]
+        if d.size:
+            ax.hist(d, bins=min(40, max(5, d.size // 3)), histtype="step", lw=1.5,
+                    label=f"{main} - {b} (n = {d.size})")
+    ax.axvline(0, color="k", lw=0.8)
+    ax.set_xlabel("per-trial difference of rms tracking error [m] (negative: main better)")
+    ax.set_ylabel("trials")
+    ax.set_title(f"paired comparison: {main} against each baseline")
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8)
+    save(fig, out / "figures" / "paired")

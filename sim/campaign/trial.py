@@ -1,0 +1,81 @@
+"""Run one (trial, controller) of a campaign into one table row (the dask task).
+
+The task never raises for a trial's own failure: a run that diverges, loses contact or is
+stopped keeps the status ``simulate`` gives it; a trial that raises (bad draw, singular start,
+a backend error) is a row with status ``failed`` and the error. Only the loss of the worker
+itself is left to dask.
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+import os
+import socket
+import time
+from typing import Any
+
+from ..metrics import compute_metrics
+from ..run import simulate
+from ..scenario import Scenario
+from .sampling import TrialDraw, draw_trial, trial_scenario
+
+#: string-valued columns of a row (everything else is a number or a flag)
+STRING_COLUMNS = ("controller", "status", "reason", "error", "backend", "worker", "scenario",
+                  "variant", "plant", "kind")
+
+
+def simulate_accepts_backend() -> bool:
+    """Whether this version of ``sim.run.simulate`` takes a ``backend`` argument."""
+    return "backend" in inspect.signature(simulate).parameters
+
+
+def chain_sizes(base: Scenario) -> tuple[int, int]:
+    """(bodies of the DEM chain, entries of q) of a scenario's robot."""
+    from pin_dem import chain_from_urdf
+
+    from ..build import resolve_urdf
+
+    chain = chain_from_urdf(resolve_urdf(base.robot.dem))
+    return len(chain.bodies), len(base.initial.q)
+
+
+def _numeric(metrics: dict[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in metrics.items():
+        if key in ("status", "error", "reason", "controller", "scenario"):
+            continue
+        if isinstance(value, bool):
+            out[key] = value
+        elif isinstance(value, (int, float)):
+            out[key] = float(value)
+        elif isinstance(value, str):
+            out[key] = value
+    return out
+
+
+def run_trial(base: Scenario, seed: int, trial: int, controller: str, backend: str,
+              n_links: int) -> dict[str, Any]:
+    """One row: the draw, the flags of what was applied, every metric, status and reason."""
+    t0 = time.perf_counter()
+    draw: TrialDraw = draw_trial(base.montecarlo, seed, trial, n_links, len(base.initial.q))
+    row: dict[str, Any] = {"trial": trial, "controller": controller, "seed": seed,
+                           "backend": backend, "worker": f"{socket.gethostname()}:{os.getpid()}"}
+    row.update(draw.columns())
+    try:
+        sc, applied = trial_scenario(base, draw, controller)
+        row.update(applied, kind=sc.controller.kind)
+        kwargs = {"backend": backend} if simulate_accepts_backend() else {}
+        res = simulate(sc, **kwargs)
+        metrics = compute_metrics(res)
+        row.update(_numeric(metrics))
+        reason = getattr(res, "reason", None) or res.error
+        row.update(status=str(res.status), reason=reason or "", error=res.error or "")
+    except Exception as exc:  # the trial's own failure: a row, never a lost task
+        msg = f"{type(exc).__name__}: {exc}"
+        row.update(status="failed", reason=msg, error=msg)
+    row["task_wall_time_s"] = time.perf_counter() - t0
+    for key, value in list(row.items()):
+        if isinstance(value, float) and not math.isfinite(value):
+            row[key] = float("nan")
+    return row
