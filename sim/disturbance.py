@@ -13,9 +13,10 @@ from .scenario import DisturbanceConfig
 
 
 def make_disturbance(cfg: DisturbanceConfig, n: int) -> Disturbance:
-    """tau_d(t) = a e^{-decay s} sin(2 pi f s + phase) for t >= t_on, with s = t ("absolute", the paper
-    as written: tau_d = [0.02 e^{-2t} sin(2 pi t), 0.01 e^{-2t} sin(2 pi t)] switched on at
-    t = 1 s) or s = t - t_on ("onset"). Zero before t_on. Units: [N m]."""
+    """tau_d(t) = a e^{-decay s} sin(2 pi f s + phase) for t >= t_on, with s = t ("absolute",
+    the paper as written, phase 0: tau_d = [0.02 e^{-2t} sin(2 pi t), 0.01 e^{-2t}
+    sin(2 pi t)] switched on at t = 1 s) or s = t - t_on ("onset"). Zero before t_on.
+    Units: [N m]."""
     if cfg.kind == "none":
         return no_disturbance(n)
     amp = np.asarray(cfg.amplitude, dtype=float)

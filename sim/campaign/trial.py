@@ -65,7 +65,7 @@ def run_trial(base: Scenario, seed: int, trial: int, controller: str, backend: s
     try:
         sc, applied = trial_scenario(base, draw, controller)
         row.update(applied, kind=sc.controller.kind)
-        kwargs = {"backend": backend} if simulate_accepts_backend() else {}
+        kwargs: dict[str, Any] = {"backend": backend} if simulate_accepts_backend() else {}
         res = simulate(sc, **kwargs)
         metrics = compute_metrics(res)
         row.update(_numeric(metrics))
