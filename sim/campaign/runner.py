@@ -67,8 +67,19 @@ class CampaignSpec:
 
     @property
     def campaign_id(self) -> str:
-        text = json.dumps(self.identity, sort_keys=True, default=float)
+        """A hash of :attr:`identity`, numbers as floats (1 and 1.0 are the same value)."""
+        text = json.dumps(_as_floats(self.identity), sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:10]
+
+
+def _as_floats(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {k: _as_floats(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_as_floats(v) for v in obj]
+    if isinstance(obj, int) and not isinstance(obj, bool):
+        return float(obj)
+    return obj
 
 
 def prepare_dir(out: Path, spec: CampaignSpec, command: Sequence[str]) -> None:

@@ -1,0 +1,217 @@
+"""Monte Carlo campaigns on dask.distributed: table, resume, replay, faults (worker killed, a
+trial that raises, Ctrl-C). Short runs (0.2-0.5 s of simulated time) keep them lean."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("distributed")
+pytest.importorskip("pyarrow")
+
+from distributed import Client, LocalCluster  # noqa: E402
+
+from sim.campaign import trial as trial_mod  # noqa: E402
+from sim.campaign.runner import CampaignSpec, prepare_dir, run_campaign  # noqa: E402
+from sim.campaign.sampling import draw_trial  # noqa: E402
+from sim.campaign.summary import wilson, write_summary  # noqa: E402
+from sim.campaign.table import CampaignError, duplicate_keys, part_files, read_table  # noqa
+from sim.cli import main  # noqa: E402
+from sim.metrics import compute_metrics  # noqa: E402
+from sim.run import simulate  # noqa: E402
+from sim.scenario import load_scenario  # noqa: E402
+
+
+def _keys(out: Path) -> list[tuple[int, str]]:
+    t = read_table(out)
+    return list(zip(t.column("trial").to_pylist(), t.column("controller").to_pylist(),
+                    strict=True))
+
+
+def _spec(trials: int, controllers=("paper", "pd"), duration: float = 0.2, seed: int = 5
+          ) -> CampaignSpec:
+    base = load_scenario("paper_disturbed").replace(sim={"duration": duration})
+    return CampaignSpec(base, trials, tuple(controllers), seed)
+
+
+def test_cli_campaign_table_summary_resume(tmp_path, capsys):
+    out = tmp_path / "mc"
+    args = ["montecarlo", "paper_disturbed", "--trials", "3", "--controllers", "paper,pd",
+            "--duration", "0.2", "--seed", "5", "--workers", "1", "--out", str(out), "--quiet"]
+    assert main(args) == 0
+    keys = _keys(out)
+    assert sorted(keys) == [(t, c) for t in range(3) for c in ("paper", "pd")]
+    rows = read_table(out).to_pylist()
+    # paired: the same drawn parameters for both controllers, equal to an in-process draw
+    for t in range(3):
+        a, b = [r for r in rows if r["trial"] == t]
+        d = draw_trial(load_scenario("paper_disturbed").montecarlo, 5, t, 3, 3).columns()
+        for k, v in d.items():
+            assert a[k] == b[k] == v, k
+        assert a["status"] == "ok" and math_finite(a["rms_tracking_error_m"])
+    for name in ("summary.md", "summary.json", "scenario.toml", "campaign.json",
+                 "command.txt", "figures/success_rate.png", "figures/success_rate.svg",
+                 "figures/errors.png", "figures/outcomes.svg", "figures/paired.png"):
+        assert (out / name).is_file(), name
+    assert "| paper | 3 | 3 |" in (out / "summary.md").read_text()
+    capsys.readouterr()
+    # rerun: nothing to run; more trials: only the new ones
+    assert main(args) == 0
+    assert len(part_files(out)) == 1
+    assert main([*args[:3], "4", *args[4:]]) == 0
+    assert sorted(_keys(out)) == [(t, c) for t in range(4) for c in ("paper", "pd")]
+    assert len(part_files(out)) == 2
+    # the campaign reruns from its own directory with the recorded command
+    rerun = (out / "command.txt").read_text().splitlines()[-1].split()
+    assert rerun[:2] == ["pin-dem", "montecarlo"]
+    assert main([*rerun[1:], "--quiet"]) == 0
+
+
+def math_finite(x) -> bool:
+    return x is not None and np.isfinite(x)
+
+
+def test_worst_trial_toml_replays_its_row(tmp_path):
+    out = tmp_path / "mc"
+    spec = _spec(2, controllers=("paper",))
+    run_campaign(spec, out, workers=1, progress=False)
+    summary = write_summary(out, spec)
+    w = summary["worst"][0]
+    row = next(r for r in read_table(out).to_pylist() if r["trial"] == w["trial"])
+    res = simulate(load_scenario(w["scenario_toml"]))
+    m = compute_metrics(res)
+    assert res.status == row["status"]
+    for key in ("rms_tracking_error_m", "rms_force_error_n", "max_torque_nm"):
+        assert m[key] == pytest.approx(row[key], rel=1e-12, abs=0), key
+    assert w["replay"].startswith(f"pin-dem run {w['scenario_toml']}")
+
+
+def test_wilson_interval_closed_form():
+    """Against the closed form (z = 1.95996): k = 7 of n = 10."""
+    z, n, p = 1.959963984540054, 10, 0.7
+    c = (p + z * z / (2 * n)) / (1 + z * z / n)
+    h = z / (1 + z * z / n) * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    lo, hi = wilson(7, 10)
+    assert lo == pytest.approx(c - h, abs=1e-9) and hi == pytest.approx(c + h, abs=1e-9)
+
+
+def test_trial_that_raises_is_a_failed_row(tmp_path, monkeypatch):
+    """Threads in this process (processes=False) so the patched simulate is the one used."""
+    real = trial_mod.simulate
+
+    def flaky(sc, **kw):
+        if "_mc00001_" in sc.name:
+            raise RuntimeError("injected failure")
+        return real(sc, **kw)
+
+    monkeypatch.setattr(trial_mod, "simulate", flaky)
+    out = tmp_path / "mc"
+    spec = _spec(3)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                      dashboard_address=None) as cluster:
+        run_campaign(spec, out, scheduler=cluster.scheduler_address, progress=False)
+    rows = {(r["trial"], r["controller"]): r for r in read_table(out).to_pylist()}
+    assert len(rows) == 6
+    for c in ("paper", "pd"):
+        assert rows[(1, c)]["status"] == "failed"
+        assert rows[(1, c)]["error"] == "RuntimeError: injected failure"
+        assert rows[(0, c)]["status"] == rows[(2, c)]["status"] == "ok"
+    s = write_summary(out, spec)
+    assert s["controllers"]["paper"]["ok"] == 2
+
+
+def test_backend_compiled_without_support_is_a_one_line_error(tmp_path, capsys):
+    if trial_mod.simulate_accepts_backend():
+        pytest.skip("simulate has a backend argument")
+    rc = main(["montecarlo", "paper_disturbed", "--trials", "1", "--backend", "compiled",
+               "--out", str(tmp_path / "mc")])
+    assert rc == 2
+    err = capsys.readouterr().err.strip()
+    assert "--backend compiled" in err and "\n" not in err
+
+
+def test_other_campaign_in_the_directory_is_refused(tmp_path):
+    out = tmp_path / "mc"
+    prepare_dir(out, _spec(1, controllers=("pd",)), ["pin-dem", "montecarlo"])
+    with pytest.raises(CampaignError, match="another scenario, seed or backend"):
+        run_campaign(_spec(1, controllers=("pd",), seed=6), out, workers=1, progress=False)
+
+
+@pytest.mark.slow
+def test_killed_worker_tasks_rerun_elsewhere_exactly_once(tmp_path):
+    """SIGKILL one of two worker processes while it runs trials: dask reruns them on the
+    other (or the nanny's restarted) worker; the table has every (trial, controller) once."""
+    out = tmp_path / "mc"
+    spec = _spec(8, duration=0.5)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None, host="127.0.0.1") as cluster, \
+            Client(cluster) as client:
+        errors: list[BaseException] = []
+
+        def campaign() -> None:
+            try:
+                run_campaign(spec, out, scheduler=cluster.scheduler_address, progress=False,
+                             flush_every=1)
+            except BaseException as exc:  # pragma: no cover - reported below
+                errors.append(exc)
+
+        th = threading.Thread(target=campaign)
+        th.start()
+        pids = client.run(os.getpid)
+        victim, in_flight = None, []
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:  # wait until some rows exist and a task runs
+            busy = {w: ks for w, ks in client.processing().items() if ks}
+            if part_files(out) and busy:
+                victim = next(iter(busy))
+                in_flight = [k for k in busy[victim] if "pin-dem-mc" in str(k)]
+                if in_flight:
+                    break
+            time.sleep(0.05)
+        assert victim is not None and in_flight, "no task in flight to interrupt"
+        os.kill(pids[victim], signal.SIGKILL)
+        th.join(timeout=120)
+        assert not th.is_alive() and not errors, errors
+    keys = _keys(out)
+    assert not duplicate_keys(keys)
+    assert sorted(keys) == [(t, c) for t in range(8) for c in ("paper", "pd")]
+    rows = {(r["trial"], r["controller"]): r for r in read_table(out).to_pylist()}
+    killed = f":{pids[victim]}"
+    for key in in_flight:  # the interrupted tasks finished on another process
+        _, _, _, trial, ctrl = str(key).rsplit("-", 4)
+        row = rows[(int(trial), ctrl)]
+        assert row["status"] == "ok" and not row["worker"].endswith(killed), row["worker"]
+
+
+@pytest.mark.slow
+def test_ctrl_c_keeps_a_readable_table_and_rerun_resumes(tmp_path):
+    out = tmp_path / "mc"
+    cmd = [sys.executable, "-m", "sim.cli", "montecarlo", "paper_disturbed", "--trials", "8",
+           "--controllers", "paper", "--duration", "0.5", "--workers", "1",
+           "--flush-every", "1", "--out", str(out)]
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
+                            text=True)
+    deadline = time.monotonic() + 90
+    while not part_files(out) and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    assert part_files(out), proc.communicate()
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "rerun the same command" in err
+    kept = _keys(out)
+    assert 1 <= len(kept) < 8 and not duplicate_keys(kept)
+    done = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert f"{len(kept)} rows in" in done.stderr and f"{8 - len(kept)} to run" in done.stderr
+    keys = _keys(out)
+    assert not duplicate_keys(keys) and sorted(keys) == [(t, "paper") for t in range(8)]
