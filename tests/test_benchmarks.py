@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 REPO = Path(__file__).resolve().parent.parent
 
 
@@ -44,3 +46,19 @@ def test_bench_mujoco_plant_quick(tmp_path: Path) -> None:
     assert set(rows) == {"dem", "sm", "mujoco"}
     assert all(r["us_per_period"] > 0 and r["plant_step_us"] > 0 for r in rows.values())
     assert "| mujoco |" in proc.stdout
+
+
+@pytest.mark.slow
+def test_bench_campaign_quick(tmp_path: Path) -> None:
+    pytest.importorskip("distributed")
+    out = tmp_path / "campaign.json"
+    proc = subprocess.run(
+        [sys.executable, str(REPO / "benchmarks" / "bench_campaign.py"), "--quick", "-o",
+         str(out)], capture_output=True, text=True, timeout=180, cwd=tmp_path,
+    )
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(out.read_text())
+    assert [(r["backend"], r["workers"]) for r in report["results"]][:2] == [
+        ("python", 1), ("python", 2)]
+    assert all(r["trials_per_s"] > 0 and r["statuses"] == ["ok"] for r in report["results"])
+    assert report["per_run_s"] > 0 and "cluster estimate" in proc.stdout

@@ -155,7 +155,8 @@ def run_campaign(spec: CampaignSpec, out: Path, scheduler: str | None = None,
 
     ``scheduler`` is a dask scheduler address (``tcp://host:port``); without it a
     LocalCluster of ``workers`` single-threaded worker processes (default: one per core).
-    Returns counts: already done, run now, rows written, wall time [s].
+    Returns counts: already done, run now, rows written, wall time [s] (cluster start-up
+    included), and each row's arrival time after the submission [s].
     """
     from distributed import Client, LocalCluster, as_completed
 
@@ -168,7 +169,7 @@ def run_campaign(spec: CampaignSpec, out: Path, scheduler: str | None = None,
     info: dict[str, Any] = {"already_done": len([k for k in done if k[0] < spec.trials
                                                  and k[1] in spec.controllers]),
                             "to_run": len(todo), "written": 0, "dropped_interrupted": 0,
-                            "wall_time_s": 0.0, "workers": 0}
+                            "wall_time_s": 0.0, "workers": 0, "row_times_s": []}
     if progress:
         print(f"campaign {spec.base.name}: {spec.trials} trials x {len(spec.controllers)} "
               f"controllers, {info['already_done']} rows in {out / 'table'}, "
@@ -205,6 +206,7 @@ def run_campaign(spec: CampaignSpec, out: Path, scheduler: str | None = None,
                 fut = client.submit(run_trial, spec.base, spec.seed, t, c, spec.backend,
                                     n_links, key=key)
                 futures[fut.key] = (fut, t, c)
+            t_submit = time.perf_counter()
             for fut in as_completed([f for f, _, _ in futures.values()]):
                 _, t, c = futures.pop(fut.key)
                 if fut.status == "finished":
@@ -212,6 +214,7 @@ def run_campaign(spec: CampaignSpec, out: Path, scheduler: str | None = None,
                 else:
                     row = _dask_failure_row(spec, t, c, n_links, fut.exception())
                 fut.release()
+                info["row_times_s"].append(time.perf_counter() - t_submit)
                 bar.update(str(row["status"]))
                 if row["status"] == "interrupted":  # a stopped run is not a result: rerun it
                     info["dropped_interrupted"] += 1
