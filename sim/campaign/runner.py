@@ -138,6 +138,14 @@ class _Progress:
             print("", file=sys.stderr)
 
 
+def _ignore_sigint() -> None:
+    """Run on each LocalCluster worker: a terminal's Ctrl-C reaches the whole process group;
+    the workers leave it to the driver, which flushes the table and closes the cluster."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def _dask_failure_row(spec: CampaignSpec, trial: int, controller: str, n_links: int,
                       exc: BaseException) -> dict[str, Any]:
     draw = draw_trial(spec.base.montecarlo, spec.seed, trial, n_links, len(spec.base.initial.q))
@@ -197,8 +205,9 @@ def run_campaign(spec: CampaignSpec, out: Path, scheduler: str | None = None,
             else:
                 cluster = stack.enter_context(LocalCluster(
                     n_workers=workers, threads_per_worker=1, processes=True,
-                    dashboard_address=None, host="127.0.0.1"))
+                    dashboard_address="127.0.0.1:0", host="127.0.0.1"))
                 client = stack.enter_context(Client(cluster))
+                client.run(_ignore_sigint)  # Ctrl-C is the driver's: it flushes, then closes
             info["workers"] = len(client.scheduler_info()["workers"])
             futures = {}
             for t, c in todo:
