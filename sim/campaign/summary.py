@@ -274,24 +274,33 @@ def _figures(out: Path, spec: CampaignSpec, rows: list[dict[str, Any]], per: dic
     ax.legend(fontsize=8)
     save(fig, out / "figures" / "outcomes")
 
-    fig, ax = plt.subplots(figsize=(6, 3.5))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
     by_key = {(r["trial"], r["controller"]): r for r in rows}
     main = names[0]
-    for b in names[1:]:
-        d = np.array([by_key[(t, main)]["rms_tracking_error_m"] -
-                      by_key[(t, b)]["rms_tracking_error_m"]
-                      for t in sorted({r["trial"] for r in rows})
-                      if (t, main) in by_key and (t, b) in by_key
-                      and by_key[(t, main)]["status"] == "ok"
-                      and by_key[(t, b)]["status"] == "ok"], dtype=float)
-        d = d[np.isfinite(d)]
-        if d.size:
-            ax.hist(d, bins=min(40, max(5, d.size // 3)), histtype="step", lw=1.5,
-                    label=f"{main} - {b} (n = {d.size})")
-    ax.axvline(0, color="k", lw=0.8)
-    ax.set_xlabel("per-trial difference of rms tracking error [m] (negative: main better)")
-    ax.set_ylabel("trials")
-    ax.set_title(f"paired comparison: {main} against each baseline")
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize=8)
+    trials = sorted({r["trial"] for r in rows})
+    for ax, metric, label in zip(axes, PAIRED_METRICS, ("rms tracking error",
+                                                        "rms contact-force error"),
+                                 strict=True):
+        series = []
+        for b in names[1:]:
+            pairs = [(by_key[(t, main)].get(metric), by_key[(t, b)].get(metric))
+                     for t in trials if (t, main) in by_key and (t, b) in by_key
+                     and by_key[(t, main)]["status"] == "ok"
+                     and by_key[(t, b)]["status"] == "ok"]
+            rel = np.array([100.0 * (m - v) / v for m, v in pairs
+                            if m is not None and v is not None and v > 0], dtype=float)
+            rel = rel[np.isfinite(rel)]
+            if rel.size:
+                series.append((b, rel))
+        if series:
+            allv = np.concatenate([r for _, r in series])
+            bins = np.linspace(allv.min(), allv.max(), 41) if np.ptp(allv) > 0 else 10
+            for b, rel in series:
+                ax.hist(rel, bins=bins, histtype="step", lw=1.5,
+                        label=f"vs {b} (n = {rel.size})")
+            ax.legend(fontsize=8)
+        ax.axvline(0, color="k", lw=0.8)
+        ax.set_xlabel(f"({main} - baseline) / baseline of the {label} [%]")
+        ax.set_ylabel("trials")
+        ax.set_title(f"paired, per trial: {label} (negative: {main} better)", fontsize=10)
     save(fig, out / "figures" / "paired")
