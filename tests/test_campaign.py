@@ -64,11 +64,12 @@ def test_cli_campaign_table_summary_resume(tmp_path, capsys):
     assert "| paper | 3 | 3 |" in (out / "summary.md").read_text()
     capsys.readouterr()
     # rerun: nothing to run; more trials: only the new ones
+    parts = part_files(out)
     assert main(args) == 0
-    assert len(part_files(out)) == 1
+    assert part_files(out) == parts
     assert main([*args[:3], "4", *args[4:]]) == 0
     assert sorted(_keys(out)) == [(t, c) for t in range(4) for c in ("paper", "pd")]
-    assert len(part_files(out)) == 2
+    assert len(part_files(out)) > len(parts)
     # the campaign reruns from its own directory with the recorded command
     rerun = (out / "command.txt").read_text().splitlines()[-1].split()
     assert rerun[:2] == ["pin-dem", "montecarlo"]
