@@ -5,8 +5,9 @@ Scheduling, placement and the rescheduling of a lost worker's tasks are dask's: 
 tasks elsewhere (up to ``distributed.scheduler.allowed-failures`` worker deaths per task, then
 ``KilledWorker``, which becomes a ``failed`` row). Nothing here retries or schedules.
 Finished rows are buffered and flushed as a Parquet part every ``flush_every`` rows or
-``flush_seconds``; on Ctrl-C the buffer is flushed before the cluster is closed, and a rerun
-of the same command runs only the (trial, controller) pairs missing from the table.
+``flush_seconds``; on Ctrl-C (or SIGTERM) the buffer is flushed before the cluster is closed,
+and a rerun of the same command runs only the (trial, controller) pairs missing from the
+table.
 """
 
 from __future__ import annotations
@@ -138,6 +139,22 @@ class _Progress:
             print("", file=sys.stderr)
 
 
+def _raise_interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
+def _sigterm_as_interrupt() -> Any:
+    """In the main thread: SIGTERM (a batch system's stop, ``kill``) stops the campaign as
+    Ctrl-C does (flush, close). Returns the restorer of the previous handler."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+    old = signal.signal(signal.SIGTERM, _raise_interrupt)
+    return lambda: signal.signal(signal.SIGTERM, old)
+
+
 def _ignore_sigint() -> None:
     """Run on each LocalCluster worker: a terminal's Ctrl-C reaches the whole process group;
     the workers leave it to the driver, which flushes the table and closes the cluster."""
@@ -199,6 +216,7 @@ def run_campaign(spec: CampaignSpec, out: Path, scheduler: str | None = None,
 
     bar = _Progress(len(todo), progress)
     with ExitStack() as stack:
+        stack.callback(_sigterm_as_interrupt())
         try:
             if scheduler:
                 client = stack.enter_context(Client(scheduler))
