@@ -117,7 +117,7 @@ def test_trial_that_raises_is_a_failed_row(tmp_path, monkeypatch):
     out = tmp_path / "mc"
     spec = _spec(3)
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
-                      dashboard_address=None) as cluster:
+                      dashboard_address="127.0.0.1:0") as cluster:
         run_campaign(spec, out, scheduler=cluster.scheduler_address, progress=False)
     rows = {(r["trial"], r["controller"]): r for r in read_table(out).to_pylist()}
     assert len(rows) == 6
@@ -153,7 +153,7 @@ def test_killed_worker_tasks_rerun_elsewhere_exactly_once(tmp_path):
     out = tmp_path / "mc"
     spec = _spec(8, duration=0.5)
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=None, host="127.0.0.1") as cluster, \
+                      dashboard_address="127.0.0.1:0", host="127.0.0.1") as cluster, \
             Client(cluster) as client:
         errors: list[BaseException] = []
 
