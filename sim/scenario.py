@@ -126,10 +126,10 @@ class UncertaintyConfig:
     inertia: float = 1.0
     length: float = 1.0
     com: float = 1.0
-    link_mass: tuple[float, ...] = ()
-    link_inertia: tuple[float, ...] = ()
-    link_length: tuple[float, ...] = ()
-    link_com: tuple[float, ...] = ()
+    link_mass: tuple[float, ...] = ()  # per-link factors on mass (one per DEM body, base first)
+    link_inertia: tuple[float, ...] = ()  # per-link factors on inertia (one per DEM body)
+    link_length: tuple[float, ...] = ()  # per-link factors on the link vector leaving each body
+    link_com: tuple[float, ...] = ()  # per-link factors on com (one per DEM body)
 
     def validate(self, key: str) -> None:
         for name in ("mass", "inertia", "length", "com"):
@@ -208,7 +208,7 @@ class DisturbanceConfig:
     amplitude: tuple[float, ...] = (0.02, 0.01)  # [N m]
     decay: float = 2.0  # [1/s]
     frequency: float = 1.0  # [Hz]
-    phase: float = 0.0  # [rad] (the paper: 0)
+    phase: float = 0.0  # [rad] phase of the sine (the paper: 0)
     time_origin: str = "absolute"
 
     def validate(self, key: str) -> None:
@@ -311,8 +311,8 @@ class MonteCarloConfig:
     length: _Range = (1.05, 1.15)  # per-link length factor (paper 1.1)
     com: _Range = (0.7, 0.9)  # per-link centre-of-mass factor (paper 0.8)
     disturbance_amplitude: _Range = (0.5, 1.5)  # factor on disturbance.amplitude
-    disturbance_frequency: _Range = (0.5, 2.0)  # [Hz] (paper 1)
-    disturbance_phase: _Range = (0.0, 2.0 * math.pi)  # [rad] (paper 0)
+    disturbance_frequency: _Range = (0.5, 2.0)  # [Hz] disturbance frequency (paper 1)
+    disturbance_phase: _Range = (0.0, 2.0 * math.pi)  # [rad] disturbance phase (paper 0)
     start_q: _Range = (-0.05, 0.05)  # [rad] offset added to each initial.q entry
     surface_tilt: _Range = (-0.02, 0.02)  # [rad] real surface vs the controller's
     surface_offset: _Range = (-0.002, 0.002)  # [m] real surface vs the controller's
@@ -466,13 +466,18 @@ def _toml_value(key: str, value: Any) -> str:
 def scenario_to_toml(sc: Scenario, header: str = "") -> str:
     """The TOML text of ``sc``: ``load_scenario`` of it gives back an equal scenario."""
     lines = [f"# {line}" for line in header.splitlines()]
-    sections = []
-    for key, value in sc.to_dict().items():
-        if isinstance(value, dict):
-            sections.append((key, value))
-        else:
-            lines.append(f"{key} = {_toml_value(key, value)}")
-    for name, table in sections:
-        lines += ["", f"[{name}]"]
-        lines += [f"{k} = {_toml_value(f'{name}.{k}', v)}" for k, v in table.items()]
+
+    def table(prefix: str, data: dict[str, Any]) -> None:
+        subs = []
+        if prefix:
+            lines.extend(["", f"[{prefix}]"])
+        for k, v in data.items():
+            if isinstance(v, dict):
+                subs.append((f"{prefix}.{k}" if prefix else k, v))
+            else:
+                lines.append(f"{k} = {_toml_value(f'{prefix}.{k}' if prefix else k, v)}")
+        for name, sub in subs:
+            table(name, sub)
+
+    table("", sc.to_dict())
     return "\n".join(lines) + "\n"
