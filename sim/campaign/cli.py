@@ -67,12 +67,13 @@ def add_montecarlo_command(sub: argparse._SubParsersAction) -> None:
                        "scheduler, tcp://HOST:PORT (default: a LocalCluster)")
     where.add_argument("--workers", type=int, default=None, help="LocalCluster worker "
                        "processes (default: one per core)")
-    p.add_argument("--backend", choices=("python", "compiled"), default="python")
+    p.add_argument("--backend", choices=("python", "compiled"), default="python",
+                   help="simulate backend passed to every run (compiled: once it exists)")
     p.add_argument("--duration", type=float, default=None, help="override sim.duration [s]")
     p.add_argument("--flush-every", type=int, default=20,
                    help="rows per Parquet part file (also flushed every 10 s)")
     p.add_argument("--summary-only", action="store_true",
                    help="write the summary from the table without running")
     p.add_argument("--out", required=True, help="campaign directory")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_montecarlo)
