@@ -180,7 +180,7 @@ def _disturbance(setup: Setup, t: Any, amp: Any) -> Any:
     shift = cfg.t_on if cfg.time_origin == "onset" else 0.0
     omega = 2.0 * np.pi * cfg.frequency
     s = t - shift
-    val = amp * (ca.exp(-cfg.decay * s) * ca.sin(omega * s))
+    val = amp * (ca.exp(-cfg.decay * s) * ca.sin(omega * s + cfg.phase))
     return ca.if_else(t < cfg.t_on, ca.SX.zeros(n), val)
 
 
