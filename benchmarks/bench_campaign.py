@@ -62,7 +62,9 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     trials, duration = (2, 0.2) if args.quick else (args.trials, args.duration)
     controllers = ("paper",)
-    backends = ["python"] + (["compiled"] if simulate_accepts_backend() else [])
+    # the compiled backend builds its generated terms on first use: not in the smoke test
+    backends = ["python"] + (["compiled"] if simulate_accepts_backend() and not args.quick
+                             else [])
     results = []
     for backend in backends:
         for workers in (1, 2):

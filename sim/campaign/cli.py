@@ -67,8 +67,9 @@ def add_montecarlo_command(sub: argparse._SubParsersAction) -> None:
                        "scheduler, tcp://HOST:PORT (default: a LocalCluster)")
     where.add_argument("--workers", type=int, default=None, help="LocalCluster worker "
                        "processes (default: one per core)")
-    p.add_argument("--backend", choices=("python", "compiled"), default="python",
-                   help="simulate backend passed to every run (compiled: once it exists)")
+    p.add_argument("--backend", choices=("python", "compiled", "compiled-c"),
+                   default="python", help="simulate backend of every run (compiled: CasADi's "
+                   "VM, compiled-c: generated C; both fall back to python with a note)")
     p.add_argument("--duration", type=float, default=None, help="override sim.duration [s]")
     p.add_argument("--flush-every", type=int, default=20,
                    help="rows per Parquet part file (also flushed every 10 s)")

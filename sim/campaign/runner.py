@@ -28,7 +28,7 @@ from .sampling import CONTROLLERS, draw_trial
 from .table import CampaignError, done_keys, write_part
 from .trial import chain_sizes, run_trial, simulate_accepts_backend
 
-BACKENDS = ("python", "compiled")
+BACKENDS = ("python", "compiled", "compiled-c")
 
 
 @dataclass(frozen=True)
