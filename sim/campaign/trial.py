@@ -8,7 +8,9 @@ itself is left to dask.
 
 from __future__ import annotations
 
+import contextlib
 import inspect
+import io
 import math
 import os
 import socket
@@ -21,8 +23,8 @@ from ..scenario import Scenario
 from .sampling import TrialDraw, draw_trial, trial_scenario
 
 #: string-valued columns of a row (everything else is a number or a flag)
-STRING_COLUMNS = ("controller", "status", "reason", "error", "backend", "worker", "scenario",
-                  "variant", "plant", "kind")
+STRING_COLUMNS = ("controller", "status", "reason", "error", "backend", "backend_note",
+                  "worker", "scenario", "variant", "plant", "kind")
 
 
 def simulate_accepts_backend() -> bool:
@@ -66,7 +68,10 @@ def run_trial(base: Scenario, seed: int, trial: int, controller: str, backend: s
         sc, applied = trial_scenario(base, draw, controller)
         row.update(applied, kind=sc.controller.kind)
         kwargs: dict[str, Any] = {"backend": backend} if simulate_accepts_backend() else {}
-        res = simulate(sc, **kwargs)
+        note = io.StringIO()  # a compiled backend that falls back says so on stderr
+        with contextlib.redirect_stderr(note):
+            res = simulate(sc, **kwargs)
+        row["backend_note"] = note.getvalue().strip()
         metrics = compute_metrics(res)
         row.update(_numeric(metrics))
         reason = getattr(res, "reason", None) or res.error
