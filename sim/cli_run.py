@@ -41,8 +41,11 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     for key, value in summary.get("fastest_stable_Z_inv", {}).items():
         print(f"fastest stable adaptation rate Z^-1 ({key}): {value}")
     print(f"results in {args.out}")
-    failed = [k for k, m in summary["runs"].items() if m["status"] != "ok"
-              and not k.startswith("sweep/")]
+    for key, value in summary.get("pull_fraction", {}).items():
+        print(f"fraction of samples where the contact pulls ({key}): {value:.1%}")
+    # statuses are results (degraded, contact_lost, diverged are findings); exit 1 only when
+    # a run of the job could not be carried out
+    failed = [k for k, m in summary["runs"].items() if m["status"] in ("failed", "interrupted")]
     return 1 if failed else 0
 
 
@@ -61,7 +64,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     print(metrics_table([(sc.name, metrics)]))
     print(f"results in {out}")
     if res.status != "ok":
-        print(f"run failed: {res.error}", file=sys.stderr)
+        print(f"run {res.status}: {res.reason}", file=sys.stderr)
         return 1
     return 0
 
@@ -117,8 +120,11 @@ def _cmd_scan(args: argparse.Namespace) -> int:
 def add_commands(sub: argparse._SubParsersAction) -> None:
     """Register the simulation subcommands on the ``pin-dem`` parser."""
     p = sub.add_parser("paper", help="reproduce section 4 of the paper (Figures 2 and 3)")
-    p.add_argument("--case", choices=("nominal", "disturbed", "all"), default="all",
-                   help="which runs: the two paper cases alone, or all comparisons (default)")
+    p.add_argument("--case", choices=("nominal", "uncertain_only", "disturbance_only",
+                                      "disturbed", "all"), default="all",
+                   help="which runs: one paper case alone (uncertain_only: delta without tau_d; "
+                        "disturbance_only: tau_d on the nominal plant), or all comparisons "
+                        "(default)")
     p.add_argument("--plant", choices=("dem", "sm", "mujoco"), default="dem",
                    help="plant of the paper runs: constrained DEM, free-floating SM or MuJoCo")
     p.add_argument("--out", default="results/paper", metavar="DIR",

@@ -1,4 +1,14 @@
-"""Both sides of the H-infinity criterion (21) on a simulated run (DEM plant).
+"""Both sides of the H-infinity criterion (21) on a simulated run (DEM plant): a *wiring*
+check, not evidence of attenuation.
+
+What this is: the unknown term omega is identified as whatever closes the nominal reduced
+model (8)-(10) along the logged run, so for a controller that implements (22)-(23) as written
+the inequality follows from the algebra of the proof (the storage function argument) up to
+discretisation: it holds on every run of the paper law, including runs that diverge (it is
+evaluated on every run, up to the failure). It fails when the logged torques, s~ and weights
+are *not* those of the law (a sign flipped in the input map, a wrong gain): that is what it
+checks. The attenuation the theorem promises is measured separately, by
+``pin-dem study attenuation`` (:mod:`sim.studies.attenuation`).
 
 The simulator knows the truth, so the unknown term of eq. (15) can be identified along the
 run. Only its reduced image enters the error dynamics (10) (``B = [0; -M_bar^{-1} L^T]``; the
@@ -32,6 +42,7 @@ from numpy.typing import NDArray
 
 from control import design_gains, performance_criterion, weights_from_gains
 from control.reduced_model import reduced_order_model
+from pin_dem.errors import PinDemError
 
 from .run import RunResult
 
@@ -41,7 +52,7 @@ Array = NDArray[np.float64]
 def identify_unknown_term(res: RunResult) -> tuple[Array, Array, Array, Array]:
     """(t, L^T H_bar, L^T Xi, M_bar(0)) along a DEM-plant run, from the nominal model at the
     logged true state: ``L^T H_bar = L^T J_bar_aa tau - M_bar s~2dot - C_bar s~2``."""
-    L = res.log.trimmed()
+    L = _finite_prefix(res)
     N = L["t"].shape[0]
     nominal, con = res.setup.nominal, res.setup.constraint
     r, n_u = con.r, nominal.n_u
@@ -54,9 +65,12 @@ def identify_unknown_term(res: RunResult) -> tuple[Array, Array, Array, Array]:
     M_bar0 = np.zeros((r, r))
     x1i = list(con.x1_index)
     for k in range(N):
-        td = nominal.task_dynamics(L["q"][k], L["v"][k])
-        p_a = L["p"][k, n_u:]
-        rom = reduced_order_model(td, con, p_a[x1i], L["pdot"][k, n_u:][x1i], p_a)
+        try:
+            td = nominal.task_dynamics(L["q"][k], L["v"][k])
+            p_a = L["p"][k, n_u:]
+            rom = reduced_order_model(td, con, p_a[x1i], L["pdot"][k, n_u:][x1i], p_a)
+        except PinDemError:  # the nominal model is singular where the run failed: stop there
+            return t[:k], LtH[:k], LtXi[:k], M_bar0
         if k == 0:
             M_bar0 = rom.M_bar
         LtH[k] = rom.L.T @ (td.J_bar_aa @ L["tau"][k]) - rom.M_bar @ s2dot[k] \
@@ -66,24 +80,35 @@ def identify_unknown_term(res: RunResult) -> tuple[Array, Array, Array, Array]:
     return t, LtH, LtXi, M_bar0
 
 
+def _finite_prefix(res: RunResult) -> dict[str, Array]:
+    """The logs up to the last sample whose state, torque and s~ are all finite (a failed run
+    ends on the offending sample)."""
+    L = res.log.trimmed()
+    ok = (np.isfinite(L["q"]).all(axis=1) & np.isfinite(L["v"]).all(axis=1)
+          & np.isfinite(L["tau"]).all(axis=1) & np.isfinite(L["s_tilde"]).all(axis=1))
+    n = int(np.argmin(ok)) if not ok.all() else ok.size
+    return {k: v[:n] for k, v in L.items()}
+
+
 def hinf_criterion(res: RunResult) -> dict[str, float | bool | str]:
-    """``hinf_criterion_lhs`` / ``_rhs`` (and parts) of (21); NaN with a reason where the run
-    does not allow it (SM plant: its coordinates are not the DEM's; failed or short runs)."""
+    """``hinf_criterion_lhs`` / ``_rhs`` (and parts) of (21), a wiring check evaluated on every
+    run (failed ones up to the failure); NaN with a reason where the run does not allow it
+    (SM plant: its coordinates are not the DEM's; runs shorter than 5 samples)."""
     nan: dict[str, float | bool | str] = {"hinf_criterion_lhs": float("nan"),
                                           "hinf_criterion_rhs": float("nan")}
     sc = res.scenario
     if sc.plant_kind != "dem":
         return {**nan, "hinf_criterion_note": "evaluated on the DEM plant only"}
-    L = res.log.trimmed()
+    L = _finite_prefix(res)
     N = L["t"].shape[0]
     if N < 5:
         return {**nan, "hinf_criterion_note": "run too short"}
-    if res.status != "ok":
-        return {**nan, "hinf_criterion_note": f"run {res.status}: not evaluated"}
     t, LtH, LtXi, M_bar0 = identify_unknown_term(res)
     N, r, P = LtXi.shape
+    if N < 5:
+        return {**nan, "hinf_criterion_note": "run too short"}
     has_net = P > 0
-    s = L["s_tilde"]
+    s = L["s_tilde"][:N]
     s2 = s[:, r:]
     c = sc.controller
     Q, R = weights_from_gains(c.gamma, c.p, c.k0, r=r)
@@ -119,6 +144,8 @@ def hinf_criterion(res: RunResult) -> dict[str, float | bool | str]:
         "hinf_criterion_rhs": rep.rhs,
         "hinf_criterion_holds": bool(rep.satisfied),
         "hinf_criterion_covered_by_theorem": covered,
+        "hinf_criterion_kind": "wiring identity check (omega identified from the run)",
+        "hinf_criterion_samples": int(N),
         "hinf_rhs_initial_state": rep.initial_state_term,
         "hinf_rhs_initial_weights": rep.initial_weight_term,
         "hinf_rhs_disturbance": rep.disturbance_term,

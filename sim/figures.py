@@ -101,27 +101,49 @@ def paper_figure(res: RunResult, title: str) -> plt.Figure:
     return fig
 
 
+def _along(res: RunResult) -> np.ndarray:
+    """Signed arc-length tracking error along the constraint [m] (as the metrics)."""
+    from .tracking import along_across
+
+    L = res.log.trimmed()
+    return along_across(res.setup.constraint, L["p"][:, res.setup.nominal.n_u:], L["x1d"])[0]
+
+
 def force_figure(res: RunResult, title: str) -> plt.Figure:
-    """Contact multiplier against its reference, tracking error and network weight norm."""
+    """Contact multiplier against its reference (multiplier units, as the metrics), tracking
+    error along the constraint, drift of the passive coordinates, network weight norm."""
+    from .metrics import passive_drift
+
     L = res.log.trimmed()
     t = L["t"][:, 0]
-    fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
+    fig, axes = plt.subplots(1, 4, figsize=(17, 3.6))
     for i in range(L["lam"].shape[1]):
         axes[0].plot(t, L["lam"][:, i], label=f"lambda_{i}")
         axes[0].plot(t, L["lamd"][:, i], "k--", lw=0.8, label=f"lambda_d_{i}")
-    axes[0].set_ylabel("lambda [N]")
-    axes[0].set_title("contact force")
-    axes[1].plot(t, 1e3 * (L["x1"] - L["x1d"]))
-    axes[1].set_ylabel("x1 - x1d [mm]")
+    axes[0].axhline(0.0, color="tab:red", lw=0.8, alpha=0.6)
+    axes[0].fill_between(t, 0.0, np.minimum(L["lam"].min(axis=1), 0.0), color="tab:red",
+                         alpha=0.25, label="pulling (lambda < 0)")
+    axes[0].set_ylabel("lambda [multiplier units]")
+    axes[0].set_title("contact multiplier (force = lambda |J_c| N)")
+    axes[1].plot(t, 1e3 * _along(res))
+    axes[1].set_ylabel("arc-length error [mm]")
     axes[1].set_title("tracking error along the constraint")
-    axes[2].plot(t, L["theta_norm"][:, 0])
-    axes[2].set_ylabel("||Theta||")
-    axes[2].set_title("network weight norm")
+    _, dqb, dpu = passive_drift(res)
+    for i in range(dqb.shape[1]):
+        axes[2].plot(t, dqb[:, i], label=f"q_b{i} - q_b{i}(0)")
+    for i in range(dpu.shape[1]):
+        axes[2].plot(t, dpu[:, i], "--", label=f"p_u{i} - p_u{i}(0) (EE angle)")
+    axes[2].set_ylabel("drift [rad]")
+    axes[2].set_title("passive coordinates")
+    axes[2].legend(fontsize=7)
+    axes[3].plot(t, L["theta_norm"][:, 0])
+    axes[3].set_ylabel("||Theta||")
+    axes[3].set_title("network weight norm")
     for ax in axes:
         ax.set_xlabel("t [s]")
         _onset(ax, res)
-    axes[0].legend(fontsize=8)
-    fig.suptitle(title)
+    axes[0].legend(fontsize=7)
+    fig.suptitle(f"{title} [{res.status}]")
     fig.tight_layout()
     return fig
 
@@ -132,10 +154,10 @@ def comparison_figure(runs: Sequence[tuple[str, RunResult]], title: str) -> plt.
     for label, res in runs:
         L = res.log.trimmed()
         t = L["t"][:, 0]
-        axes[0].plot(t, 1e3 * (L["x1"] - L["x1d"])[:, 0], label=label)
+        axes[0].plot(t, 1e3 * _along(res), label=f"{label} [{res.status}]")
         axes[1].plot(t, (L["lam"] - L["lamd"])[:, 0], label=label)
-    axes[0].set_ylabel("x1 - x1d [mm]")
-    axes[1].set_ylabel("lambda - lambda_d [N]")
+    axes[0].set_ylabel("arc-length error along the constraint [mm]")
+    axes[1].set_ylabel("lambda - lambda_d [multiplier units]")
     for ax in axes:
         ax.set_xlabel("t [s]")
         ax.grid(alpha=0.3)

@@ -1,10 +1,22 @@
-"""Scalar metrics of a run (``metrics.json``).
+"""Scalar metrics of a run (``metrics.json``), in the quantities a reviewer quotes.
 
-Tracking error is ``x1 - x1^d`` [m] (the coordinate along the constraint; the end-effector's
-distance to its reference point is ``|L (x1 - x1^d)|``, a factor sqrt(2) larger on the paper's
-line). Force error is the contact-force error ``|J_c^T (lambda - lambda^d)|`` [N] (eq. 5: the
-paper's unnormalised ``J_c = [-1 -1]`` makes it sqrt(2) times the multiplier error), and the
-constraint violation is the distance to the constraint, ``|phi| / |J_c|`` [m] (first order).
+Tracking (see :mod:`sim.tracking`): ``*_tracking_error_m`` is the error *along* the
+constraint, the arc length between the end-effector and its reference point (on the paper's
+line ``sqrt(2) |x1 - x1^d|``); ``*_x1_error_m`` is the coordinate error ``x1 - x1^d`` the
+controller's s~1 uses. ``max_distance_across_m`` is the distance to the constraint
+``|phi| / |J_c|``: the plants enforce phi = 0 (Baumgarte), so it measures the simulator, not the
+controller (``max_constraint_violation_m`` is the same number, older name).
+
+Force: ``*_force_error`` is ``|lambda - lambda^d|`` in multiplier units (those of the
+``[tolerances] max_force_error`` key and of ``lambda_d``); the contact force in N is
+``lambda |J_c|`` (signed: positive pushes), reported as ``min_/max_contact_force_n``. With
+``lambda_d = 0`` the force error is the whole contact force. ``pull_fraction`` is the fraction
+of samples with lambda < 0 (a surface cannot pull), ``longest_pull_s`` the longest such
+interval.
+
+Passive coordinates (left free by the controller): ``base_attitude_drift_rad`` (largest
+|q_b(t) - q_b(0)|) and ``ee_orientation_drift_rad`` (largest |phi_ef(t) - phi_ef(0)|).
+Disturbance: ``peak_disturbance_nm`` (largest |tau_d,i|) and ``peak_disturbance_t_s`` (where).
 """
 
 from __future__ import annotations
@@ -14,18 +26,26 @@ from typing import Any
 import numpy as np
 
 from .run import RunResult
+from .tracking import along_across, contact_force_n, pulling_stats
 
 
 def _rms(x: np.ndarray) -> float:
-    return float(np.sqrt(np.mean(np.sum(x * x, axis=1)))) if x.size else float("nan")
+    x = x.reshape(x.shape[0], -1) if x.size else x
+    return float(np.sqrt(np.nanmean(np.sum(x * x, axis=1)))) if x.size else float("nan")
 
 
 def _max(x: np.ndarray) -> float:
-    return float(np.max(np.linalg.norm(x, axis=1))) if x.size else float("nan")
+    x = x.reshape(x.shape[0], -1) if x.size else x
+    return float(np.nanmax(np.linalg.norm(x, axis=1))) if x.size else float("nan")
+
+
+def _nan_if_empty(f: Any, a: np.ndarray) -> float:
+    return float(f(a)) if a.size else float("nan")
 
 
 def _force_and_distance(res: RunResult) -> tuple[np.ndarray, np.ndarray]:
-    """Per sample: contact-force error J_c^T (lambda - lambda^d) [N] and distance |phi|/|J_c|."""
+    """Per sample: contact-force error J_c^T (lambda - lambda^d) [N] and distance to the
+    plant's constraint |phi|/|J_c| [m] (phi as the plant logged it)."""
     L = res.log.trimmed()
     con, n_u = res.setup.constraint, res.setup.nominal.n_u
     N = L["t"].shape[0]
@@ -42,13 +62,30 @@ def _force_and_distance(res: RunResult) -> tuple[np.ndarray, np.ndarray]:
     return force, dist
 
 
+def passive_drift(res: RunResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(t, q_b(t) - q_b(0), p_u(t) - p_u(0)) [rad]: the coordinates the controller leaves
+    free (base attitude in DEM coordinates, end-effector orientation)."""
+    L = res.log.trimmed()
+    nb, n_u = res.setup.nominal.n_base, res.setup.nominal.n_u
+    qb, pu = L["q_dem"][:, :nb], L["p"][:, :n_u]
+    return L["t"][:, 0], qb - qb[:1], pu - pu[:1]
+
+
 def compute_metrics(res: RunResult, criterion: dict[str, float | bool | str] | None = None
                     ) -> dict[str, Any]:
-    """Metrics of a run; ``criterion`` adds both sides of the H-infinity criterion (21)."""
+    """Metrics of a run; ``criterion`` adds the wiring check (21) (see sim.criterion)."""
     L = res.log.trimmed()
-    e = L["x1"] - L["x1d"]
-    f, dist = _force_and_distance(res)
+    con, n_u = res.setup.constraint, res.setup.nominal.n_u
+    p_a = L["p"][:, n_u:]
+    along, _ = along_across(con, p_a, L["x1d"])
+    _, across = _force_and_distance(res)  # from the plant's phi (the true surface)
+    e1 = L["x1"] - L["x1d"]
+    fc = contact_force_n(con, p_a, L["lam"])
     t = L["t"][:, 0]
+    pull_frac, pull_long = pulling_stats(t, L["lam"])
+    _, dqb, dpu = passive_drift(res)
+    taud = np.abs(L["taud"])
+    k_peak = int(np.nanargmax(taud.max(axis=1))) if t.size else 0
     sim_time = float(t[-1] - t[0]) if t.size else 0.0
     out: dict[str, Any] = {
         "scenario": res.scenario.name,
@@ -56,16 +93,30 @@ def compute_metrics(res: RunResult, criterion: dict[str, float | bool | str] | N
         "variant": res.scenario.controller.variant,
         "plant": res.scenario.plant_kind,
         "status": res.status,
-        "error": res.error,
+        "reason": res.reason,
+        "error": res.reason,
         "samples": int(res.log.count),
-        "rms_tracking_error_m": _rms(e),
-        "max_tracking_error_m": _max(e),
-        "final_tracking_error_m": float(np.linalg.norm(e[-1])) if e.size else float("nan"),
-        "rms_force_error_n": _rms(f),
-        "max_force_error_n": _max(f),
-        "max_constraint_violation_m": float(np.nanmax(dist)) if t.size else float("nan"),
-        "max_torque_nm": float(np.abs(L["tau"]).max()) if t.size else float("nan"),
-        "min_abs_det_j": float(np.abs(L["det_j"]).min()) if t.size else float("nan"),
+        "unilateral_contact": bool(res.scenario.contact.unilateral),
+        "rms_tracking_error_m": _rms(along),
+        "max_tracking_error_m": _nan_if_empty(lambda a: np.nanmax(np.abs(a)), along),
+        "final_tracking_error_m": float(abs(along[-1])) if along.size else float("nan"),
+        "rms_x1_error_m": _rms(e1),
+        "max_x1_error_m": _max(e1),
+        "max_distance_across_m": _nan_if_empty(np.nanmax, across),
+        "max_constraint_violation_m": _nan_if_empty(np.nanmax, across),
+        "rms_force_error": _rms(L["lam"] - L["lamd"]),
+        "max_force_error": _max(L["lam"] - L["lamd"]),
+        "min_lambda": _nan_if_empty(np.nanmin, L["lam"]),
+        "min_contact_force_n": _nan_if_empty(np.nanmin, fc),
+        "max_contact_force_n": _nan_if_empty(np.nanmax, fc),
+        "pull_fraction": pull_frac,
+        "longest_pull_s": pull_long,
+        "max_torque_nm": _nan_if_empty(lambda a: np.abs(a).max(), L["tau"]),
+        "base_attitude_drift_rad": _nan_if_empty(lambda a: np.nanmax(np.abs(a)), dqb),
+        "ee_orientation_drift_rad": _nan_if_empty(lambda a: np.nanmax(np.abs(a)), dpu),
+        "peak_disturbance_nm": _nan_if_empty(np.nanmax, taud),
+        "peak_disturbance_t_s": float(t[k_peak]) if t.size else float("nan"),
+        "min_abs_det_j": _nan_if_empty(lambda a: np.abs(a).min(), L["det_j"]),
         "final_theta_norm": float(L["theta_norm"][-1, 0]) if t.size else float("nan"),
         "sim_time_s": sim_time,
         "wall_time_s": float(res.wall_time),

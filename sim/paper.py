@@ -1,9 +1,14 @@
 """The main job: reproduce section 4 of the paper (Figures 2 and 3) and go past it.
 
-``--case nominal`` / ``disturbed`` run the paper's controller (literal eqs. 18-23, Z = I) on
-the two cases. ``--case all`` adds, for both controller variants (paper-literal and coupled),
-the fast-adaptation run (Z^{-1} = 100 I) and the network-off baseline, the model-based and PD
-baselines on the disturbed case, an adaptation-rate sweep, and the comparison figures.
+``--case nominal`` / ``uncertain_only`` / ``disturbance_only`` / ``disturbed`` run the paper's
+controller (literal eqs. 18-23, Z = I) on one case: ``uncertain_only`` changes the plant (delta)
+without tau_d, ``disturbance_only`` adds tau_d to the nominal plant, so the two causes of the
+disturbed case are seen apart. ``--case all`` runs the four, then adds, for both controller
+variants (paper-literal and coupled) on the nominal and disturbed cases, the fast-adaptation
+run (Z^{-1} = 100 I) and the network-off baseline; the model-based and PD baselines on the
+disturbed case; the pressing cases (unilateral contact); the DEM-vs-SM runs; an
+adaptation-rate sweep; and the comparison figures. Every table row shows the run's status
+and its reason (:mod:`sim.outcome`).
 """
 
 from __future__ import annotations
@@ -17,11 +22,14 @@ import numpy as np
 
 from .figures import comparison_figure, save
 from .io import atomic_write_json, atomic_write_text
+from .outcome import FINISHED
 from .outputs import write_run
 from .run import RunResult, simulate
 from .scenario import Scenario, load_scenario
 
 #: adaptation rates Z^{-1} of the sweep (disturbed case, both variants)
+#: the paper cases, in table order (causes separated: plant change, disturbance, both)
+CASES = ("nominal", "uncertain_only", "disturbance_only", "disturbed")
 SWEEP = (1.0, 10.0, 100.0, 1e3, 1e4, 1e5, 1e6)
 FAST = 100.0
 
@@ -46,14 +54,14 @@ def _sc(case: str, plant: str, duration: float | None, **controller: Any) -> Sce
 
 def jobs(case: str, plant: str = "dem", duration: float | None = None) -> list[Job]:
     """The runs of ``pin-dem paper --case CASE``."""
-    cases = ("nominal", "disturbed") if case == "all" else (case,)
+    cases = CASES if case == "all" else (case,)
     out = [Job(c, _sc(c, plant, duration), f"{c} case: adaptive NN H-infinity (paper, Z = I)")
            for c in cases]
     if case != "all":
         return out
     for variant in ("paper", "coupled"):
         tag = "" if variant == "paper" else "_coupled"
-        for c in cases:
+        for c in ("nominal", "disturbed"):
             if variant == "coupled":
                 out.append(Job(f"{c}{tag}", _sc(c, plant, duration, variant=variant),
                                f"{c} case: adaptive NN H-infinity (coupled, Z = I)"))
@@ -68,8 +76,10 @@ def jobs(case: str, plant: str = "dem", duration: float | None = None) -> list[J
                        f"disturbed case: {kind} baseline"))
     if plant == "dem":  # the same tasks on the free-floating SM: how exact is the DEM?
         out.append(Job("force", _sc("force", "dem", duration),
-                       "pressing (lambda_d = 0.02): adaptive NN H-infinity (paper, Z = I)"))
-        for c in ("nominal", "disturbed", "force"):
+                       "pressing (lambda_d = 0.02, unilateral): adaptive NN H-infinity"))
+        out.append(Job("pressing", _sc("pressing", "dem", duration),
+                       "pressing under delta and tau_d (unilateral): adaptive NN H-infinity"))
+        for c in ("nominal", "disturbed", "pressing"):
             out.append(Job(f"sm_{c}", _sc(c, "sm", duration),
                            f"{c} case on the free-floating SM plant (paper, Z = I)"))
     return out
@@ -111,17 +121,22 @@ def sweep_jobs(plant: str = "dem", duration: float | None = None) -> list[Job]:
             for variant in ("paper", "coupled") for z in SWEEP]
 
 
+#: (metric, column header, format); tracking errors are printed in mm
 TABLE_KEYS = (
     ("status", "status", "{}"),
-    ("rms_tracking_error_m", "rms e [mm]", "{:.4f}"),
-    ("max_tracking_error_m", "max e [mm]", "{:.4f}"),
-    ("rms_force_error_n", "rms f [N]", "{:.2e}"),
-    ("max_constraint_violation_m", "max|phi| [m]", "{:.1e}"),
-    ("max_torque_nm", "max|tau| [Nm]", "{:.3f}"),
-    ("min_abs_det_j", "min|detJ| [m^2]", "{:.4f}"),
-    ("hinf_criterion_lhs", "(21) lhs", "{:.3e}"),
-    ("hinf_criterion_rhs", "(21) rhs", "{:.3e}"),
+    ("rms_tracking_error_m", "rms e along [mm]", "{:.4f}"),
+    ("max_tracking_error_m", "max e along [mm]", "{:.4f}"),
+    ("rms_force_error", "rms lam-lam_d", "{:.2e}"),
+    ("min_contact_force_n", "min force [N]", "{:+.2e}"),
+    ("pull_fraction", "pulling", "{:.0%}"),
+    ("longest_pull_s", "longest pull [s]", "{:.3f}"),
+    ("max_torque_nm", "max abs tau [Nm]", "{:.4f}"),
+    ("base_attitude_drift_rad", "q_b drift [rad]", "{:.3f}"),
+    ("max_distance_across_m", "across (sim) [m]", "{:.0e}"),
+    ("hinf_criterion_lhs", "(21) wiring lhs", "{:.2e}"),
+    ("hinf_criterion_rhs", "(21) wiring rhs", "{:.2e}"),
     ("us_per_control_period", "us/period", "{:.0f}"),
+    ("reason", "reason", "{}"),
 )
 
 
@@ -130,7 +145,7 @@ def _cell(key: str, fmt: str, value: Any) -> str:
         return "-"
     if key.endswith("tracking_error_m"):
         value = 1e3 * value
-    return fmt.format(value)
+    return fmt.format(value).replace("|", "/")
 
 
 def metrics_table(rows: list[tuple[str, dict[str, Any]]]) -> str:
@@ -147,7 +162,7 @@ def metrics_table(rows: list[tuple[str, dict[str, Any]]]) -> str:
 def _ratio(results: dict[str, dict[str, Any]], a: str, b: str) -> float | None:
     if a in results and b in results:
         ra, rb = results[a]["rms_tracking_error_m"], results[b]["rms_tracking_error_m"]
-        if results[a]["status"] == "ok" and results[b]["status"] == "ok" and rb > 0:
+        if results[a]["status"] in FINISHED and results[b]["status"] in FINISHED and rb > 0:
             return float(ra / rb)
     return None
 
@@ -176,7 +191,7 @@ def run_paper(case: str = "all", plant: str = "dem", out: Path = Path("results/p
                                   f"{type(exc).__name__}: {exc}"}
         runs[job.label] = res
         if res.status != "ok" and progress:
-            print(f"  {res.status}: {res.error}", file=sys.stderr)
+            print(f"  {res.status}: {res.reason}", file=sys.stderr)
         if res.status == "interrupted":
             interrupted = True
             break
@@ -185,8 +200,9 @@ def run_paper(case: str = "all", plant: str = "dem", out: Path = Path("results/p
         atomic_write_json(out / "summary.json", {"runs": results, "interrupted": True})
         raise KeyboardInterrupt
     if case == "all":
-        save(comparison_figure([("nominal", runs["nominal"]), ("disturbed", runs["disturbed"])],
-                               "nominal vs disturbed (paper controller, Z = I)"),
+        save(comparison_figure([(c, runs[c]) for c in CASES],
+                               "causes separated: nominal, uncertain only, disturbance only, "
+                               "both (paper controller, Z = I)"),
              out / "nominal_vs_disturbed")
         base = [(lbl, runs[lbl]) for lbl in ("disturbed", "disturbed_fast",
                                              "disturbed_hinf_no_nn", "disturbed_coupled_fast",
@@ -194,8 +210,9 @@ def run_paper(case: str = "all", plant: str = "dem", out: Path = Path("results/p
                 if lbl in runs]
         save(comparison_figure(base, "disturbed case: controller vs baselines"),
              out / "controller_vs_baselines")
-    summary: dict[str, Any] = {"runs": results, "ratios": {}}
-    for c in ("nominal", "disturbed", "force"):
+    summary: dict[str, Any] = {"runs": results, "ratios": {}, "pull_fraction": {
+        k: m.get("pull_fraction") for k, m in results.items() if not k.startswith("sweep/")}}
+    for c in ("nominal", "disturbed", "pressing"):
         if c in runs and f"sm_{c}" in runs:
             summary.setdefault("dem_vs_sm_max_ee_difference_m", {})[c] = plant_difference(
                 runs[c], runs[f"sm_{c}"])
@@ -209,8 +226,7 @@ def run_paper(case: str = "all", plant: str = "dem", out: Path = Path("results/p
                     summary["ratios"][f"{variant}/{c}/{speed}"] = r
     if case == "all" and sweep:
         for variant in ("paper", "coupled"):
-            ok = [z for z in SWEEP if results[f"sweep/{variant}_zinv_{z:g}"]["status"] == "ok"
-                  and results[f"sweep/{variant}_zinv_{z:g}"]["max_force_error_n"] < 1.0]
+            ok = [z for z in SWEEP if results[f"sweep/{variant}_zinv_{z:g}"]["status"] == "ok"]
             summary.setdefault("fastest_stable_Z_inv", {})[variant] = max(ok) if ok else None
     table = metrics_table(list(results.items()))
     atomic_write_text(out / "metrics_table.md", table)

@@ -1,7 +1,8 @@
 """The closed loop: sample the plant, run the controller, hold its torque for one period.
 
 Logging goes into arrays preallocated for the whole run; a failure (divergence, singular J,
-constraint drift) stops the loop, keeps every sample taken so far and marks the run failed.
+constraint drift, a unilateral contact that would pull) stops the loop, keeps every sample
+taken so far and gives the run its status (:mod:`sim.outcome`).
 """
 
 from __future__ import annotations
@@ -17,10 +18,11 @@ from numpy.typing import NDArray
 
 from control import Measurement, Reference
 from pin_dem import linalg
-from pin_dem.errors import PinDemError, SimulationDiverged
+from pin_dem.errors import ContactLost, SimulationDiverged
 from pin_dem.task_space import hadamard_ratio
 
 from .build import Setup, build
+from .outcome import classify_finished, status_of_exception
 from .scenario import Scenario
 
 Array = NDArray[np.float64]
@@ -94,17 +96,29 @@ class RunLog:
 
 @dataclass
 class RunResult:
-    """A finished (or failed) run."""
+    """A finished (or stopped) run.
+
+    Attributes:
+        status: one of :data:`sim.outcome.STATUSES` (ok, degraded, contact_lost, diverged,
+            interrupted, failed).
+        reason: ``None`` for ``ok``, else one line saying why (the tolerance exceeded, the
+            exception's message).
+    """
 
     setup: Setup
     log: RunLog
-    status: str  # "ok", "failed" or "interrupted"
-    error: str | None
+    status: str
+    reason: str | None
     wall_time: float  # [s]
 
     @property
     def scenario(self) -> Scenario:
         return self.setup.scenario
+
+    @property
+    def error(self) -> str | None:
+        """Alias of :attr:`reason` (older name)."""
+        return self.reason
 
 
 def _progress(name: str, k: int, n: int, t0: float) -> None:
@@ -181,6 +195,7 @@ def simulate(sc: Scenario | Setup, progress: bool = False, reference: bool = Fal
     t_wall = time.perf_counter()
     step_every = max(N // 50, 1)
     max_phi, min_ratio = sc.sim.max_constraint_violation, sc.sim.min_hadamard
+    unilateral, pull_tol = sc.contact.unilateral, -sc.contact.pull_tolerance
     try:
         for k in range(N):
             out = plant.output()
@@ -252,6 +267,10 @@ def simulate(sc: Scenario | Setup, progress: bool = False, reference: bool = Fal
                 raise SimulationDiverged(out.t, f"constraint drift |phi| = "
                                          f"{_absmax(out.phi):.3e} m beyond "
                                          f"{max_phi:g} m", plant.q)
+            if unilateral and min(out.lam.tolist()) < pull_tol:  # Assumption 3 broken
+                raise ContactLost(out.t, f"the surface would pull: lambda = "
+                                  f"{np.array2string(out.lam, precision=4)} < "
+                                  f"-{sc.contact.pull_tolerance:g}", out.lam)
             if ratio < min_ratio:
                 raise SimulationDiverged(out.t, f"task Jacobian near singular (Hadamard ratio "
                                          f"{ratio:.2e})", plant.q)
@@ -263,14 +282,16 @@ def simulate(sc: Scenario | Setup, progress: bool = False, reference: bool = Fal
                 plant.step(tau, dt, sc.sim.substeps)
             if progress and (k % step_every == 0 or k == N - 2):
                 _progress(sc.name, k + 1, N, t_wall)
-    except PinDemError as exc:
-        status, error = "failed", f"{type(exc).__name__}: {exc}"
-    except KeyboardInterrupt:  # keep what was computed; the caller decides whether to stop
-        status, error = "interrupted", "KeyboardInterrupt"
-    except Exception as exc:  # a backend or numerical error: still a failed run, still saved
-        status, error = "failed", f"{type(exc).__name__}: {exc}"
+    except KeyboardInterrupt as exc:  # keep what was computed; the caller decides to stop
+        status, error = status_of_exception(exc)
+    except Exception as exc:  # diverged, contact lost, or any other error: still saved
+        status, error = status_of_exception(exc)
     if not reference:
         D["x1"][: log.count] = D["p"][: log.count, n_u + np.array(x1i)]
+    if status == "ok":
+        Lt = log.trimmed()
+        status, error = classify_finished(sc.tolerances, con, Lt["p"][:, n_u:], Lt["x1d"],
+                                          Lt["lam"], Lt["lamd"], Lt["tau"])
     wall = time.perf_counter() - t_wall
     if progress:
         print("", file=sys.stderr)

@@ -180,6 +180,44 @@ class ConstraintConfig:
 
 
 @dataclass(frozen=True)
+class ContactConfig:
+    """How the contact may act (Assumption 3 of the paper: the contact is maintained).
+
+    The plants hold phi = 0 as an equality (a bilateral guide). ``unilateral = true`` makes a
+    pulling contact a run outcome: the run stops with status ``contact_lost`` at the first
+    sample where the multiplier ``lambda`` (positive = the surface pushes) falls below
+    ``-pull_tolerance`` (multiplier units of phi; for the paper's ``J_c = [-1 -1]`` the contact
+    force is ``sqrt(2) lambda`` [N]).
+    """
+
+    unilateral: bool = False
+    pull_tolerance: float = 0.0  # [multiplier units] lambda >= -pull_tolerance
+
+    def validate(self, key: str) -> None:
+        if self.pull_tolerance < 0:
+            raise ScenarioError(f"{key}.pull_tolerance", "must be >= 0")
+
+
+@dataclass(frozen=True)
+class TolerancesConfig:
+    """What a finished run must meet to be ``ok`` (otherwise ``degraded``, with the reason).
+
+    Defaults: RMS tracking error along the constraint 5 mm (5 % of the paper's 0.1 m travel),
+    largest multiplier error |lambda - lambda^d| 0.1 (multiplier units; 0.14 N on the paper's
+    line, five times the paper run's 0.02), largest joint torque 1 N m (the paper's runs peak
+    below 0.01 N m).
+    """
+
+    rms_tracking_m: float = 5e-3  # [m] RMS arc-length tracking error
+    max_force_error: float = 0.1  # [multiplier units] max |lambda - lambda^d|
+    max_torque_nm: float = 1.0  # [N m] max |tau_i|
+
+    def validate(self, key: str) -> None:
+        for name in ("rms_tracking_m", "max_force_error", "max_torque_nm"):
+            _positive(f"{key}.{name}", getattr(self, name))
+
+
+@dataclass(frozen=True)
 class ReferenceConfig:
     """x1^d(t): fifth-degree polynomial from x1(0) to x1(0) + distance over t_f, then held;
     lambda^d(t) = lambda_d, optionally ramped in over lambda_ramp [s]."""
@@ -346,6 +384,8 @@ class Scenario:
     uncertainty: UncertaintyConfig = field(default_factory=UncertaintyConfig)
     initial: InitialConfig = field(default_factory=InitialConfig)
     constraint: ConstraintConfig = field(default_factory=ConstraintConfig)
+    contact: ContactConfig = field(default_factory=ContactConfig)
+    tolerances: TolerancesConfig = field(default_factory=TolerancesConfig)
     reference: ReferenceConfig = field(default_factory=ReferenceConfig)
     disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
@@ -390,6 +430,10 @@ def _coerce(key: str, value: Any, hint: Any) -> Any:
             raise ScenarioError(key, f"expected a list of numbers, got {type(value).__name__}")
         inner = typing.get_args(hint)[0]
         return tuple(_coerce(f"{key}[{i}]", v, inner) for i, v in enumerate(value))
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise ScenarioError(key, f"expected true or false, got {value!r}")
+        return value
     if hint is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ScenarioError(key, f"expected a number, got {value!r}")

@@ -14,7 +14,8 @@ from sim.cli import main
 FILES = ("trajectory.csv", "plant.urdf", "model.urdf", "config.json", "metrics.json",
          "trajectory.png", "trajectory.svg", "force.png", "force.svg")
 METRICS = ("rms_tracking_error_m", "max_tracking_error_m", "final_tracking_error_m",
-           "rms_force_error_n", "max_force_error_n", "max_constraint_violation_m",
+           "rms_force_error", "max_force_error", "max_distance_across_m", "min_contact_force_n",
+           "pull_fraction", "base_attitude_drift_rad", "peak_disturbance_nm",
            "max_torque_nm", "min_abs_det_j", "hinf_criterion_lhs", "hinf_criterion_rhs",
            "sim_time_s", "wall_time_s", "real_time_factor")
 
@@ -76,7 +77,7 @@ def test_open_loop_plant_difference_is_small_and_grows():
     from sim.scenario import load_scenario
 
     short = open_loop_plant_difference(simulate(load_scenario("paper_force").replace(
-        sim={"duration": 0.2})))
+        sim={"duration": 0.2}, contact={"unilateral": False})))
     longer = open_loop_plant_difference(simulate(load_scenario("paper_force").replace(
-        sim={"duration": 0.6})))
+        sim={"duration": 0.6}, contact={"unilateral": False})))
     assert 0.0 < short < longer < 1e-3  # the DEM is exact only while the contact force is 0

@@ -44,10 +44,39 @@ def test_identified_term_is_F_a_plus_E_u_on_the_nominal_plant():
     assert err < 3e-3
 
 
-def test_failed_run_is_not_evaluated():
+def test_criterion_is_evaluated_on_a_failed_run_up_to_the_failure():
     sc = load_scenario("paper_nominal").replace(controller={"Z_inv": 1e7, "M_theta": 1e9},
                                                 sim={"duration": 0.5})
     res = simulate(sc)
-    assert res.status == "failed"
+    assert res.status == "diverged"
     out = hinf_criterion(res)
-    assert np.isnan(out["hinf_criterion_lhs"]) and "not evaluated" in out["hinf_criterion_note"]
+    assert np.isfinite(out["hinf_criterion_lhs"]) and np.isfinite(out["hinf_criterion_rhs"])
+    assert 5 <= out["hinf_criterion_samples"] <= res.log.count
+    assert "wiring" in out["hinf_criterion_kind"]
+
+
+def _flip_network_sign(ctrl):
+    """Mis-wire the paper law: tau = J_bar_aa^{-1}[-Xi Theta - k0 T s2 - J_c^T lambda_c]
+    (the sign of the network term of eq. (23) flipped; the adaptive law (22) unchanged)."""
+    net = ctrl._network_term
+    ctrl._network_term = lambda meas, reference=False: -net(meas, reference)
+    return ctrl
+
+
+def test_wiring_check_21_holds_on_the_law_and_fails_on_a_miswired_one():
+    """The check that (21) is: the same run (disturbed case, 2 s) with the law as written
+    satisfies it, with the network term's sign flipped it does not. Measured: lhs/rhs = 0.76
+    wired, 1.03 mis-wired (the flipped run still finishes: the failure is the inequality's)."""
+    from sim.build import build
+
+    sc = load_scenario("paper_disturbed").replace(sim={"duration": 2.0})
+    good = hinf_criterion(simulate(sc))
+    setup = build(sc)
+    _flip_network_sign(setup.controller)
+    bad_run = simulate(setup)
+    bad = hinf_criterion(bad_run)
+    assert good["hinf_criterion_holds"]
+    assert good["hinf_criterion_lhs"] < 0.9 * good["hinf_criterion_rhs"]
+    assert bad_run.log.count == 2001
+    assert not bad["hinf_criterion_holds"]
+    assert bad["hinf_criterion_lhs"] > bad["hinf_criterion_rhs"]

@@ -68,10 +68,13 @@ def test_fast_loop_matches_reference_loop(case: str, plant: str, controller: dic
 @pytest.mark.slow
 @pytest.mark.parametrize("name", SHIPPED)
 def test_fast_loop_matches_reference_on_every_shipped_scenario(name: str) -> None:
-    """The whole run of each shipped scenario (4 s, 4001 samples)."""
-    sc = load_scenario(name)
+    """The whole run of each shipped scenario (4 s, 4001 samples), on the bilateral plant (a
+    unilateral scenario's stop is compared in tests/test_sim_outcome.py); a run may finish
+    ``degraded`` (beyond the tolerances) on both paths."""
+    sc = load_scenario(name).replace(contact={"unilateral": False})
     fast, slow = simulate(sc), simulate(sc, reference=True)
-    assert fast.status == slow.status == "ok", (fast.error, slow.error)
+    assert fast.status == slow.status and fast.status in ("ok", "degraded"), (fast.error,
+                                                                              slow.error)
     assert fast.log.count == slow.log.count == int(round(sc.sim.duration / sc.sim.dt_control)) + 1
     _compare(fast.log.trimmed(), slow.log.trimmed())
 

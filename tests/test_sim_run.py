@@ -32,12 +32,12 @@ def test_divergence_is_caught_and_partial_run_saved(tmp_path):
     # an absurd adaptation rate with no bound on the weights blows the loop up
     sc = _short(controller={"Z_inv": 1e7, "M_theta": 1e9}, sim={"duration": 1.0})
     res = simulate(sc)
-    assert res.status == "failed"
-    assert "SimulationDiverged" in res.error or "Singular" in res.error
+    assert res.status == "diverged"
+    assert "diverged" in res.reason
     n = res.log.count
     assert 0 < n < 1001
     m = write_run(res, tmp_path / "run", criterion=False)
-    assert m["status"] == "failed" and m["error"]
+    assert m["status"] == "diverged" and m["reason"]
     rows = (tmp_path / "run" / "trajectory.csv").read_text().strip().splitlines()
     assert len(rows) == n + 1  # header + every sample taken before the failure
     assert json.loads((tmp_path / "run" / "metrics.json").read_text())["samples"] == n
@@ -95,10 +95,13 @@ def test_sm_plant_run():
 
 @pytest.mark.parametrize("name", sorted(p.stem for p in SCENARIO_DIR.glob("*.toml")))
 def test_every_shipped_scenario_runs_and_writes(name, tmp_path):
-    res = simulate(load_scenario(name).replace(sim={"duration": 0.15}))
-    assert res.status == "ok", res.error
+    sc = load_scenario(name).replace(sim={"duration": 0.15})
+    res = simulate(sc)
+    # a unilateral (pressing) scenario may end with the contact lost; the files still come
+    expected = ("ok", "contact_lost") if sc.contact.unilateral else ("ok",)
+    assert res.status in expected, res.reason
     m = write_run(res, tmp_path / name)
-    assert m["status"] == "ok"
+    assert m["status"] == res.status
     for fig in ("trajectory.png", "trajectory.svg", "force.png", "force.svg"):
         assert (tmp_path / name / fig).stat().st_size > 1000
 
@@ -124,16 +127,30 @@ def test_metrics_on_a_synthetic_log():
     n = log.count
     D = log.data
     e = np.where(np.arange(n) % 2 == 0, 3e-3, -4e-3)  # alternating error, rms 3.54 mm
-    D["x1"][:n, 0] = D["x1d"][:n, 0] + e
-    D["lam"][:n, 0] = D["lamd"][:n, 0] + 0.5 * e
+    # put the end-effector on the paper's line (phi = -x - y + c), x1 = x_ef off by e
+    x1d = D["x1d"][:n, 0]
+    c = D["p"][0, 1] + D["p"][0, 2]
+    D["p"][:n, 1] = x1d + e
+    D["p"][:n, 2] = c - (x1d + e)
+    D["x1"][:n, 0] = x1d + e
+    D["lamd"][:n, 0] = 0.01
+    D["lam"][:n, 0] = 0.01 + 0.5 * e  # pushes (> 0) ...
+    D["lam"][:10, 0] = -1e-3  # pulls over the first 10 samples (10 ms)
     D["phi"][:n, 0] = 0.0
     D["phi"][7, 0] = -2e-6
     m = compute_metrics(res)
-    assert m["rms_tracking_error_m"] == pytest.approx(np.sqrt((9e-6 + 16e-6) / 2), rel=1e-3)
-    assert m["max_tracking_error_m"] == pytest.approx(4e-3)
-    assert m["final_tracking_error_m"] == pytest.approx(abs(e[-1]))
-    assert m["max_constraint_violation_m"] == pytest.approx(2e-6 / np.sqrt(2))
-    # contact force error |J_c^T (lambda - lambda_d)| = sqrt(2) |lambda - lambda_d| on this line
-    assert m["max_force_error_n"] == pytest.approx(np.sqrt(2) * 0.5 * 4e-3)
-    assert m["rms_force_error_n"] == pytest.approx(np.sqrt(2) * 0.5 * np.sqrt(12.5e-6),
-                                                   rel=1e-3)
+    # along the line the distance is sqrt(2) |x1 - x1^d|
+    rms_e = np.sqrt((9e-6 + 16e-6) / 2)
+    assert m["rms_tracking_error_m"] == pytest.approx(np.sqrt(2) * rms_e, rel=2e-3)
+    assert m["rms_x1_error_m"] == pytest.approx(rms_e, rel=2e-3)
+    assert m["max_tracking_error_m"] == pytest.approx(np.sqrt(2) * 4e-3)
+    assert m["final_tracking_error_m"] == pytest.approx(np.sqrt(2) * abs(e[-1]))
+    assert m["max_distance_across_m"] == pytest.approx(2e-6 / np.sqrt(2))
+    # force error in multiplier units; contact force lambda |J_c| [N]
+    assert m["max_force_error"] == pytest.approx(0.011)  # at the pulling samples
+    assert m["rms_force_error"] == pytest.approx(np.sqrt(
+        (10 * 0.011**2 + np.sum((0.5 * e[10:]) ** 2)) / n))
+    assert m["min_lambda"] == pytest.approx(-1e-3)
+    assert m["min_contact_force_n"] == pytest.approx(-np.sqrt(2) * 1e-3)
+    assert m["pull_fraction"] == pytest.approx(10 / n, abs=1 / n)
+    assert m["longest_pull_s"] == pytest.approx(0.010, abs=1.1e-3)

@@ -1,0 +1,85 @@
+"""Per-sample errors of a run in the quantities a reviewer quotes (arrays in, arrays out).
+
+- Tracking error *along* the constraint: the arc length between the end-effector and its
+  reference point ``p_a^d = (x1^d, sigma(x1^d))`` on the constraint (line: distance along the
+  line, a factor ``|L| = sqrt(2)`` larger than ``x1 - x1^d`` on the paper's line; circle:
+  ``rho`` times the angle; plane and other surfaces: the in-plane (tangent) part of
+  ``p_a - p_a^d``).
+- Error *across* the constraint: the distance ``|phi| / |J_c|`` [m] (first order). The plants
+  hold phi = 0 by Baumgarte stabilisation: this is the simulator's doing, reported, not a
+  control result.
+- Contact: the multiplier lambda (positive = the surface pushes, eq. 5 with the plant's sign),
+  its error ``lambda - lambda^d`` in multiplier units, and the contact force in N, signed
+  (``lambda_i |J_c,i|``, the size of ``J_c^T lambda`` for one constraint).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from control import CircleConstraint, Constraint
+
+Array = NDArray[np.float64]
+
+
+def along_across(con: Constraint, p_a: Array, x1d: Array) -> tuple[Array, Array]:
+    """(signed arc-length error along the constraint [m] (N,), distance across it [m] (N,)).
+
+    The sign (r = 1) is that of ``x1 - x1^d``; for r > 1 the along error is a norm."""
+    N = p_a.shape[0]
+    along = np.full(N, np.nan)
+    across = np.full(N, np.nan)
+    x2i = list(con.x2_index)
+    x1i = list(con.x1_index)
+    for k in range(N):
+        pa = p_a[k]
+        if not (np.all(np.isfinite(pa)) and np.all(np.isfinite(x1d[k]))):
+            continue
+        Jc = con._jacobian(pa)
+        across[k] = float(np.abs(con._phi(pa)).max()) / float(np.linalg.norm(Jc, 2))
+        try:
+            pd = con._lift(x1d[k], pa[x2i])
+        except Exception:  # reference point off the constraint's chart: leave NaN
+            continue
+        if isinstance(con, CircleConstraint):
+            a, b = pa - con.center, pd - con.center
+            ang = float(np.arctan2(a[0] * b[1] - a[1] * b[0], a @ b))
+            dist = con.radius * abs(ang)
+        else:  # tangent part of p_a - p_a^d at p_a^d (exact for a line or plane)
+            Jd = con._jacobian(pd)
+            d = pa - pd
+            d = d - Jd.T @ np.linalg.solve(Jd @ Jd.T, Jd @ d)
+            dist = float(np.linalg.norm(d))
+        if con.r == 1:
+            e1 = float(pa[x1i][0] - x1d[k][0])
+            dist = dist if e1 >= 0 else -dist
+        along[k] = dist
+    return along, across
+
+
+def contact_force_n(con: Constraint, p_a: Array, lam: Array) -> Array:
+    """Signed contact force per constraint [N] (N, m): ``lambda_i |row i of J_c|``."""
+    out = np.full(lam.shape, np.nan)
+    for k in range(lam.shape[0]):
+        if np.all(np.isfinite(p_a[k])):
+            out[k] = lam[k] * np.linalg.norm(con._jacobian(p_a[k]), axis=1)
+    return out
+
+
+def pulling_stats(t: Array, lam: Array) -> tuple[float, float]:
+    """(fraction of samples where some multiplier pulls (lambda_i < 0), longest pulling
+    interval [s], from the first pulling sample to the last of a consecutive run)."""
+    if lam.shape[0] == 0:
+        return float("nan"), float("nan")
+    pull = np.any(lam < 0.0, axis=1)
+    longest, start = 0.0, None
+    for k, p in enumerate(pull):
+        if p and start is None:
+            start = k
+        if start is not None and (not p or k == len(pull) - 1):
+            end = k if p else k - 1
+            dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
+            longest = max(longest, float(t[end] - t[start]) + dt)
+            start = None
+    return float(pull.mean()), longest
