@@ -45,10 +45,11 @@ class Setup:
     nominal: DEMModel  # controller's model
     plant_dem: DEMModel  # the plant's DEM (truth), for diagnostics such as det J
     plant: ConstrainedPlant
-    constraint: Constraint
+    constraint: Constraint  # the nominal constraint (the controller's model, the task)
     reference: QuinticReference
     controller: Controller
     sm_chain: Chain | None = None
+    plant_constraint: Constraint | None = None  # the real surface (None: the nominal one)
 
 
 def resolve_urdf(name: str) -> Path:
@@ -62,10 +63,25 @@ def resolve_urdf(name: str) -> Path:
     raise ScenarioError("robot.dem", f"no URDF named {name!r} (looked in {repo_urdf_dir()})")
 
 
-def make_constraint(sc: Scenario, p_a0: np.ndarray) -> Constraint:
-    """The constraint through the initial end-effector position ``p_a0`` [m]."""
+def make_constraint(sc: Scenario, p_a0: np.ndarray, real: bool = False) -> Constraint:
+    """The nominal constraint through the initial end-effector position ``p_a0`` [m], offset by
+    ``-plant_offset_m`` along its unit normal; ``real=True``: the plant's surface (through
+    ``p_a0``, turned by ``plant_tilt_rad``), see :class:`sim.scenario.ConstraintConfig`."""
     cfg = sc.constraint
     normal = np.asarray(cfg.normal, dtype=float)
+    if cfg.plant_offset_m != 0.0 or cfg.plant_tilt_rad != 0.0:
+        if normal.shape != p_a0.shape:
+            raise ScenarioError("constraint.normal", f"needs {p_a0.size} entries")
+        if cfg.point:
+            raise ScenarioError("constraint.point", "plant_tilt_rad / plant_offset_m need the "
+                                "constraint through the start point (no point)")
+        unit = normal / np.linalg.norm(normal)
+        if real:
+            c, s_ = np.cos(cfg.plant_tilt_rad), np.sin(cfg.plant_tilt_rad)
+            normal = np.array([c * normal[0] - s_ * normal[1], s_ * normal[0] + c * normal[1]]) \
+                if cfg.plant_tilt_rad != 0.0 else normal
+        else:
+            p_a0 = p_a0 - cfg.plant_offset_m * unit
     if cfg.point:
         point = np.asarray(cfg.point, dtype=float)
         if point.shape != p_a0.shape:
@@ -170,11 +186,13 @@ def build(sc: Scenario) -> Setup:
     p0 = plant_dem.task_vector(q0)
     p_a0 = p0[plant_dem.n_u:]
     constraint = make_constraint(sc, p_a0)
-    phi0 = constraint.phi(p0[plant_dem.n_u:])
+    exact = sc.constraint.plant_offset_m == 0.0 and sc.constraint.plant_tilt_rad == 0.0
+    plant_con = constraint if exact else make_constraint(sc, p_a0, real=True)
+    phi0 = plant_con.phi(p0[plant_dem.n_u:])
     if np.abs(phi0).max() > 1e-9:  # a given constraint point off the initial end-effector
         raise ConstraintViolationError(phi0, 1e-9)
     J_a0 = J0[plant_dem.n_u:]
-    tangent = constraint.J_c(p0[plant_dem.n_u:]) @ (J_a0 @ v0)
+    tangent = plant_con.J_c(p0[plant_dem.n_u:]) @ (J_a0 @ v0)
     if np.abs(tangent).max() > 1e-9:
         raise ScenarioError("initial.v", f"the end-effector velocity leaves the constraint "
                             f"(d phi/dt = {tangent} at t = 0)")
@@ -182,6 +200,9 @@ def build(sc: Scenario) -> Setup:
     if sc.disturbance.kind != "none" and len(sc.disturbance.amplitude) != n:
         raise ScenarioError("disturbance.amplitude", f"needs {n} entries (one per active "
                             f"joint), got {len(sc.disturbance.amplitude)}")
+    if sc.sensor.torque_limit and len(sc.sensor.torque_limit) != n:
+        raise ScenarioError("sensor.torque_limit", f"needs {n} entries (one per active joint), "
+                            f"got {len(sc.sensor.torque_limit)}")
     if len(sc.reference.distance) != constraint.r:
         raise ScenarioError("reference.distance", f"needs n - m = {constraint.r} entries, "
                             f"got {len(sc.reference.distance)}")
@@ -193,17 +214,19 @@ def build(sc: Scenario) -> Setup:
     kind = sc.plant_kind
     plant: ConstrainedPlant
     if kind == "mujoco":
+        if plant_con is not constraint:
+            raise ScenarioError("constraint.plant_tilt_rad", "a tilted or offset real surface "
+                                "is not available on the MuJoCo plant")
         sm_chain = dem_to_sm(plant_chain, sc.robot.sm_base_mass * sc.uncertainty.mass)
         plant = make_mujoco_plant(sc, nominal_chain, sm_chain, constraint, disturbance,
                                   q0, v0, reference_lambda0(sc), nominal.n_base)
     elif kind == "dem":
-        plant = DEMPlant(plant_dem, constraint, sc.sim.baumgarte,
-                                           disturbance)
+        plant = DEMPlant(plant_dem, plant_con, sc.sim.baumgarte, disturbance)
         plant.reset(q0, v0)
     else:
         sm_chain = dem_to_sm(plant_chain, sc.robot.sm_base_mass * sc.uncertainty.mass)
         sm = SMModel(sm_chain)
-        plant = SMPlant(sm, constraint, sc.sim.baumgarte, disturbance)
+        plant = SMPlant(sm, plant_con, sc.sim.baumgarte, disturbance)
         qs, vs = sm.state_from_dem(q0, v0)
         plant.reset(qs, vs, attitude=q0[: nominal.n_base])
     x1_0 = p_a0[list(constraint.x1_index)]
@@ -224,4 +247,4 @@ def build(sc: Scenario) -> Setup:
                                  lambda_d=lam_ref, m=constraint.m)  # type: ignore[arg-type]
     controller = make_controller(sc, nominal, constraint)
     return Setup(sc, nominal_chain, plant_chain, nominal, plant_dem, plant, constraint,
-                 reference, controller, sm_chain)
+                 reference, controller, sm_chain, plant_con)

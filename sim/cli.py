@@ -9,6 +9,7 @@ Subcommands:
     scenario-keys  every scenario TOML key with its type, unit, default and meaning
     paper    reproduce section 4 of the paper (Figures 2 and 3) into results/paper
     run      run one scenario TOML
+    study    run a study: pressing, attenuation, workspace, constraint, variants
     viz      replay a run in meshcat (browser) or export a static HTML animation
 
 Errors: every :class:`~pin_dem.errors.PinDemError` and every operating-system error (a path

@@ -170,6 +170,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--top", type=_positive_int, default=10, help="rows to print (best first)")
     p.set_defaults(func=_cmd_scan)
 
+    from .studies.cli import add_study_command
+    add_study_command(sub)
+
     from .viz.cli import add_viz_command
     add_viz_command(sub)
 

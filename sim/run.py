@@ -24,6 +24,7 @@ from pin_dem.task_space import hadamard_ratio
 from .build import Setup, build
 from .outcome import classify_finished, status_of_exception
 from .scenario import Scenario
+from .sensors import Sensors
 
 Array = NDArray[np.float64]
 
@@ -196,10 +197,13 @@ def simulate(sc: Scenario | Setup, progress: bool = False, reference: bool = Fal
     step_every = max(N // 50, 1)
     max_phi, min_ratio = sc.sim.max_constraint_violation, sc.sim.min_hadamard
     unilateral, pull_tol = sc.contact.unilateral, -sc.contact.pull_tolerance
+    sensors = Sensors(sc.sensor, n, sc.seed) if sc.sensor.active else None
     try:
         for k in range(N):
             out = plant.output()
-            if reference:
+            if sensors is not None:  # noisy / delayed readings (sim/sensors.py)
+                meas = Measurement(out.t, *sensors.measure(out))
+            elif reference:
                 meas = Measurement(out.t, out.q_dem, out.qdot_m, out.p, out.pdot, out.lam)
             else:  # the plant's outputs are fresh, finite copies: skip the validation
                 meas = Measurement.trusted(out.t, out.q_dem, out.qdot_m, out.p, out.pdot,
@@ -207,6 +211,8 @@ def simulate(sc: Scenario | Setup, progress: bool = False, reference: bool = Fal
             if k == 0:
                 ctrl.reset(meas, ref)
             tau = step_reference(meas, ref) if reference else ctrl.step(meas, ref)
+            if sensors is not None:
+                tau = sensors.saturate(tau)
             if reference:
                 ref.fill(out.t, x1d, x1d_dot, x1d_ddot, lam_d)
                 row = log.row(k)

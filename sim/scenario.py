@@ -164,6 +164,13 @@ class ConstraintConfig:
     kind = "line" (planar; ``normal`` of the line, paper: [-1, -1]), "plane" (spatial;
     ``normal``), "circle" (planar; ``radius`` [m], centre at the initial EE position minus
     ``radius`` times the unit ``normal``).
+
+    Constraint uncertainty (the paper's Delta phi, Delta J_c): the real surface the plant
+    holds differs from the nominal one the controller knows (J_c, L, sigma). The robot starts
+    in contact with the real surface (Assumption 3), which is the nominal one turned by
+    ``plant_tilt_rad`` about the start point (line only) and shifted by ``plant_offset_m``
+    along the nominal unit normal; the controller's nominal surface passes ``plant_offset_m``
+    behind the start point.
     """
 
     kind: str = "line"
@@ -171,12 +178,20 @@ class ConstraintConfig:
     point: tuple[float, ...] = ()  # [m] a point of the line/plane; default: the initial EE
     x1_index: tuple[int, ...] = (0,)
     radius: float = 0.0  # [m], circle only
+    plant_tilt_rad: float = 0.0  # [rad] real line turned about the start point (line only)
+    plant_offset_m: float = 0.0  # [m] real surface shifted along +unit normal (line, plane)
 
     def validate(self, key: str) -> None:
         if self.kind not in ("line", "plane", "circle"):
             raise ScenarioError(f"{key}.kind", f"unknown constraint kind {self.kind!r}")
         if self.kind == "circle":
             _positive(f"{key}.radius", self.radius)
+        if self.plant_tilt_rad != 0.0 and self.kind != "line":
+            raise ScenarioError(f"{key}.plant_tilt_rad", "only a line can be tilted")
+        if self.plant_offset_m != 0.0 and self.kind == "circle":
+            raise ScenarioError(f"{key}.plant_offset_m", "not defined for a circle")
+        if abs(self.plant_tilt_rad) >= 0.5 * math.pi:
+            raise ScenarioError(f"{key}.plant_tilt_rad", "must be below pi/2 in size")
 
 
 @dataclass(frozen=True)
@@ -215,6 +230,38 @@ class TolerancesConfig:
     def validate(self, key: str) -> None:
         for name in ("rms_tracking_m", "max_force_error", "max_torque_nm"):
             _positive(f"{key}.{name}", getattr(self, name))
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """Sensor and actuator realism, off by default (:mod:`sim.sensors`).
+
+    Gaussian noise (standard deviations) on the measured joint angles q (every DEM coordinate,
+    base attitude included) [rad], the active joint rates [rad/s] and the multiplier
+    (multiplier units); the end-effector pose and rate (an external camera) stay exact. A torque
+    limit per active joint [N m] saturates the applied torque (empty: none). A delay of
+    ``delay_periods`` control periods on every measurement.
+    """
+
+    noise_q: float = 0.0  # [rad]
+    noise_qdot: float = 0.0  # [rad/s]
+    noise_lambda: float = 0.0  # [multiplier units]
+    torque_limit: tuple[float, ...] = ()  # [N m] per active joint
+    delay_periods: int = 0
+
+    def validate(self, key: str) -> None:
+        for name in ("noise_q", "noise_qdot", "noise_lambda"):
+            if getattr(self, name) < 0:
+                raise ScenarioError(f"{key}.{name}", "must be >= 0")
+        for i, v in enumerate(self.torque_limit):
+            _positive(f"{key}.torque_limit[{i}]", v)
+        if self.delay_periods < 0:
+            raise ScenarioError(f"{key}.delay_periods", "must be >= 0")
+
+    @property
+    def active(self) -> bool:
+        return bool(self.noise_q or self.noise_qdot or self.noise_lambda or self.torque_limit
+                    or self.delay_periods)
 
 
 @dataclass(frozen=True)
@@ -390,6 +437,7 @@ class Scenario:
     disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     network: NetworkConfig = field(default_factory=NetworkConfig)
+    sensor: SensorConfig = field(default_factory=SensorConfig)
     sim: SimConfig = field(default_factory=SimConfig)
     plant: PlantConfig = field(default_factory=PlantConfig)
     montecarlo: MonteCarloConfig = field(default_factory=MonteCarloConfig)

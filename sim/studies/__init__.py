@@ -1,0 +1,11 @@
+"""Studies: sweeps of runs, each answering one question.
+
+Each writes figures (PNG + SVG) and a JSON summary under ``results/studies/<name>/``. Run
+them with ``pin-dem study NAME``:
+
+- ``pressing`` (:mod:`.pressing`): which pressing force lambda_d keeps a one-sided contact
+  under the paper's uncertainty and disturbance;
+- ``attenuation`` (:mod:`.attenuation`): the measured L2 gain from tau_d to s~ against gamma;
+- ``workspace`` (:mod:`.workspace`): the literal law's loop gains over start configurations;
+- ``constraint`` (:mod:`.constraint`): a surface tilted and offset from the nominal one.
+"""

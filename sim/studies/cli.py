@@ -1,0 +1,78 @@
+"""``pin-dem study NAME``: run one study into ``results/studies/NAME`` (or ``--out``)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, cast
+
+from .common import STUDY_ROOT
+
+STUDIES = ("pressing", "attenuation", "workspace", "constraint", "variants")
+
+
+def _print_summary(name: str, s: dict[str, Any]) -> None:
+    if name == "pressing":
+        print(f"pull tolerance {s['pull_tolerance']:g} (multiplier units)")
+        for key, v in s["keeps_contact"].items():
+            print(f"  {key}: lambda_d keeping contact strictly: {v['strict_ok'] or 'none'}; "
+                  f"within tolerance: {v['within_tolerance_ok'] or 'none'}")
+    elif name == "attenuation":
+        for variant, w in s["worst"].items():
+            print(f"  {variant}: worst measured L2 gain {w['gain']:.3f} at {w['frequency_hz']:g}"
+                  f" Hz (amplitude x{w['amplitude_scale']:g}) against gamma = {s['gamma']:g}; "
+                  f"runs not finished: {w['runs_not_finished'] or 'none'}")
+    elif name == "workspace":
+        print(f"  static conditions hold on {s['fraction_of_valid_starts_stable']:.0%} of the "
+              f"non-singular starts (position gain > 0: "
+              f"{s['fraction_position_gain_positive']:.0%}; g_f < 0: "
+              f"{s['fraction_force_gain_negative']:.0%}; |k_lambda g_f| >= 1: "
+              f"{s['fraction_force_loop_unstable']:.0%}); prediction vs runs: "
+              f"{s['prediction_agrees_with_runs']}")
+    else:
+        print(json.dumps({k: v for k, v in s.items() if k != "rows"}, indent=1,
+                         default=str)[:3000])
+
+
+def _runner(name: str) -> Callable[..., dict[str, Any]]:
+    """The ``run_study`` of study ``name`` (imported on demand)."""
+    import importlib
+
+    return cast(Callable[..., dict[str, Any]],
+                importlib.import_module(f"sim.studies.{name}").run_study)
+
+
+#: the small grids of ``--quick``
+QUICK: dict[str, dict[str, Any]] = {
+    "pressing": {"lambda_d": (0.02, 0.05), "ramps": (0.5,)},
+    "attenuation": {"frequencies": (1.0, 10.0), "amplitudes": (1.0,)},
+    "workspace": {"points": 15, "run_points": 2},
+    "constraint": {"tilts": (0.0, 0.05), "offsets": (0.0,)},
+    "variants": {},
+}
+
+
+def _cmd_study(args: argparse.Namespace) -> int:
+    out = Path(args.out) if args.out else STUDY_ROOT / args.name
+    kw: dict[str, Any] = {"duration": args.duration, "show_progress": not args.quiet}
+    if args.quick:
+        kw.update(QUICK[args.name])
+    if args.name == "variants" and args.duration is None:
+        kw.pop("duration")
+    summary = _runner(args.name)(out, **kw)
+    _print_summary(args.name, summary)
+    print(f"results in {out}")
+    return 0
+
+
+def add_study_command(sub: argparse._SubParsersAction) -> None:
+    """Register ``pin-dem study``."""
+    p = sub.add_parser("study", help="run a study (sweep of runs) into results/studies/NAME")
+    p.add_argument("name", choices=STUDIES)
+    p.add_argument("--out", default=None)
+    p.add_argument("--duration", type=float, default=None, help="override run length [s]")
+    p.add_argument("--quick", action="store_true", help="a small grid (a smoke test)")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_cmd_study)

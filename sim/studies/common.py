@@ -1,0 +1,29 @@
+"""Shared helpers of the studies: output folder, progress, one-line run summaries."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+from ..metrics import compute_metrics
+from ..run import RunResult
+
+#: default output root of ``pin-dem study``
+STUDY_ROOT = Path("results") / "studies"
+
+
+def progress(enabled: bool, i: int, n: int, label: str) -> None:
+    """One progress line per run on stderr."""
+    if enabled:
+        print(f"[{i + 1}/{n}] {label}", file=sys.stderr, flush=True)
+
+
+def run_row(res: RunResult) -> dict[str, Any]:
+    """The metrics a study table quotes for one run (status and reason first)."""
+    m = compute_metrics(res)
+    keys = ("status", "reason", "rms_tracking_error_m", "max_tracking_error_m",
+            "rms_force_error", "max_force_error", "min_lambda", "min_contact_force_n",
+            "pull_fraction", "longest_pull_s", "max_torque_nm", "base_attitude_drift_rad",
+            "max_distance_across_m", "samples", "sim_time_s")
+    return {k: m[k] for k in keys}

@@ -1,0 +1,66 @@
+"""Literal ("paper") vs coupled input map, with and without fast adaptation
+(``pin-dem study variants``): the numbers behind the discussion in
+:mod:`control.hinf_controller`.
+
+Two start configurations (A: q0 = [0, 1.6, 1.2], +0.1 m along x; B: q0 = [0, -1.2, -1.6],
+-0.1 m), the nominal and the disturbed plant (section-4 delta and tau_d), both variants, and
+Theta = 0 (network off), Z = 1 (paper) and Z^{-1} = 100; every run of the paper task with its
+status and reason, tracking and force errors, and the literal loop gains at q0.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..build import build
+from ..io import atomic_write_json, atomic_write_text
+from ..run import simulate
+from ..scenario import load_scenario
+from .common import STUDY_ROOT, progress, run_row
+from .workspace import gains_at
+
+CONFIGS = {"A": ((0.0, 1.6, 1.2), 0.1), "B": ((0.0, -1.2, -1.6), -0.1)}
+LAWS: tuple[tuple[str, dict[str, Any]], ...] = (
+    ("Theta=0", {"kind": "hinf_no_nn"}), ("Z=1", {}), ("Z^-1=100", {"Z_inv": 100.0}))
+
+
+def run_study(out: Path = STUDY_ROOT / "variants", duration: float | None = 3.0,
+              show_progress: bool = True) -> dict[str, Any]:
+    """Run the table, write ``summary.json`` and ``variants.md``."""
+    rows: list[dict[str, Any]] = []
+    grid = [(c, case, v, lab, ctl) for c in CONFIGS for case in ("nominal", "disturbed")
+            for v in ("paper", "coupled") for lab, ctl in LAWS]
+    gains: dict[str, tuple[float, float]] = {}
+    for i, (cname, case, variant, lab, ctl) in enumerate(grid):
+        q0, dx = CONFIGS[cname]
+        progress(show_progress, i, len(grid), f"variants {cname} {case} {variant} {lab}")
+        sc = load_scenario(f"paper_{case}").replace(
+            initial={"q": q0}, reference={"distance": (dx,)},
+            controller={"variant": variant, **ctl})
+        if duration is not None:
+            sc = sc.replace(sim={"duration": duration})
+        if cname not in gains:
+            a, b, _ = gains_at(build(sc).nominal, np.array(q0),
+                               np.asarray(sc.constraint.normal, dtype=float))
+            gains[cname] = (a, b)
+        res = simulate(sc)
+        rows.append({"config": cname, "q0": list(q0), "travel_m": dx, "case": case,
+                     "variant": variant, "law": lab, **run_row(res)})
+    summary = {"configs": {k: {"q0": list(v[0]), "travel_m": v[1],
+                               "literal_position_gain_q0": gains[k][0],
+                               "literal_k_lambda_force_gain_q0": 0.5 * gains[k][1]}
+                           for k, v in CONFIGS.items()}, "rows": rows}
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(out / "summary.json", summary)
+    lines = ["| config | case | variant | law | status | rms e along [mm] | rms lam-lam_d | "
+             "reason |", "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['config']} | {r['case']} | {r['variant']} | {r['law']} | "
+                     f"{r['status']} | {1e3 * r['rms_tracking_error_m']:.4f} | "
+                     f"{r['rms_force_error']:.2e} | {r['reason'] or '-'} |")
+    atomic_write_text(out / "variants.md", "\n".join(lines) + "\n")
+    return summary
