@@ -37,7 +37,7 @@ design use the skew symmetry of Mdot_bar - 2 C_bar (r = 1: Mdot_bar = 2 C_bar), 
 for M_bar = L^T M_efaa L, C_bar = L^T C^L_efaa but *not* for the Schur-reduced pair
 (L^T M~ L, L^T (C~_a L + M~ Ldot)), and the Schur form keeps the extra term C~_u pdot_u
 (``tests/test_control_reduced_model.py::test_schur_form_is_not_skew``). Its stability is
-shown by simulation only (``python -m control.study_variants``).
+shown by simulation only (``pin-dem study variants``, ``pin-dem study workspace``).
 
 With ``network=None`` the same law runs with Theta = 0 (the H-infinity baseline).
 """

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from control_plant import KKTPlant, simulate
 
 from control import (
     AdaptiveNNHinfController,
@@ -21,7 +22,6 @@ from control import (
     QuinticReference,
     input_map,
 )
-from control.example_plant import KKTPlant, simulate
 from pin_dem import DEMModel
 from pin_dem.errors import ControllerError, DimensionError
 

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from control_plant import KKTPlant
 
 from control import (
     CircleConstraint,
@@ -18,7 +19,6 @@ from control import (
     reduced_order_model,
     tracking_errors,
 )
-from control.example_plant import KKTPlant
 from pin_dem import DEMModel
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -1,5 +1,4 @@
-"""Literal vs coupled input map on the paper's DEM (the finding reported in issue 3), and the
-example script."""
+"""Literal vs coupled input map on the paper's DEM (the finding reported in issue 3)."""
 
 from __future__ import annotations
 
@@ -7,10 +6,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from control_plant import KKTPlant, simulate
 
 from control import AdaptiveNNHinfController, HinfController, LineConstraint, QuinticReference
-from control.example_paper_1s import main as example_main
-from control.example_plant import KKTPlant, simulate
 from control.hinf_controller import literal_loop_gains
 from pin_dem import DEMModel
 from pin_dem.errors import SimulationDiverged
@@ -64,9 +62,3 @@ def test_network_at_Z_I_barely_changes_the_error(dem: DEMModel) -> None:
     # measured -5.03% (the network lowers the error); the band allows a few 1e-3 of drift
     # in integrator/libm details but catches a network that is off or much stronger
     assert -0.055 < rel < -0.045
-
-
-def test_example_runs(capsys: pytest.CaptureFixture[str]) -> None:
-    assert example_main(["--T", "0.2"]) == 0
-    out = capsys.readouterr().out
-    assert "tracking error" in out and "force error" in out
