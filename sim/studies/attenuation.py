@@ -93,6 +93,31 @@ def l2_gains(dist: RunResult, base: RunResult) -> dict[str, float]:
             "w_l2": float(np.sqrt(ww)), "samples": int(n)}
 
 
+def summarize(rows: list[dict[str, Any]], gamma: float, variants: tuple[str, ...]
+              ) -> dict[str, Any]:
+    """Worst gains per variant: over the runs within tolerances (``ok``), over every run that
+    finished (``ok`` or ``degraded``), and the runs that did not finish."""
+
+    def worst(sel: list[dict[str, Any]]) -> dict[str, Any] | None:
+        if not sel:
+            return None
+        w = max(sel, key=lambda r: r["gain"])
+        return {"gain": w["gain"], "frequency_hz": w["frequency_hz"],
+                "amplitude_scale": w["amplitude_scale"], "status": w["status"],
+                "below_gamma": bool(w["gain"] < gamma)}
+
+    out: dict[str, Any] = {"gamma": gamma, "rows": rows, "worst": {}}
+    for variant in variants:
+        sel = [r for r in rows if r["variant"] == variant and "gain" in r]
+        out["worst"][variant] = {
+            "ok": worst([r for r in sel if r["status"] == "ok"]),
+            "finished": worst([r for r in sel if r["status"] in ("ok", "degraded")]),
+            "not_finished": [(r["frequency_hz"], r["amplitude_scale"], r["status"])
+                             for r in rows if r["variant"] == variant
+                             and r["status"] not in ("ok", "degraded")]}
+    return out
+
+
 def run_study(out: Path = STUDY_ROOT / "attenuation",
               frequencies: tuple[float, ...] = FREQUENCIES,
               amplitudes: tuple[float, ...] = AMPLITUDES,
@@ -119,18 +144,7 @@ def run_study(out: Path = STUDY_ROOT / "attenuation",
         row.update(l2_gains(res, base) if res.log.count > 10 else {})
         rows.append(row)
     gamma = load_scenario("paper_nominal").controller.gamma
-    summary: dict[str, Any] = {"gamma": gamma, "rows": rows, "worst": {}}
-    for variant in variants:
-        sel = [r for r in rows if r["variant"] == variant and "gain" in r]
-        fin = [r for r in sel if r["status"] in ("ok", "degraded")]
-        if fin:
-            w = max(fin, key=lambda r: r["gain"])
-            summary["worst"][variant] = {
-                "gain": w["gain"], "frequency_hz": w["frequency_hz"],
-                "amplitude_scale": w["amplitude_scale"], "below_gamma": w["gain"] < gamma,
-                "worst_gain_total": max(r["gain_total"] for r in fin),
-                "runs_not_finished": [(r["frequency_hz"], r["amplitude_scale"], r["status"])
-                                      for r in sel if r not in fin]}
+    summary = summarize(rows, gamma, variants)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_json(out / "summary.json", summary)
@@ -148,12 +162,15 @@ def _figure(rows: list[dict[str, Any]], gamma: float, variants: tuple[str, ...],
             ls = "-" if variant == "paper" else "--"
             ax.loglog([r["frequency_hz"] for r in sel], [r["gain"] for r in sel], ls,
                       marker="o", label=f"{variant}, amplitude x{a:g}")
+            deg = [r for r in sel if r["status"] == "degraded"]
+            ax.loglog([r["frequency_hz"] for r in deg], [r["gain"] for r in deg], "ks", ms=9,
+                      mfc="none")
             bad = [r for r in sel if r["status"] not in ("ok", "degraded")]
             ax.loglog([r["frequency_hz"] for r in bad], [r["gain"] for r in bad], "kx", ms=10)
     ax.axhline(gamma, color="tab:red", lw=1.2, label=f"gamma = {gamma:g}")
     ax.set_xlabel("disturbance frequency [Hz]")
     ax.set_ylabel("empirical L2 gain w -> (s~, u~)")
-    ax.set_title("measured attenuation (x: run did not finish)")
+    ax.set_title("measured attenuation (square: degraded, beyond tolerances; x: diverged)")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     fig.tight_layout()

@@ -21,16 +21,24 @@ def _print_summary(name: str, s: dict[str, Any]) -> None:
                   f"within tolerance: {v['within_tolerance_ok'] or 'none'}")
     elif name == "attenuation":
         for variant, w in s["worst"].items():
-            print(f"  {variant}: worst measured L2 gain {w['gain']:.3f} at {w['frequency_hz']:g}"
-                  f" Hz (amplitude x{w['amplitude_scale']:g}) against gamma = {s['gamma']:g}; "
-                  f"runs not finished: {w['runs_not_finished'] or 'none'}")
+            for key in ("ok", "finished"):
+                b = w[key]
+                if b:
+                    print(f"  {variant}: worst measured L2 gain over the {key} runs "
+                          f"{b['gain']:.3f} at {b['frequency_hz']:g} Hz (amplitude "
+                          f"x{b['amplitude_scale']:g}, {b['status']}) against gamma = "
+                          f"{s['gamma']:g}")
+            print(f"  {variant}: runs not finished: {w['not_finished'] or 'none'}")
     elif name == "workspace":
         print(f"  static conditions hold on {s['fraction_of_valid_starts_stable']:.0%} of the "
               f"non-singular starts (position gain > 0: "
               f"{s['fraction_position_gain_positive']:.0%}; g_f < 0: "
               f"{s['fraction_force_gain_negative']:.0%}; |k_lambda g_f| >= 1: "
               f"{s['fraction_force_loop_unstable']:.0%}); prediction vs runs: "
-              f"{s['prediction_agrees_with_runs']}")
+              f"{s['prediction_agrees_with_runs']}; predicted unstable and not ok: "
+              f"{s['predicted_unstable_not_ok']}; predicted stable and ok: "
+              f"{s['predicted_stable_ok']}; "
+              f"stable along the run and ok: {s['stable_along_run_ok']}")
     else:
         print(json.dumps({k: v for k, v in s.items() if k != "rows"}, indent=1,
                          default=str)[:3000])

@@ -70,6 +70,60 @@ def stable(gp: float, gf: float, k_lambda: float = K_LAMBDA) -> bool:
     return bool(gp > 0.0 and abs(k_lambda * gf) < 1.0)
 
 
+def summarize(grid: np.ndarray, GP: np.ndarray, GF: np.ndarray, runs: list[dict[str, Any]],
+              qb: float, k_lambda: float) -> dict[str, Any]:
+    """Fractions of the map and how the static prediction at q0 compares with the runs."""
+    S = (GP > 0) & (np.abs(k_lambda * GF) < 1)
+    valid = np.isfinite(GP)
+    sim_runs = [r for r in runs if "predicted_stable" in r and r["status"] != "rejected"]
+    pred_bad = [r for r in sim_runs if not r["predicted_stable"]]
+    pred_ok = [r for r in sim_runs if r["predicted_stable"]]
+    along_ok = [r for r in sim_runs if r.get("gain_position_min") is not None
+                and r["gain_position_min"] > 0 and r["k_lambda_gain_force_max"] < 1]
+    counts: dict[str, int] = {}
+    for r in sim_runs:
+        counts[r["status"]] = counts.get(r["status"], 0) + 1
+    return {
+        "q_b": qb, "k_lambda": k_lambda,
+        "grid_q2_q3": [float(grid[0]), float(grid[-1]), int(grid.size)],
+        "fraction_of_valid_starts_stable": float(S[valid].mean()) if valid.any() else None,
+        "fraction_position_gain_positive": float((GP[valid] > 0).mean()),
+        "fraction_force_gain_negative": float((GF[valid] < 0).mean()),
+        "fraction_force_loop_unstable": float((np.abs(k_lambda * GF[valid]) >= 1).mean()),
+        "position_gain_range": [float(np.nanmin(GP)), float(np.nanmax(GP))],
+        "force_gain_range": [float(np.nanmin(GF)), float(np.nanmax(GF))],
+        "runs": runs,
+        "run_status_counts": counts,
+        "prediction_agrees_with_runs":
+            f"{sum(r['predicted_stable'] == (r['status'] == 'ok') for r in sim_runs)}/"
+            f"{len(sim_runs)}",
+        "predicted_unstable_not_ok":
+            f"{sum(r['status'] != 'ok' for r in pred_bad)}/{len(pred_bad)}",
+        "predicted_stable_ok": f"{sum(r['status'] == 'ok' for r in pred_ok)}/{len(pred_ok)}",
+        "stable_along_run_ok": f"{sum(r['status'] == 'ok' for r in along_ok)}/{len(along_ok)}",
+        "diverged_by_singular_J": sum(1 for r in sim_runs if r["status"] == "diverged"
+                                      and "singular" in (r["reason"] or "")),
+    }
+
+
+def gain_map(dem: DEMModel, qb: float, normal: np.ndarray, points: int, min_ratio: float
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(grid, position gain, force gain) over (q2, q3) in [-pi, pi]^2 (NaN where J is within
+    10 x ``min_ratio`` of singular); arrays indexed [q3, q2]."""
+    grid = np.linspace(-np.pi, np.pi, points)
+    GP = np.full((points, points), np.nan)
+    GF = np.full((points, points), np.nan)
+    for i, q2 in enumerate(grid):
+        for j, q3 in enumerate(grid):
+            try:
+                a, b, ratio = gains_at(dem, np.array([qb, q2, q3]), normal)
+            except PinDemError:
+                continue
+            if ratio >= 10 * min_ratio:
+                GP[j, i], GF[j, i] = a, b
+    return grid, GP, GF
+
+
 def run_study(out: Path = STUDY_ROOT / "workspace", points: int = 41, run_points: int = 6,
               travel: tuple[float, ...] = (0.1, -0.1), duration: float | None = None,
               show_progress: bool = True) -> dict[str, Any]:
@@ -83,20 +137,7 @@ def run_study(out: Path = STUDY_ROOT / "workspace", points: int = 41, run_points
     normal = np.asarray(base.constraint.normal, dtype=float)
     qb = float(base.initial.q[0])
     k_lambda = base.controller.k_lambda
-    grid = np.linspace(-np.pi, np.pi, points)
-    GP = np.full((points, points), np.nan)
-    GF = np.full((points, points), np.nan)
-    min_ratio = base.sim.min_hadamard
-    for i, q2 in enumerate(grid):
-        for j, q3 in enumerate(grid):
-            try:
-                a, b, ratio = gains_at(dem, np.array([qb, q2, q3]), normal)
-            except PinDemError:
-                continue
-            if ratio >= 10 * min_ratio:
-                GP[j, i], GF[j, i] = a, b
-    S = (GP > 0) & (np.abs(k_lambda * GF) < 1)
-    valid = np.isfinite(GP)
+    grid, GP, GF = gain_map(dem, qb, normal, points, base.sim.min_hadamard)
     runs: list[dict[str, Any]] = []
     sub = np.linspace(-np.pi, np.pi, run_points + 2)[1:-1]
     starts = [(float(a), float(b)) for a in sub for b in sub]
@@ -124,29 +165,17 @@ def run_study(out: Path = STUDY_ROOT / "workspace", points: int = 41, run_points
             except PinDemError as exc:  # singular start, partition not solvable: say so
                 row.update(status="rejected", reason=f"{type(exc).__name__}: {exc}")
             runs.append(row)
-    sim_runs = [r for r in runs if "predicted_stable" in r and r["status"] != "rejected"]
-    agree = [r for r in sim_runs if r["predicted_stable"] == (r["status"] == "ok")]
-    summary: dict[str, Any] = {
-        "q_b": qb, "k_lambda": k_lambda, "grid_q2_q3": [float(grid[0]), float(grid[-1]),
-                                                       points],
-        "fraction_of_valid_starts_stable": float(S[valid].mean()) if valid.any() else None,
-        "fraction_position_gain_positive": float((GP[valid] > 0).mean()),
-        "fraction_force_gain_negative": float((GF[valid] < 0).mean()),
-        "fraction_force_loop_unstable": float((np.abs(k_lambda * GF[valid]) >= 1).mean()),
-        "runs": runs,
-        "prediction_agrees_with_runs": f"{len(agree)}/{len(sim_runs)}",
-        "position_gain_range": [float(np.nanmin(GP)), float(np.nanmax(GP))],
-        "force_gain_range": [float(np.nanmin(GF)), float(np.nanmax(GF))],
-    }
+    summary = summarize(grid, GP, GF, runs, qb, k_lambda)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_json(out / "summary.json", summary)
-    save(_figure(grid, GP, GF, S, runs, k_lambda), out / "workspace")
+    save(_figure(grid, GP, GF, runs, k_lambda), out / "workspace")
     return summary
 
 
-def _figure(grid: np.ndarray, GP: np.ndarray, GF: np.ndarray, S: np.ndarray,
-            runs: list[dict[str, Any]], k_lambda: float) -> plt.Figure:
+def _figure(grid: np.ndarray, GP: np.ndarray, GF: np.ndarray, runs: list[dict[str, Any]],
+            k_lambda: float) -> plt.Figure:
+    S = (GP > 0) & (np.abs(k_lambda * GF) < 1)
     fig, axes = plt.subplots(1, 3, figsize=(17, 5))
     ext = (grid[0], grid[-1], grid[0], grid[-1])
     im = axes[0].imshow(np.clip(GP, -3, 3), origin="lower", extent=ext, cmap="RdBu",
@@ -175,6 +204,6 @@ def _figure(grid: np.ndarray, GP: np.ndarray, GF: np.ndarray, S: np.ndarray,
         ax.set_xlabel("q2 [rad]")
         ax.set_ylabel("q3 [rad]")
         ax.contour(grid, grid, S.astype(float), levels=[0.5], colors="k", linewidths=0.8)
-    fig.suptitle("paper-literal law over start configurations (q_b fixed; grey: singular)")
+    fig.suptitle("paper-literal law over start configurations (q_b fixed; white: near-singular J)")
     fig.tight_layout()
     return fig
