@@ -56,11 +56,17 @@ def run_study(out: Path = STUDY_ROOT / "variants", duration: float | None = 3.0,
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_json(out / "summary.json", summary)
+    atomic_write_text(out / "variants.md", table(rows))
+    return summary
+
+
+def table(rows: list[dict[str, Any]]) -> str:
+    """The rows as a Markdown table (mm, multiplier units, status and reason)."""
     lines = ["| config | case | variant | law | status | rms e along [mm] | rms lam-lam_d | "
              "reason |", "|---|---|---|---|---|---|---|---|"]
     for r in rows:
+        why = (r["reason"] or "-").replace("|", "")
         lines.append(f"| {r['config']} | {r['case']} | {r['variant']} | {r['law']} | "
                      f"{r['status']} | {1e3 * r['rms_tracking_error_m']:.4f} | "
-                     f"{r['rms_force_error']:.2e} | {r['reason'] or '-'} |")
-    atomic_write_text(out / "variants.md", "\n".join(lines) + "\n")
-    return summary
+                     f"{r['rms_force_error']:.2e} | {why} |")
+    return "\n".join(lines) + "\n"
