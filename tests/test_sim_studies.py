@@ -64,3 +64,27 @@ def test_study_command_writes_its_files(tmp_path, capsys):
     assert 0 < s["fraction_of_valid_starts_stable"] < 1
     assert (out / "workspace.png").is_file() and (out / "workspace.svg").is_file()
     assert "static conditions hold" in capsys.readouterr().out
+
+
+def test_constraint_study_tilt_shows_in_the_error_along_the_line(tmp_path):
+    from sim.studies.constraint import run_study
+
+    s = run_study(tmp_path, tilts=(0.0, 0.1), offsets=(0.0,), duration=1.0,
+                  show_progress=False)
+    flat, tilted = s["rows"]
+    # the controller tracks x1 on the nominal line; on a line turned by 0.1 rad the nominal
+    # reference projects away from the end-effector: a clearly larger error along the line
+    assert tilted["rms_tracking_error_m"] > 3 * flat["rms_tracking_error_m"]
+    assert (tmp_path / "constraint.png").is_file()
+
+
+def test_variants_study_writes_table_and_figure(tmp_path):
+    from sim.studies.variants import run_study
+
+    s = run_study(tmp_path, duration=0.05, show_progress=False)
+    assert len(s["rows"]) == 24
+    assert s["configs"]["B"]["literal_position_gain_q0"] < 0 < \
+        s["configs"]["A"]["literal_position_gain_q0"]
+    text = (tmp_path / "variants.md").read_text()
+    assert text.count("\n") == 26 and "| B | nominal | paper |" in text
+    assert (tmp_path / "variants.png").is_file()

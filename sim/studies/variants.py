@@ -5,7 +5,8 @@
 Two start configurations (A: q0 = [0, 1.6, 1.2], +0.1 m along x; B: q0 = [0, -1.2, -1.6],
 -0.1 m), the nominal and the disturbed plant (section-4 delta and tau_d), both variants, and
 Theta = 0 (network off), Z = 1 (paper) and Z^{-1} = 100; every run of the paper task with its
-status and reason, tracking and force errors, and the literal loop gains at q0.
+status and reason, tracking and force errors, and the literal loop gains at q0
+(``summary.json``, ``variants.md``, ``variants.png/svg``).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from ..build import build
+from ..figures import plt, save
 from ..io import atomic_write_json, atomic_write_text
 from ..run import simulate
 from ..scenario import load_scenario
@@ -57,7 +59,31 @@ def run_study(out: Path = STUDY_ROOT / "variants", duration: float | None = 3.0,
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_json(out / "summary.json", summary)
     atomic_write_text(out / "variants.md", table(rows))
+    save(_figure(rows), out / "variants")
     return summary
+
+
+def _figure(rows: list[dict[str, Any]]) -> plt.Figure:
+    """RMS error along the line per run (log scale), status written on each bar."""
+    fig, axes = plt.subplots(1, 2, figsize=(14, 4.5), sharey=True)
+    for ax, cname in zip(axes, CONFIGS, strict=True):
+        sel = [r for r in rows if r["config"] == cname]
+        y = [1e3 * r["rms_tracking_error_m"] for r in sel]
+        col = ["tab:green" if r["status"] == "ok" else "tab:orange"
+               if r["status"] == "degraded" else "tab:red" for r in sel]
+        ax.bar(range(len(sel)), y, color=col)
+        ax.set_xticks(range(len(sel)), [f"{r['case'][:4]} {r['variant']} {r['law']}"
+                                        for r in sel], rotation=70, fontsize=7)
+        for i, r in enumerate(sel):
+            ax.text(i, y[i], r["status"][:4], ha="center", va="bottom", fontsize=6)
+        ax.set_yscale("log")
+        ax.set_title(f"config {cname}: q0 = {CONFIGS[cname][0]}, travel "
+                     f"{CONFIGS[cname][1]:+g} m")
+        ax.grid(alpha=0.3, axis="y")
+    axes[0].set_ylabel("RMS error along the line [mm] (until the run stopped)")
+    fig.suptitle("literal vs coupled input map (green ok, orange degraded, red diverged)")
+    fig.tight_layout()
+    return fig
 
 
 def table(rows: list[dict[str, Any]]) -> str:
