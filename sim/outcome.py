@@ -18,6 +18,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -73,3 +75,19 @@ def classify_finished(tol: TolerancesConfig, con: Constraint, p_a: Array, x1d: A
         why.append(f"max |tau| {tau_max:.3e} N m > tolerances.max_torque_nm = "
                    f"{tol.max_torque_nm:g}")
     return ("degraded", "; ".join(why)) if why else ("ok", None)
+
+
+def with_outcome(res: Any) -> Any:
+    """A run that stopped with a bare ``failed`` / ``ok`` (the compiled loop) given the
+    statuses above: a ``SimulationDiverged`` failure becomes ``diverged`` (reason kept), a
+    finished run ``ok`` or ``degraded`` by the scenario's tolerances."""
+    prefix = "SimulationDiverged: "
+    if res.status == "failed" and res.reason and res.reason.startswith(prefix):
+        res.status, res.reason = "diverged", res.reason[len(prefix):]
+    elif res.status == "ok":
+        L = res.log.trimmed()
+        n_u = res.setup.nominal.n_u
+        res.status, res.reason = classify_finished(
+            res.scenario.tolerances, res.setup.constraint, L["p"][:, n_u:], L["x1d"],
+            L["lam"], L["lamd"], L["tau"])
+    return res

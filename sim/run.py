@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from control import Measurement, Reference
 from pin_dem import linalg
-from pin_dem.errors import ContactLost, SimulationDiverged
+from pin_dem.errors import ContactLost, PinDemError, SimulationDiverged
 from pin_dem.task_space import hadamard_ratio
 
 from .build import Setup, build

@@ -205,7 +205,7 @@ class ContactConfig:
     force is ``sqrt(2) lambda`` [N]).
     """
 
-    unilateral: bool = False
+    unilateral: bool = False  # a pulling multiplier ends the run (contact_lost)
     pull_tolerance: float = 0.0  # [multiplier units] lambda >= -pull_tolerance
 
     def validate(self, key: str) -> None:

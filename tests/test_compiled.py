@@ -87,7 +87,9 @@ SHIPPED = ["paper_nominal", "paper_disturbed", "paper_force", "paper_nominal_sm"
 def test_shipped_scenarios_match_reference_twin(name):
     """1.5 s of each shipped scenario (the disturbance starts at 1 s), or the reason it is
     not compiled."""
-    sc = load_scenario(name).replace(sim={"duration": 1.5})
+    # the compiled period models the plant; the one-sided stop is a Python-loop check
+    # (tests/test_sim_outcome.py), so the comparison runs the bilateral plant
+    sc = load_scenario(name).replace(sim={"duration": 1.5}, contact={"unilateral": False})
     setup = build(sc)
     why = unsupported(setup)
     if why is not None:
@@ -110,6 +112,7 @@ def _random_scenario(seed: int):
         "normal": tuple(float(a) for a in rng.choice([-1.0, 1.0]) * np.array([1.0, 1.0]))}
     return base.replace(
         constraint=constraint,
+        contact={"unilateral": False},  # the one-sided check is the Python loop's
         initial={"q": tuple(q0)},
         reference={"distance": (float(rng.uniform(-0.08, 0.08)),),
                    "t_f": float(rng.uniform(0.5, 1.2))},
@@ -143,7 +146,8 @@ def test_random_perturbed_scenarios_match_reference_twin(seed):
                                        ("spatial_plane", "pd_force"),
                                        ("spatial_plane", "model_based")])
 def test_baselines_match_reference_twin(name, kind):
-    sc = load_scenario(name).replace(controller={"kind": kind}, sim={"duration": 1.1})
+    sc = load_scenario(name).replace(controller={"kind": kind}, sim={"duration": 1.1},
+                                     contact={"unilateral": False})
     ref = simulate(sc, reference=True)
     res = CompiledLoop.build(build(sc)).run()
     assert (res.status, res.log.count) == (ref.status, ref.log.count) == ("ok", 1101)
@@ -158,7 +162,7 @@ def test_failure_stops_at_the_same_sample_as_python():
                                                        "max_constraint_violation": 2e-13})
     py = simulate(sc)
     res = CompiledLoop.build(build(sc), chunk=64).run()
-    assert py.status == res.status == "failed"
+    assert py.status == res.status == "diverged"
     assert 1 < py.log.count < 1001
     assert res.log.count == py.log.count
     assert "constraint drift" in res.error and res.error == py.error
@@ -169,10 +173,11 @@ def test_spatial_paper_variant_diverges_at_the_same_sample():
     """The literal law on the spatial plane scenario runs into a near-singular J (see the
     scenario's description): both paths stop at the same sample with the same error."""
     sc = load_scenario("spatial_plane").replace(controller={"variant": "paper"},
-                                                sim={"duration": 1.0})
+                                                sim={"duration": 1.0},
+                                                contact={"unilateral": False})
     ref = simulate(sc, reference=True)
     res = CompiledLoop.build(build(sc), chunk=100).run()
-    assert ref.status == res.status == "failed"
+    assert ref.status == res.status == "diverged"
     assert res.log.count == ref.log.count < 1001
     assert res.error == ref.error
     assert _max_log_difference(res, ref)[1] < TOL
@@ -227,3 +232,11 @@ def test_bench_compiled_quick(tmp_path):
     data = json.loads(out.read_text())
     assert set(data["us_per_period"]) >= {"python", "vm_run", "c_run", "vm_bare", "c_bare"}
     assert all(v > 0 for v in data["trials_per_s"].values())
+
+
+def test_python_only_features_are_not_compiled():
+    assert "unilateral" in unsupported(build(load_scenario("paper_force")))
+    assert "sensor" in unsupported(build(load_scenario("paper_nominal").replace(
+        sensor={"delay_periods": 1})))
+    assert "tilted" in unsupported(build(load_scenario("paper_nominal").replace(
+        constraint={"plant_tilt_rad": 0.01})))

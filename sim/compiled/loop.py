@@ -178,7 +178,9 @@ class CompiledLoop:
         wall = time.perf_counter() - t_wall
         if progress:
             print("", file=sys.stderr)
-        return RunResult(setup, log, status, error, wall)
+        from ..outcome import with_outcome
+
+        return with_outcome(RunResult(setup, log, status, error, wall))
 
 
 def _first_failure(Y: np.ndarray, sl: dict[str, slice], sc: Scenario,

@@ -53,6 +53,13 @@ def unsupported(setup: Setup) -> str | None:
         return f"controller '{sc.controller.kind}' (not compiled)"
     if sc.disturbance.kind not in ("none", "paper"):
         return f"disturbance '{sc.disturbance.kind}'"
+    if sc.contact.unilateral:
+        return "the one-sided contact check ([contact] unilateral) runs in the Python loop"
+    if sc.sensor.active:
+        return "sensor noise, delay and torque limits ([sensor]) run in the Python loop"
+    pc = getattr(setup, "plant_constraint", None)
+    if pc is not None and pc is not setup.constraint:
+        return "a tilted or offset real surface runs in the Python loop"
     ctrl = setup.controller
     lw = getattr(ctrl, "law", None)
     if lw is not None and not lw._scalar:
