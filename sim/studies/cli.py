@@ -78,9 +78,14 @@ def _cmd_study(args: argparse.Namespace) -> int:
 def add_study_command(sub: argparse._SubParsersAction) -> None:
     """Register ``pin-dem study``."""
     p = sub.add_parser("study", help="run a study (sweep of runs) into results/studies/NAME")
-    p.add_argument("name", choices=STUDIES)
-    p.add_argument("--out", default=None)
+    p.add_argument("name", choices=STUDIES,
+                   help="pressing (lambda_d a one-sided contact needs), attenuation (measured L2 "
+                        "gain vs gamma), workspace (literal-law loop gains over start "
+                        "configurations), constraint (tilted/offset surface), variants "
+                        "(literal vs coupled input map)")
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="output folder (default results/studies/NAME)")
     p.add_argument("--duration", type=float, default=None, help="override run length [s]")
     p.add_argument("--quick", action="store_true", help="a small grid (a smoke test)")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=_cmd_study)
