@@ -245,7 +245,9 @@ def _per_period(entry: LoopEntry, scenario: Any) -> float:
     baseline has no copy of the MuJoCo plant)."""
     from .compiled import CompiledPathUnavailable
 
-    setup = build(scenario)
+    # time the loop on the bilateral plant: a unilateral scenario may stop at its first
+    # pulling sample (an outcome, not a cost), and the compiled period models no such stop
+    setup = build(scenario.replace(contact={"unilateral": False}))
     try:
         run = entry.prepare(setup) if entry.prepare is not None else partial(entry.run, setup)
         t0 = time.thread_time()
@@ -253,7 +255,7 @@ def _per_period(entry: LoopEntry, scenario: Any) -> float:
     except (NotImplementedError, CompiledPathUnavailable):
         return math.nan
     cpu = time.thread_time() - t0
-    if res.status != "ok":
+    if res.status not in ("ok", "degraded"):  # finished (degraded: beyond the tolerances)
         raise RuntimeError(f"{entry.name} on {scenario.name}: {res.error}")
     return 1e6 * cpu / res.log.count
 
