@@ -34,10 +34,13 @@ TOL = 1e-10
 
 
 def _max_log_difference(a, b) -> tuple[str, float]:
+    """The worst difference over every logged quantity, in units of max(|x|, 1) of that
+    quantity (a degraded run can press with lambda ~ 2e3: its rounding is ~1e-13 relative)."""
     la, lb = a.log.trimmed(), b.log.trimmed()
     worst = ("", 0.0)
     for name, arr in lb.items():
-        d = float(np.abs(la[name] - arr).max()) if arr.size else 0.0
+        scale = max(float(np.abs(arr).max()), 1.0) if arr.size else 1.0
+        d = float(np.abs(la[name] - arr).max()) / scale if arr.size else 0.0
         if not d <= worst[1]:
             worst = (name, d)
     return worst
