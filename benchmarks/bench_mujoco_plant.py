@@ -23,9 +23,9 @@ from pathlib import Path
 import numpy as np
 
 from sim.build import build
-from sim.mujoco_study import on_plant
 from sim.run import simulate
 from sim.scenario import load_scenario
+from sim.studies.mujoco import on_plant
 
 REPO = Path(__file__).resolve().parent.parent
 DEFAULT_OUTPUT = REPO / "results" / "bench" / "mujoco_plant.json"

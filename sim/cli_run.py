@@ -71,7 +71,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def _cmd_mujoco(args: argparse.Namespace) -> int:
     from .io import check_output_dir
-    from .mujoco_study import run_mujoco_study
+    from .studies.mujoco import run_mujoco_study
 
     check_output_dir(args.out)  # validate first
     summary = run_mujoco_study(Path(args.out), duration=args.duration, sweep=not args.no_sweep,

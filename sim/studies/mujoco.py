@@ -21,11 +21,11 @@ from typing import Any
 
 import numpy as np
 
-from .figures import plt, save
-from .io import atomic_write_json, atomic_write_text
-from .outputs import write_run
-from .run import RunResult, simulate
-from .scenario import Scenario, load_scenario
+from ..figures import plt, save
+from ..io import atomic_write_json, atomic_write_text
+from ..outputs import write_run
+from ..run import RunResult, simulate
+from ..scenario import Scenario, load_scenario
 
 PLANTS = ("dem", "sm", "mujoco")
 #: the sweep: Coulomb coefficients and contact time constants [s] (stiffer: smaller)
@@ -159,7 +159,7 @@ def run_sweep(out: Path, duration: float | None = None, progress: bool = True
     rows: list[dict[str, Any]] = []
     ref = simulate(on_plant(load_scenario("paper_force_mujoco").replace(
         **({"sim": {"duration": duration}} if duration is not None else {})), "dem"))
-    from .metrics import compute_metrics
+    from ..metrics import compute_metrics
 
     ref_m = compute_metrics(ref)
     for tc in TIMECONSTS:
