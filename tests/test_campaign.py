@@ -90,7 +90,7 @@ def test_worst_trial_toml_replays_its_row(tmp_path):
     res = simulate(load_scenario(w["scenario_toml"]))
     m = compute_metrics(res)
     assert res.status == row["status"]
-    for key in ("rms_tracking_error_m", "rms_force_error_n", "max_torque_nm"):
+    for key in ("rms_tracking_error_m", "rms_force_error", "max_torque_nm"):
         assert m[key] == pytest.approx(row[key], rel=1e-12, abs=0), key
     assert w["replay"].startswith(f"pin-dem run {w['scenario_toml']}")
 
@@ -129,14 +129,31 @@ def test_trial_that_raises_is_a_failed_row(tmp_path, monkeypatch):
     assert s["controllers"]["paper"]["ok"] == 2
 
 
-def test_backend_compiled_without_support_is_a_one_line_error(tmp_path, capsys):
-    if trial_mod.simulate_accepts_backend():
-        pytest.skip("simulate has a backend argument")
-    rc = main(["montecarlo", "paper_disturbed", "--trials", "1", "--backend", "compiled",
-               "--out", str(tmp_path / "mc")])
-    assert rc == 2
-    err = capsys.readouterr().err.strip()
-    assert "--backend compiled" in err and "\n" not in err
+def test_compiled_backend_rows_match_python_rows(tmp_path):
+    """The same draws through --backend compiled give the Python loop's metrics (the
+    compiled period is held to the reference twin at 1e-10 in tests/test_compiled.py)."""
+    pytest.importorskip("casadi")
+    # the compiled period has no sensor noise and no tilted surface: draw none of them (with
+    # them, a compiled campaign falls back to Python and says so in backend_note, below)
+    zero = {k: (0.0, 0.0) for k in ("surface_tilt", "surface_offset", "noise_q", "noise_qdot",
+                                    "noise_lambda")}
+    base = _spec(2).base.replace(montecarlo=zero)
+    rows = {}
+    for backend in ("python", "compiled"):
+        out = tmp_path / backend
+        spec = CampaignSpec(base, 2, ("paper",), 5, backend)
+        run_campaign(spec, out, workers=1, progress=False)
+        rows[backend] = sorted(read_table(out).to_pylist(), key=lambda r: r["trial"])
+    for a, b in zip(rows["python"], rows["compiled"], strict=True):
+        assert a["status"] == b["status"] == "ok"
+        assert b["backend"] == "compiled" and b["backend_note"] == ""
+        for key in ("rms_tracking_error_m", "rms_force_error", "max_torque_nm"):
+            assert b[key] == pytest.approx(a[key], rel=1e-8), key
+    noisy = tmp_path / "noisy"
+    run_campaign(CampaignSpec(_spec(1).base, 1, ("paper",), 5, "compiled"), noisy, workers=1,
+                 progress=False)
+    note = read_table(noisy).to_pylist()[0]["backend_note"]
+    assert "running the Python loop" in note and "[sensor]" in note
 
 
 def test_other_campaign_in_the_directory_is_refused(tmp_path):

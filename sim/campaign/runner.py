@@ -26,7 +26,7 @@ from ..io import atomic_write_json, atomic_write_text
 from ..scenario import Scenario, scenario_to_toml
 from .sampling import CONTROLLERS, draw_trial
 from .table import CampaignError, done_keys, write_part
-from .trial import chain_sizes, run_trial, simulate_accepts_backend
+from .trial import chain_sizes, run_trial
 
 BACKENDS = ("python", "compiled", "compiled-c")
 
@@ -56,10 +56,6 @@ class CampaignSpec:
             raise CampaignError(f"--seed must be >= 0, got {self.seed}")
         if self.backend not in BACKENDS:
             raise CampaignError(f"--backend must be one of {BACKENDS}, got {self.backend!r}")
-        if self.backend != "python" and not simulate_accepts_backend():
-            raise CampaignError(f"--backend {self.backend}: this version of sim.run.simulate "
-                                "has no backend argument (the compiled batch path is not "
-                                "installed); use --backend python")
 
     @property
     def identity(self) -> dict[str, Any]:

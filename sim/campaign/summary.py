@@ -27,7 +27,7 @@ from .table import CampaignError, duplicate_keys, read_table, rows_of
 from .trial import chain_sizes
 
 #: metrics compared per trial (lower is better) and shown as distributions
-PAIRED_METRICS = ("rms_tracking_error_m", "rms_force_error_n")
+PAIRED_METRICS = ("rms_tracking_error_m", "rms_force_error")
 N_WORST = 5
 
 
@@ -157,7 +157,7 @@ def _write_worst(out: Path, spec: CampaignSpec, rows: list[dict[str, Any]], main
         result.append({"trial": r["trial"], "controller": r["controller"],
                        "status": r["status"], "reason": r["reason"],
                        "rms_tracking_error_m": r.get("rms_tracking_error_m"),
-                       "rms_force_error_n": r.get("rms_force_error_n"),
+                       "rms_force_error": r.get("rms_force_error"),
                        "parameters": {k: v for k, v in r.items() if k.startswith("p_")},
                        "scenario_toml": str(path),
                        "replay": f"pin-dem run {path} --out {out / 'replay' / path.stem}"})
@@ -171,14 +171,14 @@ def _fmt(x: Any, spec: str = ".3g") -> str:
 
 def _table_md(per: dict[str, Any]) -> str:
     lines = ["| controller | runs | ok | success rate [95% Wilson] | outcomes | median rms "
-             "tracking [m] | median rms force [N] |", "|---|---|---|---|---|---|---|"]
+             "tracking [m] | median rms lam-lam_d [mult.] |", "|---|---|---|---|---|---|---|"]
     for c, p in per.items():
         lo, hi = p["wilson95"]
         outc = ", ".join(f"{k} {v}" for k, v in sorted(p["outcomes"].items()))
         lines.append(f"| {c} | {p['runs']} | {p['ok']} | {p['success_rate']:.3f} "
                      f"[{lo:.3f}, {hi:.3f}] | {outc} | "
                      f"{_fmt(p['rms_tracking_error_m'].get('median'))} | "
-                     f"{_fmt(p['rms_force_error_n'].get('median'))} |")
+                     f"{_fmt(p['rms_force_error'].get('median'))} |")
     return "\n".join(lines)
 
 
@@ -198,7 +198,7 @@ def _markdown(s: dict[str, Any], spec: CampaignSpec) -> str:
     L += ["", f"## Paired: {s['main']} against each baseline (same draws)", "",
           "| baseline | trials | both ok | only main ok | only baseline ok | McNemar p | "
           "tracking: median diff [m] (main better / worse), sign p, Wilcoxon p | force: "
-          "median diff [N] (main better / worse), sign p, Wilcoxon p |",
+          "median diff [mult.] (main better / worse), sign p, Wilcoxon p |",
           "|---|---|---|---|---|---|---|---|"]
     for b, c in s["paired"].items():
         cells = []
@@ -218,7 +218,7 @@ def _markdown(s: dict[str, Any], spec: CampaignSpec) -> str:
                            if v is not None)
         L += [f"- trial {w['trial']}: {w['status']} {w['reason']} (rms tracking "
               f"{_fmt(w['rms_tracking_error_m'])} m, rms force "
-              f"{_fmt(w['rms_force_error_n'])} N)", f"  - parameters: {params}",
+              f"{_fmt(w['rms_force_error'])} multiplier units)", f"  - parameters: {params}",
               f"  - replay: `{w['replay']}`"]
     L += ["", "Figures: `figures/success_rate`, `figures/errors`, `figures/outcomes`, "
           "`figures/paired` (PNG + SVG)."]
@@ -247,7 +247,7 @@ def _figures(out: Path, spec: CampaignSpec, rows: list[dict[str, Any]], per: dic
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
     for ax, metric, label in zip(axes, PAIRED_METRICS, ("rms tracking error [m]",
-                                                        "rms contact-force error [N]"),
+                                                        "rms lambda - lambda_d [multiplier units]"),
                                  strict=True):
         data = [_finite([r.get(metric) for r in rows if r["controller"] == c and
                          r["status"] == "ok"]) for c in names]

@@ -9,7 +9,6 @@ itself is left to dask.
 from __future__ import annotations
 
 import contextlib
-import inspect
 import io
 import math
 import os
@@ -25,11 +24,6 @@ from .sampling import TrialDraw, draw_trial, trial_scenario
 #: string-valued columns of a row (everything else is a number or a flag)
 STRING_COLUMNS = ("controller", "status", "reason", "error", "backend", "backend_note",
                   "worker", "scenario", "variant", "plant", "kind")
-
-
-def simulate_accepts_backend() -> bool:
-    """Whether this version of ``sim.run.simulate`` takes a ``backend`` argument."""
-    return "backend" in inspect.signature(simulate).parameters
 
 
 def chain_sizes(base: Scenario) -> tuple[int, int]:
@@ -67,7 +61,7 @@ def run_trial(base: Scenario, seed: int, trial: int, controller: str, backend: s
     try:
         sc, applied = trial_scenario(base, draw, controller)
         row.update(applied, kind=sc.controller.kind)
-        kwargs: dict[str, Any] = {"backend": backend} if simulate_accepts_backend() else {}
+        kwargs: dict[str, Any] = {"backend": backend}
         note = io.StringIO()  # a compiled backend that falls back says so on stderr
         with contextlib.redirect_stderr(note):
             res = simulate(sc, **kwargs)

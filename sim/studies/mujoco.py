@@ -65,10 +65,10 @@ def _end(m: dict[str, Any]) -> str:
     return f"{m['status']} at {m['sim_time_s']:.3f} s"
 
 
-COLUMNS = (("rms_tracking_error_m", "rms e [mm]", 1e3, "{:.4f}"),
-           ("max_tracking_error_m", "max e [mm]", 1e3, "{:.4f}"),
-           ("rms_force_error_n", "rms force err [N]", 1.0, "{:.2e}"),
-           ("max_force_error_n", "max force err [N]", 1.0, "{:.2e}"),
+COLUMNS = (("rms_tracking_error_m", "rms e along [mm]", 1e3, "{:.4f}"),
+           ("max_tracking_error_m", "max e along [mm]", 1e3, "{:.4f}"),
+           ("rms_force_error", "rms lam-lam_d", 1.0, "{:.2e}"),
+           ("max_force_error", "max lam-lam_d", 1.0, "{:.2e}"),
            ("max_constraint_violation_m", "max dist [mm]", 1e3, "{:.4f}"))
 
 
@@ -105,7 +105,7 @@ def comparison_figure(runs: dict[str, dict[str, RunResult]]) -> plt.Figure:
             if kind == "dem":
                 axes[row, 1].plot(t, L["lamd"][:, 0], "k--", lw=0.8, label="lambda_d")
         axes[row, 0].set_ylabel("x1 - x1d [mm]")
-        axes[row, 1].set_ylabel("lambda [N]")
+        axes[row, 1].set_ylabel("lambda [multiplier units]")
         axes[row, 0].set_title(f"{case}: tracking error")
         axes[row, 1].set_title(f"{case}: contact multiplier (MuJoCo: f_n / |J_c| >= 0)")
         for ax in axes[row]:
@@ -175,14 +175,14 @@ def run_sweep(out: Path, duration: float | None = None, progress: bool = True
                          "status": m["status"],
                          "error": m["error"], "held_s": m["sim_time_s"],
                          "rms_tracking_error_m": m["rms_tracking_error_m"],
-                         "rms_force_error_n": m["rms_force_error_n"],
+                         "rms_force_error": m["rms_force_error"],
                          "max_penetration_m": m.get("contact_max_penetration_m"),
                          "sliding_time_s": m.get("contact_sliding_time_s"),
                          "separation_count": m.get("contact_separation_count"),
                          "separation_time_s": m.get("contact_separation_time_s"),
                          "sticking_time_s": m.get("contact_sticking_time_s"),
                          "stick_slip_count": m.get("contact_stick_slip_count")})
-    lines = ["| timeconst [s] | mu | outcome | run [s] | rms e [mm] | rms force err [N] "
+    lines = ["| timeconst [s] | mu | outcome | run [s] | rms e along [mm] | rms lam-lam_d "
              "| max penetration [um] | separations (total [s]) | sliding [s] | sticking [s] "
              "| stick-slip |", "|---" * 11 + "|"]
     for r in rows:
@@ -190,13 +190,13 @@ def run_sweep(out: Path, duration: float | None = None, progress: bool = True
             r["error"]) else r["status"])
         lines.append(f"| {r['timeconst_s']:g} | {r['friction']:g} | {outcome} | "
                      f"{r['held_s']:.3f} | {1e3 * r['rms_tracking_error_m']:.4f} | "
-                     f"{r['rms_force_error_n']:.2e} | {1e6 * r['max_penetration_m']:.1f} | "
+                     f"{r['rms_force_error']:.2e} | {1e6 * r['max_penetration_m']:.1f} | "
                      f"{r['separation_count']} ({r['separation_time_s']:.3f}) | "
                      f"{r['sliding_time_s']:.3f} | {r['sticking_time_s']:.3f} | "
                      f"{r['stick_slip_count']} |")
     lines.append(f"| DEM plant (bilateral) | - | {ref_m['status']} | - | "
                  f"{1e3 * ref_m['rms_tracking_error_m']:.4f} | "
-                 f"{ref_m['rms_force_error_n']:.2e} | - | - | - | - | - |")
+                 f"{ref_m['rms_force_error']:.2e} | - | - | - | - | - |")
     table = "\n".join(lines) + "\n"
     atomic_write_text(out / "sweep.md", table)
     atomic_write_json(out / "sweep.json", {"rows": rows, "dem_reference": ref_m})
@@ -212,7 +212,7 @@ def sweep_figure(rows: list[dict[str, Any]], ref: dict[str, Any]) -> plt.Figure:
     for tc in TIMECONSTS:
         sel = [r for r in rows if r["timeconst_s"] == tc]
         for ax, key, scale in ((axes[0], "rms_tracking_error_m", 1e3),
-                               (axes[1], "rms_force_error_n", 1.0),
+                               (axes[1], "rms_force_error", 1.0),
                                (axes[2], "in_contact_s", 1.0)):
             full = key == "in_contact_s"  # errors: the line joins completed runs only
             pts = [r for r in sel if full or r["status"] == "ok"]
@@ -222,9 +222,9 @@ def sweep_figure(rows: list[dict[str, Any]], ref: dict[str, Any]) -> plt.Figure:
                 ax.plot(r["friction"], scale * r[key], "o", color=line.get_color(),
                         mfc=line.get_color() if r["status"] == "ok" else "none")
     axes[0].axhline(1e3 * ref["rms_tracking_error_m"], color="k", ls=":", label="DEM plant")
-    axes[1].axhline(ref["rms_force_error_n"], color="k", ls=":", label="DEM plant")
-    axes[0].set_ylabel("rms x1 - x1d [mm]")
-    axes[1].set_ylabel("rms force error [N]")
+    axes[1].axhline(ref["rms_force_error"], color="k", ls=":", label="DEM plant")
+    axes[0].set_ylabel("rms error along the constraint [mm]")
+    axes[1].set_ylabel("rms lambda - lambda_d [multiplier units]")
     axes[2].set_ylabel("time in contact (f_n > 0) [s]")
     axes[0].set_yscale("log")
     axes[1].set_yscale("log")
