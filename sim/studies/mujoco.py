@@ -234,7 +234,7 @@ def sweep_figure(rows: list[dict[str, Any]], ref: dict[str, Any]) -> plt.Figure:
     axes[0].legend(fontsize=8)
     lam_d = load_scenario("paper_force_mujoco").reference.lambda_d[0]
     fig.suptitle(f"pressing (lambda_d = {lam_d:g}, 4 s) on MuJoCo: friction and contact "
-                 "stiffness (hollow: contact lost, errors up to then)")
+                 "stiffness (hollow: not ok: degraded, or contact lost with errors up to then)")
     fig.tight_layout()
     return fig
 
