@@ -26,7 +26,46 @@ Array = NDArray[np.float64]
 def along_across(con: Constraint, p_a: Array, x1d: Array) -> tuple[Array, Array]:
     """(signed arc-length error along the constraint [m] (N,), distance across it [m] (N,)).
 
-    The sign (r = 1) is that of ``x1 - x1^d``; for r > 1 the along error is a norm."""
+    The sign (r = 1) is that of ``x1 - x1^d``; for r > 1 the along error is a norm.
+    Affine constraints (line, plane) take a vectorised path, equal to the per-sample loop
+    (:func:`along_across_per_sample`, tested)."""
+    if con.is_affine and not isinstance(con, CircleConstraint):
+        return _along_across_affine(con, p_a, x1d)
+    return along_across_per_sample(con, p_a, x1d)
+
+
+def _along_across_affine(con: Constraint, p_a: Array, x1d: Array) -> tuple[Array, Array]:
+    """:func:`along_across` for phi(p_a) = J_c p_a + b: constant J_c, the tangent projector
+    ``P = I - J_c^T (J_c J_c^T)^{-1} J_c`` and the lift ``p_a^d = sigma-lift(x1^d)`` affine in
+    x1^d (built from r + 1 evaluations)."""
+    N, n = p_a.shape
+    along = np.full(N, np.nan)
+    across = np.full(N, np.nan)
+    ok = np.isfinite(p_a).all(axis=1) & np.isfinite(x1d).all(axis=1)
+    if not ok.any():
+        return along, across
+    x2i, x1i = list(con.x2_index), list(con.x1_index)
+    x2_guess = p_a[ok][0][x2i]
+    Jc = np.asarray(con._jacobian(p_a[ok][0]), dtype=float)
+    b = np.asarray(con._phi(np.zeros(n)), dtype=float)
+    P = np.eye(n) - Jc.T @ np.linalg.solve(Jc @ Jc.T, Jc)
+    r = x1d.shape[1]
+    pd0 = np.asarray(con._lift(np.zeros(r), x2_guess), dtype=float)
+    G = np.stack([np.asarray(con._lift(np.eye(r)[j], x2_guess), dtype=float) - pd0
+                  for j in range(r)], axis=1)  # (n, r)
+    pa, xd = p_a[ok], x1d[ok]
+    across[ok] = np.abs(pa @ Jc.T + b).max(axis=1) / float(np.linalg.norm(Jc, 2))
+    d = (pa - pd0 - xd @ G.T) @ P.T
+    dist = np.linalg.norm(d, axis=1)
+    if con.r == 1:
+        dist = np.where(pa[:, x1i[0]] - xd[:, 0] >= 0, dist, -dist)
+    along[ok] = dist
+    return along, across
+
+
+def along_across_per_sample(con: Constraint, p_a: Array, x1d: Array
+                            ) -> tuple[Array, Array]:
+    """:func:`along_across` one sample at a time (any constraint: the general path)."""
     N = p_a.shape[0]
     along = np.full(N, np.nan)
     across = np.full(N, np.nan)

@@ -6,12 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from control import CircleConstraint, LineConstraint
+from control import CircleConstraint, LineConstraint, PlaneConstraint
 from pin_dem.errors import ContactLost, ScenarioError, SimulationDiverged
 from sim.outcome import STATUSES, status_of_exception
 from sim.run import simulate
 from sim.scenario import load_scenario
-from sim.tracking import along_across, contact_force_n, pulling_stats
+from sim.tracking import along_across, along_across_per_sample, contact_force_n, pulling_stats
 
 
 def test_scenario_contact_and_tolerance_keys():
@@ -88,3 +88,24 @@ def test_pulling_stats():
     frac, longest = pulling_stats(t, lam)
     assert frac == pytest.approx(0.5)
     assert longest == pytest.approx(0.3)
+
+
+@pytest.mark.parametrize("con", [
+    LineConstraint.paper(np.array([0.3, 0.1])),
+    LineConstraint(point=np.array([0.2, -0.1]), normal=np.array([0.3, -1.0]), x1_index=(1,)),
+    PlaneConstraint(point=np.array([0.1, 0.2, 0.3]), normal=np.array([0.2, -0.4, 1.0])),
+], ids=["paper_line", "tilted_line_x1_is_y", "plane"])
+def test_vectorised_along_across_equals_the_per_sample_loop(con):
+    """The affine fast path of along_across against the general per-sample loop, on points on
+    and off the constraint (both sides), with unfinished (NaN) rows."""
+    rng = np.random.default_rng(3)
+    N = 200
+    p_a = con.point + rng.normal(scale=0.05, size=(N, con.n))
+    x1d = p_a[:, list(con.x1_index)] + rng.normal(scale=0.01, size=(N, con.r))
+    p_a[-7:] = np.nan
+    x1d[5] = np.nan
+    fast = along_across(con, p_a, x1d)
+    slow = along_across_per_sample(con, p_a, x1d)
+    for a, b in zip(fast, slow, strict=True):
+        assert np.array_equal(np.isnan(a), np.isnan(b))
+        np.testing.assert_allclose(a[~np.isnan(a)], b[~np.isnan(b)], rtol=1e-12, atol=1e-15)
