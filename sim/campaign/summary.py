@@ -190,7 +190,8 @@ def _markdown(s: dict[str, Any], spec: CampaignSpec) -> str:
          "interval; error distributions over the `ok` runs.", "",
          "Applied draw groups (values seen in the rows): " + ", ".join(
              f"{k} {v}" for k, v in s["applied"].items()) + " (a group is False when the base "
-         "scenario cannot take it, e.g. a tilted surface on the MuJoCo plant).", "", s["table_md"], ""]
+         "scenario cannot take it, e.g. a tilted surface on the MuJoCo plant).", "",
+         s["table_md"], ""]
     for c, p in s["controllers"].items():
         if p["reasons"]:
             L.append(f"- {c}, reasons of the runs not ok: " + "; ".join(
