@@ -145,12 +145,19 @@ def test_trial_scenario_applies_the_draw_and_is_paired_across_controllers(tmp_pa
         assert sc.disturbance.amplitude == tuple(a * d.disturbance_amplitude
                                                  for a in base.disturbance.amplitude)
         assert applied["applied_disturbance"]
-        # the surface and sensor keys apply only once the scenario schema has them
-        assert applied["applied_surface"] == hasattr(base.constraint, "plant_tilt_rad")
-        assert applied["applied_sensor"] == hasattr(base, "sensor")
+        # the drawn real surface and sensor noise reach the plant's scenario
+        assert applied["applied_surface"] and applied["applied_sensor"]
+        assert sc.constraint.plant_tilt_rad == d.surface_tilt
+        assert sc.constraint.plant_offset_m == d.surface_offset
+        assert (sc.sensor.noise_q, sc.sensor.noise_qdot, sc.sensor.noise_lambda) == (
+            d.noise_q, d.noise_qdot, d.noise_lambda)
         path = tmp_path / f"{c}.toml"
         path.write_text(scenario_to_toml(sc))
         assert load_scenario(path) == sc
+    # the MuJoCo plant refuses a tilted real surface: the draw is recorded, not applied
+    mj = load_scenario("paper_force_mujoco")
+    sc, applied = trial_scenario(mj, draw_trial(mj.montecarlo, 3, 11, 3, 3), "paper")
+    assert not applied["applied_surface"] and sc.constraint == mj.constraint
     assert scs["nn_off"].controller.kind == "hinf_no_nn"
     assert scs["coupled"].controller.variant == "coupled"
     assert scs["pd"].controller.kind == "pd_force"

@@ -96,10 +96,6 @@ def draw_trial(mc: MonteCarloConfig, seed: int, trial: int, n_links: int, nq: in
                      float(nqd), float(nlam), sim_seed)
 
 
-def _has(obj: Any, *names: str) -> bool:
-    return all(hasattr(obj, n) for n in names)
-
-
 def trial_scenario(base: Scenario, draw: TrialDraw, controller: str
                    ) -> tuple[Scenario, dict[str, bool]]:
     """The scenario of one (trial, controller) and which drawn groups it applies.
@@ -126,10 +122,11 @@ def trial_scenario(base: Scenario, draw: TrialDraw, controller: str
         "initial": {"q": tuple((q0 + np.asarray(draw.start_q)).tolist())},
         "controller": CONTROLLERS[controller],
     }
+    # the MuJoCo plant places its surface where the controller's constraint is (it refuses a
+    # tilted or offset real surface): there the surface draws are recorded, not applied
     applied = {"applied_disturbance": base.disturbance.kind != "none",
-               "applied_surface": _has(base.constraint, "plant_tilt_rad", "plant_offset_m"),
-               "applied_sensor": _has(base, "sensor") and _has(
-                   getattr(base, "sensor", None), "noise_q", "noise_qdot", "noise_lambda")}
+               "applied_surface": base.plant_kind != "mujoco",
+               "applied_sensor": True}
     if applied["applied_disturbance"]:
         amp = tuple(a * draw.disturbance_amplitude for a in base.disturbance.amplitude)
         sections["disturbance"] = {"amplitude": amp, "frequency": draw.disturbance_frequency,

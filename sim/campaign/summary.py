@@ -189,8 +189,8 @@ def _markdown(s: dict[str, Any], spec: CampaignSpec) -> str:
          f"{s['duration_s']:g} s per run. Success = status `ok`; rates with a 95 % Wilson "
          "interval; error distributions over the `ok` runs.", "",
          "Applied draw groups (values seen in the rows): " + ", ".join(
-             f"{k} {v}" for k, v in s["applied"].items()) + " (a group is False when the base "
-         "scenario cannot take it, e.g. a tilted surface on the MuJoCo plant).", "",
+             f"{k} {v}" for k, v in s["applied"].items()) + " (surface False: the MuJoCo plant, "
+         "whose surface is the controller's, records the draw without applying it).", "",
          s["table_md"], ""]
     for c, p in s["controllers"].items():
         if p["reasons"]:
