@@ -25,7 +25,7 @@ from pathlib import Path
 
 from sim.campaign.runner import CampaignSpec, run_campaign
 from sim.campaign.table import read_table
-from sim.campaign.trial import simulate_accepts_backend
+from sim.compiled import available
 from sim.scenario import load_scenario
 
 REPO = Path(__file__).resolve().parent.parent
@@ -63,8 +63,7 @@ def main(argv: list[str] | None = None) -> int:
     trials, duration = (2, 0.2) if args.quick else (args.trials, args.duration)
     controllers = ("paper",)
     # the compiled backend builds its generated terms on first use: not in the smoke test
-    backends = ["python"] + (["compiled"] if simulate_accepts_backend() and not args.quick
-                             else [])
+    backends = ["python"] + (["compiled"] if available() is None and not args.quick else [])
     results = []
     for backend in backends:
         for workers in (1, 2):
@@ -81,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
     report = {"meta": {"quick": args.quick, "trials": trials, "duration_s": duration,
                        "controllers": list(controllers), "scenario": "paper_disturbed",
                        "python": platform.python_version(), "platform": platform.platform(),
-                       "compiled_backend": simulate_accepts_backend()},
+                       "compiled_backend": available() is None},
               "results": results, "per_run_s": per_run, "cluster_estimate": estimate}
     out = Path(args.output)
     out.parent.mkdir(parents=True, exist_ok=True)
