@@ -255,7 +255,10 @@ def _per_period(entry: LoopEntry, scenario: Any) -> float:
     except (NotImplementedError, CompiledPathUnavailable):
         return math.nan
     cpu = time.thread_time() - t0
-    if res.status not in ("ok", "degraded"):  # finished (degraded: beyond the tolerances)
+    # a run that ends in an outcome (degraded: beyond the tolerances; contact_lost: a real
+    # contact, e.g. MuJoCo's, that separates) still costs what its logged periods cost; an
+    # error or divergence is a broken benchmark
+    if res.status not in ("ok", "degraded", "contact_lost"):
         raise RuntimeError(f"{entry.name} on {scenario.name}: {res.error}")
     return 1e6 * cpu / res.log.count
 

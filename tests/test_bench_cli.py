@@ -68,3 +68,15 @@ def test_mjcf_and_dh_models_agree_with_pinocchio() -> None:
     rtb = bench.bench_rtb(1, 1e-4)
     assert max(rtb["agreement"].values()) < 1e-12
     assert np.isfinite([r["rtb_us"] for r in rtb["results"]]).all()
+
+
+def test_closed_loop_times_a_run_whose_real_contact_separates() -> None:
+    """A MuJoCo run that loses its contact (an outcome of the physics, at 0.29 s for
+    paper_disturbed_mujoco) is still a timed run: ``pin-dem bench`` crashed on it with the
+    full 1 s duration, which the quick runs (0.05 s) never reached."""
+    import pytest
+
+    pytest.importorskip("mujoco")
+    sc = bench.load_scenario("paper_disturbed_mujoco").replace(sim={"duration": 0.35})
+    us = bench._per_period(bench.LOOPS["python"], sc)
+    assert np.isfinite(us) and us > 0
