@@ -116,7 +116,7 @@ def _register_compiled() -> None:
         def prepare(setup: Setup) -> Callable[[], RunResult]:
             loop = CompiledLoop.build(setup, codegen=codegen)
             if codegen:
-                loop.chunk_fn()  # generate and compile the C (cached) outside the timing
+                loop.prepare()  # generate and compile the C (cached) outside the timing
             return loop.run
         return prepare
 

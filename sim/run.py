@@ -67,7 +67,8 @@ class RunLog:
 
     def __post_init__(self) -> None:
         for name, size in self.sizes.items():
-            self.data[name] = np.full((self.n_samples, size), np.nan)
+            if name not in self.data:  # a caller may hand in views of its own buffer
+                self.data[name] = np.full((self.n_samples, size), np.nan)
 
     def row(self, k: int) -> dict[str, Array]:
         """Views into row k of every log (write into them)."""

@@ -15,6 +15,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -39,27 +41,37 @@ def _along_across_affine(con: Constraint, p_a: Array, x1d: Array) -> tuple[Array
     ``P = I - J_c^T (J_c J_c^T)^{-1} J_c`` and the lift ``p_a^d = sigma-lift(x1^d)`` affine in
     x1^d (built from r + 1 evaluations)."""
     N, n = p_a.shape
-    along = np.full(N, np.nan)
-    across = np.full(N, np.nan)
-    ok = np.isfinite(p_a).all(axis=1) & np.isfinite(x1d).all(axis=1)
-    if not ok.any():
-        return along, across
+    if np.isfinite(p_a).all() and np.isfinite(x1d).all():  # the usual case: no masking
+        ok = None
+        pa, xd = p_a, x1d
+    else:
+        ok = np.isfinite(p_a).all(axis=1) & np.isfinite(x1d).all(axis=1)
+        if not ok.any():
+            return np.full(N, np.nan), np.full(N, np.nan)
+        pa, xd = p_a[ok], x1d[ok]
     x2i, x1i = list(con.x2_index), list(con.x1_index)
-    x2_guess = p_a[ok][0][x2i]
-    Jc = np.asarray(con._jacobian(p_a[ok][0]), dtype=float)
+    x2_guess = pa[0][x2i]
+    Jc = np.asarray(con._jacobian(pa[0]), dtype=float)
     b = np.asarray(con._phi(np.zeros(n)), dtype=float)
     P = np.eye(n) - Jc.T @ np.linalg.solve(Jc @ Jc.T, Jc)
     r = x1d.shape[1]
     pd0 = np.asarray(con._lift(np.zeros(r), x2_guess), dtype=float)
     G = np.stack([np.asarray(con._lift(np.eye(r)[j], x2_guess), dtype=float) - pd0
                   for j in range(r)], axis=1)  # (n, r)
-    pa, xd = p_a[ok], x1d[ok]
-    across[ok] = np.abs(pa @ Jc.T + b).max(axis=1) / float(np.linalg.norm(Jc, 2))
-    d = (pa - pd0 - xd @ G.T) @ P.T
-    dist = np.linalg.norm(d, axis=1)
+    if Jc.shape[0] == 1:  # one row: |phi| / |J_c| without the (N, 1) temporaries
+        across_ok = np.abs(pa @ Jc[0] + b[0]) / math.sqrt(float(Jc[0] @ Jc[0]))
+    else:
+        across_ok = np.abs(pa @ Jc.T + b).max(axis=1) / float(np.linalg.norm(Jc, 2))
+    d = (pa - xd @ G.T - pd0) @ P.T
+    dist = np.sqrt(np.einsum("ij,ij->i", d, d))
     if con.r == 1:
         dist = np.where(pa[:, x1i[0]] - xd[:, 0] >= 0, dist, -dist)
+    if ok is None:
+        return dist, across_ok
+    along = np.full(N, np.nan)
+    across = np.full(N, np.nan)
     along[ok] = dist
+    across[ok] = across_ok
     return along, across
 
 

@@ -95,15 +95,18 @@ def test_pulling_stats():
     LineConstraint(point=np.array([0.2, -0.1]), normal=np.array([0.3, -1.0]), x1_index=(1,)),
     PlaneConstraint(point=np.array([0.1, 0.2, 0.3]), normal=np.array([0.2, -0.4, 1.0])),
 ], ids=["paper_line", "tilted_line_x1_is_y", "plane"])
-def test_vectorised_along_across_equals_the_per_sample_loop(con):
+@pytest.mark.parametrize("unfinished", [True, False], ids=["nan_rows", "all_finite"])
+def test_vectorised_along_across_equals_the_per_sample_loop(con, unfinished):
     """The affine fast path of along_across against the general per-sample loop, on points on
-    and off the constraint (both sides), with unfinished (NaN) rows."""
+    and off the constraint (both sides), with and without unfinished (NaN) rows (the two
+    branches of the fast path)."""
     rng = np.random.default_rng(3)
     N = 200
     p_a = con.point + rng.normal(scale=0.05, size=(N, con.n))
     x1d = p_a[:, list(con.x1_index)] + rng.normal(scale=0.01, size=(N, con.r))
-    p_a[-7:] = np.nan
-    x1d[5] = np.nan
+    if unfinished:
+        p_a[-7:] = np.nan
+        x1d[5] = np.nan
     fast = along_across(con, p_a, x1d)
     slow = along_across_per_sample(con, p_a, x1d)
     for a, b in zip(fast, slow, strict=True):

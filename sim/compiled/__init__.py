@@ -34,9 +34,12 @@ def try_compiled(setup: Any, progress: bool = False, codegen: bool = False) -> A
             if codegen:
                 try:
                     loop.codegen = True
-                    loop.chunk_fn()
+                    loop.prepare()
                 except CompiledPathUnavailable as exc:
-                    loop.codegen, loop._chunk_fn = False, None
+                    loop.codegen = False
+                    loop._fns.clear()
+                    loop._evs.clear()
+                    loop._batch.clear()
                     print(f"pin-dem: generated C unavailable ({exc}); running the compiled "
                           "period in CasADi's virtual machine", file=sys.stderr)
             return loop.run(progress)

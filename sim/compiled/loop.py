@@ -15,7 +15,7 @@ import shutil
 import subprocess
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import casadi as ca
@@ -29,8 +29,9 @@ from ..run import RunLog, RunResult
 from ..scenario import Scenario
 from .period import Layout, build_period
 
-#: default number of periods per chunk (work lost past a failure vs call overhead)
-CHUNK = 250
+#: default number of periods per chunk (work lost past a failure, at most one chunk of
+#: about 1 us per period as C, vs the Python-side cost per call: ~20 us)
+CHUNK = 1000
 
 
 def _compile_c(F: Any, verbose: bool) -> Any:
@@ -69,7 +70,10 @@ def _compile_c(F: Any, verbose: bool) -> Any:
 
 class _Evaluator:
     """Calls a chunk function through CasADi's buffer interface (no DM conversions):
-    ``(X, Y) = ev(x0, s)`` with X (nx, chunk T), Y (ny, chunk T) views of its buffers."""
+    ``(X, Y) = ev(x0, s)`` with X (nx, chunk T), Y (ny, chunk T) views of its buffers.
+
+    ``ev.into(x0, s, Y)`` writes the chunk's outputs straight into ``Y`` (chunk, ny), a
+    C-contiguous block of rows of the caller's own array (the run's log: no copy)."""
 
     def __init__(self, f: Any, nx: int, ny: int, chunk: int, trials: int) -> None:
         self._buf, self._eval = f.buffer()
@@ -86,9 +90,23 @@ class _Evaluator:
 
     def __call__(self, x0: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         self._x[:] = np.asarray(x0).ravel(order="F")
-        self._s[:] = np.tile(s, self._T)
+        self._s[:] = np.tile(s, self._T) if self._T > 1 else s
         self._eval()
         return self._X.T, self._Y.T
+
+    def into(self, x0: np.ndarray, s: np.ndarray, Y: np.ndarray) -> np.ndarray:
+        """One trial's chunk with its outputs written into ``Y`` (chunk, ny); returns the
+        state after the chunk's last period (a view of the buffer)."""
+        if self._T != 1 or Y.shape != self._Y.shape or not Y.flags.c_contiguous:
+            raise ValueError("into() needs one trial and a C-contiguous (chunk, ny) block")
+        self._x[:] = x0
+        self._s[:] = s
+        self._buf.set_res(1, Y.reshape(-1).data)
+        try:
+            self._eval()
+        finally:
+            self._buf.set_res(1, self._Y.reshape(-1).data)
+        return self._X[-1]
 
 
 @dataclass
@@ -100,7 +118,10 @@ class CompiledLoop:
     period: Any
     chunk: int
     codegen: bool
-    _chunk_fn: Any = None
+    #: chunk functions by length (the run's own length and its remainder N mod chunk)
+    _fns: dict[int, Any] = field(default_factory=dict)
+    _evs: dict[int, _Evaluator] = field(default_factory=dict)
+    _batch: dict[tuple[int, int, int], _Evaluator] = field(default_factory=dict)
 
     @classmethod
     def build(cls, setup: Setup, chunk: int = CHUNK, codegen: bool = False,
@@ -108,16 +129,38 @@ class CompiledLoop:
         F, layout = build_period(setup, verbose=verbose)
         return cls(setup, layout, F, int(chunk), codegen)
 
-    def chunk_fn(self) -> Any:
-        """``chunk(x0, s[1 x chunk]) -> (X, Y)`` (mapaccum of the period)."""
-        if self._chunk_fn is None:
-            f = self.period.mapaccum("chunk", self.chunk, [0], [0])
-            self._chunk_fn = _compile_c(f, True) if self.codegen else f
-        return self._chunk_fn
+    def chunk_fn(self, length: int | None = None) -> Any:
+        """``chunk(x0, s[1 x length]) -> (X, Y)`` (mapaccum of the period over ``length``
+        periods, the loop's ``chunk`` by default), built (and compiled) once."""
+        length = self.chunk if length is None else int(length)
+        if length not in self._fns:
+            name = "chunk" if length == self.chunk else f"chunk{length}"
+            f = self.period.mapaccum(name, length, [0], [0])
+            self._fns[length] = _compile_c(f, True) if self.codegen else f
+        return self._fns[length]
 
-    def batch_fn(self, trials: int, threads: int = 1) -> Any:
-        """``map`` of the chunk over ``trials`` trials (columns)."""
-        f = self.chunk_fn()
+    def lengths(self, periods: int | None = None) -> list[int]:
+        """The chunk lengths of ``periods`` periods (one per sample of a run by default):
+        whole chunks, then the remainder (a function of its own: nothing is computed past
+        the run's last sample)."""
+        N, C = self.n_samples() if periods is None else int(periods), self.chunk
+        return [C] * (N // C) + ([N % C] if N % C else [])
+
+    def prepare(self) -> CompiledLoop:
+        """Build (and compile) every chunk function a run needs, e.g. before timing it."""
+        for length in set(self.lengths()):
+            self._one_trial(length)
+        return self
+
+    def _one_trial(self, length: int) -> _Evaluator:
+        if length not in self._evs:
+            self._evs[length] = _Evaluator(self.chunk_fn(length), self.layout.nx,
+                                           self.layout.ny, length, 1)
+        return self._evs[length]
+
+    def batch_fn(self, trials: int, threads: int = 1, length: int | None = None) -> Any:
+        """``map`` of the chunk (of ``length`` periods) over ``trials`` trials (columns)."""
+        f = self.chunk_fn(length)
         return f.map(trials, "thread", threads) if threads > 1 else f.map(trials)
 
     def x0(self, amplitude: np.ndarray | None = None) -> np.ndarray:
@@ -132,10 +175,13 @@ class CompiledLoop:
                 else np.zeros(n)
         return np.concatenate([p.q, p.v, np.zeros(n), th, amplitude])
 
-    def evaluator(self, trials: int = 1, threads: int = 1) -> _Evaluator:
-        """A zero-copy caller of the chunk function (mapped over ``trials``)."""
-        f = self.chunk_fn() if trials == 1 else self.batch_fn(trials, threads)
-        return _Evaluator(f, self.layout.nx, self.layout.ny, self.chunk, trials)
+    def evaluator(self, trials: int = 1, threads: int = 1,
+                  length: int | None = None) -> _Evaluator:
+        """A zero-copy caller of the chunk function (``length`` periods, the loop's chunk by
+        default; mapped over ``trials``)."""
+        length = self.chunk if length is None else int(length)
+        f = self.chunk_fn(length) if trials == 1 else self.batch_fn(trials, threads, length)
+        return _Evaluator(f, self.layout.nx, self.layout.ny, length, trials)
 
     def n_samples(self) -> int:
         sc = self.setup.scenario
@@ -150,31 +196,33 @@ class CompiledLoop:
         checks = ("ratio", "ratio_nominal", "det_nominal")  # not logged by simulate
         sizes = {k: s for k, s in lay.sizes.items()
                  if k not in checks and not (k == "Xi" and s == 0)}
-        log = RunLog(N, sizes)
-        ev = self.evaluator()
+        # the chunks write their outputs straight into one (samples, ny) buffer whose column
+        # blocks are the log (views): no copy per chunk
+        buf = np.empty((N, lay.ny))
+        log = RunLog(N, sizes, {name: buf[:, sl[name]] for name in sizes})
         x = self.x0()
+        s_chunk = np.arange(C, dtype=float) * S  # substeps taken at each sample of a chunk
         status, error = "ok", None
         t_wall = time.perf_counter()
         k = 0
         try:
-            while k < N:
-                X, Y = ev(x, (np.arange(k, k + C) * S).astype(float))
-                take = min(C, N - k)
-                fail = _first_failure(Y[:, :take], sl, sc, setup)
+            for take in self.lengths():
+                Y = buf[k:k + take]
+                x_end = self._one_trial(take).into(x, s_chunk[:take] + k * S, Y)
+                fail = _first_failure(Y.T, sl, sc, setup)
                 stop = take if fail is None else fail[0]
-                for name in sizes:
-                    log.data[name][k:k + stop] = Y[sl[name], :stop].T
                 log.count = k + stop
                 if fail is not None:
                     status, error = "failed", fail[1]
                     break
-                x = X[:, take - 1].copy()
+                x = x_end.copy()
                 k += take
                 if progress:
                     from ..run import _progress
                     _progress(sc.name, min(k, N) - 1, N, t_wall)
         except KeyboardInterrupt:
             status, error = "interrupted", "KeyboardInterrupt"
+        buf[log.count:] = np.nan  # nothing past the last kept sample is a result
         wall = time.perf_counter() - t_wall
         if progress:
             print("", file=sys.stderr)
@@ -190,11 +238,19 @@ def _first_failure(Y: np.ndarray, sl: dict[str, slice], sc: Scenario,
     As :func:`sim.run.simulate`: a singular nominal Jacobian or a non-finite torque stops the
     controller before the sample is logged; non-finite state, drift and a near-singular plant
     Jacobian stop after it is logged."""
+    tol = setup.nominal.singular_tol
+    # the usual chunk passes every check: one reduction per check on the (samples, ny) rows
+    # (a NaN fails each comparison, so it always takes the exact search below)
+    Yc = Y.T
+    if (np.isfinite(Yc[:, sl["tau"]]).all() and np.isfinite(Yc[:, sl["q"]]).all()
+            and np.abs(Yc[:, sl["phi"]]).max() <= sc.sim.max_constraint_violation
+            and Yc[:, sl["ratio_nominal"].start].min() >= tol
+            and Yc[:, sl["ratio"].start].min() >= sc.sim.min_hadamard):
+        return None
     tau, q, phi = Y[sl["tau"]], Y[sl["q"]], Y[sl["phi"]]
     rn, rp = Y[sl["ratio_nominal"]][0], Y[sl["ratio"]][0]
     det_nom = Y[sl["det_nominal"]][0]
     t = Y[sl["t"]][0]
-    tol = setup.nominal.singular_tol
     bad_ctrl = ~(np.isfinite(rn) & (rn >= tol)) | ~np.isfinite(tau).all(axis=0)
     bad_after = (~np.isfinite(q).all(axis=0) | (np.abs(phi).max(axis=0)
                  > sc.sim.max_constraint_violation) | (rp < sc.sim.min_hadamard))
@@ -231,15 +287,17 @@ def simulate_compiled(sc: Scenario | Setup, progress: bool = False, codegen: boo
 
 def run_trials(loop: CompiledLoop, x0: np.ndarray, threads: int = 1) -> np.ndarray:
     """Many trials of one setup at once: ``map`` of the chunk over the columns of ``x0``
-    (nx, T) (e.g. ``loop.x0(amplitude)`` per trial), whole trajectories; returns the final
-    states (nx, T). No per-sample checks or logs (a campaign inspects the finals)."""
-    T, C = x0.shape[1], loop.chunk
-    ev = loop.evaluator(T, threads)
-    N, S = loop.n_samples(), loop.setup.scenario.sim.substeps
+    (nx, T) (e.g. ``loop.x0(amplitude)`` per trial), whole trajectories (the N - 1 periods
+    between a run's N samples); returns the final states (nx, T). No per-sample checks or
+    logs (a campaign inspects the finals)."""
+    T, nx = x0.shape[1], loop.layout.nx
+    S = loop.setup.scenario.sim.substeps
     x, k = x0, 0
-    while k < N - 1:
-        X, _ = ev(x, (np.arange(k, k + C) * S).astype(float))
-        take = min(C, N - 1 - k)
-        x = X.reshape(loop.layout.nx, T, C)[:, :, take - 1].copy()
+    for take in loop.lengths(loop.n_samples() - 1):
+        key = (T, threads, take)
+        if key not in loop._batch:  # the mapped function, built once per shape
+            loop._batch[key] = loop.evaluator(T, threads, take)
+        X, _ = loop._batch[key](x, np.arange(k, k + take) * float(S))
+        x = X.reshape(nx, T, take)[:, :, take - 1].copy()
         k += take
     return x
