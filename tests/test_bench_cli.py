@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from sim import bench
 
@@ -80,3 +81,28 @@ def test_closed_loop_times_a_run_whose_real_contact_separates() -> None:
     sc = bench.load_scenario("paper_disturbed_mujoco").replace(sim={"duration": 0.35})
     us = bench._per_period(bench.LOOPS["python"], sc)
     assert np.isfinite(us) and us > 0
+
+
+@pytest.mark.parametrize("urdf", ["uarm_dem", "spatial3_dem"])
+def test_inline_comparators_compute_what_the_queries_return(urdf: str) -> None:
+    """The 'inline' column times the same math written in plain numpy: it must give the
+    queries' results (else the ratio would compare different work)."""
+    from pin_dem import DEMModel
+    from pin_dem.examples import urdf_path
+
+    dem = DEMModel.from_urdf(urdf_path(urdf))
+    q, v, *_ = bench._state(dem)
+    inline = bench.inline_calls(dem)
+
+    def close(a: np.ndarray, b: np.ndarray) -> None:
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * max(1.0, np.abs(b).max()))
+
+    close(inline["task_vector"](), dem.task_vector(q))
+    close(inline["task_jacobian"](), dem.task_jacobian(q))
+    close(inline["task_jacobian_dot"](), dem.task_jacobian_dot(q, v))
+    tm, td = dem.task_mass(q), dem.task_dynamics(q, v)
+    for a, b in zip(inline["task_mass"](), (tm.p, tm.J, tm.J_inv, tm.M_ef), strict=True):
+        close(a, b)
+    for a, b in zip(inline["task_dynamics"](), (td.p, td.J, td.J_inv, td.M_ef, td.Jdot, td.C_ef),
+                    strict=True):
+        close(a, b)
