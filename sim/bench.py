@@ -114,9 +114,9 @@ def _register_compiled() -> None:
 
     def prepared(codegen: bool) -> Callable[[Setup], Callable[[], RunResult]]:
         def prepare(setup: Setup) -> Callable[[], RunResult]:
-            loop = CompiledLoop.build(setup, codegen=codegen)
-            if codegen:
-                loop.prepare()  # generate and compile the C (cached) outside the timing
+            # build the chunk functions (and generate and compile the C, cached) outside the
+            # timing, for both: building a 1000-period mapaccum is ~30 ms of CasADi work
+            loop = CompiledLoop.build(setup, codegen=codegen).prepare()
             return loop.run
         return prepare
 

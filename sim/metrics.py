@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from .run import RunResult
-from .tracking import along_across, contact_force_n, pulling_stats
+from .tracking import along_across, contact_force_n, distance_across, pulling_stats
 
 
 def _rms(x: np.ndarray) -> float:
@@ -41,25 +41,6 @@ def _max(x: np.ndarray) -> float:
 
 def _nan_if_empty(f: Any, a: np.ndarray) -> float:
     return float(f(a)) if a.size else float("nan")
-
-
-def _force_and_distance(res: RunResult) -> tuple[np.ndarray, np.ndarray]:
-    """Per sample: contact-force error J_c^T (lambda - lambda^d) [N] and distance to the
-    plant's constraint |phi|/|J_c| [m] (phi as the plant logged it)."""
-    L = res.log.trimmed()
-    con, n_u = res.setup.constraint, res.setup.nominal.n_u
-    N = L["t"].shape[0]
-    force = np.zeros((N, con.n))
-    dist = np.zeros(N)
-    for k in range(N):
-        p_a = L["p"][k, n_u:]
-        if not np.all(np.isfinite(p_a)):
-            force[k], dist[k] = np.nan, np.nan
-            continue
-        Jc = con._jacobian(p_a)
-        force[k] = Jc.T @ (L["lam"][k] - L["lamd"][k])
-        dist[k] = float(np.abs(L["phi"][k]).max()) / float(np.linalg.norm(Jc, 2))
-    return force, dist
 
 
 def passive_drift(res: RunResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -78,7 +59,7 @@ def compute_metrics(res: RunResult, criterion: dict[str, float | bool | str] | N
     con, n_u = res.setup.constraint, res.setup.nominal.n_u
     p_a = L["p"][:, n_u:]
     along, _ = along_across(con, p_a, L["x1d"])
-    _, across = _force_and_distance(res)  # from the plant's phi (the true surface)
+    across = distance_across(con, p_a, L["phi"])  # from the plant's phi (the true surface)
     e1 = L["x1"] - L["x1d"]
     fc = contact_force_n(con, p_a, L["lam"])
     t = L["t"][:, 0]

@@ -109,12 +109,61 @@ def along_across_per_sample(con: Constraint, p_a: Array, x1d: Array
     return along, across
 
 
+def _affine_rows(con: Constraint, p_a: Array) -> tuple[Array | None, Array | None]:
+    """(constant J_c, mask of finite p_a rows or None when all are) for an affine constraint
+    with at least one finite row; (None, None) otherwise (the per-sample paths)."""
+    if not con.is_affine or isinstance(con, CircleConstraint):
+        return None, None
+    finite = np.isfinite(p_a).all(axis=1)
+    if not finite.any():
+        return None, None
+    Jc = np.asarray(con._jacobian(p_a[int(np.argmax(finite))]), dtype=float)
+    return Jc, (None if finite.all() else finite)
+
+
 def contact_force_n(con: Constraint, p_a: Array, lam: Array) -> Array:
-    """Signed contact force per constraint [N] (N, m): ``lambda_i |row i of J_c|``."""
+    """Signed contact force per constraint [N] (N, m): ``lambda_i |row i of J_c|``; NaN where
+    p_a is not finite. Affine constraints take one product (constant J_c), equal to
+    :func:`contact_force_n_per_sample` (tested)."""
+    Jc, finite = _affine_rows(con, p_a)
+    if Jc is None:
+        return contact_force_n_per_sample(con, p_a, lam)
+    out = lam * np.sqrt((Jc * Jc).sum(axis=1))
+    if finite is not None:
+        out[~finite] = np.nan
+    return out
+
+
+def contact_force_n_per_sample(con: Constraint, p_a: Array, lam: Array) -> Array:
+    """:func:`contact_force_n` one sample at a time (any constraint)."""
     out = np.full(lam.shape, np.nan)
     for k in range(lam.shape[0]):
         if np.all(np.isfinite(p_a[k])):
             out[k] = lam[k] * np.linalg.norm(con._jacobian(p_a[k]), axis=1)
+    return out
+
+
+def distance_across(con: Constraint, p_a: Array, phi: Array) -> Array:
+    """Distance to a constraint whose value ``phi`` (N, m) was logged (the plant's, the true
+    surface): ``max_i |phi_i| / |J_c(p_a)|_2`` [m] per sample, NaN where p_a is not finite.
+    Affine constraints take a vectorised path equal to
+    :func:`distance_across_per_sample` (tested)."""
+    Jc, finite = _affine_rows(con, p_a)
+    if Jc is None:
+        return distance_across_per_sample(con, p_a, phi)
+    out = np.abs(phi).max(axis=1) / float(np.linalg.norm(Jc, 2))
+    if finite is not None:
+        out[~finite] = np.nan
+    return out
+
+
+def distance_across_per_sample(con: Constraint, p_a: Array, phi: Array) -> Array:
+    """:func:`distance_across` one sample at a time (any constraint)."""
+    out = np.full(p_a.shape[0], np.nan)
+    for k in range(p_a.shape[0]):
+        if np.all(np.isfinite(p_a[k])):
+            Jc = con._jacobian(p_a[k])
+            out[k] = float(np.abs(phi[k]).max()) / float(np.linalg.norm(Jc, 2))
     return out
 
 

@@ -8,6 +8,7 @@ import pytest
 
 from control import CircleConstraint, LineConstraint, PlaneConstraint
 from pin_dem.errors import ContactLost, ScenarioError, SimulationDiverged
+from sim import tracking
 from sim.outcome import STATUSES, status_of_exception
 from sim.run import simulate
 from sim.scenario import load_scenario
@@ -112,3 +113,31 @@ def test_vectorised_along_across_equals_the_per_sample_loop(con, unfinished):
     for a, b in zip(fast, slow, strict=True):
         assert np.array_equal(np.isnan(a), np.isnan(b))
         np.testing.assert_allclose(a[~np.isnan(a)], b[~np.isnan(b)], rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("con", [
+    LineConstraint.paper(np.array([0.3, 0.1])),
+    LineConstraint(point=np.array([0.2, -0.1]), normal=np.array([0.3, -1.0]), x1_index=(1,)),
+    PlaneConstraint(point=np.array([0.1, 0.2, 0.3]), normal=np.array([0.2, -0.4, 1.0])),
+    CircleConstraint(center=np.array([0.0, 0.0]), radius=0.5),
+], ids=["paper_line", "tilted_line", "plane", "circle_general_path"])
+@pytest.mark.parametrize("unfinished", [True, False], ids=["nan_rows", "all_finite"])
+def test_vectorised_force_and_distance_equal_the_per_sample_loops(con, unfinished):
+    """contact_force_n and distance_across (metrics of every run and campaign trial) against
+    their per-sample loops, with and without unfinished rows; the circle takes the general
+    path (its J_c varies)."""
+    rng = np.random.default_rng(5)
+    N = 120
+    centre = getattr(con, "point", np.array([0.5, 0.0]))
+    p_a = centre + rng.normal(scale=0.05, size=(N, con.n))
+    lam = rng.normal(scale=0.02, size=(N, con.m))
+    phi = rng.normal(scale=1e-4, size=(N, con.m))
+    if unfinished:
+        p_a[-4:] = np.nan
+        p_a[3, 0] = np.inf
+    for fast, slow, arg in ((contact_force_n, tracking.contact_force_n_per_sample, lam),
+                            (tracking.distance_across, tracking.distance_across_per_sample,
+                             phi)):
+        a, b = fast(con, p_a, arg), slow(con, p_a, arg)
+        assert np.array_equal(np.isnan(a), np.isnan(b))
+        np.testing.assert_allclose(a[~np.isnan(a)], b[~np.isnan(b)], rtol=1e-12, atol=0)

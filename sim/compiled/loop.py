@@ -29,9 +29,11 @@ from ..run import RunLog, RunResult
 from ..scenario import Scenario
 from .period import Layout, build_period
 
-#: default number of periods per chunk (work lost past a failure, at most one chunk of
-#: about 1 us per period as C, vs the Python-side cost per call: ~20 us)
-CHUNK = 1000
+#: default number of periods per chunk: work lost past a failure (at most one chunk, ~1 us
+#: per period as C) and the Python-side cost per chunk (~20-50 us) against the time CasADi
+#: takes to build the mapaccum (measured with casadi 3.8: ~2 ms up to 512 periods, ~40 ms
+#: from 1000 on, paid by every run of a new model, i.e. every campaign trial)
+CHUNK = 500
 
 
 def _compile_c(F: Any, verbose: bool) -> Any:
@@ -136,7 +138,11 @@ class CompiledLoop:
         if length not in self._fns:
             name = "chunk" if length == self.chunk else f"chunk{length}"
             f = self.period.mapaccum(name, length, [0], [0])
-            self._fns[length] = _compile_c(f, True) if self.codegen else f
+            # only the full chunk is compiled to C: a remainder (N mod chunk periods, one for
+            # the usual whole-second runs) runs in the VM rather than costing a second gcc
+            # call per model
+            self._fns[length] = _compile_c(f, True) if self.codegen and length == self.chunk \
+                else f
         return self._fns[length]
 
     def lengths(self, periods: int | None = None) -> list[int]:
