@@ -158,6 +158,30 @@ def test_baselines_match_reference_twin(name, kind):
     assert diff < TOL, (name_, diff)
 
 
+@pytest.mark.parametrize("name,tilt,offset", [("paper_disturbed", 0.05, 0.003),
+                                              ("paper_force", -0.03, 0.0),
+                                              ("spatial_plane", 0.0, 0.002)])
+def test_real_surface_off_the_nominal_one_matches_reference_twin(name, tilt, offset):
+    """The plant's own (tilted / offset) surface in the compiled period: the controller keeps
+    the nominal one, the plant's phi, lambda and the trajectory follow the real one."""
+    sc = load_scenario(name).replace(constraint={"plant_tilt_rad": tilt,
+                                                 "plant_offset_m": offset},
+                                     sim={"duration": 1.2}, contact={"unilateral": False})
+    setup = build(sc)
+    assert setup.plant_constraint is not setup.constraint
+    ref = simulate(sc, reference=True)
+    res = CompiledLoop.build(setup).run()
+    assert (res.status, res.log.count) == (ref.status, ref.log.count)
+    name_, diff = _max_log_difference(res, ref)
+    assert diff < TOL, (name_, diff)
+    # the real surface made a difference (the check could fail): the end-effector leaves
+    # the controller's nominal surface by millimetres (offset, or tilt over the path)
+    n_u = setup.nominal.n_u
+    off_nominal = max(abs(float(setup.constraint.phi(p[n_u:]).max()))
+                      for p in res.log.trimmed()["p"])
+    assert off_nominal > 1e-3
+
+
 def test_failure_stops_at_the_same_sample_as_python():
     """A drift threshold the run crosses part-way: the chunked run recovers the exact sample
     and keeps the samples before it, as the Python loop."""
@@ -241,5 +265,5 @@ def test_python_only_features_are_not_compiled():
     assert "unilateral" in unsupported(build(load_scenario("paper_force")))
     assert "sensor" in unsupported(build(load_scenario("paper_nominal").replace(
         sensor={"delay_periods": 1})))
-    assert "tilted" in unsupported(build(load_scenario("paper_nominal").replace(
-        constraint={"plant_tilt_rad": 0.01})))
+    assert unsupported(build(load_scenario("paper_nominal").replace(
+        constraint={"plant_tilt_rad": 0.01}))) is None  # compiled: the test below

@@ -21,6 +21,8 @@ re-expresses them on CasADi symbols, with every constant read from the built con
 
 from __future__ import annotations
 
+import dataclasses
+
 from dataclasses import dataclass
 from typing import Any
 
@@ -89,9 +91,6 @@ class LawConstants:
         offsets = tuple(net.offsets) if net is not None else ()
         lam_ramp = float(sc.reference.lambda_ramp)
         lam_d = np.asarray(sc.reference.lambda_d if lam_ramp > 0 else ref.lambda_d, float)
-        nc = con.n
-        affine = bool(con.is_affine)
-        z = np.zeros(nc)
         kind = sc.controller.kind
         return cls(
             law=kind if kind in ("pd_force", "model_based") else "adaptive_hinf",
@@ -99,19 +98,35 @@ class LawConstants:
             variant=getattr(ctrl, "variant", "paper"), n=ctrl.n, n_u=ctrl.n_u,
             nb=int(ctrl.model.nv) - ctrl.n, p=ctrl.gains.p,
             k0=ctrl.gains.k0, k_lambda=ctrl.gains.k_lambda, dt=ctrl.dt,
-            kind="hyperplane" if affine else "circle",
-            L=np.asarray(con.L(np.zeros(r), z)) if affine else np.zeros((nc, r)),
-            T=np.asarray(con.T), Jc=np.asarray(con.J_c(z)) if affine else np.zeros((1, nc)),
-            normal=np.asarray(getattr(con, "normal", z)),
-            point=np.asarray(getattr(con, "point", z)),
-            center=np.asarray(getattr(con, "center", z)),
-            radius=float(getattr(con, "radius", 0.0)), branch=int(getattr(con, "branch", 1)),
-            i1=tuple(con.x1_index), i2=int(con.x2_index[0]),
+            **_constraint_fields(con, r),
             W=W, b=b, offsets=offsets, Z_inv=float(lw.Z_inv) if lw is not None else 0.0,
             M_theta=float(lw.M_theta) if lw is not None else 0.0,
             x1_start=np.asarray(ref.x1_start), x1_end=np.asarray(ref.x1_end),
             t0=float(ref.t0), tf=float(ref.tf), lam_d=lam_d, lam_ramp=lam_ramp,
             singular_tol=float(getattr(setup.nominal, "singular_tol", SINGULAR_TOL)))
+
+
+    def with_constraint(self, con: Any) -> LawConstants:
+        """These constants with another constraint's numbers (e.g. the plant's real surface,
+        tilted or offset from the one the controller knows: ``Setup.plant_constraint``)."""
+        return dataclasses.replace(self, **_constraint_fields(con, con.r))
+
+
+def _constraint_fields(con: Any, r: int) -> dict[str, Any]:
+    """The constraint's fields of :class:`LawConstants` (line, plane or circle)."""
+    nc = con.n
+    affine = bool(con.is_affine)
+    z = np.zeros(nc)
+    return {"kind": "hyperplane" if affine else "circle",
+            "L": np.asarray(con.L(np.zeros(r), z)) if affine else np.zeros((nc, r)),
+            "T": np.asarray(con.T),
+            "Jc": np.asarray(con.J_c(z)) if affine else np.zeros((1, nc)),
+            "normal": np.asarray(getattr(con, "normal", z)),
+            "point": np.asarray(getattr(con, "point", z)),
+            "center": np.asarray(getattr(con, "center", z)),
+            "radius": float(getattr(con, "radius", 0.0)),
+            "branch": int(getattr(con, "branch", 1)),
+            "i1": tuple(con.x1_index), "i2": int(con.x2_index[0])}
 
 
 @dataclass

@@ -57,9 +57,6 @@ def unsupported(setup: Setup) -> str | None:
         return "the one-sided contact check ([contact] unilateral) runs in the Python loop"
     if sc.sensor.active:
         return "sensor noise, delay and torque limits ([sensor]) run in the Python loop"
-    pc = getattr(setup, "plant_constraint", None)
-    if pc is not None and pc is not setup.constraint:
-        return "a tilted or offset real surface runs in the Python loop"
     ctrl = setup.controller
     lw = getattr(ctrl, "law", None)
     if lw is not None and not lw._scalar:
@@ -204,6 +201,10 @@ def build_period(setup: Setup, verbose: bool = True) -> tuple[Any, Layout]:
     # the nominal DEM's velocity-dependent terms on its exact revolute twin (pin_dem.dem)
     f_nom = model_terms(nominal._vmodel, nominal._vee, verbose=verbose)
     K = LawConstants.from_setup(setup)
+    # the plant's constraint: the real surface (tilted / offset from the controller's, the
+    # plant of sim.build) or the nominal one
+    pc = getattr(setup, "plant_constraint", None)
+    Kp = K if pc is None or pc is con else K.with_constraint(pc)
     nq, nv, n, m = plant.rigid.nq, plant.rigid.nv, nominal.n_active, con.m
     nb, nc = nv - n, con.n
     nth = K.n_theta
@@ -223,10 +224,10 @@ def build_period(setup: Setup, verbose: bool = True) -> tuple[Any, Layout]:
         T_ = f_plant(q=qq, v=vv)
         M, nle, pos, rot, J6, acc = (T_[k] for k in ("M", "nle", "pos", "rot", "J", "acc"))
         J_a, drift, p_a = J6[:nc, :], acc[:nc], pos[:nc]
-        Jc = law.constraint_jacobian(K, p_a)
+        Jc = law.constraint_jacobian(Kp, p_a)
         A = ca.mtimes(Jc, J_a)
-        phi = law.constraint_phi(K, p_a)
-        gamma = ca.mtimes(Jc, drift) + law.constraint_curvature(K, ca.mtimes(J_a, vv))
+        phi = law.constraint_phi(Kp, p_a)
+        gamma = ca.mtimes(Jc, drift) + law.constraint_curvature(Kp, ca.mtimes(J_a, vv))
         gamma = gamma + (2.0 * alpha) * ca.mtimes(A, vv) + alpha**2 * phi
         tau_full = ca.vertcat(ca.SX.zeros(nb), tau + _disturbance(setup, tt, P))
         Y = _chol_solve(M, ca.horzcat(tau_full - nle, A.T))
