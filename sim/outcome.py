@@ -79,12 +79,15 @@ def classify_finished(tol: TolerancesConfig, con: Constraint, p_a: Array, x1d: A
 
 def with_outcome(res: Any) -> Any:
     """A run that stopped with a bare ``failed`` / ``ok`` (the compiled loop) given the
-    statuses above: a ``SimulationDiverged`` failure becomes ``diverged`` (reason kept), a
-    finished run ``ok`` or ``degraded`` by the scenario's tolerances."""
-    prefix = "SimulationDiverged: "
-    if res.status == "failed" and res.reason and res.reason.startswith(prefix):
-        res.status, res.reason = "diverged", res.reason[len(prefix):]
-    elif res.status == "ok":
+    statuses above: a ``SimulationDiverged`` failure becomes ``diverged`` and a
+    ``ContactLost`` one ``contact_lost`` (reason kept), a finished run ``ok`` or ``degraded``
+    by the scenario's tolerances."""
+    for prefix, status in (("SimulationDiverged: ", "diverged"),
+                           ("ContactLost: ", "contact_lost")):
+        if res.status == "failed" and res.reason and res.reason.startswith(prefix):
+            res.status, res.reason = status, res.reason[len(prefix):]
+            return res
+    if res.status == "ok":
         L = res.log.trimmed()
         n_u = res.setup.nominal.n_u
         res.status, res.reason = classify_finished(

@@ -182,6 +182,22 @@ def test_real_surface_off_the_nominal_one_matches_reference_twin(name, tilt, off
     assert off_nominal > 1e-3
 
 
+@pytest.mark.parametrize("name,duration", [("paper_force", 1.0), ("paper_pressing", 1.5),
+                                           ("paper_disturbed", 1.2)])
+def test_one_sided_contact_stops_where_python_stops(name, duration):
+    """[contact] unilateral in the compiled checks: paper_force pulls within milliseconds
+    (contact_lost, same sample, same reason), paper_pressing keeps its contact within the
+    pull tolerance (ok), paper_disturbed made one-sided (lambda_d = 0) pulls early."""
+    sc = load_scenario(name).replace(sim={"duration": duration}, contact={"unilateral": True})
+    ref = simulate(sc, reference=True)
+    res = CompiledLoop.build(build(sc)).run()
+    assert (res.status, res.log.count, res.reason) == (ref.status, ref.log.count, ref.reason)
+    name_, diff = _max_log_difference(res, ref)
+    assert diff < TOL, (name_, diff)
+    if name != "paper_pressing":
+        assert res.status == "contact_lost" and res.log.count < 100
+
+
 def test_failure_stops_at_the_same_sample_as_python():
     """A drift threshold the run crosses part-way: the chunked run recovers the exact sample
     and keeps the samples before it, as the Python loop."""
@@ -262,7 +278,7 @@ def test_bench_compiled_quick(tmp_path):
 
 
 def test_python_only_features_are_not_compiled():
-    assert "unilateral" in unsupported(build(load_scenario("paper_force")))
+    assert unsupported(build(load_scenario("paper_force"))) is None  # one-sided: below
     assert "sensor" in unsupported(build(load_scenario("paper_nominal").replace(
         sensor={"delay_periods": 1})))
     assert unsupported(build(load_scenario("paper_nominal").replace(

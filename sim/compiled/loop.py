@@ -10,6 +10,7 @@ run keeps the samples up to it, as the Python loop does.
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 import shutil
 import subprocess
@@ -22,7 +23,12 @@ import casadi as ca
 import numpy as np
 
 from pin_dem.casadi_terms import CompiledPathUnavailable, cache_dir
-from pin_dem.errors import ControllerError, SimulationDiverged, SingularConfigurationError
+from pin_dem.errors import (
+    ContactLost,
+    ControllerError,
+    SimulationDiverged,
+    SingularConfigurationError,
+)
 
 from ..build import Setup, build
 from ..run import RunLog, RunResult
@@ -243,23 +249,28 @@ def _first_failure(Y: np.ndarray, sl: dict[str, slice], sc: Scenario,
 
     As :func:`sim.run.simulate`: a singular nominal Jacobian or a non-finite torque stops the
     controller before the sample is logged; non-finite state, drift and a near-singular plant
-    Jacobian stop after it is logged."""
+    Jacobian stop after it is logged, and so does a one-sided contact that would pull
+    (``[contact] unilateral``: lambda below ``-pull_tolerance``, :class:`ContactLost`), in
+    the Python loop's order (non-finite, drift, pull, singular)."""
     tol = setup.nominal.singular_tol
+    pull_tol = -sc.contact.pull_tolerance if sc.contact.unilateral else -math.inf
     # the usual chunk passes every check: one reduction per check on the (samples, ny) rows
     # (a NaN fails each comparison, so it always takes the exact search below)
     Yc = Y.T
     if (np.isfinite(Yc[:, sl["tau"]]).all() and np.isfinite(Yc[:, sl["q"]]).all()
             and np.abs(Yc[:, sl["phi"]]).max() <= sc.sim.max_constraint_violation
+            and Yc[:, sl["lam"]].min() >= pull_tol
             and Yc[:, sl["ratio_nominal"].start].min() >= tol
             and Yc[:, sl["ratio"].start].min() >= sc.sim.min_hadamard):
         return None
-    tau, q, phi = Y[sl["tau"]], Y[sl["q"]], Y[sl["phi"]]
+    tau, q, phi, lam = Y[sl["tau"]], Y[sl["q"]], Y[sl["phi"]], Y[sl["lam"]]
     rn, rp = Y[sl["ratio_nominal"]][0], Y[sl["ratio"]][0]
     det_nom = Y[sl["det_nominal"]][0]
     t = Y[sl["t"]][0]
     bad_ctrl = ~(np.isfinite(rn) & (rn >= tol)) | ~np.isfinite(tau).all(axis=0)
     bad_after = (~np.isfinite(q).all(axis=0) | (np.abs(phi).max(axis=0)
-                 > sc.sim.max_constraint_violation) | (rp < sc.sim.min_hadamard))
+                 > sc.sim.max_constraint_violation) | (lam.min(axis=0) < pull_tol)
+                 | (rp < sc.sim.min_hadamard))
     i_c = int(np.argmax(bad_ctrl)) if bad_ctrl.any() else Y.shape[1]
     i_a = int(np.argmax(bad_after)) if bad_after.any() else Y.shape[1]
     if i_c >= Y.shape[1] and i_a >= Y.shape[1]:
@@ -278,6 +289,11 @@ def _first_failure(Y: np.ndarray, sl: dict[str, slice], sc: Scenario,
     elif np.abs(phi[:, k]).max() > sc.sim.max_constraint_violation:
         why = (f"constraint drift |phi| = {np.abs(phi[:, k]).max():.3e} m beyond "
                f"{sc.sim.max_constraint_violation:g} m")
+    elif lam[:, k].min() < pull_tol:  # Assumption 3 broken (the message of sim.run)
+        lost = ContactLost(float(t[k]), f"the surface would pull: lambda = "
+                           f"{np.array2string(lam[:, k], precision=4)} < "
+                           f"-{sc.contact.pull_tolerance:g}", lam[:, k])
+        return k + 1, f"ContactLost: {lost}"
     else:
         why = f"task Jacobian near singular (Hadamard ratio {rp[k]:.2e})"
     exc = SimulationDiverged(float(t[k]), why, q[:, k])

@@ -53,8 +53,6 @@ def unsupported(setup: Setup) -> str | None:
         return f"controller '{sc.controller.kind}' (not compiled)"
     if sc.disturbance.kind not in ("none", "paper"):
         return f"disturbance '{sc.disturbance.kind}'"
-    if sc.contact.unilateral:
-        return "the one-sided contact check ([contact] unilateral) runs in the Python loop"
     if sc.sensor.active:
         return "sensor noise, delay and torque limits ([sensor]) run in the Python loop"
     ctrl = setup.controller
