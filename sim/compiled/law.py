@@ -22,7 +22,6 @@ re-expresses them on CasADi symbols, with every constant read from the built con
 from __future__ import annotations
 
 import dataclasses
-
 from dataclasses import dataclass
 from typing import Any
 
