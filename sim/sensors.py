@@ -54,3 +54,24 @@ class Sensors:
         if self.limit is None:
             return tau
         return np.clip(tau, -self.limit, self.limit)
+
+
+def noise_sequence(cfg: SensorConfig, nq: int, n: int, m: int, samples: int,
+                   seed: int = 0) -> Array:
+    """The noise :meth:`Sensors.measure` adds over ``samples`` samples, drawn ahead (the
+    compiled loop's input): (samples, nq + n + m) columns [on q, on qdot_m, on lambda].
+
+    The same stream as ``Sensors(cfg, n, seed)``: per sample the active blocks in the order
+    q, qdot_m, lambda, each ``normal(0, sigma)`` = ``sigma * standard_normal`` (numpy's
+    Generator, bitwise; tested against the Python loop)."""
+    blocks = [(0, nq, cfg.noise_q), (nq, n, cfg.noise_qdot), (nq + n, m, cfg.noise_lambda)]
+    active = [(o, k, sigma) for o, k, sigma in blocks if sigma]
+    W = np.zeros((samples, nq + n + m))
+    if active:
+        Z = np.random.default_rng(seed).standard_normal(
+            (samples, sum(k for _, k, _ in active)))
+        c = 0
+        for o, k, sigma in active:
+            W[:, o:o + k] = sigma * Z[:, c:c + k]
+            c += k
+    return W

@@ -130,14 +130,13 @@ def test_trial_that_raises_is_a_failed_row(tmp_path, monkeypatch):
 
 
 def test_compiled_backend_rows_match_python_rows(tmp_path):
-    """The same draws through --backend compiled give the Python loop's metrics (the
-    compiled period is held to the reference twin at 1e-10 in tests/test_compiled.py)."""
+    """The same draws (model, disturbance, start, surface tilt/offset, sensor noise: every
+    draw group) through --backend compiled give the Python loop's metrics (the compiled
+    period is held to the reference twin at 1e-10 in tests/test_compiled.py); a delay is
+    the one sensor feature that falls back, with its note in the row."""
     pytest.importorskip("casadi")
-    # the compiled period has no sensor noise and no tilted surface: draw none of them (with
-    # them, a compiled campaign falls back to Python and says so in backend_note, below)
-    zero = {k: (0.0, 0.0) for k in ("surface_tilt", "surface_offset", "noise_q", "noise_qdot",
-                                    "noise_lambda")}
-    base = _spec(2).base.replace(montecarlo=zero)
+    base = _spec(2).base
+    assert base.montecarlo.noise_q[1] > 0 and base.montecarlo.surface_tilt[1] > 0
     rows = {}
     for backend in ("python", "compiled"):
         out = tmp_path / backend
@@ -146,14 +145,15 @@ def test_compiled_backend_rows_match_python_rows(tmp_path):
         rows[backend] = sorted(read_table(out).to_pylist(), key=lambda r: r["trial"])
     for a, b in zip(rows["python"], rows["compiled"], strict=True):
         assert a["status"] == b["status"] == "ok"
+        assert a["applied_surface"] and a["applied_sensor"]
         assert b["backend"] == "compiled" and b["backend_note"] == ""
         for key in ("rms_tracking_error_m", "rms_force_error", "max_torque_nm"):
             assert b[key] == pytest.approx(a[key], rel=1e-8), key
-    noisy = tmp_path / "noisy"
-    run_campaign(CampaignSpec(_spec(1).base, 1, ("paper",), 5, "compiled"), noisy, workers=1,
-                 progress=False)
-    note = read_table(noisy).to_pylist()[0]["backend_note"]
-    assert "running the Python loop" in note and "[sensor]" in note
+    delayed = tmp_path / "delayed"
+    run_campaign(CampaignSpec(_spec(1).base.replace(sensor={"delay_periods": 1}), 1,
+                              ("paper",), 5, "compiled"), delayed, workers=1, progress=False)
+    note = read_table(delayed).to_pylist()[0]["backend_note"]
+    assert "running the Python loop" in note and "delay" in note
 
 
 def test_other_campaign_in_the_directory_is_refused(tmp_path):

@@ -198,6 +198,33 @@ def test_one_sided_contact_stops_where_python_stops(name, duration):
         assert res.status == "contact_lost" and res.log.count < 100
 
 
+@pytest.mark.parametrize("name,sensor", [
+    ("paper_disturbed", {"noise_q": 1e-4, "noise_qdot": 1e-3, "noise_lambda": 1e-3}),
+    ("paper_disturbed", {"noise_qdot": 2e-3, "torque_limit": (0.003, 0.002)}),
+    ("spatial_plane", {"noise_q": 1e-4, "noise_lambda": 5e-4})])
+def test_sensor_noise_and_torque_limit_match_reference_twin(name, sensor):
+    """[sensor] noise (drawn ahead by sim.sensors.noise_sequence, the Python loop's own
+    stream) and the torque saturation in the compiled period: the same trajectory as the
+    reference twin to 1e-10."""
+    sc = load_scenario(name).replace(sensor=sensor, sim={"duration": 1.2},
+                                     contact={"unilateral": False})
+    setup = build(sc)
+    assert unsupported(setup) is None
+    ref = simulate(sc, reference=True)
+    res = CompiledLoop.build(setup).run()
+    assert (res.status, res.log.count) == (ref.status, ref.log.count)
+    name_, diff = _max_log_difference(res, ref)
+    assert diff < TOL, (name_, diff)
+    clean = CompiledLoop.build(build(sc.replace(sensor={
+        "noise_q": 0.0, "noise_qdot": 0.0, "noise_lambda": 0.0, "torque_limit": ()}))).run()
+    # the sensors made a difference (the comparison could fail): torques differ
+    assert np.abs(clean.log.trimmed()["tau"] - res.log.trimmed()["tau"]).max() > 1e-5
+    if "torque_limit" in sensor:
+        lim = np.asarray(sensor["torque_limit"])
+        assert (np.abs(res.log.trimmed()["tau"]) <= lim).all()
+        assert (np.abs(res.log.trimmed()["tau"]) == lim).any()  # the limit acted
+
+
 def test_failure_stops_at_the_same_sample_as_python():
     """A drift threshold the run crosses part-way: the chunked run recovers the exact sample
     and keeps the samples before it, as the Python loop."""
@@ -279,7 +306,7 @@ def test_bench_compiled_quick(tmp_path):
 
 def test_python_only_features_are_not_compiled():
     assert unsupported(build(load_scenario("paper_force"))) is None  # one-sided: below
-    assert "sensor" in unsupported(build(load_scenario("paper_nominal").replace(
+    assert "delay" in unsupported(build(load_scenario("paper_nominal").replace(
         sensor={"delay_periods": 1})))
     assert unsupported(build(load_scenario("paper_nominal").replace(
         constraint={"plant_tilt_rad": 0.01}))) is None  # compiled: the test below

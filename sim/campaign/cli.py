@@ -71,8 +71,9 @@ def add_montecarlo_command(sub: argparse._SubParsersAction) -> None:
                    default="python", help="simulate backend of every run (compiled: CasADi's "
                    "VM, ~7x python per trial; compiled-c: generated C, but one gcc call "
                    "(~0.5 s) per new model, i.e. per trial when the masses, inertias or "
-                   "lengths are drawn; both fall back to python with a note for sensor "
-                   "noise and surface tilt/offset draws)")
+                   "lengths are drawn; both fall back to python, with a note in the row, "
+                   "for what they do not compile: the SM and MuJoCo plants, a sensor "
+                   "delay)")
     p.add_argument("--duration", type=float, default=None, help="override sim.duration [s]")
     p.add_argument("--flush-every", type=int, default=20,
                    help="rows per Parquet part file (also flushed every 10 s)")

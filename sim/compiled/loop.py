@@ -33,6 +33,7 @@ from pin_dem.errors import (
 from ..build import Setup, build
 from ..run import RunLog, RunResult
 from ..scenario import Scenario
+from ..sensors import noise_sequence
 from .period import Layout, build_period
 
 #: default number of periods per chunk: work lost past a failure (at most one chunk, ~1 us
@@ -87,28 +88,37 @@ class _Evaluator:
         self._buf, self._eval = f.buffer()
         self._x = np.zeros(nx * trials)
         self._s = np.zeros(chunk * trials)
+        nw = f.size1_in(2)
         # CasADi's column-major (rows, cols) is numpy's C-order (cols, rows)
+        self._w = np.zeros((chunk * trials, nw))  # sensor noise per period (zeros: none)
         self._X = np.zeros((chunk * trials, nx))
         self._Y = np.zeros((chunk * trials, ny))
         self._buf.set_arg(0, self._x.data)
         self._buf.set_arg(1, self._s.data)
+        self._buf.set_arg(2, self._w.reshape(-1).data)
         self._buf.set_res(0, self._X.reshape(-1).data)
         self._buf.set_res(1, self._Y.reshape(-1).data)
         self._T = trials
 
-    def __call__(self, x0: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def __call__(self, x0: np.ndarray, s: np.ndarray,
+                 w: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """``w``: sensor noise (chunk T, nw), trial after trial (zeros when None)."""
         self._x[:] = np.asarray(x0).ravel(order="F")
         self._s[:] = np.tile(s, self._T) if self._T > 1 else s
+        self._w[:] = 0.0 if w is None else w
         self._eval()
         return self._X.T, self._Y.T
 
-    def into(self, x0: np.ndarray, s: np.ndarray, Y: np.ndarray) -> np.ndarray:
-        """One trial's chunk with its outputs written into ``Y`` (chunk, ny); returns the
-        state after the chunk's last period (a view of the buffer)."""
+    def into(self, x0: np.ndarray, s: np.ndarray, Y: np.ndarray,
+             w: np.ndarray | None = None) -> np.ndarray:
+        """One trial's chunk with its outputs written into ``Y`` (chunk, ny) and its sensor
+        noise ``w`` (chunk, nw; None: zeros); returns the state after the chunk's last period
+        (a view of the buffer)."""
         if self._T != 1 or Y.shape != self._Y.shape or not Y.flags.c_contiguous:
             raise ValueError("into() needs one trial and a C-contiguous (chunk, ny) block")
         self._x[:] = x0
         self._s[:] = s
+        self._w[:] = 0.0 if w is None else w
         self._buf.set_res(1, Y.reshape(-1).data)
         try:
             self._eval()
@@ -195,6 +205,17 @@ class CompiledLoop:
         f = self.chunk_fn(length) if trials == 1 else self.batch_fn(trials, threads, length)
         return _Evaluator(f, self.layout.nx, self.layout.ny, length, trials)
 
+    def noise(self, seed: int | None = None) -> np.ndarray | None:
+        """The run's sensor noise (samples, nw) (:func:`sim.sensors.noise_sequence`, the
+        scenario's seed unless given), None without ``[sensor]`` noise."""
+        sc = self.setup.scenario
+        cfg = sc.sensor
+        if not (cfg.noise_q or cfg.noise_qdot or cfg.noise_lambda):
+            return None
+        lay = self.layout
+        return noise_sequence(cfg, lay.nq, lay.n, lay.m, self.n_samples(),
+                              sc.seed if seed is None else seed)
+
     def n_samples(self) -> int:
         sc = self.setup.scenario
         return int(round(sc.sim.duration / sc.sim.dt_control)) + 1
@@ -213,6 +234,7 @@ class CompiledLoop:
         buf = np.empty((N, lay.ny))
         log = RunLog(N, sizes, {name: buf[:, sl[name]] for name in sizes})
         x = self.x0()
+        W = self.noise()
         s_chunk = np.arange(C, dtype=float) * S  # substeps taken at each sample of a chunk
         status, error = "ok", None
         t_wall = time.perf_counter()
@@ -220,7 +242,8 @@ class CompiledLoop:
         try:
             for take in self.lengths():
                 Y = buf[k:k + take]
-                x_end = self._one_trial(take).into(x, s_chunk[:take] + k * S, Y)
+                x_end = self._one_trial(take).into(x, s_chunk[:take] + k * S, Y,
+                                                   None if W is None else W[k:k + take])
                 fail = _first_failure(Y.T, sl, sc, setup)
                 stop = take if fail is None else fail[0]
                 log.count = k + stop
@@ -313,6 +336,9 @@ def run_trials(loop: CompiledLoop, x0: np.ndarray, threads: int = 1) -> np.ndarr
     between a run's N samples); returns the final states (nx, T). No per-sample checks or
     logs (a campaign inspects the finals)."""
     T, nx = x0.shape[1], loop.layout.nx
+    if loop.noise() is not None:
+        raise CompiledPathUnavailable("run_trials draws no sensor noise: the scenario's "
+                                      "[sensor] noise runs through CompiledLoop.run")
     S = loop.setup.scenario.sim.substeps
     x, k = x0, 0
     for take in loop.lengths(loop.n_samples() - 1):

@@ -2,10 +2,11 @@ r"""One closed-loop control period of a built :class:`~sim.build.Setup` as a Cas
 function, on the dynamics terms Pinocchio generates for the plant's and the nominal DEM
 (:mod:`pin_dem.casadi_terms`).
 
-``period(x, s) -> (x_next, y)`` with the state ``x = [q, v, tau_prev, Theta, P]``, the
+``period(x, s, w) -> (x_next, y)`` with the state ``x = [q, v, tau_prev, Theta, P]``, the
 number of plant substeps ``s`` taken so far (the sample time is ``t = s h``, as the plant
-counts it), the per-trial parameters ``P = [tau_d amplitude (n)]`` (carried unchanged) and
-the log row ``y``
+counts it), the sample's sensor noise ``w = [on q, on qdot_m, on lambda]`` (``[sensor]``
+noise, drawn by :func:`sim.sensors.noise_sequence`; zeros without), the per-trial parameters
+``P = [tau_d amplitude (n)]`` (carried unchanged) and the log row ``y``
 (:data:`LOG`, the same quantities :func:`sim.run.simulate` logs). One period is exactly the
 Python loop's:
 
@@ -53,8 +54,8 @@ def unsupported(setup: Setup) -> str | None:
         return f"controller '{sc.controller.kind}' (not compiled)"
     if sc.disturbance.kind not in ("none", "paper"):
         return f"disturbance '{sc.disturbance.kind}'"
-    if sc.sensor.active:
-        return "sensor noise, delay and torque limits ([sensor]) run in the Python loop"
+    if sc.sensor.delay_periods:
+        return "a measurement delay ([sensor] delay_periods) runs in the Python loop"
     ctrl = setup.controller
     lw = getattr(ctrl, "law", None)
     if lw is not None and not lw._scalar:
@@ -72,6 +73,11 @@ class Layout:
     m: int
     n_theta: int
     sizes: dict[str, int]
+
+    @property
+    def nw(self) -> int:
+        """Size of the per-sample sensor-noise input w (q, qdot_m, lambda)."""
+        return self.nq + self.n + self.m
 
     @property
     def nx(self) -> int:
@@ -211,6 +217,7 @@ def build_period(setup: Setup, verbose: bool = True) -> tuple[Any, Layout]:
 
     x = ca.SX.sym("x", nq + nv + n + nth + n)
     s_k = ca.SX.sym("s")  # substeps taken so far: t = s h exactly as the plant counts time
+    w = ca.SX.sym("w", nq + n + m)  # sensor noise of this sample on q, qdot_m, lambda
     h = dt / substeps
     t = s_k * h
     q, v = x[:nq], x[nq:nq + nv]
@@ -240,17 +247,25 @@ def build_period(setup: Setup, verbose: bool = True) -> tuple[Any, Layout]:
     p, J = _task(pdem, q, pos, rot, J6)
     pdot = ca.mtimes(J, v)
     det_j, ratio = _hadamard(J)
-    # 2. controller on the nominal model
-    T0 = f_nom(q=q, v=ca.SX.zeros(nv))
-    p_nom, J_nom = _task(nominal, q, T0["pos"], T0["rot"], T0["J"])
+    # 2. controller on the nominal model, from what it measures: q, qdot_m and lambda plus
+    # this sample's sensor noise w (sim.sensors: drawn outside, the same stream as the
+    # Python loop's; zeros without [sensor] noise), p and pdot as the plant gives them
+    qm, qdm, lamm = q + w[:nq], v[nb:] + w[nq:nq + n], lam + w[nq + n:]
+    T0 = f_nom(q=qm, v=ca.SX.zeros(nv))
+    p_nom, J_nom = _task(nominal, qm, T0["pos"], T0["rot"], T0["J"])
 
     def rates(v_est: Any) -> tuple[Any, Any]:
         """Nominal C(q, v_est) and Jdot(q, v_est) (the model-based baseline)."""
-        Tv = f_nom(q=q, v=v_est)
+        Tv = f_nom(q=qm, v=v_est)
         return Tv["C"], _task_dot(nominal, p_nom, J_nom, Tv["dJ"], v_est)
 
-    out = law.step(K, t, q, v[nb:], p, pdot, lam, Theta, J_nom, T0["M"], rates)
+    out = law.step(K, t, qm, qdm, p, pdot, lamm, Theta, J_nom, T0["M"], rates)
     tau = out.tau
+    if sc.sensor.torque_limit:  # what the joints apply: clip(tau, -limit, limit), as
+        lim = ca.DM(np.asarray(sc.sensor.torque_limit, dtype=float))  # Sensors.saturate
+        # a non-finite torque stays non-finite (the check stops the run there, as the
+        # controller's own check does in the Python loop)
+        tau = ca.if_else(ca.fabs(tau) <= 1e308, ca.fmin(ca.fmax(tau, -lim), lim), tau)
     # 3. plant: RK4 with tau held
     qk, vk = q, v
     for j in range(substeps):
@@ -281,5 +296,5 @@ def build_period(setup: Setup, verbose: bool = True) -> tuple[Any, Layout]:
     # merge identical subexpressions (e.g. the plant's and the nominal model's sin/cos of q,
     # the network's repeated hidden rows): about 30 % fewer instructions, same values
     x_next, y = ca.cse([x_next, y])
-    F = ca.Function("period", [x, s_k], [x_next, y], ["x", "s"], ["x_next", "y"])
+    F = ca.Function("period", [x, s_k, w], [x_next, y], ["x", "s", "w"], ["x_next", "y"])
     return F, Layout(nq, nv, n, m, nth, sizes)
