@@ -802,7 +802,7 @@ def run(quick: bool = False, sections: tuple[str, ...] | None = None) -> dict[st
         report["queries"] = bench_queries(repeat, budget)
     if "closed_loop" in sec:
         print("closed loop ...", file=sys.stderr)
-        report["closed_loop"] = bench_closed_loop(0.05 if quick else 1.0, 1 if quick else 3)
+        report["closed_loop"] = bench_closed_loop(0.05 if quick else 1.0, 1 if quick else 5)
     if "floor" in sec:
         report["floor"] = bench_floor(repeat, budget)
     if "external" in sec:
