@@ -732,7 +732,7 @@ def plot_scaling(rows: list[dict[str, Any]], folder: Path) -> list[Path]:
     import matplotlib.pyplot as plt
 
     n = [r["n_joints"] for r in rows]
-    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    fig, ax = plt.subplots(figsize=(6.4, 4.6))
     ax.plot(n, [r["plant_period_us"] for r in rows], "o-",
             label="pin-dem plant period (RK4 + constraint + sensors)")
     ax.plot(n, [r["pinocchio_floor_us"] for r in rows], "s--",
@@ -748,7 +748,9 @@ def plot_scaling(rows: list[dict[str, Any]], folder: Path) -> list[Path]:
     ax.set_yticks(ticks, [str(t) for t in ticks])
     ax.yaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+    # below the axes: inside, it covers the lowest curve
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2,
+              frameon=False)
     fig.tight_layout()
     folder.mkdir(parents=True, exist_ok=True)
     paths = [folder / "scaling.png", folder / "scaling.svg"]

@@ -102,9 +102,10 @@ def trial_scenario(base: Scenario, draw: TrialDraw, controller: str
 
     Mass/inertia/length/com factors and the start offset always apply. The disturbance draw
     applies when the scenario has a disturbance (kind != "none"). The surface tilt/offset
-    (``constraint.plant_tilt_rad``, ``constraint.plant_offset_m``) and the sensor noise
-    (``[sensor] noise_q, noise_qdot, noise_lambda``) apply only when this version of the
-    scenario schema has those keys; the row records it (``applied_*``).
+    (``constraint.plant_tilt_rad``, ``constraint.plant_offset_m``) applies on the DEM and SM
+    plants (the MuJoCo plant refuses a real surface off the controller's one: recorded, not
+    applied), the sensor noise (``[sensor] noise_q, noise_qdot, noise_lambda``) on every
+    plant; the row records it (``applied_*``).
     """
     if controller not in CONTROLLERS:
         raise ScenarioError("--controllers", f"unknown controller {controller!r} "
