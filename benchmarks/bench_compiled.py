@@ -13,8 +13,8 @@ Python loop (``simulate``), all measured in one run on ``paper_disturbed`` (4 s 
     python benchmarks/bench_compiled.py            # ~1 min, writes results/bench/compiled.json
     python benchmarks/bench_compiled.py --quick    # shorter runs, for the smoke test
 
-Ratios are to ``baseline`` and ``python`` in the same run (the machine may be shared: read ratios, not
-absolutes). Medians over repeats.
+Ratios are to ``baseline`` and ``python`` in the same run (the machine may be shared: read
+ratios, not absolutes). Medians over repeats.
 """
 
 from __future__ import annotations
@@ -30,8 +30,8 @@ from functools import partial
 from pathlib import Path
 
 import numpy as np
-
 from baseline_loop import simulate_baseline  # type: ignore[import-not-found]
+
 from sim.build import build
 from sim.compiled.loop import CompiledLoop, run_trials
 from sim.run import simulate

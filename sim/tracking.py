@@ -109,12 +109,13 @@ def along_across_per_sample(con: Constraint, p_a: Array, x1d: Array
     return along, across
 
 
-def _affine_rows(con: Constraint, p_a: Array) -> tuple[Array | None, Array | None]:
+def _affine_rows(con: Constraint, p_a: Array
+                 ) -> tuple[Array | None, NDArray[np.bool_] | None]:
     """(constant J_c, mask of finite p_a rows or None when all are) for an affine constraint
     with at least one finite row; (None, None) otherwise (the per-sample paths)."""
     if not con.is_affine or isinstance(con, CircleConstraint):
         return None, None
-    finite = np.isfinite(p_a).all(axis=1)
+    finite = np.asarray(np.isfinite(p_a).all(axis=1), dtype=bool)
     if not finite.any():
         return None, None
     Jc = np.asarray(con._jacobian(p_a[int(np.argmax(finite))]), dtype=float)

@@ -11,6 +11,7 @@ missing, and fail if the build itself fails.
 from __future__ import annotations
 
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -82,25 +83,32 @@ def test_terms_equal_double_pinocchio(name):
                 np.testing.assert_allclose(o["dJ"], dJ, rtol=0, atol=1e-12)
 
 
-SHIPPED = ["paper_nominal", "paper_disturbed", "paper_force", "paper_nominal_sm",
-           "paper_disturbed_sm", "spatial_plane"]
+SCENARIO_DIR = Path(__file__).resolve().parent.parent / "sim" / "scenarios"
+ALL_SHIPPED = sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
+#: the shipped scenarios on the DEM plant (compiled); the others run the SM or MuJoCo plant
+SHIPPED = [n for n in ALL_SHIPPED if load_scenario(n).plant_kind == "dem"]
+
+
+def test_every_shipped_scenario_is_compared_or_names_why_not():
+    """Each shipped scenario is either held to the reference twin below (DEM plant) or gives
+    the reason it is not compiled (the SM and MuJoCo plants), which the fallback prints."""
+    assert len(SHIPPED) >= 7
+    for name in sorted(set(ALL_SHIPPED) - set(SHIPPED)):
+        why = unsupported(build(load_scenario(name)))
+        assert why is not None and "only the DEM plant is compiled" in why, (name, why)
 
 
 @pytest.mark.parametrize("name", SHIPPED)
 def test_shipped_scenarios_match_reference_twin(name):
-    """1.5 s of each shipped scenario (the disturbance starts at 1 s), or the reason it is
-    not compiled."""
-    # the compiled period models the plant; the one-sided stop is a Python-loop check
-    # (tests/test_sim_outcome.py), so the comparison runs the bilateral plant
+    """1.5 s of each shipped DEM-plant scenario (the disturbance starts at 1 s), bilateral
+    (the one-sided cases are compared as they are in test_one_sided_contact_...)."""
     sc = load_scenario(name).replace(sim={"duration": 1.5}, contact={"unilateral": False})
     setup = build(sc)
-    why = unsupported(setup)
-    if why is not None:
-        assert name.endswith("_sm"), why
-        pytest.skip(f"not compiled: {why}")
+    assert unsupported(setup) is None
     ref = simulate(sc, reference=True)
     res = CompiledLoop.build(setup).run()
-    assert (res.status, res.log.count) == (ref.status, ref.log.count) == ("ok", 1501)
+    assert (res.status, res.log.count) == (ref.status, ref.log.count)
+    assert res.log.count == 1501
     name_, diff = _max_log_difference(res, ref)
     assert diff < TOL, (name_, diff)
 

@@ -46,8 +46,8 @@ from .law import LawConstants
 def unsupported(setup: Setup) -> str | None:
     """Why the compiled period cannot run ``setup`` (None when it can)."""
     sc = setup.scenario
-    if sc.robot.plant != "dem":
-        return f"plant '{sc.robot.plant}' (only the DEM plant is compiled)"
+    if sc.plant_kind != "dem":
+        return f"plant '{sc.plant_kind}' (only the DEM plant is compiled)"
     if not isinstance(setup.constraint, (LineConstraint, PlaneConstraint, CircleConstraint)):
         return f"constraint {type(setup.constraint).__name__}"
     if sc.controller.kind not in ("adaptive_hinf", "hinf_no_nn", "pd_force", "model_based"):
