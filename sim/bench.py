@@ -347,8 +347,8 @@ def _per_period(entry: LoopEntry, scenario: Any) -> float:
     baseline has no copy of the MuJoCo plant)."""
     from .compiled import CompiledPathUnavailable
 
-    # time the loop on the bilateral plant: a unilateral scenario may stop at its first
-    # pulling sample (an outcome, not a cost), and the compiled period models no such stop
+    # time the loop on the bilateral plant: a one-sided scenario may stop at its first
+    # pulling sample (paper_force at 2 ms: an outcome, not a cost)
     setup = build(scenario.replace(contact={"unilateral": False}))
     try:
         run = entry.prepare(setup) if entry.prepare is not None else partial(entry.run, setup)
