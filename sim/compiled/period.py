@@ -75,11 +75,6 @@ class Layout:
     sizes: dict[str, int]
 
     @property
-    def nw(self) -> int:
-        """Size of the per-sample sensor-noise input w (q, qdot_m, lambda)."""
-        return self.nq + self.n + self.m
-
-    @property
     def nx(self) -> int:
         return self.nq + self.nv + 2 * self.n + self.n_theta
 
