@@ -31,9 +31,15 @@ def along_across(con: Constraint, p_a: Array, x1d: Array) -> tuple[Array, Array]
     The sign (r = 1) is that of ``x1 - x1^d``; for r > 1 the along error is a norm.
     Affine constraints (line, plane) take a vectorised path, equal to the per-sample loop
     (:func:`along_across_per_sample`, tested)."""
-    if con.is_affine and not isinstance(con, CircleConstraint):
+    if _hyperplane(con):
         return _along_across_affine(con, p_a, x1d)
     return along_across_per_sample(con, p_a, x1d)
+
+
+def _hyperplane(con: Constraint) -> bool:
+    """Whether ``con`` has a constant J_c and a straight tangent space (line, plane): the
+    vectorised paths below apply."""
+    return bool(con.is_affine) and not isinstance(con, CircleConstraint)
 
 
 def _along_across_affine(con: Constraint, p_a: Array, x1d: Array) -> tuple[Array, Array]:
@@ -113,7 +119,7 @@ def _affine_rows(con: Constraint, p_a: Array
                  ) -> tuple[Array | None, NDArray[np.bool_] | None]:
     """(constant J_c, mask of finite p_a rows or None when all are) for an affine constraint
     with at least one finite row; (None, None) otherwise (the per-sample paths)."""
-    if not con.is_affine or isinstance(con, CircleConstraint):
+    if not _hyperplane(con):
         return None, None
     finite = np.asarray(np.isfinite(p_a).all(axis=1), dtype=bool)
     if not finite.any():

@@ -297,6 +297,22 @@ def test_backend_dispatch_and_fallback(capsys):
     assert err.count("\n") == 1 and "running the Python loop" in err and "plant 'sm'" in err
 
 
+def test_generated_c_unavailable_runs_the_vm(capsys, monkeypatch):
+    """backend='compiled-c' without a working C compiler: one line, then the same run in the
+    VM (chunk functions built for C are forgotten). The gain k0 is one no other test uses and
+    the compile never succeeds, so no cached C exists and the compiler is really asked for."""
+    monkeypatch.setenv("CC", "/nonexistent/cc")
+    sc = load_scenario("paper_nominal").replace(sim={"duration": 0.3},
+                                                controller={"k0": 47.123})
+    from sim.compiled import try_compiled
+
+    res = try_compiled(build(sc), codegen=True)
+    err = capsys.readouterr().err
+    assert "generated C unavailable" in err and "CC=/nonexistent/cc" in err
+    assert err.count("\n") == 1
+    assert _max_log_difference(res, simulate(sc, reference=True))[1] < TOL
+
+
 def test_bench_compiled_quick(tmp_path):
     import json
     import subprocess

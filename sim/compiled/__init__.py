@@ -36,10 +36,7 @@ def try_compiled(setup: Any, progress: bool = False, codegen: bool = False) -> A
                     loop.codegen = True
                     loop.prepare()
                 except CompiledPathUnavailable as exc:
-                    loop.codegen = False
-                    loop._fns.clear()
-                    loop._evs.clear()
-                    loop._batch.clear()
+                    loop.use_vm()
                     print(f"pin-dem: generated C unavailable ({exc}); running the compiled "
                           "period in CasADi's virtual machine", file=sys.stderr)
             return loop.run(progress)

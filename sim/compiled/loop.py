@@ -45,9 +45,11 @@ CHUNK = 500
 
 def _compile_c(F: Any, verbose: bool) -> Any:
     """``F`` as generated C compiled with ``cc -O3`` (cached by the function's content)."""
-    cc = os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc")
+    wanted = os.environ.get("CC")
+    cc = shutil.which(wanted) if wanted else shutil.which("gcc") or shutil.which("cc")
     if cc is None:
-        raise CompiledPathUnavailable("no C compiler (gcc) for the generated C")
+        raise CompiledPathUnavailable(f"no C compiler ({'CC=' + wanted if wanted else 'gcc'}) "
+                                      "for the generated C")
     key = hashlib.sha256(F.serialize().encode()).hexdigest()[:24]
     d = cache_dir() / "periods"
     d.mkdir(parents=True, exist_ok=True)
@@ -145,7 +147,11 @@ class CompiledLoop:
     def build(cls, setup: Setup, chunk: int = CHUNK, codegen: bool = False,
               verbose: bool = True) -> CompiledLoop:
         F, layout = build_period(setup, verbose=verbose)
-        return cls(setup, layout, F, int(chunk), codegen)
+        sc = setup.scenario
+        periods = int(round(sc.sim.duration / sc.sim.dt_control))  # between N samples
+        # a run shorter than one chunk is one chunk of its own periods (compiled like any
+        # full chunk: only full chunks are C), plus the last sample's remainder of one
+        return cls(setup, layout, F, max(1, min(int(chunk), periods)), codegen)
 
     def chunk_fn(self, length: int | None = None) -> Any:
         """``chunk(x0, s[1 x length]) -> (X, Y)`` (mapaccum of the period over ``length``
@@ -160,6 +166,15 @@ class CompiledLoop:
             self._fns[length] = _compile_c(f, True) if self.codegen and length == self.chunk \
                 else f
         return self._fns[length]
+
+    def use_vm(self) -> CompiledLoop:
+        """Run in CasADi's virtual machine from now on (e.g. when no C compiler works):
+        forget every chunk function built so far."""
+        self.codegen = False
+        self._fns.clear()
+        self._evs.clear()
+        self._batch.clear()
+        return self
 
     def lengths(self, periods: int | None = None) -> list[int]:
         """The chunk lengths of ``periods`` periods (one per sample of a run by default):
