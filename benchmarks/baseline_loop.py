@@ -17,9 +17,9 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg import lapack
 
-from control import AdaptiveNNHinfController, Measurement
-from control.measurement import check_measurement, is_trusted
 from pin_dem import euler
+from pin_dem.control import AdaptiveNNHinfController, Measurement
+from pin_dem.control.measurement import check_measurement, is_trusted
 from pin_dem.errors import (
     ControllerError,
     PinDemError,
@@ -27,10 +27,10 @@ from pin_dem.errors import (
     SingularConfigurationError,
 )
 from pin_dem.integrators import rk4_step
-from sim.build import Setup
-from sim.plants import DEMPlant, SMPlant
-from sim.plants.base import ConstrainedPlant, PlantOutput
-from sim.run import RunLog, RunResult
+from pin_dem.sim.build import Setup
+from pin_dem.sim.plants import DEMPlant, SMPlant
+from pin_dem.sim.plants.base import ConstrainedPlant, PlantOutput
+from pin_dem.sim.run import RunLog, RunResult
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _RK4_WEIGHTS = np.array([1.0, 2.0, 2.0, 1.0])

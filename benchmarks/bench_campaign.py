@@ -23,10 +23,10 @@ import sys
 import tempfile
 from pathlib import Path
 
-from sim.campaign.runner import CampaignSpec, run_campaign
-from sim.campaign.table import read_table
-from sim.compiled import available
-from sim.scenario import load_scenario
+from pin_dem.sim.campaign.runner import CampaignSpec, run_campaign
+from pin_dem.sim.campaign.table import read_table
+from pin_dem.sim.compiled import available
+from pin_dem.sim.scenario import load_scenario
 
 REPO = Path(__file__).resolve().parent.parent
 DEFAULT_OUTPUT = REPO / "results" / "bench" / "campaign.json"

@@ -25,10 +25,10 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from control import Measurement
-from sim.build import build
-from sim.paper import _sc
-from sim.run import simulate
+from pin_dem.control import Measurement
+from pin_dem.sim.build import build
+from pin_dem.sim.paper import _sc
+from pin_dem.sim.run import simulate
 
 REPO = Path(__file__).resolve().parent.parent
 DEFAULT_OUTPUT = REPO / "results" / "bench" / "closed_loop.json"

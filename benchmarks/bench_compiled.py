@@ -32,10 +32,10 @@ from pathlib import Path
 import numpy as np
 from baseline_loop import simulate_baseline  # type: ignore[import-not-found]
 
-from sim.build import build
-from sim.compiled.loop import CompiledLoop, run_trials
-from sim.run import simulate
-from sim.scenario import load_scenario
+from pin_dem.sim.build import build
+from pin_dem.sim.compiled.loop import CompiledLoop, run_trials
+from pin_dem.sim.run import simulate
+from pin_dem.sim.scenario import load_scenario
 
 REPO = Path(__file__).resolve().parent.parent
 DEFAULT_OUTPUT = REPO / "results" / "bench" / "compiled.json"

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from sim.bench import QUERY_MODELS, query_calls
+from pin_dem.sim.bench import QUERY_MODELS, query_calls
 
 REPO = Path(__file__).resolve().parent.parent
 DEFAULT_OUTPUT = REPO / "results" / "bench" / "dynamics.json"

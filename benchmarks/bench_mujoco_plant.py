@@ -22,10 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.build import build
-from sim.run import simulate
-from sim.scenario import load_scenario
-from sim.studies.mujoco import on_plant
+from pin_dem.sim.build import build
+from pin_dem.sim.run import simulate
+from pin_dem.sim.scenario import load_scenario
+from pin_dem.sim.studies.mujoco import on_plant
 
 REPO = Path(__file__).resolve().parent.parent
 DEFAULT_OUTPUT = REPO / "results" / "bench" / "mujoco_plant.json"

@@ -19,9 +19,9 @@ import sys
 from pyinstrument import Profiler
 from pyinstrument.renderers import ConsoleRenderer
 
-from sim.build import build
-from sim.run import simulate
-from sim.scenario import load_scenario
+from pin_dem.sim.build import build
+from pin_dem.sim.run import simulate
+from pin_dem.sim.scenario import load_scenario
 
 
 def main(argv: list[str] | None = None) -> int:

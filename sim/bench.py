@@ -80,7 +80,7 @@ def register_loop(name: str, run: Callable[[Setup], RunResult], description: str
     LOOPS[name] = LoopEntry(name, run, description, prepare)
 
 
-register_loop("python", simulate, "sim.run.simulate (the fast Python path)")
+register_loop("python", simulate, "pin_dem.sim.run.simulate (the fast Python path)")
 register_loop("python_reference", lambda s: simulate(s, reference=True),
               "simulate(reference=True), the slow clear twin")
 
@@ -681,7 +681,7 @@ def bench_scaling(joints: list[int], repeat: int, budget: float) -> list[dict[st
 
 def _scaling_calls(n: int, mujoco: Any) -> dict[str, Callable[[], object]]:
     """The timed calls of one n of :func:`bench_scaling`."""
-    from control import PlaneConstraint
+    from pin_dem.control import PlaneConstraint
 
     from .plants import DEMPlant
 

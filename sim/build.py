@@ -9,7 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from control import (
+from pin_dem import DEMModel, SMModel, chain_from_urdf, dem_to_sm
+from pin_dem.control import (
     AdaptiveNNHinfController,
     CircleConstraint,
     Constraint,
@@ -23,7 +24,6 @@ from control import (
     PlaneConstraint,
     QuinticReference,
 )
-from pin_dem import DEMModel, SMModel, chain_from_urdf, dem_to_sm
 from pin_dem.description import Chain
 from pin_dem.errors import ConstraintViolationError, ScenarioError, SingularConfigurationError
 from pin_dem.examples import repo_urdf_dir

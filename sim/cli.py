@@ -34,7 +34,7 @@ DESCRIPTION = ("Free-floating space manipulators and their Dynamically Equivalen
 
 def _check_output(path: str | None) -> None:
     if path is not None and path != "-":
-        from sim.io import check_output_file
+        from pin_dem.sim.io import check_output_file
 
         check_output_file(path)
 
@@ -43,7 +43,7 @@ def _write(path: str | None, text: str) -> None:
     if path is None or path == "-":
         sys.stdout.write(text)
         return
-    from sim.io import atomic_write_text
+    from pin_dem.sim.io import atomic_write_text
 
     atomic_write_text(Path(path), text)
     print(f"wrote {path}", file=sys.stderr)
@@ -105,13 +105,13 @@ def _cmd_urdf(args: argparse.Namespace) -> int:
     else:
         source = source_urdf_dir()
         if source is None:
-            from sim.io import OutputPathError
+            from pin_dem.sim.io import OutputPathError
 
             raise OutputPathError(str(repo_urdf_dir()), "is the installed package, not a "
                                   "source checkout; pass --dir FOLDER to write the URDFs")
         folder = source
     if not args.check:
-        from sim.io import check_output_dir
+        from pin_dem.sim.io import check_output_dir
 
         check_output_dir(folder)
     stale = []
@@ -219,13 +219,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_scenario_keys)
 
     try:
-        from sim import cli_run
+        from pin_dem.sim import cli_run
 
         cli_run.add_commands(sub)
     except ImportError as exc:  # pragma: no cover - only while sim is incomplete
         if "cli_run" not in str(exc):
             raise
-    from sim import bench
+    from pin_dem.sim import bench
 
     bench.add_command(sub)
     return parser

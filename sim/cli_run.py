@@ -86,8 +86,8 @@ def _cmd_mujoco(args: argparse.Namespace) -> int:
 def _cmd_scan(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from control import LineConstraint
     from pin_dem import DEMModel
+    from pin_dem.control import LineConstraint
     from pin_dem.errors import ScenarioError
 
     from .build import resolve_urdf

@@ -40,8 +40,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from control import design_gains, performance_criterion, weights_from_gains
-from control.reduced_model import reduced_order_model
+from pin_dem.control import design_gains, performance_criterion, weights_from_gains
+from pin_dem.control.reduced_model import reduced_order_model
 from pin_dem.errors import PinDemError
 
 from .run import RunResult

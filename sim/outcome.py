@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from control import Constraint
+from pin_dem.control import Constraint
 from pin_dem.errors import ContactLost, SimulationDiverged
 
 from .scenario import TolerancesConfig

@@ -16,8 +16,8 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
-from control import Measurement, Reference
 from pin_dem import linalg
+from pin_dem.control import Measurement, Reference
 from pin_dem.errors import ContactLost, PinDemError, SimulationDiverged
 from pin_dem.task_space import hadamard_ratio
 

@@ -20,7 +20,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from control import CircleConstraint, Constraint
+from pin_dem.control import CircleConstraint, Constraint
 
 Array = NDArray[np.float64]
 

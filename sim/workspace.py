@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from control import QuinticReference
+from pin_dem.control import QuinticReference
 from pin_dem.dem import DEMModel
 from pin_dem.task_space import hadamard_ratio
 

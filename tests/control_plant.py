@@ -12,13 +12,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from control import Measurement
 from pin_dem import DEMModel, chain_from_urdf
+from pin_dem.control import Measurement
 from pin_dem.errors import SimulationDiverged
 from pin_dem.examples import repo_urdf_dir
-from sim.plants import DEMPlant
-from sim.scenario import UncertaintyConfig
-from sim.uncertainty import perturb_dem
+from pin_dem.sim.plants import DEMPlant
+from pin_dem.sim.scenario import UncertaintyConfig
+from pin_dem.sim.uncertainty import perturb_dem
 
 Array = NDArray[np.float64]
 

@@ -12,13 +12,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sim import bench
+from pin_dem.sim import bench
 
 
 def test_bench_quick_writes_every_section(tmp_path: Path) -> None:
     out = tmp_path / "bench.json"
     proc = subprocess.run(
-        [sys.executable, "-m", "sim.cli", "bench", "--quick", "--json", str(out), "--out",
+        [sys.executable, "-m", "pin_dem.sim.cli", "bench", "--quick", "--json", str(out), "--out",
          str(tmp_path / "fig")], capture_output=True, text=True, timeout=600, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     report = json.loads(out.read_text())

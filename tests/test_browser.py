@@ -16,9 +16,9 @@ Image = pytest.importorskip("PIL.Image", reason="Pillow needed to read screensho
 
 from viz_helpers import make_run  # noqa: E402
 
-from sim.viz.chromium import Chromium, find_chromium  # noqa: E402
-from sim.viz.replay import load_replay  # noqa: E402
-from sim.viz.scene import COLORS, export_html  # noqa: E402
+from pin_dem.sim.viz.chromium import Chromium, find_chromium  # noqa: E402
+from pin_dem.sim.viz.replay import load_replay  # noqa: E402
+from pin_dem.sim.viz.scene import COLORS, export_html  # noqa: E402
 
 pytestmark = pytest.mark.browser
 CHROMIUM = find_chromium()

@@ -19,15 +19,15 @@ pytest.importorskip("pyarrow")
 
 from distributed import Client, LocalCluster  # noqa: E402
 
-from sim.campaign import trial as trial_mod  # noqa: E402
-from sim.campaign.runner import CampaignSpec, prepare_dir, run_campaign  # noqa: E402
-from sim.campaign.sampling import draw_trial  # noqa: E402
-from sim.campaign.summary import wilson, write_summary  # noqa: E402
-from sim.campaign.table import CampaignError, duplicate_keys, part_files, read_table  # noqa
-from sim.cli import main  # noqa: E402
-from sim.metrics import compute_metrics  # noqa: E402
-from sim.run import simulate  # noqa: E402
-from sim.scenario import load_scenario  # noqa: E402
+from pin_dem.sim.campaign import trial as trial_mod  # noqa: E402
+from pin_dem.sim.campaign.runner import CampaignSpec, prepare_dir, run_campaign  # noqa: E402
+from pin_dem.sim.campaign.sampling import draw_trial  # noqa: E402
+from pin_dem.sim.campaign.summary import wilson, write_summary  # noqa: E402
+from pin_dem.sim.campaign.table import CampaignError, duplicate_keys, part_files, read_table  # noqa
+from pin_dem.sim.cli import main  # noqa: E402
+from pin_dem.sim.metrics import compute_metrics  # noqa: E402
+from pin_dem.sim.run import simulate  # noqa: E402
+from pin_dem.sim.scenario import load_scenario  # noqa: E402
 
 
 def _keys(out: Path) -> list[tuple[int, str]]:
@@ -212,7 +212,8 @@ def test_killed_worker_tasks_rerun_elsewhere_exactly_once(tmp_path):
 @pytest.mark.slow
 def test_ctrl_c_keeps_a_readable_table_and_rerun_resumes(tmp_path):
     out = tmp_path / "mc"
-    cmd = [sys.executable, "-m", "sim.cli", "montecarlo", "paper_disturbed", "--trials", "8",
+    cmd = [sys.executable, "-m", "pin_dem.sim.cli", "montecarlo", "paper_disturbed",
+           "--trials", "8",
            "--controllers", "paper", "--duration", "0.5", "--workers", "1",
            "--flush-every", "1", "--out", str(out)]
     env = {**os.environ, "MPLBACKEND": "Agg"}

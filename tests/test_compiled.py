@@ -24,11 +24,11 @@ if shutil.which("g++") is None:
 from pin_dem import DEMModel  # noqa: E402
 from pin_dem.casadi_terms import model_terms  # noqa: E402
 from pin_dem.examples import urdf_path  # noqa: E402
-from sim.build import build  # noqa: E402
-from sim.compiled.loop import CompiledLoop, run_trials  # noqa: E402
-from sim.compiled.period import unsupported  # noqa: E402
-from sim.run import simulate  # noqa: E402
-from sim.scenario import load_scenario  # noqa: E402
+from pin_dem.sim.build import build  # noqa: E402
+from pin_dem.sim.compiled.loop import CompiledLoop, run_trials  # noqa: E402
+from pin_dem.sim.compiled.period import unsupported  # noqa: E402
+from pin_dem.sim.run import simulate  # noqa: E402
+from pin_dem.sim.scenario import load_scenario  # noqa: E402
 
 pytestmark = pytest.mark.slow
 TOL = 1e-10
@@ -280,7 +280,7 @@ def test_generated_c_equals_virtual_machine_and_trials_map():
 
 
 def test_cli_backends_are_the_simulate_backends():
-    from sim import cli_run, run
+    from pin_dem.sim import cli_run, run
     assert cli_run.BACKENDS == run.BACKENDS
 
 
@@ -304,7 +304,7 @@ def test_generated_c_unavailable_runs_the_vm(capsys, monkeypatch):
     monkeypatch.setenv("CC", "/nonexistent/cc")
     sc = load_scenario("paper_nominal").replace(sim={"duration": 0.3},
                                                 controller={"k0": 47.123})
-    from sim.compiled import try_compiled
+    from pin_dem.sim.compiled import try_compiled
 
     res = try_compiled(build(sc), codegen=True)
     err = capsys.readouterr().err

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from control.adaptive_law import AdaptiveLaw, AdaptiveLawError
+from pin_dem.control.adaptive_law import AdaptiveLaw, AdaptiveLawError
 from pin_dem.errors import DimensionError
 
 RNG = np.random.default_rng(11)

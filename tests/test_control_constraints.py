@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from control.constraints import (
+from pin_dem.control.constraints import (
     CircleConstraint,
     Constraint,
     GenericConstraint,

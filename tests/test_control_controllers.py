@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from control_plant import KKTPlant, simulate
 
-from control import (
+from pin_dem import DEMModel
+from pin_dem.control import (
     AdaptiveNNHinfController,
     CircleConstraint,
     HinfController,
@@ -22,7 +23,6 @@ from control import (
     QuinticReference,
     input_map,
 )
-from pin_dem import DEMModel
 from pin_dem.errors import ControllerError, DimensionError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -96,7 +96,7 @@ def test_controllers_read_only_the_measurement(dem, setup, monkeypatch) -> None:
     """Same torques from the measurement and from a guarded proxy of it, each controller on
     its own DEMModel (the plant's Pinocchio Data holds the plant's rates, so a shared model
     could leak them), and exactly the fields of READS read."""
-    import control.controller
+    import pin_dem.control.controller as control_controller
 
     c, ref = setup
     rng = np.random.default_rng(3)
@@ -106,7 +106,7 @@ def test_controllers_read_only_the_measurement(dem, setup, monkeypatch) -> None:
                                pdot=np.concatenate([[0.1], c.L([0.0]) @ [0.05]]), lam=[0.3])
     for checked in (True, False):
         if not checked:   # the laws' own reads, without the shape checks of reset/step
-            monkeypatch.setattr(control.controller, "check_measurement",
+            monkeypatch.setattr(control_controller, "check_measurement",
                                 lambda *args, **kw: None)
         for name in READS:
             own_a = DEMModel.from_urdf(ROOT / "urdf" / "uarm_dem.urdf")
@@ -201,7 +201,7 @@ def test_step_checks_shapes_and_reference(dem, setup) -> None:
     """Every step checks a user-built measurement (not a trusted one) and the reference's
     sizes: a 2-entry p, a wrong-length lam, a reference with wrong r or m, or a lambda^d(t)
     of the wrong length raise named errors instead of wrong torques or numpy errors."""
-    from control.measurement import is_trusted
+    from pin_dem.control.measurement import is_trusted
 
     c, ref = setup
     plant = KKTPlant(dem, c, Q0, np.zeros(3))

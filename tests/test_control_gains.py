@@ -5,14 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from control.gains import (
+from pin_dem.control.gains import (
     chen_residual,
     design_gains,
     paper_weight,
     riccati_residual,
     weights_from_gains,
 )
-from control.performance import estimate_theta_star, performance_criterion
+from pin_dem.control.performance import estimate_theta_star, performance_criterion
 from pin_dem.errors import GainDesignError
 
 RNG = np.random.default_rng(1994)

@@ -1,16 +1,35 @@
-"""``import control`` must be this repository's package, never python-control."""
+"""pin-dem installs one namespace: ``pin_dem.control`` is this repository's controller library,
+and ``import control`` (python-control, a test extra) is left to python-control."""
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from pathlib import Path
 
-import control
+import pin_dem.control
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_control_is_ours() -> None:
-    path = Path(control.__file__).resolve()
+def test_pin_dem_control_is_ours() -> None:
+    path = Path(pin_dem.control.__file__).resolve()
     assert path == ROOT / "control" / "__init__.py"
-    assert hasattr(control, "AdaptiveNNHinfController")
-    assert not hasattr(control, "TransferFunction")     # python-control's hallmark
+    assert hasattr(pin_dem.control, "AdaptiveNNHinfController")
+
+
+def test_python_control_coexists(tmp_path: Path) -> None:
+    """From a directory outside the checkout, ``control`` is python-control and still works
+    next to pin-dem's controller library and CLI (both installed in this interpreter)."""
+    code = ("import control, pin_dem.control, pin_dem.sim.cli\n"
+            "g = control.tf([1.0], [1.0, 1.0])\n"
+            "assert abs(control.dcgain(g) - 1.0) < 1e-12\n"
+            "assert not hasattr(control, 'AdaptiveNNHinfController')\n"
+            "assert hasattr(pin_dem.control, 'AdaptiveNNHinfController')\n"
+            "print(control.__file__)\n")
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env,
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert Path(out.stdout.strip()).resolve() != ROOT / "control" / "__init__.py", out.stdout

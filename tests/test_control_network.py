@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from control.network import NetworkConfigError, NeuralNetwork, network_input_into
+from pin_dem.control.network import NetworkConfigError, NeuralNetwork, network_input_into
 from pin_dem.errors import DimensionError
 
 RNG = np.random.default_rng(7)

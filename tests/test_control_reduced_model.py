@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from control_plant import KKTPlant
 
-from control import (
+from pin_dem import DEMModel
+from pin_dem.control import (
     CircleConstraint,
     E_u,
     F_a,
@@ -19,7 +20,6 @@ from control import (
     reduced_order_model,
     tracking_errors,
 )
-from pin_dem import DEMModel
 
 ROOT = Path(__file__).resolve().parents[1]
 RNG = np.random.default_rng(8)

@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from control import GenericConstraint, LawGains, NeuralNetwork, QuinticReference
-from control.adaptive_law import AdaptiveLaw, AdaptiveLawError
-from control.gains import design_gains, weights_from_gains
-from control.network import NetworkConfigError
-from control.performance import estimate_theta_star, performance_criterion
+from pin_dem.control import GenericConstraint, LawGains, NeuralNetwork, QuinticReference
+from pin_dem.control.adaptive_law import AdaptiveLaw, AdaptiveLawError
+from pin_dem.control.gains import design_gains, weights_from_gains
+from pin_dem.control.network import NetworkConfigError
+from pin_dem.control.performance import estimate_theta_star, performance_criterion
 from pin_dem.errors import ConstraintError, DimensionError, GainDesignError, PinDemError
 
 T = np.linspace(0, 1, 11)

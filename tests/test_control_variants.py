@@ -8,9 +8,14 @@ import numpy as np
 import pytest
 from control_plant import KKTPlant, simulate
 
-from control import AdaptiveNNHinfController, HinfController, LineConstraint, QuinticReference
-from control.hinf_controller import literal_loop_gains
 from pin_dem import DEMModel
+from pin_dem.control import (
+    AdaptiveNNHinfController,
+    HinfController,
+    LineConstraint,
+    QuinticReference,
+)
+from pin_dem.control.hinf_controller import literal_loop_gains
 from pin_dem.errors import SimulationDiverged
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -49,7 +54,7 @@ def test_literal_law_diverges_where_coupled_is_stable(dem: DEMModel) -> None:
 def test_network_at_Z_I_barely_changes_the_error(dem: DEMModel) -> None:
     """Paper's Z = 1: the network changes the RMS error by only a few % over 1 s (5.0% at
     1 s, 0.6% over the whole 3 s task; config A, nominal plant)."""
-    from control import NeuralNetwork
+    from pin_dem.control import NeuralNetwork
 
     p0 = dem.task_vector(QA)
     c = LineConstraint.paper(p0[1:])

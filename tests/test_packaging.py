@@ -15,6 +15,7 @@ import subprocess
 import sys
 import sysconfig
 import venv
+import zipfile
 from pathlib import Path
 
 import pytest
@@ -55,8 +56,9 @@ def _run(env_dir: Path, cwd: Path, *args: str) -> subprocess.CompletedProcess[st
 def test_wheel_runs_a_shipped_scenario_from_an_empty_directory(fresh_env: Path,
                                                                tmp_path: Path) -> None:
     py = fresh_env / "bin" / "python"
-    where = subprocess.run([str(py), "-c", "import pin_dem, sim; from pin_dem.examples import "
-                            "urdf_path; print(pin_dem.__file__); print(urdf_path('uarm_dem'))"],
+    where = subprocess.run([str(py), "-c", "import pin_dem, pin_dem.sim; "
+                            "from pin_dem.examples import urdf_path; print(pin_dem.__file__); "
+                            "print(urdf_path('uarm_dem'))"],
                            cwd=tmp_path, capture_output=True, text=True, check=True).stdout
     assert str(fresh_env) in where and str(ROOT) not in where, where  # the wheel, not the tree
     out = _run(fresh_env, tmp_path, "run", "paper_nominal", "--quiet")
@@ -71,6 +73,25 @@ def test_wheel_runs_a_shipped_scenario_from_an_empty_directory(fresh_env: Path,
     refused = _run(fresh_env, tmp_path, "urdf")
     assert refused.returncode == 2 and "--dir" in refused.stderr
     assert len(refused.stderr.strip().splitlines()) == 1
+
+
+def test_wheel_installs_one_namespace(fresh_env: Path, tmp_path: Path) -> None:
+    """The wheel holds pin_dem/ and its dist-info only (no top-level control/ or sim/), and
+    in its venv python-control's ``control`` and pin-dem both work, in either import order."""
+    wheel = next(fresh_env.parent.glob("dist/pin_dem-*.whl"))
+    with zipfile.ZipFile(wheel) as z:
+        tops = {name.split("/", 1)[0] for name in z.namelist()}
+    assert {t for t in tops if not t.endswith(".dist-info")} == {"pin_dem"}, tops
+    assert len(tops) == 2, tops
+    py = fresh_env / "bin" / "python"
+    for first, second in (("control", "pin_dem.sim.cli"), ("pin_dem.sim.cli", "control")):
+        code = (f"import {first}, {second}, control, pin_dem.control\n"
+                "assert abs(control.dcgain(control.tf([2.0], [1.0, 1.0])) - 2.0) < 1e-12\n"
+                "assert pin_dem.control.AdaptiveNNHinfController\n")
+        out = subprocess.run([str(py), "-c", code], cwd=tmp_path, capture_output=True,
+                             text=True, timeout=120)
+        assert out.returncode == 0, out.stderr
+    assert _run(fresh_env, tmp_path, "--version").returncode == 0
 
 
 def _umask() -> int:

@@ -11,10 +11,10 @@ from pathlib import Path
 
 import pytest
 
-from sim.build import build
-from sim.cli import main
-from sim.scenario import Scenario, scenario_from_dict
-from sim.scenario_doc import keys, readme_block, scenario_reference
+from pin_dem.sim.build import build
+from pin_dem.sim.cli import main
+from pin_dem.sim.scenario import Scenario, scenario_from_dict
+from pin_dem.sim.scenario_doc import keys, readme_block, scenario_reference
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -40,7 +40,8 @@ def test_readme_table_is_generated() -> None:
     block = readme_block(README.read_text())
     assert block is not None, "README lacks the scenario-keys markers"
     assert block == scenario_reference(), (
-        "README scenario reference is stale: run python -m sim.scenario_doc --write README.md")
+        "README scenario reference is stale: "
+        "run python -m pin_dem.sim.scenario_doc --write README.md")
 
 
 def test_reference_covers_every_key(capsys: pytest.CaptureFixture[str]) -> None:

@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-from sim.cli import main
+from pin_dem.sim.cli import main
 
 FILES = ("trajectory.csv", "plant.urdf", "model.urdf", "config.json", "metrics.json",
          "trajectory.png", "trajectory.svg", "force.png", "force.svg")
@@ -66,15 +66,15 @@ def test_run_command_and_bad_scenario(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_console_script_help():
-    out = subprocess.run([sys.executable, "-m", "sim.cli", "paper", "--help"],
+    out = subprocess.run([sys.executable, "-m", "pin_dem.sim.cli", "paper", "--help"],
                          capture_output=True, text=True, check=True)
     assert "--case" in out.stdout
 
 
 def test_open_loop_plant_difference_is_small_and_grows():
-    from sim.paper import open_loop_plant_difference
-    from sim.run import simulate
-    from sim.scenario import load_scenario
+    from pin_dem.sim.paper import open_loop_plant_difference
+    from pin_dem.sim.run import simulate
+    from pin_dem.sim.scenario import load_scenario
 
     short = open_loop_plant_difference(simulate(load_scenario("paper_force").replace(
         sim={"duration": 0.2}, contact={"unilateral": False})))

@@ -16,14 +16,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from control import Measurement
 from pin_dem import linalg
+from pin_dem.control import Measurement
 from pin_dem.errors import PinDemError
+from pin_dem.sim.build import build
+from pin_dem.sim.paper import _sc
+from pin_dem.sim.run import simulate
+from pin_dem.sim.scenario import load_scenario
 from pin_dem.task_space import hadamard_ratio
-from sim.build import build
-from sim.paper import _sc
-from sim.run import simulate
-from sim.scenario import load_scenario
 
 TOL = 1e-12
 #: phi sits at rounding level (~1e-16 m) [m]; lambda carries alpha^2 times its rounding [N]

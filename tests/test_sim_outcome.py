@@ -6,13 +6,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from control import CircleConstraint, LineConstraint, PlaneConstraint
+from pin_dem.control import CircleConstraint, LineConstraint, PlaneConstraint
 from pin_dem.errors import ContactLost, ScenarioError, SimulationDiverged
-from sim import tracking
-from sim.outcome import STATUSES, status_of_exception
-from sim.run import simulate
-from sim.scenario import load_scenario
-from sim.tracking import along_across, along_across_per_sample, contact_force_n, pulling_stats
+from pin_dem.sim import tracking
+from pin_dem.sim.outcome import STATUSES, status_of_exception
+from pin_dem.sim.run import simulate
+from pin_dem.sim.scenario import load_scenario
+from pin_dem.sim.tracking import (
+    along_across,
+    along_across_per_sample,
+    contact_force_n,
+    pulling_stats,
+)
 
 
 def test_scenario_contact_and_tolerance_keys():

@@ -8,11 +8,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from control import LineConstraint, PlaneConstraint
 from pin_dem import DEMModel, SMModel
+from pin_dem.control import LineConstraint, PlaneConstraint
 from pin_dem.examples import urdf_path
 from pin_dem.integrators import rk4_step
-from sim.plants import DEMPlant, SMPlant
+from pin_dem.sim.plants import DEMPlant, SMPlant
 
 Q0 = np.array([0.785, 1.6, 1.2])
 DT = 1e-3

@@ -9,8 +9,8 @@ from pin_dem.errors import (
     ScenarioError,
     SingularConfigurationError,
 )
-from sim.build import build
-from sim.scenario import SCENARIO_DIR, load_scenario, scenario_from_dict
+from pin_dem.sim.build import build
+from pin_dem.sim.scenario import SCENARIO_DIR, load_scenario, scenario_from_dict
 
 SHIPPED = sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
 

@@ -7,13 +7,13 @@ import json
 import numpy as np
 import pytest
 
-from sim.cli import main
-from sim.run import simulate
-from sim.scenario import load_scenario
+from pin_dem.sim.cli import main
+from pin_dem.sim.run import simulate
+from pin_dem.sim.scenario import load_scenario
 
 
 def test_pressing_study_outcomes_follow_the_multiplier(tmp_path):
-    from sim.studies.pressing import run_study
+    from pin_dem.sim.studies.pressing import run_study
 
     s = run_study(tmp_path, lambda_d=(0.05,), ramps=(0.5,), variants=("paper",),
                   duration=0.3, show_progress=False)
@@ -27,7 +27,7 @@ def test_pressing_study_outcomes_follow_the_multiplier(tmp_path):
 def test_measured_l2_gain_is_a_gain(tmp_path):
     """The incremental L2 gain does not depend on the amplitude (the loop is linear for small
     disturbances) and is positive; measured 0.60 at 5 Hz over 0.6 s."""
-    from sim.studies.attenuation import run_study
+    from pin_dem.sim.studies.attenuation import run_study
 
     s = run_study(tmp_path, frequencies=(5.0,), amplitudes=(1.0, 2.0), variants=("paper",),
                   duration=0.6, show_progress=False)
@@ -42,7 +42,7 @@ def test_measured_l2_gain_is_a_gain(tmp_path):
 def test_literal_force_gain_predicts_the_first_pull():
     """At the shipped start the literal law's force-loop gain g_f is negative: a step in
     lambda_d makes the (bilateral) surface pull on the very next sample."""
-    from sim.studies.workspace import gains_at
+    from pin_dem.sim.studies.workspace import gains_at
 
     sc = load_scenario("paper_nominal").replace(
         sim={"duration": 0.01}, reference={"lambda_d": (0.05,)})
@@ -67,7 +67,7 @@ def test_study_command_writes_its_files(tmp_path, capsys):
 
 
 def test_constraint_study_tilt_shows_in_the_error_along_the_line(tmp_path):
-    from sim.studies.constraint import run_study
+    from pin_dem.sim.studies.constraint import run_study
 
     s = run_study(tmp_path, tilts=(0.0, 0.1), offsets=(0.0,), duration=1.0,
                   show_progress=False)
@@ -79,7 +79,7 @@ def test_constraint_study_tilt_shows_in_the_error_along_the_line(tmp_path):
 
 
 def test_variants_study_writes_table_and_figure(tmp_path):
-    from sim.studies.variants import run_study
+    from pin_dem.sim.studies.variants import run_study
 
     s = run_study(tmp_path, duration=0.05, show_progress=False)
     assert len(s["rows"]) == 24

@@ -19,6 +19,6 @@ ROOT = Path(__file__).resolve().parent.parent
 @pytest.mark.skipif(importlib.util.find_spec("mypy") is None,
                     reason="mypy not installed (pip install .[test])")
 def test_mypy_clean():
-    out = subprocess.run([sys.executable, "-m", "mypy", "pin_dem", "control", "sim"],
+    out = subprocess.run([sys.executable, "-m", "mypy", "-p", "pin_dem"],
                          cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stdout + out.stderr

@@ -23,8 +23,8 @@ pytest.importorskip("meshcat", reason="viz extra not installed: pip install -e '
 
 from viz_helpers import alive, children, listening, make_run  # noqa: E402
 
-from sim.viz.replay import frame_indices, group, load_replay, read_trajectory  # noqa: E402
-from sim.viz.scene import Scene, export_html, rotation_y_to  # noqa: E402
+from pin_dem.sim.viz.replay import frame_indices, group, load_replay, read_trajectory  # noqa: E402
+from pin_dem.sim.viz.scene import Scene, export_html, rotation_y_to  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 linux_only = pytest.mark.skipif(not Path("/proc/net/tcp").exists(), reason="needs Linux /proc")
@@ -84,7 +84,8 @@ def test_scene_layout_side_by_side(run_dir):
 def test_export_is_self_contained(run_dir, tmp_path):
     out = tmp_path / "anim.html"
     t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "sim.cli", "viz", str(run_dir), "-o", str(out)],
+    proc = subprocess.run([sys.executable, "-m", "pin_dem.sim.cli", "viz", str(run_dir),
+                           "-o", str(out)],
                           capture_output=True, text=True, timeout=60, cwd=REPO)
     elapsed = time.perf_counter() - t0
     assert proc.returncode == 0, proc.stderr
@@ -110,8 +111,8 @@ def test_recording_window_matches_server_static_html():
     import meshcat.geometry as g
     from meshcat.animation import Animation
 
-    from sim.viz.recording import RecordingWindow
-    from sim.viz.server import MeshcatServer
+    from pin_dem.sim.viz.recording import RecordingWindow
+    from pin_dem.sim.viz.server import MeshcatServer
 
     # objects made once, so both windows see the same uuids
     mat = g.MeshLambertMaterial(color=0x2f6db5)
@@ -153,7 +154,7 @@ def _read_until(proc: subprocess.Popen, needle: str, timeout: float = 30.0) -> s
 def _serving(run_dir: Path, *extra: str) -> Iterator[subprocess.Popen]:
     """``pin-dem viz RUN_DIR --serve`` in a subprocess, killed on the way out whatever the
     test did to it."""
-    proc = subprocess.Popen([sys.executable, "-u", "-m", "sim.cli", "viz", str(run_dir),
+    proc = subprocess.Popen([sys.executable, "-u", "-m", "pin_dem.sim.cli", "viz", str(run_dir),
                              "--serve", "--port", "0", *extra], cwd=REPO,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
@@ -168,7 +169,7 @@ def _servers(pid: int) -> list[int]:
     out = []
     for k in children(pid):
         try:
-            if b"sim.viz.server" in Path(f"/proc/{k}/cmdline").read_bytes():
+            if b"pin_dem.sim.viz.server" in Path(f"/proc/{k}/cmdline").read_bytes():
                 out.append(k)
         except OSError:  # exited meanwhile
             pass

@@ -34,8 +34,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from control import CircleConstraint, LineConstraint, PlaneConstraint
 from pin_dem.casadi_terms import CompiledPathUnavailable, model_terms
+from pin_dem.control import CircleConstraint, LineConstraint, PlaneConstraint
 from pin_dem.dem import DEMModel
 
 from ..build import Setup

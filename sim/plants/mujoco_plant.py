@@ -226,7 +226,7 @@ class MuJoCoPlant(SMPlant):
     def __init__(self, sm: SMModel, constraint, settings: ContactSettings,
                  nominal_sm: Chain | None = None, disturbance: Disturbance | None = None
                  ) -> None:
-        from control import LineConstraint, PlaneConstraint  # placeholders for free flight
+        from pin_dem.control import LineConstraint, PlaneConstraint  # placeholders for free flight
 
         self.free_flight = constraint is None
         con = constraint

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from control import design_gains, weights_from_gains
+from pin_dem.control import design_gains, weights_from_gains
 
 from ..figures import plt, save
 from ..io import atomic_write_json

@@ -49,7 +49,7 @@ def _runner(name: str) -> Callable[..., dict[str, Any]]:
     import importlib
 
     return cast(Callable[..., dict[str, Any]],
-                importlib.import_module(f"sim.studies.{name}").run_study)
+                importlib.import_module(f"pin_dem.sim.studies.{name}").run_study)
 
 
 #: the small grids of ``--quick``

@@ -21,9 +21,9 @@ from typing import Any
 
 import numpy as np
 
-from control import LineConstraint
-from control.hinf_controller import literal_loop_gains
 from pin_dem import DEMModel
+from pin_dem.control import LineConstraint
+from pin_dem.control.hinf_controller import literal_loop_gains
 from pin_dem.errors import PinDemError
 from pin_dem.task_space import hadamard_ratio
 

@@ -82,7 +82,7 @@ def cmd_viz(args: argparse.Namespace) -> int:
     if not (0 <= args.at <= 3600):
         print(f"viz: --at must be in [0, 3600] s, got {args.at}", file=sys.stderr)
         return 2
-    from sim.io import check_output_file
+    from pin_dem.sim.io import check_output_file
 
     for path in (args.output, args.screenshot):
         if path:
@@ -92,7 +92,7 @@ def cmd_viz(args: argparse.Namespace) -> int:
     if args.screenshot and out is None:
         out = Path(tempfile.mkdtemp(prefix="pin-dem-viz-")) / "anim.html"
     if out is not None:
-        from sim.io import atomic_write_text
+        from pin_dem.sim.io import atomic_write_text
 
         html = export_html(replay)
         atomic_write_text(out, html)

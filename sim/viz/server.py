@@ -3,7 +3,7 @@
 meshcat 0.3.2's ``ZMQWebSocketBridge`` serves its files with tornado's ``app.listen(port)``,
 which listens on every interface. :class:`BoundBridge` passes the address to ``listen``
 (127.0.0.1 unless the user asks otherwise) and always binds the ZeroMQ command socket to
-127.0.0.1 (only this machine's client talks to it). The child (``python -m sim.viz.server``)
+127.0.0.1 (only this machine's client talks to it). The child (``python -m pin_dem.sim.viz.server``)
 prints ``zmq_url=`` and ``web_url=`` lines, stops on SIGTERM/SIGINT, and stops by itself
 within half a second once its parent process is gone (so no server outlives ``pin-dem viz``,
 even one killed with SIGKILL).
@@ -116,7 +116,7 @@ def serve(host: str = "127.0.0.1", port: int | None = DEFAULT_PORT,
 
 
 class MeshcatServer:
-    """``python -m sim.viz.server`` as a child process, with a client visualizer.
+    """``python -m pin_dem.sim.viz.server`` as a child process, with a client visualizer.
 
     Args:
         host: address the viewer's HTTP server listens on (default loopback only).
@@ -133,7 +133,7 @@ class MeshcatServer:
 
     def start(self) -> MeshcatServer:
         """Start the child and read its URLs (RuntimeError if it does not come up)."""
-        args = [sys.executable, "-u", "-m", "sim.viz.server", "--host", self.host,
+        args = [sys.executable, "-u", "-m", "pin_dem.sim.viz.server", "--host", self.host,
                 "--parent-pid", str(os.getpid())]
         if self.port is not None:
             args += ["--port", str(self.port)]
@@ -218,7 +218,7 @@ class MeshcatServer:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m sim.viz.server [--host H] [--port P] [--parent-pid PID]``."""
+    """``python -m pin_dem.sim.viz.server [--host H] [--port P] [--parent-pid PID]``."""
     p = argparse.ArgumentParser(description="meshcat server bound to one address")
     p.add_argument("--host", default="127.0.0.1")
     p.add_argument("--port", type=int, default=None, help="0: any free port")
