@@ -14,6 +14,7 @@ from .constraints import (
                           LineConstraint,
                           PlaneConstraint,
 )
+from .contact_controller import ContactController, ContactGains
 from .controller import ConstrainedController, Controller, LawGains
 from .gains import (
                           HinfGains,
@@ -40,7 +41,7 @@ from .reference import QuinticReference, Reference, quintic
 
 __all__ = [
     "AdaptiveLaw", "AdaptiveLawError", "AdaptiveNNHinfController", "CircleConstraint",
-    "ConstrainedController", "Constraint", "Controller", "CriterionReport", "E_u", "F_a",
+    "ConstrainedController", "Constraint", "ContactController", "ContactGains", "Controller", "CriterionReport", "E_u", "F_a",
     "GenericConstraint", "HinfController", "HinfGains", "LawGains", "LineConstraint",
     "Measurement", "ModelBasedHinfController", "NetworkConfigError", "NeuralNetwork",
     "PDForceController", "PassiveElimination", "PlaneConstraint", "QuinticReference",

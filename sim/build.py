@@ -14,6 +14,8 @@ from pin_dem.control import (
     AdaptiveNNHinfController,
     CircleConstraint,
     Constraint,
+    ContactController,
+    ContactGains,
     Controller,
     HinfController,
     LawGains,
@@ -105,17 +107,44 @@ def make_constraint(sc: Scenario, p_a0: np.ndarray, real: bool = False) -> Const
     return CircleConstraint.through(p_a0, centre, x1_index=cfg.x1_index)
 
 
-def make_controller(sc: Scenario, nominal: DEMModel, constraint: Constraint) -> Controller:
-    """The controller of ``sc.controller`` on the nominal model."""
+def nominal_total_mass(sc: Scenario, nominal_chain: Chain) -> float:
+    """The SM's total mass [kg] by the controller's (nominal) model: the DEM mapped back to its
+    SM with the scenario's base mass (:func:`pin_dem.dem_to_sm`)."""
+    return float(sum(b.mass for b in dem_to_sm(nominal_chain, sc.robot.sm_base_mass).bodies))
+
+
+def _network(sc: Scenario, n: int) -> NeuralNetwork:
+    """The network of ``[network]`` (eqs. 11-14) for n active joints."""
+    w = np.asarray(sc.network.input_weights, dtype=float)
+    if w.size != 5 * n:
+        raise ScenarioError("network.input_weights",
+                            f"needs 5 n = {5 * n} entries (x_e of eq. 14), got {w.size}")
+    return NeuralNetwork.uniform(n, w, np.asarray(sc.network.biases, dtype=float))
+
+
+def make_controller(sc: Scenario, nominal: DEMModel, constraint: Constraint,
+                    nominal_chain: Chain | None = None) -> Controller:
+    """The controller of ``sc.controller`` on the nominal model (``nominal_chain``: the
+    nominal DEM chain, for the contact controller's total mass)."""
     c, dt = sc.controller, sc.sim.dt_control
     gains = LawGains(p=c.p, k0=c.k0, k_lambda=c.k_lambda)
     n = nominal.n_active
+    if c.kind == "contact":
+        k = c.contact
+        cg = ContactGains(k_i=k.k_i, integral_max=k.integral_max, lambda_min=k.lambda_min,
+                          k_n=k.k_n, d_n=k.d_n, mu0=k.mu0, gamma_mu=k.gamma_mu,
+                          mu_max=k.mu_max, slip_speed=k.slip_speed, coupled=k.coupled,
+                          consistent=k.consistent, com=k.com)
+        mass = nominal_total_mass(sc, nominal_chain) if (k.com and nominal_chain) else None
+        if k.com and mass is None:
+            raise ScenarioError("controller.contact.com", "needs the nominal DEM chain")
+        net = _network(sc, n) if k.network else None
+        return ContactController(nominal, constraint, net, gains, cg, total_mass=mass,
+                                 Z=1.0 / c.Z_inv, M_theta=c.M_theta, dt=dt,
+                                 Theta0=None if net is None else np.full(net.n_params,
+                                                                         c.theta0))
     if c.kind == "adaptive_hinf":
-        w = np.asarray(sc.network.input_weights, dtype=float)
-        if w.size != 5 * n:
-            raise ScenarioError("network.input_weights",
-                                f"needs 5 n = {5 * n} entries (x_e of eq. 14), got {w.size}")
-        net = NeuralNetwork.uniform(n, w, np.asarray(sc.network.biases, dtype=float))
+        net = _network(sc, n)
         return AdaptiveNNHinfController(
             nominal, constraint, net, gains, Z=1.0 / c.Z_inv, M_theta=c.M_theta, dt=dt,
             variant=c.variant, Theta0=np.full(net.n_params, c.theta0))  # type: ignore[arg-type]
@@ -245,6 +274,6 @@ def build(sc: Scenario) -> Setup:
         lam_ref = lam_d.copy()
     reference = QuinticReference(x1_start=x1_0, x1_end=x1_0 + dist, tf=sc.reference.t_f,
                                  lambda_d=lam_ref, m=constraint.m)  # type: ignore[arg-type]
-    controller = make_controller(sc, nominal, constraint)
+    controller = make_controller(sc, nominal, constraint, nominal_chain)
     return Setup(sc, nominal_chain, plant_chain, nominal, plant_dem, plant, constraint,
                  reference, controller, sm_chain, plant_con)

@@ -5,7 +5,9 @@ From the per-sample contact log (normal force f_n [N], friction force |f_t| [N],
 the contact point [m/s]): a sample is *in contact* when f_n > 0; *sticking* when in contact,
 the contact point slower than ``slip_tolerance`` and the friction force strictly inside the
 Coulomb cone (|f_t| < mu f_n: friction holds it; a frictionless contact never sticks);
-*sliding* otherwise in contact. A *separation* is a run of samples out of contact; a
+*sliding* otherwise in contact. A *separation* is a run of samples out of contact after the
+first sample in contact (a start that touches at zero force is not a separation; a run that
+never touches is one separation from its start); a
 *stick-slip* event is a sticking interval between two sliding intervals (the contact point
 stops and starts again while pressed).
 """
@@ -45,7 +47,10 @@ def contact_events(t: Array, f_n: Array, f_t: Array, slip: Array, mu: float,
     sticking = contact & (s <= slip_tolerance) & inside
     sliding = contact & ~sticking
     events: list[dict[str, Any]] = []
-    for kind, mask in (("separation", ~contact), ("sliding", sliding), ("sticking", sticking)):
+    apart = ~contact
+    if contact.any():
+        apart[: int(np.argmax(contact))] = False  # the approach to the first contact
+    for kind, mask in (("separation", apart), ("sliding", sliding), ("sticking", sticking)):
         for a, b in _runs(mask):
             events.append({"kind": kind, "t": float(t[a]), "duration": round((b - a) * dt, 9)})
     slides = _runs(sliding)

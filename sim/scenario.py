@@ -307,10 +307,40 @@ class DisturbanceConfig:
 
 
 @dataclass(frozen=True)
+class ContactLawConfig:
+    """The additions of the contact controller (``[controller] kind = "contact"``), see
+    :mod:`control.contact_controller`; the paper's p, k0, k_lambda, Z_inv, M_theta and the
+    network stay in ``[controller]`` and ``[network]``."""
+
+    k_i: float = 20.0  # [1/s] force integral gain
+    integral_max: float = 0.05  # [multiplier units] bound on the force integral (anti-windup)
+    lambda_min: float = 2e-3  # [multiplier units] push floor held from the first sample
+    k_n: float = 100.0  # [multiplier units / unit of phi] extra push when off the surface
+    d_n: float = 10.0  # [multiplier units s / unit of phi] damping of the normal motion
+    mu0: float = 0.0  # initial friction estimate mu_hat
+    gamma_mu: float = 50.0  # adaptation rate of mu_hat (0: fixed at mu0)
+    mu_max: float = 1.5  # bound of mu_hat
+    slip_speed: float = 2e-3  # [m/s] smoothing speed of the sliding direction
+    coupled: bool = True  # input map J~ and nominal model term (false: the paper's J_bar_aa)
+    consistent: bool = True  # tangential terms through M~ L (L^T M~ L)^-1 (false: T s~2)
+    com: bool = True  # predict the centre of mass's motion from the measured lambda
+    network: bool = True  # the paper's network and adaptive law on top of the model term
+
+    def validate(self, key: str) -> None:
+        for name in ("k_i", "integral_max", "lambda_min", "k_n", "d_n", "mu0", "gamma_mu",
+                     "mu_max"):
+            if getattr(self, name) < 0:
+                raise ScenarioError(f"{key}.{name}", "must be >= 0")
+        _positive(f"{key}.slip_speed", self.slip_speed)
+        if self.mu0 > self.mu_max:
+            raise ScenarioError(f"{key}.mu0", f"must be at most mu_max = {self.mu_max}")
+
+
+@dataclass(frozen=True)
 class ControllerConfig:
     """Controller kind and gains (section 4 values by default)."""
 
-    kind: str = "adaptive_hinf"  # adaptive_hinf | hinf_no_nn | model_based | pd_force
+    kind: str = "adaptive_hinf"  # adaptive_hinf | hinf_no_nn | model_based | pd_force | contact
     variant: str = "paper"  # paper | coupled (input map, see control docs)
     gamma: float = 2.0  # attenuation level
     p: float = 1.5  # [1/s] error filter, eq. (9)
@@ -321,9 +351,10 @@ class ControllerConfig:
     theta0: float = 0.0  # initial value of every weight
     kp: float = 100.0  # PD baseline stiffness [N/m]
     kd: float = 20.0  # PD baseline damping [N s/m]
+    contact: ContactLawConfig = field(default_factory=ContactLawConfig)
 
     def validate(self, key: str) -> None:
-        kinds = ("adaptive_hinf", "hinf_no_nn", "model_based", "pd_force")
+        kinds = ("adaptive_hinf", "hinf_no_nn", "model_based", "pd_force", "contact")
         if self.kind not in kinds:
             raise ScenarioError(f"{key}.kind", f"must be one of {kinds}, got {self.kind!r}")
         if self.variant not in ("paper", "coupled"):

@@ -85,17 +85,28 @@ def test_terms_equal_double_pinocchio(name):
 
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "sim" / "scenarios"
 ALL_SHIPPED = sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
-#: the shipped scenarios on the DEM plant (compiled); the others run the SM or MuJoCo plant
-SHIPPED = [n for n in ALL_SHIPPED if load_scenario(n).plant_kind == "dem"]
+#: the shipped scenarios on the DEM plant with a compiled controller; the others run the SM or
+#: MuJoCo plant, or the contact controller (which runs in the Python loop)
+SHIPPED = [n for n in ALL_SHIPPED if load_scenario(n).plant_kind == "dem"
+           and load_scenario(n).controller.kind != "contact"]
+#: the paper's coupled law on a shipped scenario (spatial_plane ships the contact controller)
+COUPLED = {"kind": "adaptive_hinf", "variant": "coupled"}
+
+
+def _compiled_scenario(name: str):
+    """A shipped scenario with a compiled controller (the coupled law for spatial_plane)."""
+    sc = load_scenario(name)
+    return sc.replace(controller=COUPLED) if sc.controller.kind == "contact" else sc
 
 
 def test_every_shipped_scenario_is_compared_or_names_why_not():
     """Each shipped scenario is either held to the reference twin below (DEM plant) or gives
     the reason it is not compiled (the SM and MuJoCo plants), which the fallback prints."""
-    assert len(SHIPPED) >= 7
+    assert len(SHIPPED) >= 6
     for name in sorted(set(ALL_SHIPPED) - set(SHIPPED)):
         why = unsupported(build(load_scenario(name)))
-        assert why is not None and "only the DEM plant is compiled" in why, (name, why)
+        assert why is not None and ("only the DEM plant is compiled" in why
+                                    or why == "controller 'contact' (not compiled)"), (name, why)
 
 
 @pytest.mark.parametrize("name", SHIPPED)
@@ -172,8 +183,8 @@ def test_baselines_match_reference_twin(name, kind):
 def test_real_surface_off_the_nominal_one_matches_reference_twin(name, tilt, offset):
     """The plant's own (tilted / offset) surface in the compiled period: the controller keeps
     the nominal one, the plant's phi, lambda and the trajectory follow the real one."""
-    sc = load_scenario(name).replace(constraint={"plant_tilt_rad": tilt,
-                                                 "plant_offset_m": offset},
+    sc = _compiled_scenario(name).replace(constraint={"plant_tilt_rad": tilt,
+                                                      "plant_offset_m": offset},
                                      sim={"duration": 1.2}, contact={"unilateral": False})
     setup = build(sc)
     assert setup.plant_constraint is not setup.constraint
@@ -214,8 +225,8 @@ def test_sensor_noise_and_torque_limit_match_reference_twin(name, sensor):
     """[sensor] noise (drawn ahead by sim.sensors.noise_sequence, the Python loop's own
     stream) and the torque saturation in the compiled period: the same trajectory as the
     reference twin to 1e-10."""
-    sc = load_scenario(name).replace(sensor=sensor, sim={"duration": 1.2},
-                                     contact={"unilateral": False})
+    sc = _compiled_scenario(name).replace(sensor=sensor, sim={"duration": 1.2},
+                                          contact={"unilateral": False})
     setup = build(sc)
     assert unsupported(setup) is None
     ref = simulate(sc, reference=True)
@@ -250,7 +261,8 @@ def test_failure_stops_at_the_same_sample_as_python():
 def test_spatial_paper_variant_diverges_at_the_same_sample():
     """The literal law on the spatial plane scenario runs into a near-singular J (see the
     scenario's description): both paths stop at the same sample with the same error."""
-    sc = load_scenario("spatial_plane").replace(controller={"variant": "paper"},
+    sc = load_scenario("spatial_plane").replace(controller={"kind": "adaptive_hinf",
+                                                            "variant": "paper"},
                                                 sim={"duration": 1.0},
                                                 contact={"unilateral": False})
     ref = simulate(sc, reference=True)
@@ -334,3 +346,15 @@ def test_python_only_features_are_not_compiled():
         sensor={"delay_periods": 1})))
     assert unsupported(build(load_scenario("paper_nominal").replace(
         constraint={"plant_tilt_rad": 0.01}))) is None  # compiled: the test below
+
+
+def test_contact_controller_falls_back_to_the_python_loop(capsys):
+    """The contact controller is not compiled: ``backend="compiled"`` runs the Python loop
+    after one line naming why, and gives the Python run exactly."""
+    sc = load_scenario("spatial_plane").replace(sim={"duration": 0.2})
+    res = simulate(sc, backend="compiled")
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "controller 'contact' (not compiled)" in err[0], err
+    ref = simulate(sc)
+    assert res.status == ref.status == "ok"
+    np.testing.assert_array_equal(res.log.trimmed()["q"], ref.log.trimmed()["q"])

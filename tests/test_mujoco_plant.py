@@ -214,6 +214,16 @@ def test_contact_events_closed_form():
     assert s["contact_max_penetration_m"] == pytest.approx(1e-6)
     frictionless = contact_events(t, f_n, 0 * f_n, slip, 0.0, 1e-4)
     assert not [e for e in frictionless if e["kind"] in ("sticking", "stick_slip")]
+    # a start touching at zero force (3 samples) is the approach, not a separation; a gap after
+    # the first contact is; a run that never touches is one separation from its start
+    touch = f_n.copy()
+    touch[:3] = 0.0
+    seps = [e for e in contact_events(t, touch, 0 * touch, slip, 0.0, 1e-4)
+            if e["kind"] == "separation"]
+    assert [(round(e["t"], 6), round(e["duration"], 6)) for e in seps] == [(0.08, 0.02)]
+    never = [e for e in contact_events(t, 0 * f_n, 0 * f_n, slip, 0.0, 1e-4)
+             if e["kind"] == "separation"]
+    assert [(e["t"], round(e["duration"], 6)) for e in never] == [(0.0, 0.1)]
     assert ("sliding", 0.0, 0.08) in [(e["kind"], round(e["t"], 6), round(e["duration"], 6))
                                       for e in frictionless]
 

@@ -10,7 +10,7 @@ from typing import Any, cast
 
 from .common import STUDY_ROOT
 
-STUDIES = ("pressing", "attenuation", "workspace", "constraint", "variants")
+STUDIES = ("pressing", "attenuation", "workspace", "constraint", "variants", "contact")
 
 
 def _print_summary(name: str, s: dict[str, Any]) -> None:
@@ -39,6 +39,11 @@ def _print_summary(name: str, s: dict[str, Any]) -> None:
               f"{s['predicted_unstable_not_ok']}; predicted stable and ok: "
               f"{s['predicted_stable_ok']}; "
               f"stable along the run and ok: {s['stable_along_run_ok']}")
+    elif name == "contact":
+        print("  runs ok per controller, of " + str(s["cases"]) + " cases: "
+              + ", ".join(f"{c} {n}" for c, n in s["ok"].items()))
+        for r in s["ablation"]:
+            print(f"  ablation {r['variant']}: {r['status']} (t = {r['sim_time_s']:.2f} s)")
     else:
         print(json.dumps({k: v for k, v in s.items() if k != "rows"}, indent=1,
                          default=str)[:3000])
@@ -59,6 +64,9 @@ QUICK: dict[str, dict[str, Any]] = {
     "workspace": {"points": 15, "run_points": 2},
     "constraint": {"tilts": (0.0, 0.05), "offsets": (0.0,)},
     "variants": {},
+    "contact": {"frictions": (0.5,), "cones": ("elliptic",), "lambda_d": (0.02,),
+                "distances": (0.1,), "controllers": ("contact", "paper"), "spatial": False,
+                "ablation": False, "duration": 1.0},
 }
 
 
@@ -67,6 +75,8 @@ def _cmd_study(args: argparse.Namespace) -> int:
     kw: dict[str, Any] = {"duration": args.duration, "show_progress": not args.quiet}
     if args.quick:
         kw.update(QUICK[args.name])
+        if args.duration is not None:
+            kw["duration"] = args.duration
     if args.name == "variants" and args.duration is None:
         kw.pop("duration")
     summary = _runner(args.name)(out, **kw)
@@ -82,7 +92,8 @@ def add_study_command(sub: argparse._SubParsersAction) -> None:
                    help="pressing (lambda_d a one-sided contact needs), attenuation (measured L2 "
                         "gain vs gamma), workspace (literal-law loop gains over start "
                         "configurations), constraint (tilted/offset surface), variants "
-                        "(literal vs coupled input map)")
+                        "(literal vs coupled input map), contact (every controller on one-sided, "
+                        "frictional surfaces of the SM and MuJoCo plants)")
     p.add_argument("--out", default=None, metavar="DIR",
                    help="output folder (default results/studies/NAME)")
     p.add_argument("--duration", type=float, default=None, help="override run length [s]")
