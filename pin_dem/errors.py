@@ -18,7 +18,11 @@ class InvalidModelError(PinDemError, ValueError):
     Attributes:
         what: short name of the offending element (link, joint, file).
         reason: human-readable reason.
+        suggested_lock: joints whose lock (name -> value [rad or m]) gives a serial chain,
+            when the message suggests one (checked to work), else None.
     """
+
+    suggested_lock: dict[str, float] | None = None
 
     def __init__(self, what: str, reason: str) -> None:
         self.what = what
@@ -31,19 +35,61 @@ class URDFParseError(InvalidModelError):
 
 
 class BranchingTreeError(InvalidModelError):
-    """The kinematic tree branches: a space manipulator must be a serial chain."""
+    """The kinematic tree branches: a space manipulator must be a serial chain.
+
+    Attributes:
+        joints: the moving joints the body branches into.
+    """
+
+    def __init__(self, what: str, reason: str, joints: tuple[str, ...] = ()) -> None:
+        self.joints = tuple(joints)
+        super().__init__(what, reason)
 
 
 class UnsupportedJointError(InvalidModelError):
-    """A joint type other than revolute/continuous/fixed was found."""
+    """A joint type other than revolute/continuous/fixed was found (``hint``: how to lock it
+    away, when that gives a serial chain)."""
 
-    def __init__(self, joint: str, joint_type: str) -> None:
+    def __init__(self, joint: str, joint_type: str, hint: str = "") -> None:
         self.joint = joint
         self.joint_type = joint_type
         super().__init__(
             f"joint '{joint}'",
-            f"type '{joint_type}' is not supported (only revolute, continuous and fixed)",
+            f"type '{joint_type}' is not supported (only revolute, continuous and fixed)"
+            + (f"; {hint}" if hint else ""),
         )
+
+
+class MimicJointError(InvalidModelError):
+    """A moving joint mimics another (``<mimic joint=.../>``): not supported yet. Locking
+    its master locks it too.
+
+    Attributes:
+        joint: the mimic joint.
+        master: the joint it follows.
+    """
+
+    def __init__(self, joint: str, master: str, hint: str = "") -> None:
+        self.joint = joint
+        self.master = master
+        super().__init__(
+            f"joint '{joint}'",
+            f"mimics joint '{master}'; mimic joints are not supported (they would move as "
+            "independent joints)" + (f"; {hint}" if hint else ""),
+        )
+
+
+class LockError(InvalidModelError):
+    """A joint lock cannot be applied: unknown joint, a value outside the joint's limits, a
+    joint that is not a 1-DoF joint, or a lock inconsistent with a mimic relation.
+
+    Attributes:
+        joint: the joint named in the lock.
+    """
+
+    def __init__(self, joint: str, reason: str) -> None:
+        self.joint = joint
+        super().__init__(f"lock of joint '{joint}'", reason)
 
 
 class InvalidInertiaError(InvalidModelError):
@@ -56,7 +102,15 @@ class InvalidInertiaError(InvalidModelError):
 
 
 class EndEffectorError(InvalidModelError):
-    """The end-effector frame is missing or ambiguous."""
+    """The end-effector frame is missing or ambiguous.
+
+    Attributes:
+        last_joint: when missing, the joint moving the last body (a gripper jaw, maybe).
+    """
+
+    def __init__(self, what: str, reason: str, last_joint: str | None = None) -> None:
+        self.last_joint = last_joint
+        super().__init__(what, reason)
 
 
 class DuplicateNameError(URDFParseError):

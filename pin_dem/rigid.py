@@ -7,16 +7,19 @@ Gravity is zero (the SM floats; its DEM lives in the centre-of-mass frame). One 
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from lxml import etree
 from numpy.typing import ArrayLike, NDArray
 
 from . import linalg
 from .description import Chain
 from .errors import DimensionError, InvalidModelError
-from .urdf_io import chain_from_urdf, chain_to_urdf
+from .lock import lock_joints
+from .urdf_io import chain_from_urdf, chain_to_urdf, read_xml
 
 Array = NDArray[np.float64]
 
@@ -65,10 +68,13 @@ class RigidModel:
 
     # ----------------------------------------------------------------- construction helpers
     @staticmethod
-    def _read(source: str | os.PathLike[str] | Chain, ee: str | None) -> tuple[Chain, str | None]:
+    def _read(source: str | os.PathLike[str] | Chain, ee: str | None,
+              lock: Mapping[str, float] | None = None) -> tuple[Chain, str | None]:
         if isinstance(source, Chain):
             return source, None
-        chain = chain_from_urdf(source, ee=ee)
+        chain = chain_from_urdf(source, ee=ee, lock=lock)
+        if lock:  # Pinocchio loads the URDF with those joints fixed
+            return chain, etree.tostring(lock_joints(read_xml(source), lock), encoding="unicode")
         text = str(source)
         urdf = text if text.lstrip().startswith("<") else Path(text).read_text()
         return chain, urdf

@@ -12,6 +12,7 @@ which is the DEM's inertial frame.
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 
 import numpy as np
 import pinocchio as pin
@@ -55,9 +56,11 @@ class SMModel(RigidModel):
                 q[i], q[i + 1] = np.cos(theta), np.sin(theta)
 
     @classmethod
-    def from_urdf(cls, source: str | os.PathLike[str] | Chain, ee: str | None = None) -> SMModel:
-        """Load an SM URDF (root link = the spacecraft base)."""
-        chain, urdf = cls._read(source, ee)
+    def from_urdf(cls, source: str | os.PathLike[str] | Chain, ee: str | None = None,
+                  lock: Mapping[str, float] | None = None) -> SMModel:
+        """Load an SM URDF (root link = the spacecraft base), with the joints of ``lock``
+        (name -> value [rad or m]) fixed (see :mod:`pin_dem.lock`)."""
+        chain, urdf = cls._read(source, ee, lock)
         return cls(chain, urdf)
 
     # ----------------------------------------------------------------------- queries

@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import io
 import os
+import shlex
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -35,9 +37,13 @@ from .errors import (
     InvalidInertiaError,
     InvalidModelError,
     KinematicLoopError,
+    MimicJointError,
+    ModelRoleError,
+    PinDemError,
     UnsupportedJointError,
     URDFParseError,
 )
+from .lock import default_value, lock_joints, lock_options, resolve_lock, suggest_lock
 
 _MOVING = ("revolute", "continuous")
 #: joint limit written for revolute joints [rad]; "continuous" would make Pinocchio use
@@ -95,9 +101,31 @@ def urdf_role(source: str | os.PathLike[str]) -> str | None:
     return None if marker is None else marker.get("role")
 
 
-def load_urdf(source: str | os.PathLike[str]) -> yourdfpy.URDF:
-    """Parse a URDF file path or XML string with yourdfpy (no meshes, no scene graph)."""
-    tree = read_xml(source)
+_ROLE_NAMES = {"sm": "a space-manipulator (SM) URDF", "dem": "a DEM URDF"}
+
+
+def check_role(source: str | os.PathLike[str], expected: str) -> None:
+    """Refuse a URDF marked (``<pin_dem role=.../>``) as the other kind of model than
+    ``expected`` ("sm" or "dem"); an unmarked URDF passes.
+
+    Raises:
+        ModelRoleError: for a URDF marked as the other kind.
+    """
+    role = urdf_role(source)
+    if role is None or role == expected:
+        return
+    label = "URDF text" if _is_xml(str(source)) else str(source)
+    hint = {"dem": "pin-dem dem reads an SM URDF (pin-dem sm maps a DEM back to an SM)",
+            "sm": f"pin-dem sm reads a DEM URDF (pin-dem dem {shlex.quote(label)} writes the "
+                  "DEM of this SM)"}.get(role, f"expected {_ROLE_NAMES[expected]}")
+    raise ModelRoleError(label, f"is marked as {_ROLE_NAMES.get(role, role)} already "
+                         f"(<{MARKER} role=\"{role}\"/>); {hint}")
+
+
+def load_urdf(source: str | os.PathLike[str] | etree._ElementTree) -> yourdfpy.URDF:
+    """Parse a URDF file path, XML string or parsed tree with yourdfpy (no meshes, no scene
+    graph)."""
+    tree = source if isinstance(source, etree._ElementTree) else read_xml(source)
     try:
         handle = io.BytesIO(etree.tostring(tree))
         return yourdfpy.URDF.load(
@@ -184,6 +212,8 @@ def _links_and_tree(robot: yourdfpy.Robot) -> tuple[dict[str, yourdfpy.Link],
     for joint in robot.joints:
         if joint.type not in _MOVING + ("fixed",):
             raise UnsupportedJointError(joint.name, joint.type)
+        if joint.mimic is not None and joint.type != "fixed":
+            raise MimicJointError(joint.name, joint.mimic.joint)
         if joint.parent not in links or joint.child not in links:
             raise URDFParseError(f"joint '{joint.name}'", "refers to an unknown link")
         if joint.child in parents:
@@ -220,7 +250,8 @@ def _check_origin(joint: yourdfpy.Joint) -> np.ndarray:
 
 
 def chain_from_urdf(source: str | os.PathLike[str], ee: str | None = None,
-                    ee_offset: ArrayLike | None = None) -> Chain:
+                    ee_offset: ArrayLike | None = None,
+                    lock: Mapping[str, float] | None = None) -> Chain:
     """Read a serial chain from a URDF file path or XML string.
 
     Args:
@@ -229,12 +260,90 @@ def chain_from_urdf(source: str | os.PathLike[str], ee: str | None = None,
             to the last moving body, or that body itself. By default the unique leaf link of
             that rigid cluster, or when there are several the unique massless one.
         ee_offset: (3,) end-effector offset in the ``ee`` link's frame [m] (default zero).
+        lock: joints fixed before anything else, name -> value [rad or m] (see
+            :mod:`pin_dem.lock`): grippers, fingers and tools then hang off the last moving
+            body.
 
     Raises:
         URDFParseError, DuplicateNameError, KinematicLoopError, BranchingTreeError,
-        UnsupportedJointError, InvalidInertiaError, EndEffectorError, InvalidModelError.
+        UnsupportedJointError, MimicJointError, LockError, InvalidInertiaError,
+        EndEffectorError, InvalidModelError. A joint type, a mimic joint or a branch that
+        locking would remove names the working ``--lock`` options (``exc.suggested_lock``).
     """
-    urdf = load_urdf(source)
+    tree = read_xml(source)
+    lock = dict(lock or {})
+    locked = lock_joints(tree, lock)
+    try:
+        return _read_chain(locked, ee, ee_offset)
+    except (UnsupportedJointError, MimicJointError, BranchingTreeError) as exc:
+        raise _with_lock_hint(exc, tree, locked, lock, ee, ee_offset) from None
+    except EndEffectorError as exc:
+        last_joint = exc.last_joint
+        if last_joint is None:
+            raise
+        extra = {last_joint: default_value(_joint_element(locked, last_joint))}
+        hint = ""
+        if _works(tree, {**lock, **extra}, ee, ee_offset):
+            hint = (f", or, if '{last_joint}' moves a gripper or a tool, lock it with "
+                    f"{lock_options(extra)} (lock={extra!r} in the API)")
+        raise EndEffectorError(exc.what, exc.reason + hint) from None
+
+
+def _joint_element(tree: etree._ElementTree, name: str) -> etree._Element:
+    return next(j for j in tree.getroot().findall("joint") if j.get("name") == name)
+
+
+def _works(tree: etree._ElementTree, lock: Mapping[str, float], ee: str | None,
+           ee_offset: ArrayLike | None) -> bool:
+    """Whether ``tree`` with ``lock`` reads as a chain (a suggestion is checked before it is
+    made)."""
+    try:
+        _read_chain(lock_joints(tree, lock), ee, ee_offset)
+    except PinDemError:
+        return False
+    return True
+
+
+def _with_lock_hint(exc: InvalidModelError, tree: etree._ElementTree,
+                    locked: etree._ElementTree, lock: dict[str, float], ee: str | None,
+                    ee_offset: ArrayLike | None) -> InvalidModelError:
+    """``exc`` again, its message ending with the ``--lock`` options that give a serial chain
+    (checked), and for a branch still moving below a locked joint, that joint's name."""
+    notes = []
+    if isinstance(exc, BranchingTreeError) and lock:
+        joints = locked.getroot().findall("joint")
+        by_name = {str(j.get("name")): j for j in joints}
+        parent_joint = {str(j.find("child").get("link")): j for j in joints}
+        for name in exc.joints:
+            link = str(by_name[name].find("parent").get("link"))
+            while link in parent_joint and parent_joint[link].get("type") == "fixed":
+                above = parent_joint[link]
+                if above.get("name") in lock:
+                    notes.append(f"'{name}' still moves below the locked joint "
+                                 f"'{above.get('name')}' (a lock fixes that joint only)")
+                link = str(above.find("parent").get("link"))
+    extra = suggest_lock(locked)
+    hint = "; ".join(notes)
+    if extra and _works(tree, {**lock, **extra}, ee, ee_offset):
+        followers = sorted(set(resolve_lock(tree, {**lock, **extra})) - set(lock) - set(extra))
+        also = f"; mimic joints follow: {', '.join(followers)}" if followers else ""
+        hint += ("; " if hint else "") + (f"to keep the serial arm, lock the rest: "
+                                          f"{lock_options(extra)} (lock={extra!r} in the API"
+                                          f"{also})")
+    if isinstance(exc, UnsupportedJointError):
+        new: InvalidModelError = UnsupportedJointError(exc.joint, exc.joint_type, hint)
+    elif isinstance(exc, MimicJointError):
+        new = MimicJointError(exc.joint, exc.master, hint)
+    else:
+        assert isinstance(exc, BranchingTreeError)
+        new = BranchingTreeError(exc.what, exc.reason + (f"; {hint}" if hint else ""),
+                                 exc.joints)
+    new.suggested_lock = extra if "lock=" in hint else None
+    return new
+
+
+def _read_chain(tree: etree._ElementTree, ee: str | None, ee_offset: ArrayLike | None) -> Chain:
+    urdf = load_urdf(tree)
     robot = urdf.robot
     links, children, root = _links_and_tree(robot)
     # a massless root fixed to a single child (e.g. "world") is dropped
@@ -249,7 +358,8 @@ def chain_from_urdf(source: str | os.PathLike[str], ee: str | None = None,
         bodies.append(_merge(name, cluster, links))
         if len(cluster.outgoing) > 1:
             names = [j.name for j, _ in cluster.outgoing]
-            raise BranchingTreeError(f"body '{name}'", f"branches into joints {names}")
+            raise BranchingTreeError(f"body '{name}'", f"branches into joints {names}",
+                                     tuple(names))
         if not cluster.outgoing:
             break
         joint, transform = cluster.outgoing[0]
@@ -283,7 +393,7 @@ def chain_from_urdf(source: str | os.PathLike[str], ee: str | None = None,
         elif not leaves:
             raise EndEffectorError(
                 robot.name, f"missing end-effector: no link fixed to the last body '{name}'; "
-                f"name one with --ee (ee= in the API), e.g. --ee {name}"
+                f"name one with --ee (ee= in the API), e.g. --ee {name}", joints[-1].name
             )
         else:
             raise EndEffectorError(
