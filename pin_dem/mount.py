@@ -14,8 +14,8 @@ rewritten as absolute paths when the file is found, so the SM URDF loads from an
 
 from __future__ import annotations
 
-import copy
 import os
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +24,7 @@ from numpy.typing import ArrayLike
 
 from .description import check_inertia
 from .errors import EndEffectorError, InvalidModelError
+from .lock import lock_joints
 from .urdf_io import MARKER, _is_xml, chain_from_urdf, read_xml, xml_comment_text
 
 
@@ -101,7 +102,7 @@ def mount_arm(arm: str | os.PathLike[str], base_mass: float, base_inertia: Array
               base_size: ArrayLike | None = None, at: ArrayLike = (0.0, 0.0, 0.0),
               rpy: ArrayLike = (0.0, 0.0, 0.0), ee: str | None = None,
               name: str | None = None, base_name: str = "spacecraft",
-              comment: str | None = None) -> str:
+              comment: str | None = None, lock: Mapping[str, float] | None = None) -> str:
     """The SM URDF text of ``arm`` (a fixed-base arm URDF path or XML text) mounted on a
     spacecraft.
 
@@ -114,17 +115,21 @@ def mount_arm(arm: str | os.PathLike[str], base_mass: float, base_inertia: Array
         at: position of the arm's base frame in the spacecraft frame [m].
         rpy: its orientation, URDF roll, pitch, yaw [rad].
         ee: end-effector link; other massless leaf links without a visual on the last body
-            are dropped, so that the SM's end-effector is unambiguous.
+            are dropped, so that the SM's end-effector is unambiguous. When ``ee`` is the last
+            moving body itself, a massless link ``<ee>_ee`` is added at its frame.
         name: robot name (default ``<arm name>_sm``).
         base_name: name of the spacecraft link.
         comment: an XML comment written at the top (escaped).
+        lock: arm joints fixed before anything else, name -> value [rad or m] (see
+            :mod:`pin_dem.lock`): written as fixed joints into the SM URDF.
 
     Raises:
-        InvalidModelError (and its subclasses) for a bad arm or bad spacecraft data.
+        InvalidModelError (and its subclasses) for a bad arm or bad spacecraft data;
+        LockError for a bad lock.
     """
     text = str(arm)
     urdf_dir = None if _is_xml(text) else Path(text).resolve().parent
-    tree = copy.deepcopy(read_xml(arm))
+    tree = lock_joints(read_xml(arm), lock)  # a copy
     robot = tree.getroot()
     mass = float(base_mass)
     inertia = _vector("base inertia", base_inertia, positive=True)
@@ -193,8 +198,22 @@ def mount_arm(arm: str | os.PathLike[str], base_mass: float, base_inertia: Array
     chain = chain_from_urdf(render(), ee=ee)  # validates the result (and ee)
     if ee is not None:
         _drop_other_frames(robot, chain.bodies[-1].name, ee)
+        if ee == chain.bodies[-1].name:  # the body itself: give the SM a frame link there
+            _add_frame(robot, ee, chain.ee_name)
         chain_from_urdf(render())  # the default end-effector is now ee (or still ambiguous)
     return render()
+
+
+def _add_frame(robot: etree._Element, parent: str, name: str) -> None:
+    """A massless link ``name`` fixed to ``parent`` at its frame."""
+    if any(lk.get("name") == name for lk in robot.findall("link")):
+        raise InvalidModelError(f"link '{name}'", f"already exists, so it cannot be added as "
+                                f"the end-effector frame of '{parent}'; choose another --ee")
+    robot.append(etree.Element("link", name=name))
+    joint = etree.SubElement(robot, "joint", name=f"{name}_fixed", type="fixed")
+    etree.SubElement(joint, "parent", link=parent)
+    etree.SubElement(joint, "child", link=name)
+    etree.SubElement(joint, "origin", xyz="0 0 0", rpy="0 0 0")
 
 
 def _drop_other_frames(robot: etree._Element, last_body: str, ee: str) -> None:

@@ -55,9 +55,13 @@ def _generated(args: argparse.Namespace) -> str:
 
 def _cmd_dem(args: argparse.Namespace) -> int:
     from pin_dem import chain_from_urdf, chain_to_urdf, sm_to_dem
+    from pin_dem.lock import lock_from_options
+    from pin_dem.urdf_io import check_role
 
     _check_output(args.output)
-    sm = chain_from_urdf(args.urdf, ee=args.ee, ee_offset=args.ee_offset)
+    check_role(args.urdf, "sm")
+    sm = chain_from_urdf(args.urdf, ee=args.ee, ee_offset=args.ee_offset,
+                         lock=lock_from_options(args.lock))
     dem = sm_to_dem(sm, first_link_mass=args.first_link_mass, name=args.name)
     _write(args.output, chain_to_urdf(dem, comment=_generated(args), role="dem"))
     return 0
@@ -65,8 +69,10 @@ def _cmd_dem(args: argparse.Namespace) -> int:
 
 def _cmd_sm(args: argparse.Namespace) -> int:
     from pin_dem import chain_from_urdf, chain_to_urdf, dem_to_sm
+    from pin_dem.urdf_io import check_role
 
     _check_output(args.output)
+    check_role(args.urdf, "dem")
     dem = chain_from_urdf(args.urdf, ee=args.ee, ee_offset=args.ee_offset)
     sm = dem_to_sm(dem, args.base_mass, name=args.name)
     _write(args.output, chain_to_urdf(sm, comment=_generated(args), role="sm"))
@@ -74,12 +80,14 @@ def _cmd_sm(args: argparse.Namespace) -> int:
 
 
 def _cmd_mount(args: argparse.Namespace) -> int:
+    from pin_dem.lock import lock_from_options
     from pin_dem.mount import mount_arm
 
     _check_output(args.output)
     text = mount_arm(args.arm, args.base_mass, args.base_inertia, base_size=args.base_size,
                      at=args.at, rpy=args.rpy, ee=args.ee, name=args.name,
-                     base_name=args.base_name, comment=_generated(args))
+                     base_name=args.base_name, comment=_generated(args),
+                     lock=lock_from_options(args.lock))
     _write(args.output, text)
     return 0
 
@@ -146,6 +154,22 @@ def _ee_options(p: argparse.ArgumentParser) -> None:
                    help="end-effector offset in the --ee link's frame [m] (default 0 0 0)")
 
 
+def _lock_option(p: argparse.ArgumentParser) -> None:
+    from pin_dem.lock import parse_lock_option
+
+    def lock_type(text: str) -> tuple[str, float]:
+        try:
+            return parse_lock_option(text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    p.add_argument("--lock", action="append", type=lock_type, default=[],
+                   metavar="JOINT[=VALUE]",
+                   help="fix JOINT at VALUE [rad, or m for a prismatic joint; default 0] "
+                   "before anything else, so that a gripper, fingers or a tool hang off the "
+                   "last moving body (repeatable; mimic joints follow their master)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``pin-dem``."""
     from importlib import metadata
@@ -164,6 +188,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("urdf", help="SM URDF file (root link = the spacecraft base)")
     p.add_argument("-o", "--output", metavar="FILE", help="DEM URDF to write (default: stdout)")
     _ee_options(p)
+    _lock_option(p)
     p.add_argument("--first-link-mass", type=float, default=None, metavar="KG",
                    help="mass of the DEM's first link [kg] (no dynamic effect; default m_1)")
     p.add_argument("--name", help="robot name of the DEM (default: <sm name>_dem)")
@@ -198,6 +223,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="arm base orientation, URDF roll-pitch-yaw [rad] (default 0 0 0)")
     p.add_argument("--ee", metavar="LINK", help="end-effector link; other massless frames of "
                    "the last body are dropped so that the SM's end-effector is unambiguous")
+    _lock_option(p)
     p.add_argument("--name", help="robot name of the SM (default: <arm name>_sm)")
     p.add_argument("--base-name", default="spacecraft", help="name of the spacecraft link")
     p.add_argument("-o", "--output", metavar="FILE", help="SM URDF to write (default: stdout)")
