@@ -2,7 +2,8 @@
 with its defaults, each DEM checked against its SM by Pinocchio alone.
 
 Robots: a SPART-style chaser whose last link ``Link_EE`` has mass (written here), UR10 with
-``--ee tool0``, kinova (continuous joints, meshes) mounted with ``pin-dem mount``, and xarm7,
+``--ee tool0``, kinova (continuous joints, meshes) mounted with ``pin-dem mount``, xarm7, and
+panda (prismatic fingers) and z1 (gripper jaw) mounted with those joints locked (``--lock``),
 all from example-robot-data. The equivalence check builds both models with
 ``pin.buildModelFromUrdf`` (SM: free-flyer root on the SM URDF as given; DEM: a fixed-base
 model with a spherical ZYX passive root on the DEM URDF that ``pin-dem dem`` wrote), drives both
@@ -68,7 +69,13 @@ SPART_CHASER = """<?xml version="1.0"?>
 </robot>
 """
 
-ROBOTS = ["spart_chaser", "ur10", "kinova", "xarm7"]
+ROBOTS = ["spart_chaser", "ur10", "kinova", "xarm7", "panda", "z1"]
+#: arms mounted with joints locked: (URDF, --lock options, end-effector)
+LOCKED = {
+    "panda": ("panda_description/urdf/panda.urdf", ["--lock", "panda_finger_joint1=0.02"],
+              "panda_hand_tcp"),  # both fingers (the second mimics the first) at 2 cm
+    "z1": ("z1_description/urdf/z1.urdf", ["--lock", "jointGripper=-0.3"], "gripperMover"),
+}
 
 
 def _sm_urdf(label: str, folder: Path) -> tuple[Path, list[str], str]:
@@ -88,6 +95,13 @@ def _sm_urdf(label: str, folder: Path) -> tuple[Path, list[str], str]:
                      "30", "--base-size", "1", "0.9", "0.8", "--at", "0.5", "0", "0.4",
                      "-o", str(path)]) == 0
         return path, [], "j2s6s200_end_effector"
+    if label in LOCKED:
+        relative, lock, ee = LOCKED[label]
+        path = folder / f"{label}_sm.urdf"
+        assert main(["mount", str(example_robot_path(relative)), "--base-mass", "150",
+                     "--base-inertia", "20", "25", "30", "--at", "0.5", "0", "0.4", *lock,
+                     "-o", str(path)]) == 0
+        return path, [], ee
     return example_robot_path("xarm_description/urdf/xarm7.urdf"), [], "link_eef"
 
 
