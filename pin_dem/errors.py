@@ -152,6 +152,15 @@ class ScenarioError(PinDemError, ValueError):
         super().__init__(f"scenario key '{key}': {reason}")
 
 
+class ScenarioFileError(ScenarioError):
+    """A scenario file that cannot be read (missing, not TOML); ``key`` is its path."""
+
+    def __init__(self, path: str, reason: str) -> None:
+        self.key = self.path = path
+        self.reason = reason
+        PinDemError.__init__(self, f"scenario file '{path}': {reason}")
+
+
 class SimulationDiverged(PinDemError, RuntimeError):
     """The simulation left its valid domain at time ``t`` [s]."""
 

@@ -39,6 +39,22 @@ def _replace_translations(chain: Chain, bodies: list[Body], vectors: list[np.nda
     return Chain(name, tuple(bodies), joints, chain.ee_name, chain.ee_rotation, vectors[-1])
 
 
+#: the largest total mass the mappings take [kg]: they square it (m_k M_t^2 / (S_{k-1} S_k))
+MAX_TOTAL_MASS = 1e100
+
+
+def _check_mass_range(chain: Chain, masses: np.ndarray, extra: float | None) -> None:
+    total = float(np.sum(masses)) + (float(extra) if extra is not None and extra > 0 else 0.0)
+    if not total <= MAX_TOTAL_MASS:
+        heavy = chain.bodies[int(np.argmax([b.mass for b in chain.bodies]))]
+        what = f"link '{heavy.name}', {heavy.mass:.3g} kg"
+        if extra is not None and extra > heavy.mass:
+            what = f"the given mass, {extra:.3g} kg"
+        raise InfeasibleMappingError(
+            f"total mass {total:.3g} kg of {chain.name} (heaviest: {what}) is beyond "
+            f"{MAX_TOTAL_MASS:g} kg, out of the mapping's floating-point range")
+
+
 def sm_to_dem(sm: Chain, first_link_mass: float | None = None, name: str | None = None) -> Chain:
     """Map a space manipulator to its Dynamically Equivalent Manipulator.
 
@@ -53,6 +69,7 @@ def sm_to_dem(sm: Chain, first_link_mass: float | None = None, name: str | None 
         passive joint at the SM's centre of mass.
     """
     masses = np.array([b.mass for b in sm.bodies])
+    _check_mass_range(sm, masses, first_link_mass)
     S = np.cumsum(masses)  # S[k] = m_1 + ... + m_{k+1}
     M_t = float(S[-1])
     base = sm.bodies[0]
@@ -101,6 +118,7 @@ def dem_to_sm(dem: Chain, base_mass: float, name: str | None = None) -> Chain:
         raise InfeasibleMappingError(f"base_mass must be positive and finite, got {base_mass!r}")
     dem = fold_first_link(dem)
     m_dem = np.array([b.mass for b in dem.bodies[1:]])
+    _check_mass_range(dem, m_dem, m1)
     sigma = float(m_dem.sum())
     M_t = 0.5 * (m1 + np.sqrt(m1 * m1 + 4.0 * m1 * sigma))
     S = [m1]

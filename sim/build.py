@@ -4,6 +4,8 @@ controller. The controller receives the nominal DEM only; the plant is the pertu
 from __future__ import annotations
 
 import dataclasses
+import math
+import shlex
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,6 +29,7 @@ from pin_dem.control import (
 from pin_dem.description import Chain
 from pin_dem.errors import ConstraintViolationError, ScenarioError, SingularConfigurationError
 from pin_dem.examples import repo_urdf_dir
+from pin_dem.urdf_io import urdf_role
 from pin_dem.task_space import hadamard_ratio
 
 from .disturbance import make_disturbance
@@ -116,6 +119,12 @@ def make_controller(sc: Scenario, nominal: DEMModel, constraint: Constraint) -> 
             raise ScenarioError("network.input_weights",
                                 f"needs 5 n = {5 * n} entries (x_e of eq. 14), got {w.size}")
         net = NeuralNetwork.uniform(n, w, np.asarray(sc.network.biases, dtype=float))
+        norm0 = abs(c.theta0) * math.sqrt(net.n_params)  # ||Theta(0)||, no overflow
+        if not norm0 <= c.M_theta:
+            raise ScenarioError("controller.theta0", f"{c.theta0:g} in each of the "
+                                f"{net.n_params} weights makes ||Theta(0)|| = {norm0:.3g}, "
+                                f"above controller.M_theta = {c.M_theta:g} (eq. 22 keeps "
+                                "||Theta|| <= M_theta)")
         return AdaptiveNNHinfController(
             nominal, constraint, net, gains, Z=1.0 / c.Z_inv, M_theta=c.M_theta, dt=dt,
             variant=c.variant, Theta0=np.full(net.n_params, c.theta0))  # type: ignore[arg-type]
@@ -167,6 +176,11 @@ def make_mujoco_plant(sc: Scenario, nominal_chain: Chain, sm_chain: Chain,
 def build(sc: Scenario) -> Setup:
     """Build the nominal model, the plant (with uncertainty) and the controller."""
     path = resolve_urdf(sc.robot.dem)
+    if urdf_role(path) == "sm":
+        dem_file = f"{path.stem}_dem.urdf"
+        raise ScenarioError("robot.dem", f"'{path}' is an SM URDF (the free-floating robot); "
+                            "give its DEM (written by: pin-dem dem "
+                            f"{shlex.quote(str(path))} -o {shlex.quote(dem_file)})")
     nominal_chain = chain_from_urdf(path)
     nominal = DEMModel(nominal_chain, path.read_text())
     plant_chain = perturb_dem(nominal_chain, sc.uncertainty)

@@ -50,19 +50,21 @@ def _cmd_paper(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from .io import check_output_dir
+    from .io import check_run_dir
     from .outputs import write_run
     from .paper import metrics_table
     from .run import simulate
     from .scenario import load_scenario
 
     sc = load_scenario(args.scenario)
-    out = Path(args.out) if args.out else Path("results") / sc.name
-    check_output_dir(out)  # before a long run, not after it
+    out = Path(args.out) if args.out is not None else Path("results") / sc.name
+    check_run_dir(out)  # before a long run, not after it
     res = simulate(sc, progress=not args.quiet, backend=args.backend)
     metrics = write_run(res, out)
     print(metrics_table([(sc.name, metrics)]))
     print(f"results in {out}")
+    if res.status == "interrupted":  # the samples taken are kept; Ctrl-C still stops
+        raise KeyboardInterrupt
     if res.status != "ok":
         print(f"run {res.status}: {res.reason}", file=sys.stderr)
         return 1

@@ -49,8 +49,14 @@ def _writable_folder(folder: Path, path: Path) -> None:
         raise OutputPathError(str(path), f"directory '{probe}' is not writable")
 
 
+def _not_empty(path: str | Path, what: str) -> None:
+    if str(path) == "":
+        raise OutputPathError("", f"is empty; give a {what}")
+
+
 def check_output_file(path: str | Path) -> Path:
     """Validate a file to be written: not a directory, in a (creatable) writable folder."""
+    _not_empty(path, "file name")
     p = Path(path)
     if p.is_dir():
         raise OutputPathError(str(path), "is a directory; give a file name")
@@ -62,10 +68,27 @@ def check_output_file(path: str | Path) -> Path:
 
 def check_output_dir(path: str | Path) -> Path:
     """Validate an output directory: an existing directory or creatable, and writable."""
+    _not_empty(path, "folder")
     p = Path(path)
     if p.exists() and not p.is_dir():
         raise OutputPathError(str(path), "exists and is a file; give a directory")
     _writable_folder(p, p)
+    return p
+
+
+#: the files that make a folder a run directory (sim.outputs writes them)
+RUN_FILES = ("run.json", "config.json", "trajectory.csv", "metrics.json")
+
+
+def check_run_dir(path: str | Path) -> Path:
+    """Validate a run directory to be written: as :func:`check_output_dir`, and if it exists it
+    is empty or an earlier run's folder (a run replaces it as a whole: a folder holding
+    anything else, such as ``results`` or ``.``, is refused)."""
+    p = check_output_dir(path)
+    if p.is_dir() and any(p.iterdir()) and not any((p / f).is_file() for f in RUN_FILES):
+        raise OutputPathError(str(path), "is a folder that holds no run (no config.json); a "
+                              "run replaces its folder as a whole: give a new or empty folder, "
+                              "or an earlier run's")
     return p
 
 

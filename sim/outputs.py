@@ -1,11 +1,19 @@
-"""Write a run directory: trajectory.csv, plant.urdf, model.urdf, config.json, metrics.json
-and the figures. Every file is written atomically."""
+"""Write a run directory: trajectory.csv, plant.urdf, model.urdf, config.json, metrics.json,
+the figures and, last, run.json (the list of the run's files).
+
+A run directory is always one whole run: the files are written into a hidden sibling folder
+(``.NAME.partial-*``) that replaces ``NAME`` only once every file is there, so an interrupted
+rerun leaves the earlier run as it was, and a rerun leaves no file of the earlier run behind.
+"""
 
 from __future__ import annotations
 
 import io
 import json
+import os
 import platform
+import shutil
+import tempfile
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -16,7 +24,7 @@ from pin_dem import chain_to_urdf
 
 from .criterion import hinf_criterion
 from .figures import force_figure, paper_figure, save
-from .io import atomic_write_json, atomic_write_text
+from .io import OutputPathError, _umask, atomic_write_json, atomic_write_text, check_run_dir
 from .metrics import compute_metrics
 from .run import RunResult
 
@@ -50,9 +58,40 @@ def trajectory_csv(res: RunResult) -> str:
 
 def write_run(res: RunResult, out: Path, title: str | None = None,
               criterion: bool = True) -> dict[str, Any]:
-    """Write every output of ``res`` into ``out``; return the metrics."""
+    """Write every output of ``res`` into the run directory ``out`` (replacing an earlier
+    run there as a whole, see the module docstring); return the metrics."""
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    check_run_dir(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    stage = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.partial-"))
+    try:
+        os.chmod(stage, 0o777 & ~_umask())
+        metrics = _write_files(res, stage, title, criterion)
+        _replace_dir(stage, out)
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        raise
+    return metrics
+
+
+def _replace_dir(stage: Path, out: Path) -> None:
+    """Move the finished ``stage`` to ``out``; an earlier run at ``out`` goes as a whole."""
+    if not out.exists():
+        os.replace(stage, out)
+        return
+    old = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.old-"))
+    os.replace(out, old / "run")  # out is now absent for an instant, never mixed
+    try:
+        os.replace(stage, out)
+    except BaseException:
+        os.replace(old / "run", out)
+        raise
+    finally:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def _write_files(res: RunResult, out: Path, title: str | None,
+                 criterion: bool) -> dict[str, Any]:
     atomic_write_text(out / "trajectory.csv", trajectory_csv(res))
     setup = res.setup
     plant_chain = setup.sm_chain if setup.sm_chain is not None else setup.plant_chain
@@ -73,7 +112,36 @@ def write_run(res: RunResult, out: Path, title: str | None = None,
     label = title or res.scenario.name
     save(paper_figure(res, label), out / "trajectory")
     save(force_figure(res, label), out / "force")
+    files = sorted(p.name for p in out.iterdir() if not p.name.startswith("."))
+    atomic_write_json(out / RUN_MARK, {"files": files, "status": metrics["status"],
+                                       "scenario": res.scenario.name})
     return metrics
+
+
+#: the file a run directory gets last: the names of its files (a folder without it, or with
+#: one of those files missing, is not a whole run)
+RUN_MARK = "run.json"
+
+
+def check_whole_run(out: Path) -> str | None:
+    """``None`` when ``out`` is one whole run, else one line saying what is wrong with it.
+
+    Raises :class:`OutputPathError` when ``run.json`` names a file that is missing.
+    """
+    out = Path(out)
+    mark = out / RUN_MARK
+    if not mark.is_file():
+        return (f"'{out}' has no {RUN_MARK}: it may be incomplete (written by an earlier "
+                "pin-dem version, or put together by hand)")
+    try:
+        files = json.loads(mark.read_text())["files"]
+    except (json.JSONDecodeError, KeyError, TypeError) as exc:
+        raise OutputPathError(str(mark), f"not a run's {RUN_MARK} ({exc})") from exc
+    missing = [f for f in files if not (out / f).is_file()]
+    if missing:
+        raise OutputPathError(str(out), f"incomplete run folder: {', '.join(missing)} "
+                              f"missing (listed in {RUN_MARK})")
+    return None
 
 
 def read_metrics(out: Path) -> dict[str, Any]:

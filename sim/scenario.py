@@ -9,13 +9,14 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import re
 import sys
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from pin_dem.errors import ScenarioError
+from pin_dem.errors import ScenarioError, ScenarioFileError
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -29,6 +30,8 @@ SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 #: without the network regressor) and the most a run may preallocate [bytes]
 LOG_BYTES_PER_SAMPLE = 64 * 8
 MAX_LOG_BYTES = 4 * 2**30
+#: the most plant steps per control period (sim.substeps)
+MAX_SUBSTEPS = 1000
 
 
 def _positive(key: str, value: float) -> None:
@@ -364,8 +367,17 @@ class SimConfig:
         if self.dt_control / max(self.substeps, 1) > 1e-3 + 1e-15:
             raise ScenarioError(f"{key}.dt_control", "plant step dt_control/substeps must be "
                                 "<= 1 ms")
-        if self.substeps < 1:
-            raise ScenarioError(f"{key}.substeps", "must be >= 1")
+        if not 1 <= self.substeps <= MAX_SUBSTEPS:
+            raise ScenarioError(f"{key}.substeps", f"must be in [1, {MAX_SUBSTEPS}], got "
+                                f"{self.substeps}")
+        if not self.min_hadamard < 1:  # the ratio |det J| / prod(row norms) is in [0, 1]
+            raise ScenarioError(f"{key}.min_hadamard", "must be below 1 (the Hadamard ratio "
+                                f"of J is in [0, 1]), got {self.min_hadamard!r}")
+        periods = self.duration / self.dt_control
+        if abs(periods - round(periods)) > 1e-6 * max(periods, 1.0):
+            raise ScenarioError(f"{key}.dt_control", f"{self.dt_control:g} s must divide "
+                                f"sim.duration = {self.duration:g} s (the run would end at "
+                                f"{round(periods) * self.dt_control:g} s)")
         samples = self.duration / self.dt_control + 1
         need = samples * LOG_BYTES_PER_SAMPLE
         if need > MAX_LOG_BYTES:  # the run preallocates its logs: refuse before allocating
@@ -376,6 +388,8 @@ class SimConfig:
 
 
 _Range = tuple[float, ...]
+#: a scenario name: also the name of its results folder
+_NAME = re.compile(r"\w[\w.+-]*")
 
 
 @dataclass(frozen=True)
@@ -443,6 +457,19 @@ class Scenario:
     montecarlo: MonteCarloConfig = field(default_factory=MonteCarloConfig)
 
     def __post_init__(self) -> None:
+        if not _NAME.fullmatch(self.name) or ".." in self.name:
+            raise ScenarioError("name", "must be an identifier (letters, digits, '_', '-', "
+                                f"'.'; no path separators, no '..'), got {self.name!r}")
+        if self.seed < 0:
+            raise ScenarioError("seed", f"must be >= 0, got {self.seed}")
+        periods = self.sim.duration / self.sim.dt_control
+        if self.sensor.delay_periods >= periods:
+            raise ScenarioError("sensor.delay_periods", f"{self.sensor.delay_periods} periods "
+                                f"is as long as the run ({periods:g} periods of sim.dt_control)")
+        h, dt = self.plant.mujoco.timestep, self.sim.dt_control
+        if self.plant_kind == "mujoco" and abs(dt / h - round(dt / h)) > 1e-9 * dt / h:
+            raise ScenarioError("plant.mujoco.timestep", f"{h:g} s must divide sim.dt_control "
+                                f"= {dt:g} s")
         if self.plant.kind and self.robot.plant not in ("dem", self.plant.kind):
             raise ScenarioError("plant.kind", f"{self.plant.kind!r} disagrees with robot.plant "
                                 f"= {self.robot.plant!r} (give one of them)")
@@ -535,12 +562,26 @@ def load_scenario(path: str | Path) -> Scenario:
     if not p.suffix and not p.exists():
         p = SCENARIO_DIR / f"{p.name}.toml"
     if not p.is_file():
-        raise ScenarioError(str(path), "no such scenario file")
+        raise ScenarioFileError(str(path), "no such file (nor a shipped scenario of that name)")
     try:
         data = tomllib.loads(p.read_text())
     except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(str(path), f"invalid TOML: {exc}") from exc
+        raise ScenarioFileError(str(path), f"invalid TOML: {exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise ScenarioFileError(str(path), f"not UTF-8 text: {exc}") from exc
+    robot = data.get("robot")
+    if isinstance(robot, dict) and isinstance(robot.get("dem"), str):
+        robot["dem"] = _relative_to(p.parent, robot["dem"])
     return scenario_from_dict(data)
+
+
+def _relative_to(folder: Path, dem: str) -> str:
+    """A URDF path of a scenario file, relative to that file's folder (a shipped robot's bare
+    name stays a name)."""
+    path = Path(dem).expanduser()
+    if dem and not path.is_absolute() and (len(path.parts) > 1 or (folder / path).is_file()):
+        return str((folder / path).resolve())
+    return dem
 
 
 def _toml_value(key: str, value: Any) -> str:

@@ -15,17 +15,19 @@ def perturb_dem(dem: Chain, delta: UncertaintyConfig) -> Chain:
     """The DEM with masses x ``delta.mass``, inertias x ``delta.inertia``, link vectors W_i
     (joint and end-effector translations) x ``delta.length`` and centre-of-mass offsets l_ci
     x ``delta.com``, each times its per-link factor ``delta.link_*[i]`` when given."""
+    nb = len(dem.bodies)
+    for name in ("mass", "inertia", "length", "com"):  # also when every factor is 1
+        factors = getattr(delta, f"link_{name}")
+        if factors and len(factors) != nb:
+            raise ScenarioError(f"uncertainty.link_{name}", f"needs one entry per body of "
+                                f"{dem.name} ({nb}), got {len(factors)}")
     if delta.nominal:
         return dem
-    nb = len(dem.bodies)
 
     def per_link(name: str, overall: float) -> np.ndarray:
         factors = getattr(delta, f"link_{name}")
         if not factors:
             return np.full(nb, overall)
-        if len(factors) != nb:
-            raise ScenarioError(f"uncertainty.link_{name}", f"needs one entry per body of "
-                                f"{dem.name} ({nb}), got {len(factors)}")
         return overall * np.asarray(factors, dtype=float)
 
     mass, inertia = per_link("mass", delta.mass), per_link("inertia", delta.inertia)

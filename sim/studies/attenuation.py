@@ -34,9 +34,9 @@ from pin_dem.control import design_gains, weights_from_gains
 
 from ..figures import plt, save
 from ..io import atomic_write_json
-from ..run import RunResult, simulate
+from ..run import RunResult
 from ..scenario import Scenario, load_scenario
-from .common import STUDY_ROOT, progress
+from .common import STUDY_ROOT, progress, simulate
 
 FREQUENCIES = (0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0)  # [Hz]
 AMPLITUDES = (1.0, 10.0)  # times the paper's (0.02, 0.01) N m

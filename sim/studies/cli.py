@@ -63,7 +63,10 @@ QUICK: dict[str, dict[str, Any]] = {
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
-    out = Path(args.out) if args.out else STUDY_ROOT / args.name
+    from ..io import check_output_dir
+
+    out = Path(args.out) if args.out is not None else STUDY_ROOT / args.name
+    check_output_dir(out)  # validate first: the study writes only after all its runs
     kw: dict[str, Any] = {"duration": args.duration, "show_progress": not args.quiet}
     if args.quick:
         kw.update(QUICK[args.name])

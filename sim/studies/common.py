@@ -8,9 +8,20 @@ from typing import Any
 
 from ..metrics import compute_metrics
 from ..run import RunResult
+from ..run import simulate as _simulate
+from ..scenario import Scenario
 
 #: default output root of ``pin-dem study``
 STUDY_ROOT = Path("results") / "studies"
+
+
+def simulate(sc: Scenario, **kwargs: Any) -> RunResult:
+    """:func:`sim.run.simulate` for a study: a run stopped by Ctrl-C stops the whole study
+    (``simulate`` itself keeps the samples and returns status ``interrupted``)."""
+    res = _simulate(sc, **kwargs)
+    if res.status == "interrupted":
+        raise KeyboardInterrupt
+    return res
 
 
 def progress(enabled: bool, i: int, n: int, label: str) -> None:

@@ -19,9 +19,8 @@ import numpy as np
 
 from ..figures import plt, save
 from ..io import atomic_write_json
-from ..run import simulate
 from ..scenario import load_scenario
-from .common import STUDY_ROOT, progress, run_row
+from .common import STUDY_ROOT, progress, run_row, simulate
 
 TILTS = (-0.2, -0.05, 0.0, 0.05, 0.2)  # [rad]
 OFFSETS = (-0.02, -0.005, 0.0, 0.005, 0.02)  # [m]

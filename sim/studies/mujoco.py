@@ -24,8 +24,9 @@ import numpy as np
 from ..figures import plt, save
 from ..io import atomic_write_json, atomic_write_text
 from ..outputs import write_run
-from ..run import RunResult, simulate
+from ..run import RunResult
 from ..scenario import Scenario, load_scenario
+from .common import simulate
 
 PLANTS = ("dem", "sm", "mujoco")
 #: the sweep: Coulomb coefficients and contact time constants [s] (stiffer: smaller)

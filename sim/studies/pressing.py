@@ -19,9 +19,8 @@ import numpy as np
 
 from ..figures import plt, save
 from ..io import atomic_write_json
-from ..run import simulate
 from ..scenario import load_scenario
-from .common import STUDY_ROOT, progress, run_row
+from .common import STUDY_ROOT, progress, run_row, simulate
 
 LAMBDA_D = (0.01, 0.02, 0.03, 0.05, 0.07, 0.08, 0.1, 0.12)
 RAMPS = (0.1, 0.5)

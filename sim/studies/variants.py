@@ -19,9 +19,8 @@ import numpy as np
 from ..build import build
 from ..figures import plt, save
 from ..io import atomic_write_json, atomic_write_text
-from ..run import simulate
 from ..scenario import load_scenario
-from .common import STUDY_ROOT, progress, run_row
+from .common import STUDY_ROOT, progress, run_row, simulate
 from .workspace import gains_at
 
 CONFIGS = {"A": ((0.0, 1.6, 1.2), 0.1), "B": ((0.0, -1.2, -1.6), -0.1)}
