@@ -53,9 +53,18 @@ class CompiledPathUnavailable(PinDemError):
 
 
 def cache_dir() -> Path:
-    """``$PIN_DEM_CACHE`` or ``~/.cache/pin-dem`` (created)."""
-    d = Path(os.environ.get("PIN_DEM_CACHE") or Path.home() / ".cache" / "pin-dem")
-    d.mkdir(parents=True, exist_ok=True)
+    """``$PIN_DEM_CACHE`` or ``~/.cache/pin-dem`` (created). Raises
+    :class:`CompiledPathUnavailable` naming the variable when it cannot be used."""
+    env = os.environ.get("PIN_DEM_CACHE")
+    d = Path(env or Path.home() / ".cache" / "pin-dem")
+    where = f"PIN_DEM_CACHE={env}" if env else f"the cache folder {d} (set PIN_DEM_CACHE)"
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        reason = "is a file" if d.is_file() else (exc.strerror or str(exc))
+        raise CompiledPathUnavailable(f"{where}: {reason}; give a writable folder") from None
+    if not os.access(d, os.W_OK | os.X_OK):
+        raise CompiledPathUnavailable(f"{where}: not writable; give a writable folder")
     return d
 
 
@@ -63,8 +72,10 @@ def _casadi() -> Any:
     try:
         import casadi
     except ImportError:
+        from .install import install_hint
+
         raise CompiledPathUnavailable(
-            "casadi is not installed (pip install 'pin-dem[fast]')") from None
+            f"casadi is not installed ({install_hint('fast')})") from None
     return casadi
 
 
@@ -99,10 +110,17 @@ def generator_key() -> str:
 
 
 @contextlib.contextmanager
-def _lock(path: Path) -> Iterator[None]:
-    """An exclusive file lock (two processes never build the same thing at once)."""
+def _lock(path: Path, what: str = "", verbose: bool = True) -> Iterator[None]:
+    """An exclusive file lock (two processes never build the same thing at once); says on
+    stderr when it waits for another process to release it."""
     with open(path, "w") as fh:
-        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            if verbose:
+                print(f"pin-dem: waiting for another process building {what or path} (lock "
+                      f"{path}; up to a few minutes)", file=sys.stderr, flush=True)
+            fcntl.flock(fh, fcntl.LOCK_EX)
         try:
             yield
         finally:
@@ -124,7 +142,7 @@ def generator_path(build: bool = True, verbose: bool = True) -> Path:
         raise CompiledPathUnavailable("no C++ compiler (g++) to build the term generator")
     cm, cas = _prefixes()
     d.mkdir(parents=True, exist_ok=True)
-    with _lock(d / ".lock"):
+    with _lock(d / ".lock", "the CasADi term generator", verbose):
         if exe.is_file():
             return exe
         tmp = d / f"pin_dem_casadi_gen.{os.getpid()}.tmp"

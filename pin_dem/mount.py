@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import copy
 import os
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +24,7 @@ from lxml import etree
 from numpy.typing import ArrayLike
 
 from .description import check_inertia
-from .errors import EndEffectorError, InvalidModelError
+from .errors import EndEffectorError, InvalidModelError, PinDemWarning
 from .urdf_io import MARKER, _is_xml, chain_from_urdf, read_xml, xml_comment_text
 
 
@@ -71,16 +72,19 @@ def _massless(link: etree._Element) -> bool:
 
 def _resolve_mesh(filename: str, urdf_dir: Path | None) -> str:
     """An absolute path for ``package://PKG/rest`` (PKG searched upwards from the URDF's
-    folder) or a relative file name; unchanged when the file is not found."""
-    if urdf_dir is None:
-        return filename
+    folder, then in the folders of ``$ROS_PACKAGE_PATH``) or a relative file name; unchanged
+    when the file is not found."""
     if filename.startswith("package://"):
         package, _, rest = filename[len("package://"):].partition("/")
-        for folder in (urdf_dir, *urdf_dir.parents):
+        ros = [Path(p) for p in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if p]
+        up = [] if urdf_dir is None else [urdf_dir, *urdf_dir.parents]
+        for folder in (*up, *ros):
             if folder.name == package and (folder / rest).is_file():
                 return str((folder / rest).resolve())
             if (folder / package / rest).is_file():
                 return str((folder / package / rest).resolve())
+        return filename
+    if urdf_dir is None:
         return filename
     if filename.startswith("file://"):
         return filename
@@ -158,9 +162,19 @@ def mount_arm(arm: str | os.PathLike[str], base_mass: float, base_inertia: Array
         joints.remove(out[0])
         root = out[0].find("child").get("link")
 
+    missing = []
     for mesh in robot.iter("mesh"):
         if mesh.get("filename"):
             mesh.set("filename", _resolve_mesh(mesh.get("filename"), urdf_dir))
+            if mesh.get("filename").startswith("package://"):
+                missing.append(mesh.get("filename"))
+    if missing:
+        package = missing[0][len("package://"):].partition("/")[0]
+        warnings.warn(PinDemWarning(
+            f"{len(missing)} mesh file(s) not found, kept as written ({missing[0]}"
+            f"{', ...' if len(missing) > 1 else ''}): the SM URDF loads (meshes are only "
+            f"drawn) but is not drawn with them; set ROS_PACKAGE_PATH to the folder that "
+            f"holds the package '{package}' and mount again"), stacklevel=2)
 
     base = etree.Element("link", name=base_name)
     inertial = etree.SubElement(base, "inertial")

@@ -311,10 +311,14 @@ def _origin(rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
 
 
 def xml_comment_text(text: str) -> str:
-    """``text`` made legal inside an XML comment: no ``--`` and no trailing ``-``
-    (a command line such as ``--ee tool0`` becomes ``- -ee tool0``)."""
+    """``text`` made legal inside an XML comment: no ``--`` and no trailing ``-``.
+
+    Each ``--`` becomes ``-''-``: the same word to a POSIX shell (an empty quoted string, also
+    inside single quotes), so a command line such as ``pin-dem sm x.urdf --base-mass 5``,
+    written as ``pin-dem sm x.urdf -''-base-mass 5``, can be pasted back as it stands.
+    """
     while "--" in text:
-        text = text.replace("--", "- -")
+        text = text.replace("--", "-''-")
     return text + " " if text.endswith("-") else text
 
 

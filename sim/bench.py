@@ -365,6 +365,14 @@ def _per_period(entry: LoopEntry, scenario: Any) -> float:
     return 1e6 * cpu / res.log.count
 
 
+def _has_mujoco() -> bool:
+    try:
+        import mujoco  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
 def bench_closed_loop(duration: float | None, repeat: int,
                       loops: list[str] | None = None) -> list[dict[str, Any]]:
     """us per period of each shipped scenario and registered loop (interleaved repeats)."""
@@ -374,6 +382,12 @@ def bench_closed_loop(duration: float | None, repeat: int,
         sc = load_scenario(path.stem)
         if duration is not None:
             sc = sc.replace(sim={"duration": duration})
+        if sc.plant_kind == "mujoco" and not _has_mujoco():
+            from pin_dem.install import install_hint
+
+            print(f"  {path.stem}: skipped (MuJoCo plant: mujoco is not installed; "
+                  f"{install_hint('mujoco')})", file=sys.stderr)
+            continue
         best = {n: math.inf for n in names}
         for _ in range(repeat):
             for n in names:
@@ -480,8 +494,10 @@ def bench_mujoco(repeat: int, budget: float) -> dict[str, Any]:
     try:
         import mujoco
     except ImportError:
-        return {"available": False, "reason": "mujoco is not installed "
-                                              "(pip install 'pin-dem[bench]')"}
+        from pin_dem.install import install_hint
+
+        return {"available": False, "reason": f"mujoco is not installed "
+                                              f"({install_hint('bench')})"}
     sm = SMModel.from_urdf(urdf_path("ur5_sm"))
     mj = mujoco.MjModel.from_xml_string(mjcf_from_pinocchio(sm.model, "ur5_sm"))
     md = mujoco.MjData(mj)
@@ -583,8 +599,10 @@ def bench_rtb(repeat: int, budget: float) -> dict[str, Any]:
     try:
         import roboticstoolbox  # noqa: F401
     except ImportError:
-        return {"available": False, "reason": "roboticstoolbox-python is not installed "
-                                              "(pip install 'pin-dem[bench]')"}
+        from pin_dem.install import install_hint
+
+        return {"available": False, "reason": f"roboticstoolbox-python is not installed "
+                                              f"({install_hint('bench')})"}
     dem = DEMModel.from_urdf(urdf_path("uarm_dem"))
     robot = _uarm_dh(dem)
     if robot is None:
@@ -880,6 +898,10 @@ def add_command(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
+    if args.json:
+        from .io import check_output_file
+
+        check_output_file(args.json)  # before minutes of timing
     report = run(args.quick, tuple(args.only) if args.only else None)
     if "scaling" in report:
         paths = plot_scaling(report["scaling"], Path(args.out))

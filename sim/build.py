@@ -29,8 +29,8 @@ from pin_dem.control import (
 from pin_dem.description import Chain
 from pin_dem.errors import ConstraintViolationError, ScenarioError, SingularConfigurationError
 from pin_dem.examples import repo_urdf_dir
-from pin_dem.urdf_io import urdf_role
 from pin_dem.task_space import hadamard_ratio
+from pin_dem.urdf_io import urdf_role
 
 from .disturbance import make_disturbance
 from .plants import ConstrainedPlant, DEMPlant, SMPlant

@@ -22,10 +22,11 @@ from __future__ import annotations
 import argparse
 import shlex
 import sys
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
-from pin_dem.errors import PinDemError
+from pin_dem.errors import PinDemError, PinDemWarning
 
 DESCRIPTION = ("Free-floating space manipulators and their Dynamically Equivalent Manipulators "
                "(DEM) on Pinocchio: URDF mapping, dynamics, adaptive NN H-infinity force/"
@@ -60,7 +61,21 @@ def _cmd_dem(args: argparse.Namespace) -> int:
     sm = chain_from_urdf(args.urdf, ee=args.ee, ee_offset=args.ee_offset)
     dem = sm_to_dem(sm, first_link_mass=args.first_link_mass, name=args.name)
     _write(args.output, chain_to_urdf(dem, comment=_generated(args), role="dem"))
+    _describe(dem, "DEM")
     return 0
+
+
+def _describe(chain: object, what: str) -> None:
+    """The end-effector chosen and the size of the written robot, on stderr."""
+    from pin_dem.description import Chain
+
+    assert isinstance(chain, Chain)
+    root = "planar passive root" if chain.planar else "spherical ZYX passive root"
+    if what == "SM":
+        root = "planar root" if chain.planar else "free-flyer root"
+    print(f"end-effector: {chain.ee_name}", file=sys.stderr)
+    print(f"{what} {chain.name}: {root} + {chain.n} joints, {len(chain.bodies)} bodies, "
+          f"total mass {chain.total_mass:.6g} kg", file=sys.stderr)
 
 
 def _cmd_sm(args: argparse.Namespace) -> int:
@@ -70,6 +85,7 @@ def _cmd_sm(args: argparse.Namespace) -> int:
     dem = chain_from_urdf(args.urdf, ee=args.ee, ee_offset=args.ee_offset)
     sm = dem_to_sm(dem, args.base_mass, name=args.name)
     _write(args.output, chain_to_urdf(sm, comment=_generated(args), role="sm"))
+    _describe(sm, "SM")
     return 0
 
 
@@ -241,14 +257,30 @@ def _os_message(exc: OSError) -> str:
     return f"'{what}': {reason}" if what else reason
 
 
+def _show_warning(message: Warning | str, category: type[Warning], filename: str,
+                  lineno: int, file: object = None, line: str | None = None) -> None:
+    """pin-dem's own warnings as one line ``pin-dem: warning: ...`` (others as Python's)."""
+    if issubclass(category, PinDemWarning):
+        print(f"pin-dem: warning: {message}", file=sys.stderr)
+    else:
+        sys.stderr.write(warnings.formatwarning(message, category, filename, lineno, line))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``pin-dem`` console script."""
+    """Entry point of the ``pin-dem`` console script.
+
+    Exit status: 0 done; 1 ``pin-dem run`` whose run is not ``ok``, ``pin-dem paper`` with a
+    failed run, a failing ``urdf --check``; 2 an error (one line ``pin-dem: error: ...``,
+    argparse's usage errors too); 130 interrupted (Ctrl-C), whatever it was doing.
+    """
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
     args.argv = argv
     try:
-        return int(args.func(args) or 0)
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_warning
+            return int(args.func(args) or 0)
     except PinDemError as exc:
         print(f"pin-dem: error: {exc}", file=sys.stderr)
         return 2

@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pin_dem.control import Constraint
-from pin_dem.errors import ContactLost, SimulationDiverged
+from pin_dem.errors import ContactLost, SimulationDiverged, SingularConfigurationError
 
 from .scenario import TolerancesConfig
 from .tracking import along_across
@@ -44,6 +44,11 @@ def status_of_exception(exc: BaseException) -> tuple[str, str]:
         return "contact_lost", str(exc)
     if isinstance(exc, SimulationDiverged):
         return "diverged", str(exc)
+    if isinstance(exc, SingularConfigurationError) and not np.isfinite(exc.q).all():
+        # a NaN state is not a singular configuration: the step before it blew up
+        return "diverged", (f"simulation diverged: non-finite state q = "
+                            f"{np.array2string(exc.q, precision=4)} within a plant step "
+                            "(a torque, disturbance or gain too large for the model)")
     return "failed", f"{type(exc).__name__}: {exc}"
 
 

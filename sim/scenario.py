@@ -250,7 +250,7 @@ class SensorConfig:
     noise_qdot: float = 0.0  # [rad/s]
     noise_lambda: float = 0.0  # [multiplier units]
     torque_limit: tuple[float, ...] = ()  # [N m] per active joint
-    delay_periods: int = 0
+    delay_periods: int = 0  # [control periods] shorter than the run
 
     def validate(self, key: str) -> None:
         for name in ("noise_q", "noise_qdot", "noise_lambda"):
@@ -354,11 +354,11 @@ class SimConfig:
     """Integration and safety settings."""
 
     duration: float = 4.0  # [s]
-    dt_control: float = 1e-3  # [s] controller period (zero-order hold)
-    substeps: int = 1  # RK4 steps per control period
+    dt_control: float = 1e-3  # [s] controller period (zero-order hold), dividing duration
+    substeps: int = 1  # RK4 steps per control period (1 to 1000)
     baumgarte: float = 50.0  # [1/s]
     max_constraint_violation: float = 1e-3  # [m] divergence threshold on |phi|
-    min_hadamard: float = 1e-3  # stop when J's Hadamard ratio falls below
+    min_hadamard: float = 1e-3  # stop when J's Hadamard ratio (in [0, 1]) falls below
 
     def validate(self, key: str) -> None:
         for name in ("duration", "dt_control", "baumgarte", "max_constraint_violation",

@@ -27,9 +27,9 @@ END = "<!-- scenario-keys: end -->"
 
 #: meanings of the fields whose source line carries no comment
 MEANINGS: dict[str, str] = {
-    "name": "scenario name (the default results folder)",
+    "name": "scenario name, the default results folder: letters, digits, _ - . +, no '..'",
     "description": "free text",
-    "seed": "seed of every random number generator of the run",
+    "seed": "seed of every random number generator of the run (>= 0)",
     "uncertainty.mass": "factor on every plant mass (the controller keeps the nominal)",
     "uncertainty.inertia": "factor on every plant inertia",
     "uncertainty.length": "factor on every plant link length",
@@ -44,7 +44,8 @@ MEANINGS: dict[str, str] = {
     "network.biases": "biases of the fixed hidden layer of each output network, eq. (11)",
     "network.input_weights": "input weights of the hidden layer, 5 n entries (x_e, eq. 14)",
     "controller.variant": "input map: paper (literal eqs. 18-23) or coupled",
-    "robot.dem": "DEM URDF: a shipped robot's name (uarm_dem, spatial3_dem, ur5_dem) or a path",
+    "robot.dem": "DEM URDF: a shipped robot's name (uarm_dem, spatial3_dem, ur5_dem) or a path "
+                 "(relative to the scenario file)",
     "constraint.radius": "circle radius (circle only)",
     "reference.distance": "travel of x1^d along each x1 coordinate (quintic, eq. 24)",
     "reference.t_f": "duration of the quintic travel; x1^d is held after it",

@@ -8,6 +8,7 @@ import argparse
 import json
 import os
 import re
+import shutil
 import stat
 from pathlib import Path
 
@@ -236,9 +237,7 @@ def test_viz_bad_inputs(run_dir: Path, tmp_path: Path, capsys: pytest.CaptureFix
     _one_line_error(capsys, main(["viz", str(run_dir), "--speed", "-1"]), "--speed")
     _one_line_error(capsys, main(["viz", str(run_dir), "-o", str(tmp_path)]), "is a directory")
     broken = tmp_path / "broken"
-    broken.mkdir()
-    for name in ("trajectory.csv", "config.json", "plant.urdf"):
-        (broken / name).write_text((run_dir / name).read_text())
+    shutil.copytree(run_dir, broken)  # a whole run (run.json and every file it lists)
     text = (run_dir / "trajectory.csv").read_text()
     last = text.rstrip("\n").rfind("\n")
     for cut in (len(text) - 7, last + (len(text) - last) // 2):  # inside the last row

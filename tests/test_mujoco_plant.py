@@ -240,7 +240,9 @@ def test_without_the_extra_one_line_error():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.strip()
     assert out.count("\n") == 0
-    assert 'pip install -e ".[mujoco]"' in out
+    from pin_dem.install import install_hint
+
+    assert install_hint("mujoco") in out  # the editable form: the tests run from a checkout
 
 
 def test_viz_replays_a_mujoco_run(tmp_path):

@@ -19,7 +19,9 @@ def available() -> str | None:
     try:
         import casadi  # noqa: F401
     except ImportError:
-        return "casadi is not installed (pip install 'pin-dem[fast]')"
+        from pin_dem.install import install_hint
+
+        return f"casadi is not installed ({install_hint('fast')})"
     return None
 
 

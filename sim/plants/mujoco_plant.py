@@ -52,8 +52,10 @@ from .sm_plant import SMPlant
 try:
     import mujoco
 except ImportError as exc:  # pragma: no cover - exercised by the no-extra test
-    raise ScenarioError("plant.kind", 'the MuJoCo plant needs the mujoco extra: '
-                        'pip install -e ".[mujoco]"') from exc
+    from pin_dem.install import install_hint
+
+    raise ScenarioError("plant.kind", "the MuJoCo plant needs the mujoco extra: "
+                        f"{install_hint('mujoco')}") from exc
 
 Array = NDArray[np.float64]
 

@@ -1,6 +1,7 @@
 """Playback of a run in meshcat: the DEM and the SM it stands for, side by side.
 
-Needs the ``viz`` extra (``pip install -e ".[viz]"``, i.e. meshcat). Modules:
+Needs the ``viz`` extra (meshcat: ``pip install "pin-dem[viz]"``, or ``pip install -e ".[viz]"``
+in a source checkout). Modules:
 
 - :mod:`sim.viz.replay`: a run directory -> per-frame body placements of the DEM and the SM,
   end-effector, reference point and contact force (no meshcat needed);

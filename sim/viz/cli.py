@@ -62,31 +62,37 @@ def _sigterm(*_: object) -> None:
 
 def cmd_viz(args: argparse.Namespace) -> int:
     """Run ``pin-dem viz``."""
+    from pin_dem.errors import PinDemError
+
     try:
         import meshcat  # noqa: F401
     except ImportError:
-        print("pin-dem viz needs meshcat: pip install -e '.[viz]'", file=sys.stderr)
-        return 2
+        from pin_dem.install import install_hint
+
+        raise PinDemError(f"pin-dem viz needs meshcat: {install_hint('viz')}") from None
     from .replay import load_replay
     from .scene import Scene, export_html
 
-    if not 0 < args.fps <= 240:
-        print(f"viz: --fps must be in (0, 240], got {args.fps}", file=sys.stderr)
-        return 2
-    if not (0 < args.speed <= 1e3):
-        print(f"viz: --speed must be in (0, 1000], got {args.speed}", file=sys.stderr)
-        return 2
-    if args.repeat < 0:
-        print(f"viz: --repeat must be >= 0, got {args.repeat}", file=sys.stderr)
-        return 2
-    if not (0 <= args.at <= 3600):
-        print(f"viz: --at must be in [0, 3600] s, got {args.at}", file=sys.stderr)
-        return 2
+    checks = [(0 < args.fps <= 240, f"--fps must be in (0, 240], got {args.fps}"),
+              (0 < args.speed <= 1e3, f"--speed must be in (0, 1000], got {args.speed}"),
+              (args.repeat >= 0, f"--repeat must be >= 0, got {args.repeat}"),
+              (0 <= args.at <= 3600, f"--at must be in [0, 3600] s, got {args.at}"),
+              (args.port is None or 0 <= args.port <= 65535,
+               f"--port must be in [0, 65535] (0: any free port), got {args.port}")]
+    for ok, message in checks:
+        if not ok:
+            raise PinDemError(message)
     from pin_dem.sim.io import check_output_file
 
     for path in (args.output, args.screenshot):
         if path:
             check_output_file(path)
+    if Path(args.run_dir).is_dir():
+        from pin_dem.sim.outputs import check_whole_run
+
+        note = check_whole_run(Path(args.run_dir))  # raises if run.json names a missing file
+        if note is not None:
+            print(f"viz: warning: {note}", file=sys.stderr)
     replay = load_replay(args.run_dir, fps=args.fps)
     out = Path(args.output) if args.output else None
     if args.screenshot and out is None:
