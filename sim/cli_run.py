@@ -58,7 +58,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     sc = load_scenario(args.scenario)
     out = Path(args.out) if args.out is not None else Path("results") / sc.name
-    check_run_dir(out)  # before a long run, not after it
+    check_run_dir(out if args.out is None else args.out)  # before a long run, not after
     res = simulate(sc, progress=not args.quiet, backend=args.backend)
     metrics = write_run(res, out)
     print(metrics_table([(sc.name, metrics)]))

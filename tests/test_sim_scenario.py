@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from pin_dem.errors import (
     ConstraintViolationError,
     ScenarioError,
+    ScenarioFileError,
     SingularConfigurationError,
 )
 from pin_dem.sim.build import build
@@ -65,6 +68,21 @@ def _base() -> dict:
         ({"disturbance": {"decay": -1.0}}, "disturbance.decay"),
         ({"sim": {"duration": float("inf")}}, "sim.duration"),
         ({"sim": {"min_hadamard": -1.0}}, "sim.min_hadamard"),
+        # accepted, hanging or misreported before (hostile-input pass)
+        ({"sim": {"min_hadamard": 2.0}}, "sim.min_hadamard"),  # was a "singular Jacobian"
+        ({"sim": {"substeps": 100000000}}, "sim.substeps"),  # was a hang
+        ({"sim": {"dt_control": 0.0007, "duration": 0.05}}, "sim.dt_control"),  # ended early
+        ({"sensor": {"delay_periods": 50}, "sim": {"duration": 0.05}}, "sensor.delay_periods"),
+        ({"seed": -1, "sensor": {"noise_q": 1e-4}}, "seed"),  # was numpy's ValueError
+        ({"plant": {"kind": "mujoco", "mujoco": {"timestep": 0.0007}}},
+         "plant.mujoco.timestep"),  # was a failed run
+        ({"name": "../../escaped"}, "name"),
+        ({"name": "/tmp/absolute"}, "name"),
+        ({"name": ""}, "name"),
+        ({"name": "a/b"}, "name"),
+        ({"name": "a\\b"}, "name"),
+        ({"name": ".."}, "name"),
+        ({"name": ".hidden"}, "name"),
     ],
 )
 def test_bad_values_name_their_key(patch, key):
@@ -81,12 +99,86 @@ def test_bad_values_name_their_key(patch, key):
 
 
 def test_missing_file_and_bad_toml(tmp_path):
-    with pytest.raises(ScenarioError):
+    with pytest.raises(ScenarioError, match="^scenario file '.*nope.toml': no such file"):
         load_scenario(tmp_path / "nope.toml")
     bad = tmp_path / "bad.toml"
     bad.write_text("name = 'x'\n[controller\n")
-    with pytest.raises(ScenarioError, match="invalid TOML"):
+    # not "scenario key 'bad.toml'": the file is not a key
+    with pytest.raises(ScenarioFileError, match=f"^scenario file '{bad}': invalid TOML"):
         load_scenario(bad)
+
+
+def test_identifier_names_are_accepted():
+    for name in ("paper_nominal", "sweep_mu0.1_tc0.02", "a-b+c", "run2"):
+        assert scenario_from_dict({**_base(), "name": name}).name == name
+
+
+def test_urdf_paths_are_relative_to_the_scenario_file(tmp_path, monkeypatch):
+    """Defect: robot.dem = "my.urdf" was looked up in the working directory."""
+    from pin_dem.examples import urdf_path
+
+    folder = tmp_path / "project"
+    (folder / "robots").mkdir(parents=True)
+    (folder / "robots" / "arm_dem.urdf").write_text(urdf_path("uarm_dem").read_text())
+    (folder / "arm_dem.urdf").write_text(urdf_path("uarm_dem").read_text())
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    for dem in ("robots/arm_dem.urdf", "arm_dem.urdf", "./robots/../arm_dem.urdf"):
+        toml = folder / "s.toml"
+        toml.write_text(f'name = "s"\n[robot]\ndem = "{dem}"\n[initial]\n'
+                        "q = [0.785, 1.6, 1.2]\n")
+        sc = load_scenario(toml)
+        assert Path(sc.robot.dem) == (folder / dem).resolve()
+        build(sc)
+    # a shipped robot's bare name stays a name
+    toml.write_text('name = "s"\n[robot]\ndem = "uarm_dem"\n[initial]\nq = [0.785, 1.6, 1.2]\n')
+    assert load_scenario(toml).robot.dem == "uarm_dem"
+    # a missing relative path is reported as the path next to the scenario, not the cwd's
+    toml.write_text('name = "s"\n[robot]\ndem = "gone/x.urdf"\n[initial]\nq = [0.1, 0.2, 0.3]\n')
+    with pytest.raises(ScenarioError, match="robot.dem") as err:
+        build(load_scenario(toml))
+    assert str(folder / "gone" / "x.urdf") in str(err.value)
+
+
+def test_an_sm_urdf_as_robot_dem_says_so_and_the_fix_works(tmp_path, monkeypatch):
+    """Defect: reported as "initial.q: needs 12 entries"; the suggested command is run."""
+    import shlex
+
+    from pin_dem.examples import urdf_path
+    from pin_dem.sim.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    sm = tmp_path / "arm_sm.urdf"
+    sm.write_text(urdf_path("uarm_sm").read_text())
+    toml = tmp_path / "s.toml"
+    toml.write_text('name = "s"\n[robot]\ndem = "arm_sm.urdf"\n[initial]\nq = [0.785, 1.6, 1.2]\n')
+    with pytest.raises(ScenarioError, match="is an SM URDF") as err:
+        build(load_scenario(toml))
+    assert err.value.key == "robot.dem"
+    command = str(err.value).split("written by: ")[1].rstrip(")")
+    argv = shlex.split(command)
+    assert argv[0] == "pin-dem" and main(argv[1:]) == 0
+    toml.write_text(toml.read_text().replace("arm_sm.urdf", argv[-1]))
+    assert build(load_scenario(toml)).nominal.nq == 3
+
+
+def test_link_factors_of_the_wrong_length_are_refused_even_when_all_one():
+    """Defect: the length was checked only when a factor differed from 1."""
+    sc = scenario_from_dict({**_base(), "uncertainty": {"link_mass": [1.0, 1.0]}})
+    with pytest.raises(ScenarioError, match="3") as err:
+        build(sc)
+    assert err.value.key == "uncertainty.link_mass"
+
+
+def test_theta0_beyond_the_weight_bound_is_refused():
+    """Defect: theta0 = 1e300 overflowed (a warning) and ran with weights 0."""
+    for theta0 in (1e300, 50.0):
+        sc = scenario_from_dict({**_base(), "controller": {"theta0": theta0}})
+        with pytest.raises(ScenarioError, match="M_theta") as err:
+            build(sc)
+        assert err.value.key == "controller.theta0"
+    build(scenario_from_dict({**_base(), "controller": {"theta0": 0.5}}))
 
 
 def test_wrong_sizes_are_errors():

@@ -66,7 +66,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
     from ..io import check_output_dir
 
     out = Path(args.out) if args.out is not None else STUDY_ROOT / args.name
-    check_output_dir(out)  # validate first: the study writes only after all its runs
+    check_output_dir(out if args.out is None else args.out)  # first: it writes last
     kw: dict[str, Any] = {"duration": args.duration, "show_progress": not args.quiet}
     if args.quick:
         kw.update(QUICK[args.name])
