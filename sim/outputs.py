@@ -131,6 +131,8 @@ def check_whole_run(out: Path) -> str | None:
     out = Path(out)
     mark = out / RUN_MARK
     if not mark.is_file():
+        if not any((out / f).exists() for f in ("config.json", "trajectory.csv")):
+            return None  # not a run at all: the reader says what is missing
         return (f"'{out}' has no {RUN_MARK}: it may be incomplete (written by an earlier "
                 "pin-dem version, or put together by hand)")
     try:
