@@ -458,8 +458,8 @@ class Scenario:
 
     def __post_init__(self) -> None:
         if not _NAME.fullmatch(self.name) or ".." in self.name:
-            raise ScenarioError("name", "must be an identifier (letters, digits, '_', '-', "
-                                f"'.'; no path separators, no '..'), got {self.name!r}")
+            raise ScenarioError("name", "must be an identifier (letters, digits, _ - . +; "
+                                f"no path separators, no '..'), got {self.name!r}")
         if self.seed < 0:
             raise ScenarioError("seed", f"must be >= 0, got {self.seed}")
         periods = self.sim.duration / self.sim.dt_control
