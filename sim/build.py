@@ -221,8 +221,13 @@ def build(sc: Scenario) -> Setup:
         plant = make_mujoco_plant(sc, nominal_chain, sm_chain, constraint, disturbance,
                                   q0, v0, reference_lambda0(sc), nominal.n_base)
     elif kind == "dem":
-        plant = DEMPlant(plant_dem, plant_con, sc.sim.baumgarte, disturbance)
-        plant.reset(q0, v0)
+        com_mass = None
+        if sc.plant.com_translation:  # m of the SM the plant's DEM stands for
+            com_mass = dem_to_sm(plant_chain,
+                                 sc.robot.sm_base_mass * sc.uncertainty.mass).total_mass
+        plant = DEMPlant(plant_dem, plant_con, sc.sim.baumgarte, disturbance, com_mass)
+        plant.reset(np.concatenate((q0, np.zeros(plant.nq - q0.size))),
+                    np.concatenate((v0, np.zeros(plant.nv - v0.size))))
     else:
         sm_chain = dem_to_sm(plant_chain, sc.robot.sm_base_mass * sc.uncertainty.mass)
         sm = SMModel(sm_chain)

@@ -66,7 +66,7 @@ def identify_unknown_term(res: RunResult) -> tuple[Array, Array, Array, Array]:
     x1i = list(con.x1_index)
     for k in range(N):
         try:
-            td = nominal.task_dynamics(L["q"][k], L["v"][k])
+            td = nominal.task_dynamics(L["q"][k, :nominal.nq], L["v"][k, :nominal.nv])
             p_a = L["p"][k, n_u:]
             rom = reduced_order_model(td, con, p_a[x1i], L["pdot"][k, n_u:][x1i], p_a)
         except PinDemError:  # the nominal model is singular where the run failed: stop there

@@ -170,7 +170,7 @@ def simulate(sc: Scenario | Setup, progress: bool = False, reference: bool = Fal
     dt = sc.sim.dt_control
     N = int(round(sc.sim.duration / dt)) + 1
     n, m, r = nominal.n_active, con.m, con.r
-    log = RunLog(N, {"t": 1, "q": plant.rigid.nq, "v": plant.rigid.nv, "tau": n, "taud": n,
+    log = RunLog(N, {"t": 1, "q": plant.nq, "v": plant.nv, "tau": n, "taud": n,
                      "lam": m, "lamd": m, "x1": r, "x1d": r, "phi": m,
                      "p": nominal.task_dim, "pdot": nominal.task_dim, "s_tilde": 2 * r,
                      "theta_norm": 1, "det_j": 1, "q_dem": nominal.nq,

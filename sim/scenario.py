@@ -101,15 +101,25 @@ class MuJoCoConfig:
 @dataclass(frozen=True)
 class PlantConfig:
     """Which plant simulates the truth. ``kind = ""`` defers to ``robot.plant`` (the older
-    key, kept working); when both are given they must agree."""
+    key, kept working); when both are given they must agree.
+
+    ``com_translation`` (DEM plant only): the DEM plant also carries the translation of the
+    system's centre of mass, driven by the contact force (``m c'' = J_c^T lambda``, m the SM's
+    total mass from :func:`pin_dem.dem_to_sm` with ``robot.sm_base_mass``), with the
+    constraint on the inertial end-effector; it is then the free-floating SM exactly under
+    contact. Off (default): the CoM is pinned at the origin, exact only while lambda = 0."""
 
     kind: str = ""  # "dem" | "sm" | "mujoco"; "" = robot.plant
+    com_translation: bool = False  # DEM plant: carry the CoM translation (m c'' = J_c^T lambda)
     mujoco: MuJoCoConfig = field(default_factory=MuJoCoConfig)
 
     def validate(self, key: str) -> None:
         if self.kind and self.kind not in PLANT_KINDS:
             raise ScenarioError(f"{key}.kind", f"must be one of {PLANT_KINDS}, got "
                                 f"{self.kind!r}")
+        if not isinstance(self.com_translation, bool):
+            raise ScenarioError(f"{key}.com_translation", f"expected true or false, got "
+                                f"{self.com_translation!r}")
 
 
 @dataclass(frozen=True)
@@ -446,6 +456,9 @@ class Scenario:
         if self.plant.kind and self.robot.plant not in ("dem", self.plant.kind):
             raise ScenarioError("plant.kind", f"{self.plant.kind!r} disagrees with robot.plant "
                                 f"= {self.robot.plant!r} (give one of them)")
+        if self.plant.com_translation and self.plant_kind != "dem":
+            raise ScenarioError("plant.com_translation", f"applies to the DEM plant only (the "
+                                f"{self.plant_kind!r} plant moves its CoM by itself)")
 
     @property
     def plant_kind(self) -> str:

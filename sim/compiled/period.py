@@ -48,6 +48,8 @@ def unsupported(setup: Setup) -> str | None:
     sc = setup.scenario
     if sc.plant_kind != "dem":
         return f"plant '{sc.plant_kind}' (only the DEM plant is compiled)"
+    if sc.plant.com_translation:
+        return "[plant] com_translation (only the pinned-CoM DEM plant is compiled)"
     if not isinstance(setup.constraint, (LineConstraint, PlaneConstraint, CircleConstraint)):
         return f"constraint {type(setup.constraint).__name__}"
     if sc.controller.kind not in ("adaptive_hinf", "hinf_no_nn", "pd_force", "model_based"):

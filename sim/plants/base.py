@@ -77,7 +77,9 @@ class ConstrainedPlant(ABC):
     """Base of the constrained plants (DEM and free-floating SM)."""
 
     def __init__(self, rigid: RigidModel, constraint, baumgarte: float = 50.0,
-                 disturbance: Disturbance | None = None) -> None:
+                 disturbance: Disturbance | None = None, extra: int = 0) -> None:
+        """``extra``: position coordinates the plant carries beside those of its rigid model
+        (appended to q and v; the DEM plant's centre-of-mass translation)."""
         self.rigid = rigid
         self.model = rigid.model
         self.data = rigid.model.createData()
@@ -88,6 +90,8 @@ class ConstrainedPlant(ABC):
         self.m = int(constraint.m)
         self.disturbance = disturbance or no_disturbance(self.n)
         self.nb = rigid.nv - self.n
+        #: sizes of the plant's state q, v (the rigid model's, plus ``extra``)
+        self.nq, self.nv = rigid.nq + int(extra), rigid.nv + int(extra)
         self._zero_a = np.zeros(rigid.nv)
         self._tau_full = np.zeros(rigid.nv)
         self._pos_rows = list(range(constraint.n))
@@ -103,8 +107,8 @@ class ConstrainedPlant(ABC):
         self._A = np.zeros((self.m, rigid.nv))
         self._gamma = np.zeros(self.m)
         self._tau_d = np.zeros(self.n)
-        self._K = np.zeros((4, 2 * rigid.nv))  # RK4 stage derivatives [v_i; a_i]
-        self._x = np.zeros(2 * rigid.nv)  # an RK4 stage state [q_i; v_i]
+        self._K = np.zeros((4, 2 * self.nv))  # RK4 stage derivatives [v_i; a_i]
+        self._x = np.zeros(2 * self.nv)  # an RK4 stage state [q_i; v_i]
         #: view of the active rows of the generalized force (written in place per stage)
         self._tau_active = self._tau_full[self.nb:]
         #: one affine row (every shipped constraint: line, plane): gamma in Python floats,
@@ -130,8 +134,8 @@ class ConstrainedPlant(ABC):
         self._phi_val = np.zeros(self.m)
         self.t = 0.0
         self._t0, self._steps, self._h = 0.0, 0, 0.0  # t = t0 + steps h, not a running sum
-        self.q = _frozen(rigid.neutral())
-        self.v = _frozen(np.zeros(rigid.nv))
+        self.q = _frozen(np.concatenate((rigid.neutral(), np.zeros(int(extra)))))
+        self.v = _frozen(np.zeros(self.nv))
         self.lam = np.zeros(self.m)
 
     # ---------------------------------------------------------------- subclass hooks
@@ -144,15 +148,20 @@ class ConstrainedPlant(ABC):
     def output(self) -> PlantOutput:
         """Sensor readings at the current state (lambda as last evaluated)."""
 
+    def com_positions(self, Q: Array) -> Array:
+        """The system's centre of mass [m] in the inertial frame (position rows, (N, n_c)) at
+        logged plant states ``Q`` (N, nq): post-run diagnostics (``com_drift_m``)."""
+        raise NotImplementedError(f"{type(self).__name__} does not say where its CoM is")
+
     # ------------------------------------------------------------------- dynamics
     def reset(self, q: Array, v: Array, t: float = 0.0) -> None:
         """Set the state (plant coordinates) and time."""
         q = np.asarray(q, dtype=float)
         v = np.asarray(v, dtype=float)
-        if q.shape != (self.rigid.nq,):
-            raise DimensionError("q", (self.rigid.nq,), q.shape)
-        if v.shape != (self.rigid.nv,):
-            raise DimensionError("v", (self.rigid.nv,), v.shape)
+        if q.shape != (self.nq,):
+            raise DimensionError("q", (self.nq,), q.shape)
+        if v.shape != (self.nv,):
+            raise DimensionError("v", (self.nv,), v.shape)
         self.q, self.v, self.t = _frozen(q.copy()), _frozen(v.copy()), float(t)
         self._t0, self._steps, self._h = float(t), 0, 0.0
         self._prepared = None
@@ -222,6 +231,11 @@ class ConstrainedPlant(ABC):
             self._gamma[:] = gamma
             if own:
                 self._phi_val = phi_v
+        self._keep(t, q, v, own, J6, oMf)
+
+    def _keep(self, t: float, q: Array, v: Array, own: bool, J6: Array, oMf: pin.SE3) -> None:
+        """The end of a prepare: tau_d at t, and at the plant's own state the frame for the
+        sensors."""
         if t != self._td_t:
             self._tau_d = self.disturbance(t)
             self._td_t = t
@@ -234,15 +248,19 @@ class ConstrainedPlant(ABC):
     def _solve(self, tau: Array, sense: bool = True) -> Array:
         """KKT solve with the prepared kinematics: qddot (a new array); sets ``self.lam``
         unless ``sense`` is False (the inner Runge-Kutta stages: nobody reads their lambda)."""
-        # within one step() tau is held: the active force changes only with the stage time
-        if tau is not self._tau_in or self._td_t != self._td_in:
-            np.add(tau, self._tau_d, out=self._tau_active)
-            self._tau_in, self._td_in = tau, self._td_t
+        self._form_force(tau)
         ddq = pin.forwardDynamics(self.model, self.data, self._tau_full, self._A, self._gamma,
                                   0.0)  # a fresh array
         if sense:
             self.lam = self.data.lambda_c[: self.m].copy()
         return ddq
+
+    def _form_force(self, tau: Array) -> None:
+        """The active rows of the generalized force, tau + tau_d; within one step() tau is
+        held, so the force changes only with the stage time."""
+        if tau is not self._tau_in or self._td_t != self._td_in:
+            np.add(tau, self._tau_d, out=self._tau_active)
+            self._tau_in, self._td_in = tau, self._td_t
 
     def _accel_stage(self, t: float, q: Array, v: Array, tau: Array) -> Array:
         """:meth:`accel` inside a Runge-Kutta step (lambda not kept)."""
@@ -283,7 +301,7 @@ class ConstrainedPlant(ABC):
         """Classical RK4 on x = [q; v] in a vector space (as :func:`pin_dem.integrators.rk4_step`),
         stage derivatives k_i = [v_i; a_i] kept as the rows of one buffer, stage states written
         into one buffer (its halves are the q_i, v_i views the stage reads)."""
-        nv, K, t, x = self.rigid.nv, self._K, self.t, self._x
+        nv, K, t, x = self.nv, self._K, self.t, self._x
         xq, xv = x[:nv], x[nv:]
         x0 = np.concatenate((self.q, self.v))
         np.concatenate((self.v, self._accel_stage(t, self.q, self.v, tau)), out=K[0])
@@ -307,7 +325,7 @@ class ConstrainedPlant(ABC):
             assert self._oMf is not None
             return self._J6, self._oMf
         model, data = self.model, self._sensor_data
-        pin.computeJointJacobians(model, data, self.q)
+        pin.computeJointJacobians(model, data, self.q[: self.rigid.nq])
         oMf = pin.updateFramePlacement(model, data, self.ee)
         return pin.getFrameJacobian(model, data, self.ee, _LWA), oMf
 

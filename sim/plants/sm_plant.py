@@ -1,8 +1,11 @@
 """The free-floating SM plant: the real space manipulator (free-flyer or planar root) with the
 constraint fixed in the inertial frame.
 
-The contact force is external to the SM, so it moves the system's centre of mass: the DEM
-(whose passive joint is the centre of mass) is exact only while lambda = 0. The controller
+The contact force is external to the SM, so it moves the system's centre of mass (CoM):
+``m c'' = J_c^T lambda``. The motion relative to the CoM is still the DEM's exactly (barycentric
+split: a uniform fictitious field does no work on coordinates that keep the CoM fixed), so
+this plant and the DEM plant with ``[plant] com_translation = true`` agree under any contact
+force; the pinned DEM plant differs from it by the CoM's translation alone. The controller
 still receives DEM-style measurements: base attitude and joint angles, joint rates, and the
 end-effector pose and velocity in the inertial frame (camera).
 """
@@ -10,6 +13,7 @@ end-effector pose and velocity in the inertial frame (camera).
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 
 from pin_dem import euler
 from pin_dem.sm import SMModel
@@ -32,6 +36,12 @@ class SMPlant(ConstrainedPlant):
     @property
     def vector_space(self) -> bool:
         return False
+
+    def com_positions(self, Q: np.ndarray) -> np.ndarray:
+        """The system's CoM [m] (inertial frame, position rows) at logged SM states ``Q``
+        (N, nq), from ``pinocchio.centerOfMass`` on the plant's SM model."""
+        model, data, nc = self.model, self.model.createData(), self._nc
+        return np.array([pin.centerOfMass(model, data, q)[:nc] for q in np.atleast_2d(Q)])
 
     def reset(self, q: np.ndarray, v: np.ndarray, t: float = 0.0,
               attitude: np.ndarray | None = None) -> None:
