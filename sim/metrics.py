@@ -17,6 +17,13 @@ interval.
 Passive coordinates (left free by the controller): ``base_attitude_drift_rad`` (largest
 |q_b(t) - q_b(0)|) and ``ee_orientation_drift_rad`` (largest |phi_ef(t) - phi_ef(0)|).
 Disturbance: ``peak_disturbance_nm`` (largest |tau_d,i|) and ``peak_disturbance_t_s`` (where).
+
+Free floating (:func:`com_and_reach`): ``com_drift_m`` is the largest distance [m] of the
+system's centre of mass c(t) from c(0), inertial frame (the contact impulse moves it:
+``m c'' = J_c^T lambda``); ``reach_margin_m`` the smallest remaining reach [m],
+``sum_i |W_i| - |p_a(t) - c(t)|`` (the DEM's link lengths from the passive joint to the
+end-effector, minus the end-effector's distance from the CoM): at 0 the arm is stretched out
+and cannot follow the surface any further.
 """
 
 from __future__ import annotations
@@ -52,6 +59,30 @@ def passive_drift(res: RunResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return L["t"][:, 0], qb - qb[:1], pu - pu[:1]
 
 
+def reach_length(res: RunResult) -> float:
+    """sum_i |W_i| [m]: the plant's DEM link vectors (joint origins, then the end-effector
+    origin) from the passive joint to the end-effector (uncertainty applied)."""
+    chain = res.setup.plant_chain
+    return float(sum(np.linalg.norm(j.translation) for j in chain.joints)
+                 + np.linalg.norm(chain.ee_translation))
+
+
+def com_and_reach(res: RunResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(t, |c(t) - c(0)|, sum_i |W_i| - |p_a(t) - c(t)|) [s, m, m] along the run: the CoM
+    from the logged plant states (:meth:`ConstrainedPlant.com_positions`: the SM state through
+    ``pinocchio.centerOfMass`` on the SM and MuJoCo plants, the c states of the DEM plant with
+    ``com_translation``, zero on the pinned DEM plant), p_a the logged inertial end-effector."""
+    L = res.log.trimmed()
+    n_u = res.setup.nominal.n_u
+    t = L["t"][:, 0]
+    if not t.size:
+        return t, np.zeros(0), np.zeros(0)
+    c = res.setup.plant.com_positions(L["q"])
+    drift = np.linalg.norm(c - c[:1], axis=1)
+    reach = reach_length(res) - np.linalg.norm(L["p"][:, n_u:] - c, axis=1)
+    return t, drift, reach
+
+
 def compute_metrics(res: RunResult, criterion: dict[str, float | bool | str] | None = None
                     ) -> dict[str, Any]:
     """Metrics of a run; ``criterion`` adds the wiring check (21) (see sim.criterion)."""
@@ -68,6 +99,7 @@ def compute_metrics(res: RunResult, criterion: dict[str, float | bool | str] | N
     taud = np.abs(L["taud"])
     k_peak = int(np.nanargmax(taud.max(axis=1))) if t.size else 0
     sim_time = float(t[-1] - t[0]) if t.size else 0.0
+    _, com_drift, reach = com_and_reach(res)
     out: dict[str, Any] = {
         "scenario": res.scenario.name,
         "controller": res.scenario.controller.kind,
@@ -95,6 +127,8 @@ def compute_metrics(res: RunResult, criterion: dict[str, float | bool | str] | N
         "max_torque_nm": _nan_if_empty(lambda a: np.abs(a).max(), L["tau"]),
         "base_attitude_drift_rad": _nan_if_empty(lambda a: np.nanmax(np.abs(a)), dqb),
         "ee_orientation_drift_rad": _nan_if_empty(lambda a: np.nanmax(np.abs(a)), dpu),
+        "com_drift_m": _nan_if_empty(np.nanmax, com_drift),
+        "reach_margin_m": _nan_if_empty(np.nanmin, reach),
         "peak_disturbance_nm": _nan_if_empty(np.nanmax, taud),
         "peak_disturbance_t_s": float(t[k_peak]) if t.size else float("nan"),
         "min_abs_det_j": _nan_if_empty(lambda a: np.abs(a).min(), L["det_j"]),

@@ -1,9 +1,12 @@
 """The DEM plant with the centre-of-mass translation (``[plant] com_translation``): its fast
 path against its twin (the whole KKT system assembled by hand), the barycentric fact it rests
 on (the DEM plant with c and the free-floating SM plant give the same run under contact; the
-pinned DEM plant does not) and the CoM against the impulse of the contact force."""
+pinned DEM plant does not), the CoM against the impulse of the contact force, and the per-run
+``com_drift_m`` / ``reach_margin_m`` metrics against hand computations."""
 
 from __future__ import annotations
+
+import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
@@ -13,6 +16,7 @@ from pin_dem.control import CircleConstraint, LineConstraint, PlaneConstraint
 from pin_dem.errors import InvalidModelError, ScenarioError
 from pin_dem.examples import urdf_path
 from pin_dem.sim.build import build
+from pin_dem.sim.metrics import com_and_reach, compute_metrics, reach_length
 from pin_dem.sim.plants import DEMPlant
 from pin_dem.sim.run import RunResult, simulate
 from pin_dem.sim.scenario import load_scenario
@@ -148,6 +152,33 @@ def test_com_follows_the_contact_impulse(runs) -> None:
         assert err < 1e-7, (name, err)
 
 
+def test_com_drift_and_reach_metrics(runs) -> None:
+    """com_drift_m: 0 on the pinned plant, the same on the DEM with c as on the SM; the
+    reach margin at t = 0 by hand from the URDF's link vectors (scaled by the plant's length
+    uncertainty) and the start angles."""
+    m = {k: compute_metrics(r) for k, r in runs.items()}
+    assert m["pinned"]["com_drift_m"] == 0.0
+    assert m["sm"]["com_drift_m"] > 0.05
+    assert m["com"]["com_drift_m"] == pytest.approx(m["sm"]["com_drift_m"], abs=1e-9)
+    assert m["com"]["reach_margin_m"] == pytest.approx(m["sm"]["reach_margin_m"], abs=1e-9)
+    # by hand: |W_i| from the URDF's joint origins, EE at sum_i |W_i| (cos, sin)(q_1 + .. + q_i)
+    root = ET.parse(urdf_path("uarm_dem")).getroot()
+    W = [float(np.linalg.norm([float(x) for x in j.find("origin").get("xyz").split()]))
+         for j in root.iter("joint")]
+    W = np.array(W) * runs["sm"].scenario.uncertainty.length
+    angles = np.cumsum(Q0)
+    p0 = np.array([W @ np.cos(angles), W @ np.sin(angles)])
+    margin0 = W.sum() - np.linalg.norm(p0)
+    for name, res in runs.items():
+        _, drift, reach = com_and_reach(res)
+        assert drift[0] == 0.0
+        assert reach[0] == pytest.approx(margin0, abs=1e-12), name
+        assert m[name]["reach_margin_m"] <= reach[0]
+    # the drifting CoM costs reach: at the end the SM has less margin than the pinned DEM
+    # reports (measured 0.475 m against 0.512 m: the 0.10 m drift, partly along the arm)
+    assert com_and_reach(runs["sm"])[2][-1] < com_and_reach(runs["pinned"])[2][-1]
+
+
 def test_fast_loop_matches_twin_with_com() -> None:
     """The closed loop's fast path and its twin (``step_reference``: the whole KKT system)
     agree on every log to 1e-12 (lambda 3e-12, as in tests/test_sim_fastpath.py)."""
@@ -173,3 +204,34 @@ def test_scenario_key_and_compiled_fallback() -> None:
     reason = unsupported(setup)
     assert reason is not None and "com_translation" in reason and "\n" not in reason
     assert unsupported(build(_pressing())) is None
+
+
+def test_com_drift_on_the_mujoco_plant() -> None:
+    """The MuJoCo plant logs the SM state in Pinocchio coordinates: com_drift_m is the largest
+    |c(t) - c(0)| of pinocchio.centerOfMass on it (checked against SMModel.center_of_mass)."""
+    pytest.importorskip("mujoco")
+    from pin_dem import SMModel
+    res = simulate(load_scenario("paper_force_mujoco").replace(sim={"duration": 0.3}))
+    L = res.log.trimmed()
+    sm = SMModel(res.setup.sm_chain)
+    c = np.array([sm.center_of_mass(q)[:2] for q in L["q"]])
+    drift = float(np.linalg.norm(c - c[:1], axis=1).max())
+    m = compute_metrics(res)
+    assert drift > 0.0
+    assert m["com_drift_m"] == pytest.approx(drift, rel=1e-12, abs=1e-15)
+    assert 0.0 < m["reach_margin_m"] < reach_length(res)
+
+
+def test_replay_draws_the_arm_at_its_com(tmp_path) -> None:
+    """A run directory of the DEM plant with c replays the arm moved by c: the drawn
+    end-effector is the logged inertial one."""
+    from pin_dem.sim.outputs import write_run
+    from pin_dem.sim.viz.replay import load_replay
+    res = simulate(_pressing(com_translation=True).replace(sim={"duration": 0.5}))
+    write_run(res, tmp_path / "run", criterion=False)
+    rep = load_replay(tmp_path / "run", fps=20.0)
+    L = res.log.trimmed()
+    k = np.searchsorted(L["t"][:, 0], rep.t - 1e-12)
+    assert np.abs(L["q"][k, 3:]).max() > 1e-4  # the CoM has moved by the last frames
+    np.testing.assert_allclose(rep.dem_ee[:, :2], L["p"][k, 1:], atol=1e-9)
+    np.testing.assert_allclose(rep.sm_ee[:, :2], L["p"][k, 1:], atol=1e-9)

@@ -17,7 +17,7 @@ METRICS = ("rms_tracking_error_m", "max_tracking_error_m", "final_tracking_error
            "rms_force_error", "max_force_error", "max_distance_across_m", "min_contact_force_n",
            "pull_fraction", "base_attitude_drift_rad", "peak_disturbance_nm",
            "max_torque_nm", "min_abs_det_j", "hinf_criterion_lhs", "hinf_criterion_rhs",
-           "sim_time_s", "wall_time_s", "real_time_factor")
+           "sim_time_s", "wall_time_s", "real_time_factor", "com_drift_m", "reach_margin_m")
 
 
 def test_paper_command_writes_every_file(tmp_path, capsys):
@@ -80,4 +80,5 @@ def test_open_loop_plant_difference_is_small_and_grows():
         sim={"duration": 0.2}, contact={"unilateral": False})))
     longer = open_loop_plant_difference(simulate(load_scenario("paper_force").replace(
         sim={"duration": 0.6}, contact={"unilateral": False})))
-    assert 0.0 < short < longer < 1e-3  # the DEM is exact only while the contact force is 0
+    # the pinned DEM misses the CoM translation the contact force causes: it grows with time
+    assert 0.0 < short < longer < 1e-3

@@ -1,7 +1,8 @@
 """The DEM plant (default): the DEM itself, end-effector on the constraint.
 
 Pinned (default): the DEM's passive joint, the system's centre of mass (CoM), stays at the
-inertial origin. That is the free-floating SM exactly while the contact force vanishes.
+inertial origin. The motion relative to the CoM is the free-floating SM's exactly; the inertial
+end-effector misses the CoM's translation once a contact force acts.
 
 With the CoM translation (``com_mass`` = the SM's total mass m [kg], ``[plant]
 com_translation = true``) it is the SM exactly under any contact force. By the barycentric
@@ -155,6 +156,7 @@ class DEMPlant(ConstrainedPlant):
         tau_full[self.nb:] = tau + self.disturbance(t)
         K = np.zeros((nvr + d + m, nvr + d + m))
         K[:nvr, :nvr] = M
+        assert self.com_mass is not None
         K[nvr:nvr + d, nvr:nvr + d] = self.com_mass * np.eye(d)
         K[:nvr, nvr + d:] = -(Jc @ J_a).T
         K[nvr:nvr + d, nvr + d:] = -Jc.T

@@ -25,5 +25,5 @@ def run_row(res: RunResult) -> dict[str, Any]:
     keys = ("status", "reason", "rms_tracking_error_m", "max_tracking_error_m",
             "rms_force_error", "max_force_error", "min_lambda", "min_contact_force_n",
             "pull_fraction", "longest_pull_s", "max_torque_nm", "base_attitude_drift_rad",
-            "max_distance_across_m", "samples", "sim_time_s")
+            "com_drift_m", "reach_margin_m", "max_distance_across_m", "samples", "sim_time_s")
     return {k: m[k] for k in keys}
