@@ -178,6 +178,13 @@ def load_replay(run_dir: str | Path, fps: float = 30.0) -> Replay:
         q_sm = np.array([sm.state_from_dem(q, zeros)[0] for q in q_dem])
     dem_oMb, dem_ee, _ = body_placements(dem.model, dem.data, dem_chain, q_dem)
     sm_oMb, sm_ee, sm_com = body_placements(sm.model, sm.data, sm_chain, q_sm)
+    if kind == "dem" and sc.plant.com_translation:  # q = [q_DEM, c]: both drawn at the CoM c
+        c = _pad3(group(cols, "q")[idx, dem.nq:])
+        for placements in (dem_oMb, sm_oMb):
+            for M in placements.values():
+                M[:, :3, 3] += c
+        for points in (dem_ee, sm_ee, sm_com):
+            points += c
 
     n_u = dem.n_u
     p_all = group(cols, "p")
