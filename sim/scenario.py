@@ -107,7 +107,8 @@ class PlantConfig:
     system's centre of mass, driven by the contact force (``m c'' = J_c^T lambda``, m the SM's
     total mass from :func:`pin_dem.dem_to_sm` with ``robot.sm_base_mass``), with the
     constraint on the inertial end-effector; it is then the free-floating SM exactly under
-    contact. Off (default): the CoM is pinned at the origin, exact only while lambda = 0."""
+    contact. Off (default): the CoM is pinned at the origin (the motion relative to the CoM is
+    still exact; the inertial end-effector misses the CoM's drift)."""
 
     kind: str = ""  # "dem" | "sm" | "mujoco"; "" = robot.plant
     com_translation: bool = False  # DEM plant: carry the CoM translation (m c'' = J_c^T lambda)

@@ -126,9 +126,10 @@ def test_sm_plant_contact_impulse_changes_momentum(uarm):
 
 
 def test_sm_and_dem_plants_differ_by_the_com_drift(uarm):
-    """The contact force is external to the SM and moves its centre of mass, which the DEM
-    (passive joint fixed at the CoM) cannot: under the same torques the two plants' end-
-    effector paths differ by about the CoM drift, and by nothing more."""
+    """The contact force is external to the SM and moves its centre of mass, which the pinned
+    DEM plant (passive joint fixed at the CoM) cannot: under the same torques the two plants'
+    end-effector paths differ by about the CoM drift, and by nothing more (the DEM plant with
+    the CoM translation closes it: tests/test_com_plant.py)."""
     sm = SMModel.from_urdf(urdf_path("uarm_sm"))
     p_a0 = uarm.task_vector(Q0)[1:]
     dem_plant = DEMPlant(uarm, LineConstraint.paper(p_a0))
