@@ -191,7 +191,7 @@ def test_fast_loop_matches_twin_with_com() -> None:
 
 
 # --------------------------------------------------------------------------- scenario
-def test_scenario_key_and_compiled_fallback() -> None:
+def test_scenario_key_and_compiled_fallback(capsys) -> None:
     sc = _pressing(com_translation=True)
     setup = build(sc)
     assert setup.plant.nq == 5 and setup.plant.output().p.shape == (3,)
@@ -204,6 +204,11 @@ def test_scenario_key_and_compiled_fallback() -> None:
     reason = unsupported(setup)
     assert reason is not None and "com_translation" in reason and "\n" not in reason
     assert unsupported(build(_pressing())) is None
+    short = sc.replace(sim={"duration": 0.05})
+    res = simulate(short, backend="compiled")
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "com_translation" in err
+    np.testing.assert_array_equal(res.log.trimmed()["q"], simulate(short).log.trimmed()["q"])
 
 
 def test_com_drift_on_the_mujoco_plant() -> None:
