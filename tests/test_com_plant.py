@@ -119,6 +119,22 @@ def test_com_plant_is_the_sm_plant_under_contact(runs) -> None:
     assert np.abs(L["com"]["q_dem"] - L["sm"]["q_dem"]).max() < 1e-6
 
 
+def test_spatial_com_plant_is_the_sm_plant() -> None:
+    """The same on the spatial arm (3 CoM states, spherical passive root): the shipped
+    ``spatial_plane`` bilateral for 1 s. Measured: path 1.2e-13 m, lambda 7.6e-11 (peak 0.029),
+    CoM drift 77 um; pinned 1.5e-6 m and 1.2e-3 apart."""
+    sc = load_scenario("spatial_plane").replace(contact={"unilateral": False},
+                                                sim={"duration": 1.0})
+    L = {k: simulate(s).log.trimmed() for k, s in (
+        ("pinned", sc), ("com", sc.replace(plant={"com_translation": True})),
+        ("sm", sc.replace(plant={"kind": "sm"})))}
+    assert L["com"]["q"].shape[1] == 9
+    path = {k: np.abs(L[k]["p"][:, 3:] - L["sm"]["p"][:, 3:]).max() for k in ("com", "pinned")}
+    lam = {k: np.abs(L[k]["lam"] - L["sm"]["lam"]).max() for k in ("com", "pinned")}
+    assert path["com"] < 1e-9 and lam["com"] < 1e-8, (path, lam)
+    assert path["pinned"] > 1e-7 and lam["pinned"] > 1e-4, (path, lam)
+
+
 def test_com_follows_the_contact_impulse(runs) -> None:
     """m c'' = J_c^T lambda along the run, in closed form: c(t) - c(0) is the double integral
     of the contact force / m. The torque is held over each period (zero-order hold) and lambda
