@@ -11,7 +11,9 @@ The plant is the simulated truth. It integrates
 system with Pinocchio's ``forwardDynamics``. ``lambda`` is the multiplier a force sensor
 reads; with ``J_c = [-1 -1]`` (the paper's line) ``lambda > 0`` pushes the end-effector along
 ``-(1, 1)``. The torque is held constant over a control period (zero-order hold); the
-disturbance ``tau_d(t)`` is evaluated at every Runge-Kutta stage.
+disturbance ``tau_d(t)`` is evaluated at every Runge-Kutta stage. A plant may carry
+coordinates beyond its rigid model's (``extra``: the DEM plant's centre-of-mass translation,
+:mod:`sim.plants.dem_plant`), appended to q and v.
 """
 
 from __future__ import annotations
