@@ -2,7 +2,7 @@
 gain design and the adaptive neural-network H-infinity controller of the paper (sections 2.2,
 2.3 and 3), with baselines.
 
-This package is ``control`` of pin-dem, unrelated to python-control (which it never imports).
+Installed as ``pin_dem.control``, unrelated to python-control's ``control`` (never imported).
 """
 
 from .adaptive_law import AdaptiveLaw, AdaptiveLawError
@@ -41,7 +41,8 @@ from .reference import QuinticReference, Reference, quintic
 
 __all__ = [
     "AdaptiveLaw", "AdaptiveLawError", "AdaptiveNNHinfController", "CircleConstraint",
-    "ConstrainedController", "Constraint", "ContactController", "ContactGains", "Controller", "CriterionReport", "E_u", "F_a",
+    "ConstrainedController", "Constraint", "ContactController", "ContactGains", "Controller",
+    "CriterionReport", "E_u", "F_a",
     "GenericConstraint", "HinfController", "HinfGains", "LawGains", "LineConstraint",
     "Measurement", "ModelBasedHinfController", "NetworkConfigError", "NeuralNetwork",
     "PDForceController", "PassiveElimination", "PlaneConstraint", "QuinticReference",

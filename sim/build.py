@@ -4,6 +4,8 @@ controller. The controller receives the nominal DEM only; the plant is the pertu
 from __future__ import annotations
 
 import dataclasses
+import math
+import shlex
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,6 +32,7 @@ from pin_dem.description import Chain
 from pin_dem.errors import ConstraintViolationError, ScenarioError, SingularConfigurationError
 from pin_dem.examples import repo_urdf_dir
 from pin_dem.task_space import hadamard_ratio
+from pin_dem.urdf_io import urdf_role
 
 from .disturbance import make_disturbance
 from .plants import ConstrainedPlant, DEMPlant, SMPlant
@@ -122,6 +125,17 @@ def _network(sc: Scenario, n: int) -> NeuralNetwork:
     return NeuralNetwork.uniform(n, w, np.asarray(sc.network.biases, dtype=float))
 
 
+def _check_theta0(sc: Scenario, net: NeuralNetwork) -> None:
+    """``controller.theta0`` in every weight must keep ||Theta(0)|| <= M_theta (eq. 22)."""
+    c = sc.controller
+    norm0 = abs(c.theta0) * math.sqrt(net.n_params)  # ||Theta(0)||, no overflow
+    if not norm0 <= c.M_theta:
+        raise ScenarioError("controller.theta0", f"{c.theta0:g} in each of the "
+                            f"{net.n_params} weights makes ||Theta(0)|| = {norm0:.3g}, "
+                            f"above controller.M_theta = {c.M_theta:g} (eq. 22 keeps "
+                            "||Theta|| <= M_theta)")
+
+
 def make_controller(sc: Scenario, nominal: DEMModel, constraint: Constraint,
                     nominal_chain: Chain | None = None) -> Controller:
     """The controller of ``sc.controller`` on the nominal model (``nominal_chain``: the
@@ -139,12 +153,15 @@ def make_controller(sc: Scenario, nominal: DEMModel, constraint: Constraint,
         if k.com and mass is None:
             raise ScenarioError("controller.contact.com", "needs the nominal DEM chain")
         net = _network(sc, n) if k.network else None
+        if net is not None:
+            _check_theta0(sc, net)
         return ContactController(nominal, constraint, net, gains, cg, total_mass=mass,
                                  Z=1.0 / c.Z_inv, M_theta=c.M_theta, dt=dt,
                                  Theta0=None if net is None else np.full(net.n_params,
                                                                          c.theta0))
     if c.kind == "adaptive_hinf":
         net = _network(sc, n)
+        _check_theta0(sc, net)
         return AdaptiveNNHinfController(
             nominal, constraint, net, gains, Z=1.0 / c.Z_inv, M_theta=c.M_theta, dt=dt,
             variant=c.variant, Theta0=np.full(net.n_params, c.theta0))  # type: ignore[arg-type]
@@ -196,6 +213,11 @@ def make_mujoco_plant(sc: Scenario, nominal_chain: Chain, sm_chain: Chain,
 def build(sc: Scenario) -> Setup:
     """Build the nominal model, the plant (with uncertainty) and the controller."""
     path = resolve_urdf(sc.robot.dem)
+    if urdf_role(path) == "sm":
+        dem_file = f"{path.stem}_dem.urdf"
+        raise ScenarioError("robot.dem", f"'{path}' is an SM URDF (the free-floating robot); "
+                            "give its DEM (written by: pin-dem dem "
+                            f"{shlex.quote(str(path))} -o {shlex.quote(dem_file)})")
     nominal_chain = chain_from_urdf(path)
     nominal = DEMModel(nominal_chain, path.read_text())
     plant_chain = perturb_dem(nominal_chain, sc.uncertainty)
@@ -250,8 +272,13 @@ def build(sc: Scenario) -> Setup:
         plant = make_mujoco_plant(sc, nominal_chain, sm_chain, constraint, disturbance,
                                   q0, v0, reference_lambda0(sc), nominal.n_base)
     elif kind == "dem":
-        plant = DEMPlant(plant_dem, plant_con, sc.sim.baumgarte, disturbance)
-        plant.reset(q0, v0)
+        com_mass = None
+        if sc.plant.com_translation:  # m of the SM the plant's DEM stands for
+            com_mass = dem_to_sm(plant_chain,
+                                 sc.robot.sm_base_mass * sc.uncertainty.mass).total_mass
+        plant = DEMPlant(plant_dem, plant_con, sc.sim.baumgarte, disturbance, com_mass)
+        plant.reset(np.concatenate((q0, np.zeros(plant.nq - q0.size))),
+                    np.concatenate((v0, np.zeros(plant.nv - v0.size))))
     else:
         sm_chain = dem_to_sm(plant_chain, sc.robot.sm_base_mass * sc.uncertainty.mass)
         sm = SMModel(sm_chain)

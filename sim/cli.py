@@ -22,10 +22,11 @@ from __future__ import annotations
 import argparse
 import shlex
 import sys
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
-from pin_dem.errors import PinDemError
+from pin_dem.errors import PinDemError, PinDemWarning
 
 DESCRIPTION = ("Free-floating space manipulators and their Dynamically Equivalent Manipulators "
                "(DEM) on Pinocchio: URDF mapping, dynamics, adaptive NN H-infinity force/"
@@ -55,31 +56,54 @@ def _generated(args: argparse.Namespace) -> str:
 
 def _cmd_dem(args: argparse.Namespace) -> int:
     from pin_dem import chain_from_urdf, chain_to_urdf, sm_to_dem
+    from pin_dem.lock import lock_from_options
+    from pin_dem.urdf_io import check_role
 
     _check_output(args.output)
-    sm = chain_from_urdf(args.urdf, ee=args.ee, ee_offset=args.ee_offset)
+    check_role(args.urdf, "sm")
+    sm = chain_from_urdf(args.urdf, ee=args.ee, ee_offset=args.ee_offset,
+                         lock=lock_from_options(args.lock))
     dem = sm_to_dem(sm, first_link_mass=args.first_link_mass, name=args.name)
     _write(args.output, chain_to_urdf(dem, comment=_generated(args), role="dem"))
+    _describe(dem, "DEM")
     return 0
+
+
+def _describe(chain: object, what: str) -> None:
+    """The end-effector chosen and the size of the written robot, on stderr."""
+    from pin_dem.description import Chain
+
+    assert isinstance(chain, Chain)
+    root = "planar passive root" if chain.planar else "spherical ZYX passive root"
+    if what == "SM":
+        root = "planar root" if chain.planar else "free-flyer root"
+    print(f"end-effector: {chain.ee_name}", file=sys.stderr)
+    print(f"{what} {chain.name}: {root} + {chain.n} joints, {len(chain.bodies)} bodies, "
+          f"total mass {chain.total_mass:.6g} kg", file=sys.stderr)
 
 
 def _cmd_sm(args: argparse.Namespace) -> int:
     from pin_dem import chain_from_urdf, chain_to_urdf, dem_to_sm
+    from pin_dem.urdf_io import check_role
 
     _check_output(args.output)
+    check_role(args.urdf, "dem")
     dem = chain_from_urdf(args.urdf, ee=args.ee, ee_offset=args.ee_offset)
     sm = dem_to_sm(dem, args.base_mass, name=args.name)
     _write(args.output, chain_to_urdf(sm, comment=_generated(args), role="sm"))
+    _describe(sm, "SM")
     return 0
 
 
 def _cmd_mount(args: argparse.Namespace) -> int:
+    from pin_dem.lock import lock_from_options
     from pin_dem.mount import mount_arm
 
     _check_output(args.output)
     text = mount_arm(args.arm, args.base_mass, args.base_inertia, base_size=args.base_size,
                      at=args.at, rpy=args.rpy, ee=args.ee, name=args.name,
-                     base_name=args.base_name, comment=_generated(args))
+                     base_name=args.base_name, comment=_generated(args),
+                     lock=lock_from_options(args.lock))
     _write(args.output, text)
     return 0
 
@@ -146,6 +170,22 @@ def _ee_options(p: argparse.ArgumentParser) -> None:
                    help="end-effector offset in the --ee link's frame [m] (default 0 0 0)")
 
 
+def _lock_option(p: argparse.ArgumentParser) -> None:
+    from pin_dem.lock import parse_lock_option
+
+    def lock_type(text: str) -> tuple[str, float]:
+        try:
+            return parse_lock_option(text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    p.add_argument("--lock", action="append", type=lock_type, default=[],
+                   metavar="JOINT[=VALUE]",
+                   help="fix JOINT at VALUE [rad, or m for a prismatic joint; default 0] "
+                   "before anything else, so that a gripper, fingers or a tool hang off the "
+                   "last moving body (repeatable; mimic joints follow their master)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``pin-dem``."""
     from importlib import metadata
@@ -164,6 +204,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("urdf", help="SM URDF file (root link = the spacecraft base)")
     p.add_argument("-o", "--output", metavar="FILE", help="DEM URDF to write (default: stdout)")
     _ee_options(p)
+    _lock_option(p)
     p.add_argument("--first-link-mass", type=float, default=None, metavar="KG",
                    help="mass of the DEM's first link [kg] (no dynamic effect; default m_1)")
     p.add_argument("--name", help="robot name of the DEM (default: <sm name>_dem)")
@@ -198,6 +239,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="arm base orientation, URDF roll-pitch-yaw [rad] (default 0 0 0)")
     p.add_argument("--ee", metavar="LINK", help="end-effector link; other massless frames of "
                    "the last body are dropped so that the SM's end-effector is unambiguous")
+    _lock_option(p)
     p.add_argument("--name", help="robot name of the SM (default: <arm name>_sm)")
     p.add_argument("--base-name", default="spacecraft", help="name of the spacecraft link")
     p.add_argument("-o", "--output", metavar="FILE", help="SM URDF to write (default: stdout)")
@@ -241,14 +283,30 @@ def _os_message(exc: OSError) -> str:
     return f"'{what}': {reason}" if what else reason
 
 
+def _show_warning(message: Warning | str, category: type[Warning], filename: str,
+                  lineno: int, file: object = None, line: str | None = None) -> None:
+    """pin-dem's own warnings as one line ``pin-dem: warning: ...`` (others as Python's)."""
+    if issubclass(category, PinDemWarning):
+        print(f"pin-dem: warning: {message}", file=sys.stderr)
+    else:
+        sys.stderr.write(warnings.formatwarning(message, category, filename, lineno, line))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``pin-dem`` console script."""
+    """Entry point of the ``pin-dem`` console script.
+
+    Exit status: 0 done; 1 ``pin-dem run`` whose run is not ``ok``, ``pin-dem paper`` with a
+    failed run, a failing ``urdf --check``; 2 an error (one line ``pin-dem: error: ...``,
+    argparse's usage errors too); 130 interrupted (Ctrl-C), whatever it was doing.
+    """
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
     args.argv = argv
     try:
-        return int(args.func(args) or 0)
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_warning
+            return int(args.func(args) or 0)
     except PinDemError as exc:
         print(f"pin-dem: error: {exc}", file=sys.stderr)
         return 2

@@ -8,6 +8,7 @@ import argparse
 import json
 import os
 import re
+import shutil
 import stat
 from pathlib import Path
 
@@ -236,9 +237,7 @@ def test_viz_bad_inputs(run_dir: Path, tmp_path: Path, capsys: pytest.CaptureFix
     _one_line_error(capsys, main(["viz", str(run_dir), "--speed", "-1"]), "--speed")
     _one_line_error(capsys, main(["viz", str(run_dir), "-o", str(tmp_path)]), "is a directory")
     broken = tmp_path / "broken"
-    broken.mkdir()
-    for name in ("trajectory.csv", "config.json", "plant.urdf"):
-        (broken / name).write_text((run_dir / name).read_text())
+    shutil.copytree(run_dir, broken)  # a whole run (run.json and every file it lists)
     text = (run_dir / "trajectory.csv").read_text()
     last = text.rstrip("\n").rfind("\n")
     for cut in (len(text) - 7, last + (len(text) - last) // 2):  # inside the last row
@@ -250,3 +249,209 @@ def test_viz_bad_inputs(run_dir: Path, tmp_path: Path, capsys: pytest.CaptureFix
     _one_line_error(capsys, main(["viz", str(broken), "-o", str(tmp_path / "a.html")]),
                     "config.json")
     assert not (tmp_path / "a.html").exists()
+
+
+# ------------------------------------------------ hostile inputs: each one clear line
+SCENARIOS = Path(__file__).resolve().parent.parent / "sim" / "scenarios"
+
+
+def _scenario(tmp_path: Path, extra: str, name: str = "hostile") -> Path:
+    """paper_nominal, 0.05 s long, named ``name``, with TOML ``extra`` appended."""
+    text = with_sim((SCENARIOS / "paper_nominal.toml").read_text(), duration=0.05)
+    text = text.replace('name = "paper_nominal"', f'name = "{name}"', 1)
+    path = tmp_path / "s.toml"
+    path.write_text(text + "\n" + extra)
+    return path
+
+
+def test_scenario_names_do_not_escape_results(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                              capsys: pytest.CaptureFixture[str]) -> None:
+    """Defect: name = "../../escaped" wrote outside results/, "" into results/ itself."""
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    for name in ("../../escaped", str(tmp_path / "abs"), ""):
+        sc = _scenario(tmp_path, "", name=name)
+        _one_line_error(capsys, main(["run", str(sc), "--quiet"]), "scenario key 'name'",
+                        "identifier")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml", "work"]
+    assert not any(work.iterdir())
+
+
+def test_toml_syntax_error_names_the_file(tmp_path: Path,
+                                          capsys: pytest.CaptureFixture[str]) -> None:
+    bad = tmp_path / "s.toml"
+    bad.write_text("name = 'x'\n[sim\n")
+    err = _one_line_error(capsys, main(["run", str(bad)]), f"scenario file '{bad}'",
+                          "invalid TOML")
+    assert "scenario key" not in err
+
+
+def test_a_huge_mass_is_a_clear_error(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Defect: an OverflowError traceback from the mapping."""
+    text = Path(SM).read_text()
+    big = tmp_path / "big.urdf"
+    big.write_text(re.sub(r'<mass value="[^"]*"', '<mass value="1e300"', text, count=1))
+    _one_line_error(capsys, main(["dem", str(big)]), "total mass 1e+300 kg", "1e+100 kg")
+    _one_line_error(capsys, main(["sm", DEM, "--base-mass", "1e300"]), "total mass")
+
+
+def test_a_huge_disturbance_is_a_divergence(tmp_path: Path,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    """Defect: reported as a singular configuration at q = NaN."""
+    sc = _scenario(tmp_path, "")
+    text = sc.read_text().replace('kind = "none"', 'kind = "paper"\nt_on = 0.0\n'
+                                  'amplitude = [1e308, 1e308]', 1)
+    sc.write_text(text)
+    assert main(["run", str(sc), "--out", str(tmp_path / "r"), "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert "run diverged: simulation diverged: non-finite state" in err, err
+    assert "singular" not in err
+
+
+def test_viz_port_out_of_range(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    pytest.importorskip("meshcat")
+    for port in ("99999", "-1"):
+        _one_line_error(capsys, main(["viz", str(tmp_path), "--serve", "--port", port]),
+                        "--port must be in [0, 65535]")
+
+
+def test_dem_says_what_it_chose(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "d.urdf"
+    assert main(["dem", SM, "-o", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "end-effector: end_effector" in err
+    assert "DEM uarm_dem: planar passive root + 2 joints, 3 bodies, total mass" in err
+    assert main(["sm", str(out), "-m", "5", "-o", str(tmp_path / "s.urdf")]) == 0
+    assert "SM uarm_sm: planar root + 2 joints" in capsys.readouterr().err
+
+
+def test_the_header_command_pastes_back(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Defect: `--base-mass` was written `- -base-mass` (an XML comment may not hold `--`)."""
+    import shlex
+
+    monkeypatch.chdir(tmp_path)
+    argv = ["sm", DEM, "--base-mass", "5", "--name", "my--sm", "--ee-offset", "0", "0", "0",
+            "-o", "a--b.urdf"]
+    assert main(argv) == 0
+    first = Path("a--b.urdf").read_text()
+    comment = re.search(r"<!-- generated by: (.*) \(do not edit\) -->", first)
+    assert comment is not None and "--" not in comment.group(1)
+    pasted = shlex.split(comment.group(1))
+    assert pasted == ["pin-dem", *argv]
+    Path("a--b.urdf").unlink()
+    assert main(pasted[1:]) == 0 and Path("a--b.urdf").read_text() == first
+
+
+def test_mount_warns_about_meshes_it_cannot_find(tmp_path: Path,
+                                                 monkeypatch: pytest.MonkeyPatch,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    """Defect: an unresolvable package:// path was kept silently; the hint is followed."""
+    src = example_robot_path("ur_description/urdf/ur5_robot.urdf")
+    arm = tmp_path / "ur5.urdf"  # away from its package folder
+    arm.write_text(src.read_text())
+    monkeypatch.delenv("ROS_PACKAGE_PATH", raising=False)
+    argv = ["mount", str(arm), "--base-mass", "100", "--base-inertia", "10", "12", "14",
+            "--ee", "tool0", "-o", str(tmp_path / "sm.urdf")]
+    assert main(argv) == 0
+    err = [ln for ln in capsys.readouterr().err.splitlines() if "warning" in ln]
+    assert len(err) == 1 and err[0].startswith("pin-dem: warning:"), err
+    assert "package://example-robot-data/" in err[0] and "ROS_PACKAGE_PATH" in err[0]
+    package = re.search(r"package '([^']+)'", err[0])
+    assert package is not None
+    holder = next(p for p in src.parents if (p / package.group(1)).is_dir())
+    monkeypatch.setenv("ROS_PACKAGE_PATH", str(holder))
+    assert main(argv) == 0
+    assert "warning" not in capsys.readouterr().err
+    assert "package://" not in (tmp_path / "sm.urdf").read_text()
+
+
+def test_pin_dem_cache_on_a_file_names_the_variable(tmp_path: Path,
+                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    from pin_dem.casadi_terms import CompiledPathUnavailable, cache_dir
+
+    afile = tmp_path / "afile"
+    afile.write_text("")
+    monkeypatch.setenv("PIN_DEM_CACHE", str(afile))
+    with pytest.raises(CompiledPathUnavailable, match=f"PIN_DEM_CACHE={afile}: is a file; "
+                       "give a writable folder"):
+        cache_dir()
+    monkeypatch.setenv("PIN_DEM_CACHE", str(tmp_path / "cache"))  # the fix it suggests
+    assert cache_dir() == tmp_path / "cache" and (tmp_path / "cache").is_dir()
+
+
+def test_waiting_for_the_build_lock_is_said(tmp_path: Path,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    """Defect: a first compiled run waited silently while another process built."""
+    import fcntl
+    import threading
+    import time
+
+    from pin_dem.casadi_terms import _lock
+
+    path = tmp_path / ".lock"
+    held = open(path, "w")  # another open file: flock conflicts as with another process
+    fcntl.flock(held, fcntl.LOCK_EX)
+    done = threading.Event()
+
+    def build() -> None:
+        with _lock(path, "the CasADi term generator"):
+            done.set()
+
+    worker = threading.Thread(target=build)
+    worker.start()
+    time.sleep(0.3)
+    assert not done.is_set()
+    fcntl.flock(held, fcntl.LOCK_UN)
+    held.close()
+    worker.join(5)
+    assert done.is_set()
+    err = capsys.readouterr().err
+    assert "waiting for another process building the CasADi term generator" in err
+    with _lock(path, "x"):  # free: no message
+        pass
+    assert capsys.readouterr().err == ""
+
+
+def test_extra_hints_fit_the_install(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Defect: `pip install -e ".[mujoco]"` was suggested in a wheel install too. The hint is
+    checked rather than run (running it would reinstall the package under test): a valid
+    requirement naming an extra that pyproject.toml declares, in a checkout its folder."""
+    import shlex
+
+    from packaging.requirements import Requirement
+
+    import pin_dem.examples as examples
+    from pin_dem.install import install_hint
+    from pin_dem.sim.scenario import tomllib  # tomli before Python 3.11
+
+    root = Path(__file__).resolve().parent.parent
+    extras = tomllib.loads((root / "pyproject.toml").read_text())["project"][
+        "optional-dependencies"]
+    for extra in ("mujoco", "viz", "fast", "bench"):
+        assert extra in extras
+        words = shlex.split(install_hint(extra))  # from this checkout: editable, absolute
+        assert words[:3] == ["pip", "install", "-e"] and words[3] == f"{root}[{extra}]"
+        assert (Path(words[3].split("[")[0]) / "pyproject.toml").is_file()
+    monkeypatch.setattr(examples, "source_urdf_dir", lambda: None)  # as in a wheel
+    words = shlex.split(install_hint("mujoco"))
+    assert words[:2] == ["pip", "install"] and len(words) == 3
+    req = Requirement(words[2])
+    assert req.name == "pin-dem" and req.extras == {"mujoco"}
+
+
+def test_bench_without_mujoco_skips_its_comparisons() -> None:
+    """Defect: `pin-dem bench` stopped with an error on the MuJoCo scenarios."""
+    import subprocess
+    import sys
+
+    code = ("import sys\nsys.modules['mujoco'] = None\n"
+            "from pin_dem.sim.bench import bench_closed_loop, bench_mujoco\n"
+            "rows = bench_closed_loop(0.002, 1, ['python'])\n"
+            "assert rows and not any('mujoco' in r['scenario'] for r in rows), rows\n"
+            "print(bench_mujoco(1, 1e-3)['reason'])\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert "paper_nominal_mujoco: skipped (MuJoCo plant: mujoco is not installed" in proc.stderr
+    assert proc.stdout.startswith("mujoco is not installed (pip install")

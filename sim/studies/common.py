@@ -8,9 +8,20 @@ from typing import Any
 
 from ..metrics import compute_metrics
 from ..run import RunResult
+from ..run import simulate as _simulate
+from ..scenario import Scenario
 
 #: default output root of ``pin-dem study``
 STUDY_ROOT = Path("results") / "studies"
+
+
+def simulate(sc: Scenario, **kwargs: Any) -> RunResult:
+    """:func:`sim.run.simulate` for a study: a run stopped by Ctrl-C stops the whole study
+    (``simulate`` itself keeps the samples and returns status ``interrupted``)."""
+    res = _simulate(sc, **kwargs)
+    if res.status == "interrupted":
+        raise KeyboardInterrupt
+    return res
 
 
 def progress(enabled: bool, i: int, n: int, label: str) -> None:
@@ -25,5 +36,5 @@ def run_row(res: RunResult) -> dict[str, Any]:
     keys = ("status", "reason", "rms_tracking_error_m", "max_tracking_error_m",
             "rms_force_error", "max_force_error", "min_lambda", "min_contact_force_n",
             "pull_fraction", "longest_pull_s", "max_torque_nm", "base_attitude_drift_rad",
-            "max_distance_across_m", "samples", "sim_time_s")
+            "com_drift_m", "reach_margin_m", "max_distance_across_m", "samples", "sim_time_s")
     return {k: m[k] for k in keys}
