@@ -529,15 +529,25 @@ class Scenario:
         return dataclasses.asdict(self)
 
     def replace(self, **sections: Any) -> Scenario:
-        """A copy with sections replaced; a dict merges into the existing section."""
+        """A copy with sections replaced; a dict merges into the existing section, nested
+        tables too (``plant={"mujoco": {"friction": 1.0}}`` keeps the other MuJoCo keys)."""
         updates: dict[str, Any] = {}
         for key, value in sections.items():
             current = getattr(self, key)
             if (isinstance(value, dict) and dataclasses.is_dataclass(current)
                     and not isinstance(current, type)):
-                value = _build(type(current), {**dataclasses.asdict(current), **value}, key)
+                value = _build(type(current), _merged(dataclasses.asdict(current), value), key)
             updates[key] = value
         return dataclasses.replace(self, **updates)
+
+
+def _merged(base: dict[str, Any], update: dict[str, Any]) -> dict[str, Any]:
+    """``base`` updated with ``update``, recursing into the tables both have."""
+    out = dict(base)
+    for k, v in update.items():
+        out[k] = _merged(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) \
+            else v
+    return out
 
 
 def _coerce(key: str, value: Any, hint: Any) -> Any:

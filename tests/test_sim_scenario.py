@@ -238,3 +238,16 @@ def test_initial_velocity_along_the_constraint_is_accepted():
     v0 = np.linalg.solve(dem.task_jacobian(q0), np.array([0.0, 0.01, -0.01]))
     sc = scenario_from_dict({"name": "t", "initial": {"q": list(q0), "v": list(v0)}})
     assert build(sc).plant.v[1] == pytest.approx(v0[1])
+
+
+def test_replace_merges_nested_tables():
+    """``replace(plant={"mujoco": {...}})`` changes the keys it names and keeps the others of
+    the nested table (it used to reset them to their defaults)."""
+    sc = load_scenario("contact_mujoco")
+    new = sc.replace(plant={"mujoco": {"friction": 1.0}},
+                     controller={"contact": {"k_i": 5.0}})
+    assert new.plant.mujoco.friction == 1.0
+    assert new.plant.mujoco.solimp == sc.plant.mujoco.solimp != type(sc.plant.mujoco)().solimp
+    assert new.plant.kind == "mujoco" and new.controller.kind == "contact"
+    assert new.controller.contact.k_i == 5.0
+    assert new.controller.contact.lambda_min == sc.controller.contact.lambda_min
