@@ -112,7 +112,7 @@ class ContactGains:
     k_n: float = 100.0
     d_n: float = 10.0
     mu0: float = 0.0
-    gamma_mu: float = 50.0
+    gamma_mu: float = 2.0e4
     mu_max: float = 1.5
     slip_speed: float = 2e-3
     coupled: bool = True

@@ -332,7 +332,7 @@ class ContactLawConfig:
     k_n: float = 100.0  # [multiplier units / unit of phi] extra push when off the surface
     d_n: float = 10.0  # [multiplier units s / unit of phi] damping of the normal motion
     mu0: float = 0.0  # initial friction estimate mu_hat
-    gamma_mu: float = 50.0  # adaptation rate of mu_hat (0: fixed at mu0)
+    gamma_mu: float = 2.0e4  # adaptation rate of mu_hat (0: fixed at mu0)
     mu_max: float = 1.5  # bound of mu_hat
     slip_speed: float = 2e-3  # [m/s] smoothing speed of the sliding direction
     coupled: bool = True  # input map J~ and nominal model term (false: the paper's J_bar_aa)

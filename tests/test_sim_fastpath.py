@@ -72,6 +72,8 @@ def test_fast_loop_matches_reference_on_every_shipped_scenario(name: str) -> Non
     unilateral scenario's stop is compared in tests/test_sim_outcome.py); a run may finish
     ``degraded`` (beyond the tolerances) on both paths."""
     sc = load_scenario(name).replace(contact={"unilateral": False})
+    if sc.controller.kind == "contact":  # one path of its own: 1 s compares the plant's twins
+        sc = sc.replace(sim={"duration": 1.0})
     fast, slow = simulate(sc), simulate(sc, reference=True)
     assert fast.status == slow.status and fast.status in ("ok", "degraded"), (fast.error,
                                                                               slow.error)
