@@ -96,6 +96,13 @@ def draw_trial(mc: MonteCarloConfig, seed: int, trial: int, n_links: int, nq: in
                      float(nqd), float(nlam), sim_seed)
 
 
+def applied_groups(base: Scenario) -> dict[str, bool]:
+    """Which drawn groups a trial of ``base`` applies (the ``applied_*`` columns of a row)."""
+    return {"applied_disturbance": base.disturbance.kind != "none",
+            "applied_surface": base.plant_kind != "mujoco",
+            "applied_sensor": True}
+
+
 def trial_scenario(base: Scenario, draw: TrialDraw, controller: str
                    ) -> tuple[Scenario, dict[str, bool]]:
     """The scenario of one (trial, controller) and which drawn groups it applies.
@@ -125,9 +132,7 @@ def trial_scenario(base: Scenario, draw: TrialDraw, controller: str
     }
     # the MuJoCo plant places its surface where the controller's constraint is (it refuses a
     # tilted or offset real surface): there the surface draws are recorded, not applied
-    applied = {"applied_disturbance": base.disturbance.kind != "none",
-               "applied_surface": base.plant_kind != "mujoco",
-               "applied_sensor": True}
+    applied = applied_groups(base)
     if applied["applied_disturbance"]:
         amp = tuple(a * draw.disturbance_amplitude for a in base.disturbance.amplitude)
         sections["disturbance"] = {"amplitude": amp, "frequency": draw.disturbance_frequency,

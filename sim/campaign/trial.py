@@ -2,8 +2,9 @@
 
 The task never raises for a trial's own failure: a run that diverges, loses contact or is
 stopped keeps the status ``simulate`` gives it; a trial that raises (bad draw, singular start,
-a backend error) is a row with status ``failed`` and the error. Only the loss of the worker
-itself is left to dask.
+a backend error) is a row with status ``failed`` and the error. The loss of the worker, the
+scheduler or a connection is infrastructure, never a row: the runner retries those tasks or
+leaves their pairs missing for a rerun.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from typing import Any
 from ..metrics import compute_metrics
 from ..run import simulate
 from ..scenario import Scenario
-from .sampling import TrialDraw, draw_trial, trial_scenario
+from .sampling import TrialDraw, applied_groups, draw_trial, trial_scenario
 
 #: string-valued columns of a row (everything else is a number or a flag)
 STRING_COLUMNS = ("controller", "status", "reason", "error", "backend", "backend_note",
@@ -58,6 +59,7 @@ def run_trial(base: Scenario, seed: int, trial: int, controller: str, backend: s
     row: dict[str, Any] = {"trial": trial, "controller": controller, "seed": seed,
                            "backend": backend, "worker": f"{socket.gethostname()}:{os.getpid()}"}
     row.update(draw.columns())
+    row.update(applied_groups(base))  # also in a failed row: every row has the same flags
     try:
         sc, applied = trial_scenario(base, draw, controller)
         row.update(applied, kind=sc.controller.kind)
