@@ -1,111 +1,60 @@
 """Run a campaign on dask.distributed and stream its rows into the Parquet table.
 
-Scheduling, placement and the rescheduling of a lost worker's tasks are dask's: every
-(trial, controller) is one task submitted once; when a worker dies the scheduler runs its
-tasks elsewhere (up to ``distributed.scheduler.allowed-failures`` worker deaths per task, then
-``KilledWorker``, which becomes a ``failed`` row). Nothing here retries or schedules.
-Finished rows are buffered and flushed as a Parquet part every ``flush_every`` rows or
-``flush_seconds``; on Ctrl-C (or SIGTERM) the buffer is flushed before the cluster is closed,
-and a rerun of the same command runs only the (trial, controller) pairs missing from the
-table.
+Scheduling and placement are dask's. The (trial, controller) pairs are generated lazily and
+kept in flight in a window of a few tasks per worker (``distributed.as_completed`` with
+``add``), so memory and the time to the first row do not depend on ``--trials``. Only a
+trial's own outcome is a row (the task catches the trial's exceptions, see :mod:`.trial`).
+A task that errs on the cluster (``KilledWorker``: its worker died more than
+``distributed.scheduler.allowed-failures`` times, a comm error) is resubmitted, up to
+:data:`RESUBMITS` times; a lost scheduler cancels every task: the run stops, keeps every
+finished row and raises :class:`~.errors.CampaignIncomplete` naming how many pairs are
+missing; a rerun of the same command runs them. Finished rows are buffered and flushed as a
+Parquet part every ``flush_every`` rows or ``flush_seconds``; on Ctrl-C or SIGTERM the buffer
+is flushed before the cluster is closed. One process writes a directory at a time
+(:mod:`.lock`); nothing is created in it before the cluster is reachable.
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
+import logging
+import shlex
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from contextlib import ExitStack
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..io import atomic_write_json, atomic_write_text
-from ..scenario import Scenario, scenario_to_toml
-from .sampling import CONTROLLERS, draw_trial
-from .table import CampaignError, done_keys, write_part
+from .cluster import connect
+from .errors import CampaignError, CampaignIncomplete
+from .lock import DirLock, check_unlocked
+from .spec import (
+    BACKENDS,
+    MAX_TRIALS,
+    CampaignSpec,
+    check_record,
+    prepare_dir,
+    rerun_command,
+)
+from .table import clean_temp_files, done_keys, repair_duplicates, write_part
 from .trial import chain_sizes, run_trial
 
-BACKENDS = ("python", "compiled", "compiled-c")
+__all__ = ["BACKENDS", "MAX_TRIALS", "CampaignSpec", "prepare_dir", "rerun_command",
+           "run_campaign", "pending_pairs", "RESUBMITS", "WINDOW_PER_WORKER"]
+
+#: tasks kept in flight per worker (enough to keep it busy, few enough to stay small)
+WINDOW_PER_WORKER = 4
+#: resubmissions of a task that erred on the cluster (not the trial: its worker, a comm)
+RESUBMITS = 3
 
 
-@dataclass(frozen=True)
-class CampaignSpec:
-    """What a campaign runs: the base scenario, trials 0..trials-1, controllers, seed."""
-
-    base: Scenario
-    trials: int
-    controllers: tuple[str, ...]
-    seed: int
-    backend: str = "python"
-
-    def validate(self) -> None:
-        if self.trials < 1:
-            raise CampaignError(f"--trials must be >= 1, got {self.trials}")
-        if not self.controllers:
-            raise CampaignError("--controllers: give at least one controller")
-        unknown = [c for c in self.controllers if c not in CONTROLLERS]
-        if unknown:
-            raise CampaignError(f"--controllers: unknown {unknown[0]!r} (choose from "
-                                f"{', '.join(CONTROLLERS)})")
-        if len(set(self.controllers)) != len(self.controllers):
-            raise CampaignError("--controllers: a controller is listed twice")
-        if self.seed < 0:
-            raise CampaignError(f"--seed must be >= 0, got {self.seed}")
-        if self.backend not in BACKENDS:
-            raise CampaignError(f"--backend must be one of {BACKENDS}, got {self.backend!r}")
-
-    @property
-    def identity(self) -> dict[str, Any]:
-        """What rows of one campaign share (a rerun must match it to append)."""
-        return {"scenario": self.base.to_dict(), "seed": self.seed, "backend": self.backend}
-
-    @property
-    def campaign_id(self) -> str:
-        """A hash of :attr:`identity`, numbers as floats (1 and 1.0 are the same value)."""
-        text = json.dumps(_as_floats(self.identity), sort_keys=True)
-        return hashlib.sha256(text.encode()).hexdigest()[:10]
-
-
-def _as_floats(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {k: _as_floats(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_as_floats(v) for v in obj]
-    if isinstance(obj, int) and not isinstance(obj, bool):
-        return float(obj)
-    return obj
-
-
-def prepare_dir(out: Path, spec: CampaignSpec, command: Sequence[str]) -> None:
-    """Write (or check, on a rerun) ``scenario.toml``, ``campaign.json`` and ``command.txt``."""
-    out.mkdir(parents=True, exist_ok=True)
-    meta_path = out / "campaign.json"
-    if meta_path.is_file():
-        old = json.loads(meta_path.read_text())
-        if old.get("campaign_id") != spec.campaign_id:
-            raise CampaignError(f"{out} holds a campaign of another scenario, seed or backend "
-                                f"(id {old.get('campaign_id')}, this one {spec.campaign_id}); "
-                                "use another --out")
-    atomic_write_text(out / "scenario.toml", scenario_to_toml(
-        spec.base, header=f"base scenario of the Monte Carlo campaign in {out}"))
-    cmd = " ".join(command)
-    rerun = " ".join(rerun_command(out, spec))
-    atomic_write_json(meta_path, {"campaign_id": spec.campaign_id, "seed": spec.seed,
-                                  "trials": spec.trials, "controllers": list(spec.controllers),
-                                  "backend": spec.backend, "command": cmd, "rerun": rerun,
-                                  "scenario": spec.base.name})
-    atomic_write_text(out / "command.txt", f"# as given\n{cmd}\n# rerun or resume from this "
-                      f"directory (same draws, runs only the missing rows)\n{rerun}\n")
-
-
-def rerun_command(out: Path, spec: CampaignSpec) -> list[str]:
-    """The command that reruns (resumes) the campaign from its own directory."""
-    return ["pin-dem", "montecarlo", str(out / "scenario.toml"), "--trials", str(spec.trials),
-            "--controllers", ",".join(spec.controllers), "--seed", str(spec.seed),
-            "--backend", spec.backend, "--out", str(out)]
+def pending_pairs(spec: CampaignSpec, done: set[tuple[int, str]]
+                  ) -> Iterator[tuple[int, str]]:
+    """The (trial, controller) pairs of ``spec`` not in ``done``, in order, lazily."""
+    for t in range(spec.trials):
+        for c in spec.controllers:
+            if (t, c) not in done:
+                yield t, c
 
 
 class _Progress:
@@ -159,45 +108,98 @@ def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def _dask_failure_row(spec: CampaignSpec, trial: int, controller: str, n_links: int,
-                      exc: BaseException) -> dict[str, Any]:
-    draw = draw_trial(spec.base.montecarlo, spec.seed, trial, n_links, len(spec.base.initial.q))
-    msg = f"{type(exc).__name__}: {exc}"
-    return {"trial": trial, "controller": controller, "seed": spec.seed,
-            "backend": spec.backend, "worker": "", **draw.columns(), "status": "failed",
-            "reason": f"dask: {msg}", "error": msg}
+def _quiet_client_log() -> Any:
+    """Returns the restorer of the level of the ``distributed.client`` logger."""
+    log = logging.getLogger("distributed.client")
+    level = log.level
+    return lambda: log.setLevel(level)
+
+
+def _quiet_if_lost(info: dict[str, Any]) -> None:
+    """After a lost scheduler, closing the client cancels its reconnection, which dask logs
+    as a traceback; the campaign says what happened in one line instead."""
+    if str(info.get("cause", "")).startswith("lost the dask scheduler"):
+        logging.getLogger("distributed.client").setLevel(logging.CRITICAL)
+
+
+def tidy(out: Path, repair: bool = False) -> None:
+    """What the lock holder does first: remove stray part dot-files, quarantine unreadable
+    parts (read with ``quarantine``), and with ``repair`` keep one copy of duplicate rows."""
+    for p in clean_temp_files(out):
+        print(f"pin-dem: removed the stray temporary file {p}", file=sys.stderr)
+    done_keys(out, quarantine=True)
+    if repair:
+        n = repair_duplicates(out)
+        print(f"repair: removed {n} duplicate rows from {out / 'table'}", file=sys.stderr)
 
 
 def run_campaign(spec: CampaignSpec, out: Path, scheduler: str | None = None,
                  workers: int | None = None, flush_every: int = 20,
                  flush_seconds: float = 10.0, progress: bool = True,
-                 command: Sequence[str] | None = None) -> dict[str, Any]:
+                 command: Sequence[str] | None = None, scheduler_file: str | None = None,
+                 timeout: float = 30.0, repair: bool = False,
+                 summarize: bool = False) -> dict[str, Any]:
     """Run the missing (trial, controller) pairs of ``spec`` into ``out``.
 
-    ``scheduler`` is a dask scheduler address (``tcp://host:port``); without it a
-    LocalCluster of ``workers`` single-threaded worker processes (default: one per core).
-    Returns counts: already done, run now, rows written, wall time [s] (cluster start-up
-    included), and each row's arrival time after the submission [s].
+    ``scheduler`` is a dask scheduler address (``tcp://host:port``) or ``scheduler_file`` its
+    file; without them a LocalCluster of ``workers`` single-threaded worker processes
+    (default: one per core). ``timeout`` [s] bounds the wait for the scheduler and its first
+    worker. With ``summarize`` the summary is written too, under the same lock. Returns
+    counts: already done, run now, rows written, tasks resubmitted, wall time [s] (cluster
+    start-up included), each row's arrival time after the start [s]. Raises
+    :class:`CampaignIncomplete` when pairs are left missing.
     """
-    from distributed import Client, LocalCluster, as_completed
-
     spec.validate()
+    if not flush_every >= 1:
+        raise CampaignError(f"--flush-every must be >= 1, got {flush_every}")
+    if not flush_seconds > 0:
+        raise CampaignError(f"--flush-seconds must be > 0, got {flush_seconds}")
     out = Path(out)
-    prepare_dir(out, spec, command or rerun_command(out, spec))
+    check_unlocked(out)  # read-only checks first: nothing is created before the cluster
+    check_record(out, spec)
     n_links, _ = chain_sizes(spec.base)
-    done = done_keys(out)
-    todo = [(t, c) for t in range(spec.trials) for c in spec.controllers if (t, c) not in done]
-    info: dict[str, Any] = {"already_done": len([k for k in done if k[0] < spec.trials
-                                                 and k[1] in spec.controllers]),
-                            "to_run": len(todo), "written": 0, "dropped_interrupted": 0,
-                            "wall_time_s": 0.0, "workers": 0, "row_times_s": []}
-    if progress:
-        print(f"campaign {spec.base.name}: {spec.trials} trials x {len(spec.controllers)} "
-              f"controllers, {info['already_done']} rows in {out / 'table'}, "
-              f"{len(todo)} to run", file=sys.stderr)
-    if not todo:
-        return info
+    info: dict[str, Any] = {"already_done": 0, "to_run": 0, "written": 0,
+                            "dropped_interrupted": 0, "resubmitted": 0, "wall_time_s": 0.0,
+                            "workers": 0, "row_times_s": [], "max_in_flight": 0}
     t0 = time.perf_counter()
+    with ExitStack() as stack:
+        stack.callback(_sigterm_as_interrupt())
+        stack.callback(_quiet_client_log())  # restored once the client is closed
+        client = stack.enter_context(connect(scheduler, scheduler_file, workers, timeout))
+        stack.callback(_quiet_if_lost, info)  # runs first: before the client closes
+        if scheduler is None and scheduler_file is None:
+            client.run(_ignore_sigint)  # Ctrl-C is the driver's: it flushes, then closes
+        stack.enter_context(DirLock(out))
+        tidy(out, repair)
+        record = prepare_dir(out, spec, command or rerun_command(out, spec))
+        rerun = shlex.join(rerun_command(out, record))
+        done = done_keys(out)
+        info["already_done"] = sum(t < spec.trials and c in spec.controllers for t, c in done)
+        info["to_run"] = spec.trials * len(spec.controllers) - info["already_done"]
+        info["workers"] = len(client.scheduler_info()["workers"])
+        if progress:
+            print(f"campaign {spec.base.name}: {spec.trials} trials x {len(spec.controllers)} "
+                  f"controllers, {info['already_done']} rows in {out / 'table'}, "
+                  f"{info['to_run']} to run", file=sys.stderr)
+        cause = info["cause"] = _stream(client, spec, out, n_links, info, flush_every,
+                                        flush_seconds, progress, t0) if info["to_run"] else ""
+        missing = info["to_run"] - info["written"]
+        if missing:
+            raise CampaignIncomplete(missing, spec.trials * len(spec.controllers),
+                                     cause or "runs interrupted", rerun)
+        if summarize:
+            from .summary import write_summary
+
+            info["summary"] = write_summary(out, spec, record=record)
+    return info
+
+
+def _stream(client: Any, spec: CampaignSpec, out: Path, n_links: int, info: dict[str, Any],
+            flush_every: int, flush_seconds: float, progress: bool, t0: float) -> str:
+    """Keep a window of tasks in flight until every pending pair has a row or the cluster
+    fails; returns why pairs are left missing ("" when none is)."""
+    from distributed import as_completed
+
     buffer: list[dict[str, Any]] = []
     seq = [0]
     last_flush = [time.perf_counter()]
@@ -210,44 +212,70 @@ def run_campaign(spec: CampaignSpec, out: Path, scheduler: str | None = None,
             buffer.clear()
         last_flush[0] = time.perf_counter()
 
-    bar = _Progress(len(todo), progress)
-    with ExitStack() as stack:
-        stack.callback(_sigterm_as_interrupt())
-        try:
-            if scheduler:
-                client = stack.enter_context(Client(scheduler))
-            else:
-                cluster = stack.enter_context(LocalCluster(
-                    n_workers=workers, threads_per_worker=1, processes=True,
-                    dashboard_address="127.0.0.1:0", host="127.0.0.1"))
-                client = stack.enter_context(Client(cluster))
-                client.run(_ignore_sigint)  # Ctrl-C is the driver's: it flushes, then closes
-            info["workers"] = len(client.scheduler_info()["workers"])
-            futures = {}
-            for t, c in todo:
-                key = f"pin-dem-mc-{spec.campaign_id}-{t:06d}-{c}"
-                fut = client.submit(run_trial, spec.base, spec.seed, t, c, spec.backend,
-                                    n_links, key=key)
-                futures[fut.key] = (fut, t, c)
-            t_submit = time.perf_counter()
-            for fut in as_completed([f for f, _, _ in futures.values()]):
-                _, t, c = futures.pop(fut.key)
+    window = max(2, WINDOW_PER_WORKER * max(info["workers"], 1))
+    pairs = pending_pairs(spec, done_keys(out))
+    in_flight: dict[str, tuple[int, str, int]] = {}
+    ac = as_completed()
+    lost_scheduler, last_error, given_up = False, "", 0
+    address = client.scheduler.address
+
+    def submit(t: int, c: str, attempt: int) -> None:
+        key = f"pin-dem-mc-{spec.campaign_id}-{t:07d}-{c}" + (f"-r{attempt}" if attempt else "")
+        ac.add(client.submit(run_trial, spec.base, spec.seed, t, c, spec.backend, n_links,
+                             key=key))
+        in_flight[key] = (t, c, attempt)
+
+    bar = _Progress(info["to_run"], progress)
+    exhausted = False
+    try:
+        while True:
+            while not exhausted and not lost_scheduler and len(in_flight) < window:
+                pair = next(pairs, None)
+                if pair is None:
+                    exhausted = True
+                else:
+                    submit(*pair, 0)
+            info["max_in_flight"] = max(info["max_in_flight"], len(in_flight))
+            if not in_flight:
+                break
+            batch = ac.next_batch(block=False)
+            if not batch:
+                time.sleep(0.02)
+                if buffer and time.perf_counter() - last_flush[0] >= flush_seconds:
+                    flush()
+                continue
+            for fut in batch:
+                t, c, attempt = in_flight.pop(fut.key)
                 if fut.status == "finished":
                     row = fut.result()
-                else:
-                    row = _dask_failure_row(spec, t, c, n_links, fut.exception())
+                    info["row_times_s"].append(time.perf_counter() - t0)
+                    if row["status"] == "interrupted":  # a stopped run is not a result
+                        info["dropped_interrupted"] += 1
+                    else:
+                        buffer.append(row)
+                    bar.update(str(row["status"]))
+                elif fut.status == "cancelled" or client.status != "running":
+                    lost_scheduler = True  # the client cancels every task when it does
+                else:  # erred on the cluster: a worker lost, a comm error
+                    exc = fut.exception()
+                    last_error = f"{type(exc).__name__}: {exc}"
+                    if attempt < RESUBMITS and not lost_scheduler:
+                        info["resubmitted"] += 1
+                        submit(t, c, attempt + 1)
+                    else:
+                        given_up += 1
                 fut.release()
-                info["row_times_s"].append(time.perf_counter() - t_submit)
-                bar.update(str(row["status"]))
-                if row["status"] == "interrupted":  # a stopped run is not a result: rerun it
-                    info["dropped_interrupted"] += 1
-                    continue
-                buffer.append(row)
-                if len(buffer) >= flush_every or \
-                        time.perf_counter() - last_flush[0] >= flush_seconds:
-                    flush()
-        finally:  # Ctrl-C or an error: keep every finished row
-            flush()
-            bar.close()
-            info["wall_time_s"] = time.perf_counter() - t0
-    return info
+            if lost_scheduler:
+                break
+            if len(buffer) >= flush_every or \
+                    (buffer and time.perf_counter() - last_flush[0] >= flush_seconds):
+                flush()
+    finally:  # Ctrl-C, SIGTERM, a lost scheduler or an error: keep every finished row
+        flush()
+        bar.close()
+        info["wall_time_s"] = time.perf_counter() - t0
+    if lost_scheduler:
+        return f"lost the dask scheduler {address}"
+    if given_up:
+        return f"{given_up} tasks erred {RESUBMITS + 1} times on the cluster, last {last_error}"
+    return ""

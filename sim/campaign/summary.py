@@ -12,6 +12,7 @@ signed-rank test (``scipy.stats``).
 from __future__ import annotations
 
 import math
+import shlex
 from collections import Counter
 from pathlib import Path
 from typing import Any
@@ -21,9 +22,10 @@ from scipy import stats
 
 from ..io import atomic_write_json, atomic_write_text
 from ..scenario import scenario_to_toml
-from .runner import CampaignSpec
+from .errors import CampaignError, DuplicateRowsError
 from .sampling import draw_trial, trial_scenario
-from .table import CampaignError, duplicate_keys, read_table, rows_of
+from .spec import CampaignSpec, check_record, recorded_spec, rerun_command
+from .table import duplicate_keys, read_table, rows_of
 from .trial import chain_sizes
 
 #: metrics compared per trial (lower is better) and shown as distributions
@@ -96,14 +98,19 @@ def _worst(rows: list[dict[str, Any]], controller: str, k: int) -> list[dict[str
     return sorted(mine, key=badness, reverse=True)[:k]
 
 
-def write_summary(out: Path, spec: CampaignSpec) -> dict[str, Any]:
-    """Write ``summary.md``, ``summary.json``, ``figures/`` and ``worst/`` of a campaign."""
+def write_summary(out: Path, spec: CampaignSpec, record: CampaignSpec | None = None
+                  ) -> dict[str, Any]:
+    """Write ``summary.md``, ``summary.json``, ``figures/`` and ``worst/`` of the trials and
+    controllers ``spec`` names (a subset of the directory's ``record`` is summarised as such;
+    the record itself is never shrunk)."""
     out = Path(out)
+    record = record or recorded_spec(spec, check_record(out, spec))
     table = read_table(out)
     all_rows = rows_of(table)
     dups = duplicate_keys((r["trial"], r["controller"]) for r in all_rows)
     if dups:
-        raise CampaignError(f"{out / 'table'} holds (trial, controller) {dups[0]} twice")
+        repair = shlex.join([*rerun_command(out, record), "--summary-only", "--repair"])
+        raise DuplicateRowsError(out / "table", dups[0], len(dups), repair)
     rows = [r for r in all_rows if r["trial"] < spec.trials and r["controller"] in
             spec.controllers]
     if not rows:
@@ -134,6 +141,7 @@ def write_summary(out: Path, spec: CampaignSpec) -> dict[str, Any]:
         "duration_s": spec.base.sim.duration, "controllers": per, "main": main,
         "paired": comparisons, "worst": worst, "applied": applied,
         "montecarlo": spec.base.montecarlo.__dict__,
+        "record": {"trials": record.trials, "controllers": list(record.controllers)},
     }
     summary["table_md"] = _table_md(per)
     _figures(out, spec, rows, per, comparisons)
@@ -147,6 +155,8 @@ def _write_worst(out: Path, spec: CampaignSpec, rows: list[dict[str, Any]], main
     n_links, nq = chain_sizes(spec.base)
     folder = out / "worst"
     result = []
+    for stale in folder.glob("trial_*.toml") if folder.is_dir() else []:
+        stale.unlink()  # of an earlier summary (another subset, other rows)
     for r in _worst(rows, main, N_WORST):
         draw = draw_trial(spec.base.montecarlo, spec.seed, r["trial"], n_links, nq)
         sc, _ = trial_scenario(spec.base, draw, r["controller"])
@@ -162,6 +172,16 @@ def _write_worst(out: Path, spec: CampaignSpec, rows: list[dict[str, Any]], main
                        "scenario_toml": str(path),
                        "replay": f"pin-dem run {path} --out {out / 'replay' / path.stem}"})
     return result
+
+
+def _subset_note(s: dict[str, Any]) -> list[str]:
+    rec, names = s["record"], list(s["controllers"])
+    if rec["trials"] == s["trials_requested"] and rec["controllers"] == names:
+        return []
+    return [f"This summary covers trials 0-{s['trials_requested'] - 1} of "
+            f"{', '.join(names)}; the directory records {rec['trials']} trials of "
+            f"{', '.join(rec['controllers'])} (`--summary-only` with those summarises all).",
+            ""]
 
 
 def _fmt(x: Any, spec: str = ".3g") -> str:
@@ -188,6 +208,7 @@ def _markdown(s: dict[str, Any], spec: CampaignSpec) -> str:
          f"{s['rows']} rows, seed {s['seed']}, backend {s['backend']}, "
          f"{s['duration_s']:g} s per run. Success = status `ok`; rates with a 95 % Wilson "
          "interval; error distributions over the `ok` runs.", "",
+         *_subset_note(s),
          "Applied draw groups (values seen in the rows): " + ", ".join(
              f"{k} {v}" for k, v in s["applied"].items()) + " (surface False: the MuJoCo plant, "
          "whose surface is the controller's, records the draw without applying it).", "",
