@@ -172,7 +172,10 @@ def run_campaign(spec: CampaignSpec, out: Path, scheduler: str | None = None,
         stack.enter_context(DirLock(out))
         tidy(out, repair)
         record = prepare_dir(out, spec, command or rerun_command(out, spec))
-        rerun = shlex.join(rerun_command(out, record))
+        where = (["--scheduler", scheduler] if scheduler is not None else
+                 ["--scheduler-file", str(scheduler_file)] if scheduler_file is not None else
+                 ["--workers", str(workers)] if workers is not None else [])
+        rerun = shlex.join([*rerun_command(out, record), *where])
         done = done_keys(out)
         info["already_done"] = sum(t < spec.trials and c in spec.controllers for t, c in done)
         info["to_run"] = spec.trials * len(spec.controllers) - info["already_done"]
@@ -181,7 +184,7 @@ def run_campaign(spec: CampaignSpec, out: Path, scheduler: str | None = None,
             print(f"campaign {spec.base.name}: {spec.trials} trials x {len(spec.controllers)} "
                   f"controllers, {info['already_done']} rows in {out / 'table'}, "
                   f"{info['to_run']} to run", file=sys.stderr)
-        cause = info["cause"] = _stream(client, spec, out, n_links, info, flush_every,
+        cause = info["cause"] = _stream(client, spec, out, done, n_links, info, flush_every,
                                         flush_seconds, progress, t0) if info["to_run"] else ""
         missing = info["to_run"] - info["written"]
         if missing:
@@ -194,8 +197,9 @@ def run_campaign(spec: CampaignSpec, out: Path, scheduler: str | None = None,
     return info
 
 
-def _stream(client: Any, spec: CampaignSpec, out: Path, n_links: int, info: dict[str, Any],
-            flush_every: int, flush_seconds: float, progress: bool, t0: float) -> str:
+def _stream(client: Any, spec: CampaignSpec, out: Path, done: set[tuple[int, str]],
+            n_links: int, info: dict[str, Any], flush_every: int, flush_seconds: float,
+            progress: bool, t0: float) -> str:
     """Keep a window of tasks in flight until every pending pair has a row or the cluster
     fails; returns why pairs are left missing ("" when none is)."""
     from distributed import as_completed
@@ -213,7 +217,7 @@ def _stream(client: Any, spec: CampaignSpec, out: Path, n_links: int, info: dict
         last_flush[0] = time.perf_counter()
 
     window = max(2, WINDOW_PER_WORKER * max(info["workers"], 1))
-    pairs = pending_pairs(spec, done_keys(out))
+    pairs = pending_pairs(spec, done)
     in_flight: dict[str, tuple[int, str, int]] = {}
     ac = as_completed()
     lost_scheduler, last_error, given_up = False, "", 0
@@ -246,8 +250,13 @@ def _stream(client: Any, spec: CampaignSpec, out: Path, n_links: int, info: dict
                 continue
             for fut in batch:
                 t, c, attempt = in_flight.pop(fut.key)
+                row, error = None, None
                 if fut.status == "finished":
-                    row = fut.result()
+                    try:  # its result comes through the scheduler, which may be gone now
+                        row = fut.result()
+                    except Exception as exc:  # infrastructure, handled below
+                        error = exc
+                if row is not None:
                     info["row_times_s"].append(time.perf_counter() - t0)
                     if row["status"] == "interrupted":  # a stopped run is not a result
                         info["dropped_interrupted"] += 1
@@ -257,7 +266,7 @@ def _stream(client: Any, spec: CampaignSpec, out: Path, n_links: int, info: dict
                 elif fut.status == "cancelled" or client.status != "running":
                     lost_scheduler = True  # the client cancels every task when it does
                 else:  # erred on the cluster: a worker lost, a comm error
-                    exc = fut.exception()
+                    exc = error if error is not None else fut.exception()
                     last_error = f"{type(exc).__name__}: {exc}"
                     if attempt < RESUBMITS and not lost_scheduler:
                         info["resubmitted"] += 1
