@@ -20,7 +20,12 @@ pytest.importorskip("pyarrow")
 from distributed import Client, LocalCluster  # noqa: E402
 
 from pin_dem.sim.campaign import trial as trial_mod  # noqa: E402
-from pin_dem.sim.campaign.runner import CampaignSpec, prepare_dir, run_campaign  # noqa: E402
+from pin_dem.sim.campaign.runner import (  # noqa: E402
+    MAX_TRIALS,
+    CampaignSpec,
+    prepare_dir,
+    run_campaign,
+)
 from pin_dem.sim.campaign.sampling import draw_trial  # noqa: E402
 from pin_dem.sim.campaign.summary import wilson, write_summary  # noqa: E402
 from pin_dem.sim.campaign.table import CampaignError, duplicate_keys, part_files, read_table  # noqa
@@ -105,15 +110,16 @@ def test_wilson_interval_closed_form():
 
 
 def test_trial_that_raises_is_a_failed_row(tmp_path, monkeypatch):
-    """Threads in this process (processes=False) so the patched simulate is the one used."""
-    real = trial_mod.simulate
+    """Threads in this process (processes=False) so the patched trial_scenario is the one
+    used; the failed row carries the applied_* flags like every other row."""
+    real = trial_mod.trial_scenario
 
-    def flaky(sc, **kw):
-        if "_mc00001_" in sc.name:
+    def flaky(base, draw, controller):
+        if draw.trial == 1:
             raise RuntimeError("injected failure")
-        return real(sc, **kw)
+        return real(base, draw, controller)
 
-    monkeypatch.setattr(trial_mod, "simulate", flaky)
+    monkeypatch.setattr(trial_mod, "trial_scenario", flaky)
     out = tmp_path / "mc"
     spec = _spec(3)
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
@@ -124,6 +130,8 @@ def test_trial_that_raises_is_a_failed_row(tmp_path, monkeypatch):
     for c in ("paper", "pd"):
         assert rows[(1, c)]["status"] == "failed"
         assert rows[(1, c)]["error"] == "RuntimeError: injected failure"
+        assert rows[(1, c)]["applied_sensor"] is True
+        assert rows[(1, c)]["applied_disturbance"] == rows[(0, c)]["applied_disturbance"]
         assert rows[(0, c)]["status"] == rows[(2, c)]["status"] == "ok"
     s = write_summary(out, spec)
     assert s["controllers"]["paper"]["ok"] == 2
@@ -165,19 +173,25 @@ def test_other_campaign_in_the_directory_is_refused(tmp_path):
 
 @pytest.mark.slow
 def test_killed_worker_tasks_rerun_elsewhere_exactly_once(tmp_path):
-    """SIGKILL one of two worker processes while it runs trials: dask reruns them on the
-    other (or the nanny's restarted) worker; the table has every (trial, controller) once."""
+    """SIGKILL one of two worker processes while it runs trials, with
+    ``allowed-failures = 0``: its running and queued tasks are KilledWorker on the scheduler,
+    the campaign resubmits them (not failure rows); every (trial, controller) once, ok."""
+    import dask
+
     out = tmp_path / "mc"
     spec = _spec(8, duration=0.5)
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address="127.0.0.1:0", host="127.0.0.1") as cluster, \
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}), \
+            LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                         dashboard_address="127.0.0.1:0", host="127.0.0.1") as cluster, \
             Client(cluster) as client:
         errors: list[BaseException] = []
 
+        infos: list[dict] = []
+
         def campaign() -> None:
             try:
-                run_campaign(spec, out, scheduler=cluster.scheduler_address, progress=False,
-                             flush_every=1)
+                infos.append(run_campaign(spec, out, scheduler=cluster.scheduler_address,
+                                          progress=False, flush_every=1))
             except BaseException as exc:  # pragma: no cover - reported below
                 errors.append(exc)
 
@@ -202,6 +216,8 @@ def test_killed_worker_tasks_rerun_elsewhere_exactly_once(tmp_path):
     assert not duplicate_keys(keys)
     assert sorted(keys) == [(t, c) for t in range(8) for c in ("paper", "pd")]
     rows = {(r["trial"], r["controller"]): r for r in read_table(out).to_pylist()}
+    assert {r["status"] for r in rows.values()} == {"ok"}
+    assert infos[0]["resubmitted"] >= len(in_flight)
     killed = f":{pids[victim]}"
     for key in in_flight:  # the interrupted tasks finished on another process
         _, _, _, trial, ctrl = str(key).rsplit("-", 4)
@@ -210,20 +226,23 @@ def test_killed_worker_tasks_rerun_elsewhere_exactly_once(tmp_path):
 
 
 @pytest.mark.slow
-def test_ctrl_c_keeps_a_readable_table_and_rerun_resumes(tmp_path):
+def test_sigterm_keeps_a_readable_table_and_rerun_resumes(tmp_path):
+    """Stop a campaign of the largest --trials (its first rows come as soon as with 8) with
+    SIGTERM (the path of Ctrl-C, through a handler): the finished rows are flushed; a rerun
+    of 8 trials runs the rest of those 8; the directory still records the larger campaign."""
     out = tmp_path / "mc"
     cmd = [sys.executable, "-m", "pin_dem.sim.cli", "montecarlo", "paper_disturbed",
            "--trials", "8",
            "--controllers", "paper", "--duration", "0.5", "--workers", "1",
            "--flush-every", "1", "--out", str(out)]
     env = {**os.environ, "MPLBACKEND": "Agg"}
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
-                            text=True)
+    proc = subprocess.Popen([*cmd[:6], str(MAX_TRIALS), *cmd[7:]], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, env=env, text=True)
     deadline = time.monotonic() + 90
     while not part_files(out) and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.05)
     assert part_files(out), proc.communicate()
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert "rerun the same command" in err
@@ -234,3 +253,4 @@ def test_ctrl_c_keeps_a_readable_table_and_rerun_resumes(tmp_path):
     assert f"{len(kept)} rows in" in done.stderr and f"{8 - len(kept)} to run" in done.stderr
     keys = _keys(out)
     assert not duplicate_keys(keys) and sorted(keys) == [(t, "paper") for t in range(8)]
+    assert f"--trials {MAX_TRIALS}" in (out / "command.txt").read_text()

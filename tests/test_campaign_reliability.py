@@ -282,7 +282,7 @@ def _wait_file(path: Path, proc: subprocess.Popen, timeout: float = 60) -> None:
 
 
 @pytest.mark.slow
-def test_sigkill_cli_scheduler_then_rerun_on_a_new_one(tmp_path):
+def test_sigkill_cli_scheduler_then_rerun_on_a_new_one(tmp_path, no_figures):
     """`dask scheduler` and `dask worker` processes; SIGKILL the scheduler mid-campaign: the
     client exits 2 saying how many pairs are missing, records none of them; on a new
     scheduler the same command runs each missing pair once, and none is a failure."""
@@ -292,18 +292,23 @@ def test_sigkill_cli_scheduler_then_rerun_on_a_new_one(tmp_path):
     env = {**os.environ, "MPLBACKEND": "Agg"}
     procs: list[subprocess.Popen] = []
 
-    def cluster_up(name: str) -> tuple[subprocess.Popen, Path]:
-        sf = tmp_path / f"{name}.json"
+    def cluster_up(sf: Path, suggested_worker: bool = False) -> subprocess.Popen:
+        sf.unlink(missing_ok=True)
         sched = subprocess.Popen([str(dask), "scheduler", "--host", "127.0.0.1", "--port",
                                   "0", "--no-dashboard", "--scheduler-file", str(sf)],
                                  env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         procs.append(sched)
         _wait_file(sf, sched)
-        procs.append(subprocess.Popen([str(dask), "worker", "--scheduler-file", str(sf),
-                                       "--nthreads", "1", "--no-nanny", "--no-dashboard",
-                                       "--host", "127.0.0.1"], env=env,
+        if suggested_worker:  # what the error of a scheduler without workers suggests
+            with pytest.raises(CampaignError, match="no worker joined") as caught:
+                run_campaign(_spec(1), tmp_path / "none", scheduler_file=str(sf), timeout=0.5)
+            worker = shlex.split(str(caught.value).split("start one: ")[1])
+        else:
+            worker = ["dask", "worker", "--scheduler-file", str(sf), "--nthreads", "1",
+                      "--no-nanny", "--host", "127.0.0.1"]
+        procs.append(subprocess.Popen([str(dask), *worker[1:], "--no-dashboard"], env=env,
                                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
-        return sched, sf
+        return sched
 
     out = tmp_path / "mc"
 
@@ -313,8 +318,9 @@ def test_sigkill_cli_scheduler_then_rerun_on_a_new_one(tmp_path):
                 "--seed", "5", "--flush-every", "1", "--quiet", "--scheduler-file", str(sf),
                 "--out", str(out)]
 
+    sf = tmp_path / "scheduler.json"
     try:
-        sched, sf = cluster_up("first")
+        sched = cluster_up(sf)
         proc = subprocess.Popen(campaign(sf), env=env, stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True)
         deadline = time.monotonic() + 90
@@ -334,10 +340,10 @@ def test_sigkill_cli_scheduler_then_rerun_on_a_new_one(tmp_path):
         for p in procs[1:]:  # the first worker: it would wait for its scheduler
             p.terminate()
             p.wait(timeout=30)
-        _, sf2 = cluster_up("second")  # the rerun, in this process (the CLI's is above)
-        info = run_campaign(_spec(4, ("paper", "pd")), out, scheduler_file=str(sf2),
-                            progress=False)
-        assert info["to_run"] == 8 - len(kept)
+        cluster_up(sf, suggested_worker=True)  # a new scheduler writes the same file
+        rerun = shlex.split(last.split("rerun to run the missing ones: ")[1])
+        assert rerun[-2:] == ["--scheduler-file", str(sf)]
+        assert main([*rerun[1:], "--quiet"]) == 0  # the suggested command, in this process
         keys = _keys(out)
         assert sorted(keys) == _all(4, ("paper", "pd")) and not duplicate_keys(keys)
         assert {r["status"] for r in read_table(out).to_pylist()} == {"ok"}
