@@ -254,8 +254,8 @@ def _stream(client: Any, spec: CampaignSpec, out: Path, done: set[tuple[int, str
                 if fut.status == "finished":
                     try:  # its result comes through the scheduler, which may be gone now
                         row = fut.result()
-                    except Exception as exc:  # infrastructure, handled below
-                        error = exc
+                    except Exception as fetch_error:  # infrastructure, handled below
+                        error = fetch_error
                 if row is not None:
                     info["row_times_s"].append(time.perf_counter() - t0)
                     if row["status"] == "interrupted":  # a stopped run is not a result
@@ -266,8 +266,8 @@ def _stream(client: Any, spec: CampaignSpec, out: Path, done: set[tuple[int, str
                 elif fut.status == "cancelled" or client.status != "running":
                     lost_scheduler = True  # the client cancels every task when it does
                 else:  # erred on the cluster: a worker lost, a comm error
-                    exc = error if error is not None else fut.exception()
-                    last_error = f"{type(exc).__name__}: {exc}"
+                    cluster_error = error if error is not None else fut.exception()
+                    last_error = f"{type(cluster_error).__name__}: {cluster_error}"
                     if attempt < RESUBMITS and not lost_scheduler:
                         info["resubmitted"] += 1
                         submit(t, c, attempt + 1)
