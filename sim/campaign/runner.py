@@ -146,7 +146,7 @@ def run_campaign(spec: CampaignSpec, out: Path, scheduler: str | None = None,
     (default: one per core). ``timeout`` [s] bounds the wait for the scheduler and its first
     worker. With ``summarize`` the summary is written too, under the same lock. Returns
     counts: already done, run now, rows written, tasks resubmitted, wall time [s] (cluster
-    start-up included), each row's arrival time after the start [s]. Raises
+    start-up included), each row's arrival time after the first submission [s]. Raises
     :class:`CampaignIncomplete` when pairs are left missing.
     """
     spec.validate()
@@ -231,6 +231,7 @@ def _stream(client: Any, spec: CampaignSpec, out: Path, done: set[tuple[int, str
 
     bar = _Progress(info["to_run"], progress)
     exhausted = False
+    t_submit = time.perf_counter()
     try:
         while True:
             while not exhausted and not lost_scheduler and len(in_flight) < window:
@@ -257,7 +258,7 @@ def _stream(client: Any, spec: CampaignSpec, out: Path, done: set[tuple[int, str
                     except Exception as fetch_error:  # infrastructure, handled below
                         error = fetch_error
                 if row is not None:
-                    info["row_times_s"].append(time.perf_counter() - t0)
+                    info["row_times_s"].append(time.perf_counter() - t_submit)
                     if row["status"] == "interrupted":  # a stopped run is not a result
                         info["dropped_interrupted"] += 1
                     else:
