@@ -268,6 +268,30 @@ def test_lost_scheduler_is_not_a_result_local_cluster(tmp_path, cluster):
     assert {r["status"] for r in read_table(out).to_pylist()} == {"ok"}
 
 
+def test_task_errors_on_the_cluster_are_resubmitted_never_rows(tmp_path, cluster,
+                                                               monkeypatch):
+    """A task that errs (the trial's own exceptions are rows, so this is the cluster: a lost
+    worker, a comm) is resubmitted; one that keeps erring is left missing, not a row."""
+    real = runner.run_trial
+    log = tmp_path / "attempts"  # the task is pickled by value: count its calls in a file
+
+    def shaky(base, seed, trial, *args):
+        with open(log, "a") as fh:
+            fh.write(f"{trial}\n")
+        if trial == 1 or log.read_text().split().count("0") == 1:
+            raise OSError("connection to the worker lost")
+        return real(base, seed, trial, *args)
+
+    monkeypatch.setattr(runner, "run_trial", shaky)
+    out = tmp_path / "mc"
+    with pytest.raises(CampaignIncomplete, match=r"1 of 2 .* pairs are missing \(1 tasks "
+                       r"erred 4 times on the cluster, last OSError: connection"):
+        run_campaign(_spec(2), out, scheduler=cluster.scheduler_address, progress=False)
+    calls = log.read_text().split()
+    assert calls.count("0") == 2 and calls.count("1") == 1 + runner.RESUBMITS
+    assert _keys(out) == [(0, "paper")] and read_table(out).to_pylist()[0]["status"] == "ok"
+
+
 def _wait_file(path: Path, proc: subprocess.Popen, timeout: float = 60) -> None:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
