@@ -229,6 +229,25 @@ def test_submission_is_bounded_at_the_largest_trials(tmp_path, cluster, monkeypa
     assert _keys(out) == [(0, "paper")]
 
 
+def test_window_widens_as_workers_join(tmp_path, monkeypatch):
+    monkeypatch.setattr(runner, "WORKER_COUNT_SECONDS", 0.0)
+    out = tmp_path / "mc"
+    infos: list[dict] = []
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                      dashboard_address="127.0.0.1:0") as c:
+        th = threading.Thread(target=lambda: infos.append(run_campaign(
+            _spec(8, ("paper", "pd")), out, scheduler=c.scheduler_address, progress=False,
+            flush_every=1)))
+        th.start()
+        deadline = time.monotonic() + 60
+        while not part_files(out) and time.monotonic() < deadline:
+            time.sleep(0.02)
+        c.scale(2)
+        th.join(timeout=60)
+    assert infos and infos[0]["max_in_flight"] == 2 * runner.WINDOW_PER_WORKER
+    assert sorted(_keys(out)) == _all(8, ("paper", "pd"))
+
+
 def test_lost_scheduler_is_not_a_result_local_cluster(tmp_path, cluster):
     """Close a LocalCluster's scheduler mid-campaign: the run ends with the pairs missing
     (CampaignIncomplete), no row for them; a rerun on another cluster runs each once."""

@@ -2,8 +2,9 @@
 
 Scheduling and placement are dask's. The (trial, controller) pairs are generated lazily and
 kept in flight in a window of a few tasks per worker (``distributed.as_completed`` with
-``add``), so memory and the time to the first row do not depend on ``--trials``. Only a
-trial's own outcome is a row (the task catches the trial's exceptions, see :mod:`.trial`).
+``add``; widened as workers join), so memory and the time to the first row do not depend on
+``--trials``. Only a trial's own outcome is a row (the task catches the trial's exceptions,
+see :mod:`.trial`).
 A task that errs on the cluster (``KilledWorker``: its worker died more than
 ``distributed.scheduler.allowed-failures`` times, a comm error) is resubmitted, up to
 :data:`RESUBMITS` times; a lost scheduler cancels every task: the run stops, keeps every
@@ -44,6 +45,8 @@ __all__ = ["BACKENDS", "MAX_TRIALS", "CampaignSpec", "prepare_dir", "rerun_comma
 
 #: tasks kept in flight per worker (enough to keep it busy, few enough to stay small)
 WINDOW_PER_WORKER = 4
+#: how often the window is widened to the workers that joined since [s]
+WORKER_COUNT_SECONDS = 5.0
 #: resubmissions of a task that erred on the cluster (not the trial: its worker, a comm)
 RESUBMITS = 3
 
@@ -106,6 +109,16 @@ def _ignore_sigint() -> None:
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _worker_threads(client: Any) -> int:
+    """Worker threads on the scheduler now (0 when it cannot say)."""
+    if client.status != "running":
+        return 0
+    try:
+        return int(sum(client.nthreads().values()))
+    except Exception:  # a lost scheduler: its futures say so
+        return 0
 
 
 def _quiet_client_log() -> Any:
@@ -217,6 +230,7 @@ def _stream(client: Any, spec: CampaignSpec, out: Path, done: set[tuple[int, str
         last_flush[0] = time.perf_counter()
 
     window = max(2, WINDOW_PER_WORKER * max(info["workers"], 1))
+    last_count = time.perf_counter()
     pairs = pending_pairs(spec, done)
     in_flight: dict[str, tuple[int, str, int]] = {}
     ac = as_completed()
@@ -241,6 +255,9 @@ def _stream(client: Any, spec: CampaignSpec, out: Path, done: set[tuple[int, str
                 else:
                     submit(*pair, 0)
             info["max_in_flight"] = max(info["max_in_flight"], len(in_flight))
+            if time.perf_counter() - last_count >= WORKER_COUNT_SECONDS:
+                last_count = time.perf_counter()  # workers that joined later widen it
+                window = max(window, WINDOW_PER_WORKER * _worker_threads(client))
             if not in_flight:
                 break
             batch = ac.next_batch(block=False)
