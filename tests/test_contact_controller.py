@@ -148,7 +148,7 @@ def test_contact_study_quick(tmp_path):
                   distances=(0.1,), controllers=("contact", "paper"), spatial=False,
                   ablation=True, duration=0.15, show_progress=False)
     assert {r["controller"] for r in s["rows"]} == {"contact", "paper"}
-    assert len(s["ablation"]) == 8
+    assert len(s["ablation"]) == 16  # the MuJoCo and the strict SM case
     assert (tmp_path / "contact.png").is_file() and (tmp_path / "contact.svg").is_file()
     table = (tmp_path / "contact.md").read_text()
     assert "| case | contact | paper |" in table and "Ablation" in table

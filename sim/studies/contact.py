@@ -12,7 +12,8 @@ force (lambda^d ramped in over 0.5 s), the paper's uncertainty delta and disturb
 for lambda^d in ``lambda_d`` and travel +-0.1 m along the surface (the planar cases). The
 controllers: the contact controller, the paper's law (literal input map), its coupled variant,
 the model-based law and the PD baseline. Then an ablation of the contact controller on one
-MuJoCo case: each of its additions switched off in turn (:mod:`control.contact_controller`).
+MuJoCo case (the most friction) and the strict SM case: each of its additions switched off
+in turn (:mod:`control.contact_controller`).
 
 Writes ``summary.json`` (every run's status, reason and metrics), ``contact.md`` (the tables)
 and ``contact.png/svg`` (statuses per case, the force and tracking error of the ablation).
@@ -113,11 +114,13 @@ def run_study(out: Path = STUDY_ROOT / "contact", frictions: tuple[float, ...] =
         grid = [(lab, sc.replace(sim={"duration": duration})) for lab, sc in grid]
     jobs = [(lab, c, _with(sc, CONTROLLERS[c])) for lab, sc in grid for c in controllers]
     abl: list[tuple[str, Scenario]] = []
-    if ablation:
-        base = next((sc for lab, sc in grid if lab.startswith("mujoco mu=0.5 elliptic")),
-                    grid[0][1])
+    if ablation:  # the frictional MuJoCo case with the most friction, the strict SM case
+        tail = f"lambda_d={max(lambda_d):g} d={distances[0]:+g}"
+        want = (f"mujoco mu={max(frictions):g} {cones[-1] if max(frictions) else '-'} {tail}",
+                f"sm strict {tail}")
+        bases = [sc for lab, sc in grid if lab in want]
         abl = [(name, _with(base, {"kind": "contact", "contact": keys}))
-               for name, keys in ABLATION.items()]
+               for base in (bases or grid[:1][0][1:]) for name, keys in ABLATION.items()]
     n = len(jobs) + len(abl)
     rows: list[dict[str, Any]] = []
     for i, (lab, ctrl, sc) in enumerate(jobs):
@@ -130,8 +133,9 @@ def run_study(out: Path = STUDY_ROOT / "contact", frictions: tuple[float, ...] =
         res = simulate(sc)
         ablation_rows.append({"variant": name, **_row(abl_case(sc), "contact", res)})
         L = res.log.trimmed()
-        traces[name] = {"t": L["t"][:, 0], "lam": L["lam"][:, 0], "lamd": L["lamd"][:, 0],
-                        "e": L["x1"][:, 0] - L["x1d"][:, 0]}
+        if ablation_rows[0]["case"] == ablation_rows[-1]["case"]:  # the first case's traces
+            traces[name] = {"t": L["t"][:, 0], "lam": L["lam"][:, 0],
+                            "lamd": L["lamd"][:, 0], "e": L["x1"][:, 0] - L["x1d"][:, 0]}
     summary: dict[str, Any] = {
         "question": "which controller holds a one-sided, frictional surface on the "
                     "free-floating plants",
@@ -148,10 +152,10 @@ def run_study(out: Path = STUDY_ROOT / "contact", frictions: tuple[float, ...] =
 
 
 def abl_case(sc: Scenario) -> str:
-    """The label of the ablation's case."""
-    m = sc.plant.mujoco
-    return (f"mujoco mu={m.friction:g} {m.cone} lambda_d={sc.reference.lambda_d[0]:g} "
-            f"d={sc.reference.distance[0]:+g}")
+    """The label of an ablation case."""
+    m, ref = sc.plant.mujoco, sc.reference
+    where = f"mujoco mu={m.friction:g} {m.cone}" if sc.plant_kind == "mujoco" else "sm strict"
+    return f"{where} lambda_d={ref.lambda_d[0]:g} d={ref.distance[0]:+g}"
 
 
 def _fmt(v: Any, scale: float = 1.0, digits: int = 3) -> str:
@@ -193,12 +197,11 @@ def tables(summary: dict[str, Any]) -> str:
                     f"{_fmt(r['base_attitude_drift_rad'])} | {r.get('separations', '-')} | "
                     f"{r['reason'] or ''} |\n")
     if summary["ablation"]:
-        a0 = summary["ablation"][0]
-        out += (f"\nAblation on {a0['case']}: the contact controller with one addition "
-                "switched off.\n\n| variant | status | RMS tracking [mm] | max force error | "
-                "separations | reason |\n|---|---|---|---|---|---|\n")
+        out += ("\nAblation: the contact controller with one addition switched off.\n\n"
+                "| case | variant | status | RMS tracking [mm] | max force error | "
+                "separations | reason |\n|---|---|---|---|---|---|---|\n")
         for r in summary["ablation"]:
-            out += (f"| {r['variant']} | {r['status']} at {r['sim_time_s']:.2f} s | "
+            out += (f"| {r['case']} | {r['variant']} | {r['status']} at {r['sim_time_s']:.2f} s | "
                     f"{_fmt(r['rms_tracking_error_m'], 1e3)} | {_fmt(r['max_force_error'])} | "
                     f"{r.get('separations', '-')} | {r['reason'] or ''} |\n")
     return out
@@ -233,7 +236,7 @@ def _figure(rows: list[dict[str, Any]], ctrls: list[str], labels: list[str],
         first = next(iter(traces.values()))
         axes[1].plot(first["t"], first["lamd"], "k--", lw=1.0, label="lambda_d")
     axes[1].set_ylabel("lambda [multiplier units]")
-    axes[1].set_title("ablation: measured multiplier", fontsize=9)
+    axes[1].set_title("ablation (frictional MuJoCo case): measured multiplier", fontsize=9)
     axes[2].set_ylabel("x1 - x1^d [mm]")
     axes[2].set_title("ablation: tracking error along the surface", fontsize=9)
     for a in axes[1:]:
