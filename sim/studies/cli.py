@@ -8,6 +8,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, cast
 
+from pin_dem.errors import PinDemError
+
 from .common import STUDY_ROOT
 
 STUDIES = ("pressing", "attenuation", "workspace", "constraint", "variants", "contact")
@@ -82,10 +84,24 @@ def _cmd_study(args: argparse.Namespace) -> int:
             kw["duration"] = args.duration
     if args.name == "variants" and args.duration is None:
         kw.pop("duration")
+    if args.workers != 1:
+        if args.name != "contact":
+            raise PinDemError("--workers: only the contact study runs in several processes")
+        kw["workers"] = args.workers
     summary = _runner(args.name)(out, **kw)
     _print_summary(args.name, summary)
     print(f"results in {out}")
     return 0
+
+
+def _positive_int(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if not 1 <= n <= 64:
+        raise argparse.ArgumentTypeError(f"must be 1 to 64, got {n}")
+    return n
 
 
 def add_study_command(sub: argparse._SubParsersAction) -> None:
@@ -101,5 +117,7 @@ def add_study_command(sub: argparse._SubParsersAction) -> None:
                    help="output folder (default results/studies/NAME)")
     p.add_argument("--duration", type=float, default=None, help="override run length [s]")
     p.add_argument("--quick", action="store_true", help="a small grid (a smoke test)")
+    p.add_argument("--workers", type=_positive_int, default=1, metavar="N",
+                   help="processes for the runs (contact study; default 1)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=_cmd_study)

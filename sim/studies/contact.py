@@ -107,8 +107,9 @@ def run_study(out: Path = STUDY_ROOT / "contact", frictions: tuple[float, ...] =
               distances: tuple[float, ...] = DISTANCES,
               controllers: tuple[str, ...] = tuple(CONTROLLERS), spatial: bool = True,
               ablation: bool = True, duration: float | None = None,
-              show_progress: bool = True) -> dict[str, Any]:
-    """Run the grid and the ablation; write the summary, tables and figure; return it."""
+              show_progress: bool = True, workers: int = 1) -> dict[str, Any]:
+    """Run the grid and the ablation (in ``workers`` processes); write the summary, tables
+    and figure; return the summary."""
     grid = cases(frictions, cones, lambda_d, distances, spatial)
     if duration is not None:
         grid = [(lab, sc.replace(sim={"duration": duration})) for lab, sc in grid]
@@ -121,21 +122,16 @@ def run_study(out: Path = STUDY_ROOT / "contact", frictions: tuple[float, ...] =
         bases = [sc for lab, sc in grid if lab in want]
         abl = [(name, _with(base, {"kind": "contact", "contact": keys}))
                for base in (bases or grid[:1][0][1:]) for name, keys in ABLATION.items()]
-    n = len(jobs) + len(abl)
-    rows: list[dict[str, Any]] = []
-    for i, (lab, ctrl, sc) in enumerate(jobs):
-        progress(show_progress, i, n, f"contact {ctrl}: {lab}")
-        rows.append(_row(lab, ctrl, simulate(sc)))
+    tasks = [(lab, ctrl, sc, None) for lab, ctrl, sc in jobs] \
+        + [(abl_case(sc), "contact", sc, name) for name, sc in abl]
+    results = _run_all(tasks, workers, show_progress)
+    rows = [r for r, _ in results[:len(jobs)]]
     ablation_rows: list[dict[str, Any]] = []
     traces: dict[str, dict[str, np.ndarray]] = {}
-    for j, (name, sc) in enumerate(abl):
-        progress(show_progress, len(jobs) + j, n, f"contact ablation: {name}")
-        res = simulate(sc)
-        ablation_rows.append({"variant": name, **_row(abl_case(sc), "contact", res)})
-        L = res.log.trimmed()
-        if ablation_rows[0]["case"] == ablation_rows[-1]["case"]:  # the first case's traces
-            traces[name] = {"t": L["t"][:, 0], "lam": L["lam"][:, 0],
-                            "lamd": L["lamd"][:, 0], "e": L["x1"][:, 0] - L["x1d"][:, 0]}
+    for (name, _), (row, trace) in zip(abl, results[len(jobs):], strict=True):
+        ablation_rows.append({"variant": name, **row})
+        if row["case"] == ablation_rows[0]["case"]:  # the first case's traces
+            traces[name] = trace
     summary: dict[str, Any] = {
         "question": "which controller holds a one-sided, frictional surface on the "
                     "free-floating plants",
@@ -149,6 +145,41 @@ def run_study(out: Path = STUDY_ROOT / "contact", frictions: tuple[float, ...] =
     atomic_write_text(out / "contact.md", tables(summary))
     save(_figure(rows, list(controllers), [lab for lab, _ in grid], traces), out / "contact")
     return summary
+
+
+def _task(task: tuple[str, str, Scenario, str | None]) -> tuple[dict[str, Any],
+                                                               dict[str, np.ndarray]]:
+    """One run: its table row and its traces (multiplier, lambda^d, error along x1)."""
+    lab, ctrl, sc, _ = task
+    res = simulate(sc)
+    L = res.log.trimmed()
+    trace = {"t": L["t"][:, 0], "lam": L["lam"][:, 0], "lamd": L["lamd"][:, 0],
+             "e": L["x1"][:, 0] - L["x1d"][:, 0]}
+    return _row(lab, ctrl, res), trace
+
+
+def _run_all(tasks: list[tuple[str, str, Scenario, str | None]], workers: int,
+             show_progress: bool) -> list[tuple[dict[str, Any], dict[str, np.ndarray]]]:
+    """Every task, in order; ``workers`` > 1 runs them in that many processes."""
+    def label(i: int) -> str:
+        lab, ctrl, _, name = tasks[i]
+        return f"contact ablation: {name}" if name else f"contact {ctrl}: {lab}"
+
+    if workers <= 1:
+        out = []
+        for i, t in enumerate(tasks):
+            progress(show_progress, i, len(tasks), label(i))
+            out.append(_task(t))
+        return out
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futures = [pool.submit(_task, t) for t in tasks]
+        out = []
+        for i, f in enumerate(futures):
+            out.append(f.result())
+            progress(show_progress, i, len(tasks), label(i))
+        return out
 
 
 def abl_case(sc: Scenario) -> str:
@@ -243,6 +274,7 @@ def _figure(rows: list[dict[str, Any]], ctrls: list[str], labels: list[str],
         a.set_xlabel("t [s]")
         a.grid(alpha=0.3)
     axes[1].set_ylim(bottom=-0.002, top=0.08)
-    axes[2].legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=2)
+    if traces:
+        axes[2].legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=2)
     fig.tight_layout()
     return fig
