@@ -76,6 +76,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from pin_dem import linalg
 from pin_dem.errors import ControllerError, PinDemError
 
 from .constraints import Constraint
@@ -210,7 +211,8 @@ class ContactController(AdaptiveNNHinfController):
         if cg.coupled:
             pdot_rel = meas.pdot.copy()
             pdot_rel[nu:] -= cdot
-            td = self.model.task_dynamics(q, self.model.joint_velocity_from_task(q, pdot_rel))
+            _, J_inv = self.model._task_jacobian_inverse(q)  # trusted q (a measurement)
+            td = self.model.task_dynamics(q, J_inv @ pdot_rel)  # qdot = J^-1 pdot_rel
             el = eliminate_passive(td)
             assert el.C_a is not None and el.C_u is not None
             G, Mt = el.J_tilde, el.M_tilde
@@ -225,7 +227,7 @@ class ContactController(AdaptiveNNHinfController):
         # 2. network and position feedback along the surface (eqs. 19, 22)
         if cg.consistent:
             ML = Mt @ L
-            b += ML @ np.linalg.solve(L.T @ ML, L.T @ h_nn - g.k0 * s2)
+            b += ML @ linalg.solve(L.T @ ML, L.T @ h_nn - g.k0 * s2)
         else:
             b += h_nn - g.k0 * (self._T @ s2)
         # 4. friction compensation (adapted mu_hat)
@@ -245,7 +247,7 @@ class ContactController(AdaptiveNNHinfController):
         np.maximum(lam_c, 0.0, out=lam_c)
         self._lam_c[:] = lam_c
         b -= JcT @ lam_c
-        tau = np.linalg.solve(G, b)
+        tau = linalg.solve(G, b)
         # state updates: integral (anti-windup), friction estimate, CoM rate, weights
         grow = np.where(clamped & (err < 0.0), 0.0, err)
         self._xi += (dt * cg.k_i) * grow
