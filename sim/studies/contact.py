@@ -122,8 +122,9 @@ def run_study(out: Path = STUDY_ROOT / "contact", frictions: tuple[float, ...] =
         bases = [sc for lab, sc in grid if lab in want]
         abl = [(name, _with(base, {"kind": "contact", "contact": keys}))
                for base in (bases or grid[:1][0][1:]) for name, keys in ABLATION.items()]
-    tasks = [(lab, ctrl, sc, None) for lab, ctrl, sc in jobs] \
-        + [(abl_case(sc), "contact", sc, name) for name, sc in abl]
+    tasks: list[tuple[str, str, Scenario, str | None]] = [
+        (lab, ctrl, sc, None) for lab, ctrl, sc in jobs]
+    tasks += [(abl_case(sc), "contact", sc, name) for name, sc in abl]
     results = _run_all(tasks, workers, show_progress)
     rows = [r for r, _ in results[:len(jobs)]]
     ablation_rows: list[dict[str, Any]] = []
