@@ -189,8 +189,45 @@ def _disturbance(setup: Setup, t: Any, amp: Any) -> Any:
     return ca.if_else(t < cfg.t_on, ca.SX.zeros(n), val)
 
 
-def build_period(setup: Setup, verbose: bool = True) -> tuple[Any, Layout]:
-    """The period function (module doc) and its layout. Raises CompiledPathUnavailable."""
+def _entering(K: LawConstants, T0: Any, p_nom: Any, J_nom: Any, taud: Any) -> tuple[Any, Any]:
+    """(L^T G tau_d, L^T J_bar_aa tau_d): the disturbance entering the reduced error
+    dynamics (10), ``G = J_bar_aa - M_efau M_efuu^{-1} J_bar_ua`` (passive rows eliminated),
+    and the paper's literal map (eq. 7-8), on the nominal model's terms ``T0`` at q."""
+    nu_ = K.n_u
+    J_inv_T = ca.inv(J_nom).T
+    J_bar_aa = J_inv_T[nu_:, K.nb:]
+    L_T = law.constraint_L(K, p_nom[nu_:]).T
+    M_ef = ca.mtimes([J_inv_T, T0["M"], J_inv_T.T])
+    M_ef = 0.5 * (M_ef + M_ef.T)
+    G = J_bar_aa - ca.mtimes(M_ef[nu_:, :nu_], ca.solve(M_ef[:nu_, :nu_], J_inv_T[:nu_, K.nb:]))
+    return ca.mtimes(L_T, ca.mtimes(G, taud)), ca.mtimes(L_T, ca.mtimes(J_bar_aa, taud))
+
+
+def entering_function(setup: Setup) -> Any:
+    """``entering(q, tau_d) -> (w, w_literal, ratio)`` on the nominal model (see
+    :func:`_entering`; ``ratio`` the Hadamard ratio of its task Jacobian), to be mapped over
+    a run's samples."""
+    nominal = setup.nominal
+    K = LawConstants.from_setup(setup)
+    f_nom = model_terms(nominal._vmodel, nominal._vee, verbose=False)
+    q = ca.SX.sym("q", nominal.nq)
+    taud = ca.SX.sym("taud", nominal.n_active)
+    T0 = f_nom(q=q, v=ca.SX.zeros(nominal._vmodel.nv))
+    p_nom, J_nom = _task(nominal, q, T0["pos"], T0["rot"], T0["J"])
+    w_c, w_l = _entering(K, T0, p_nom, J_nom, taud)
+    return ca.Function("entering", [q, taud], [w_c, w_l, _hadamard(J_nom)[1]])
+
+
+def build_period(setup: Setup, verbose: bool = True,
+                 disturbance_input: bool = False) -> tuple[Any, Layout]:
+    """The period function (module doc) and its layout. Raises CompiledPathUnavailable.
+
+    ``disturbance_input``: the function takes a fourth input ``d`` (n) [N m], a joint
+    disturbance held over the period and added to the scenario's tau_d at every RK4 stage,
+    and logs one more row, ``w_in`` (r): the disturbance entering the reduced error dynamics
+    (10) at the sample, ``L^T J_bar_aa tau_d`` on the nominal model (eq. 7-8), as
+    :func:`sim.studies.attenuation.entering_disturbance` computes it from a log. The
+    worst-case search (:mod:`sim.studies.worst_case`) differentiates a run through it."""
     why = unsupported(setup)
     if why is not None:
         raise CompiledPathUnavailable(f"not compiled: {why}")
@@ -215,6 +252,7 @@ def build_period(setup: Setup, verbose: bool = True) -> tuple[Any, Layout]:
     x = ca.SX.sym("x", nq + nv + n + nth + n)
     s_k = ca.SX.sym("s")  # substeps taken so far: t = s h exactly as the plant counts time
     w = ca.SX.sym("w", nq + n + m)  # sensor noise of this sample on q, qdot_m, lambda
+    d_in = ca.SX.sym("d", n) if disturbance_input else ca.SX.zeros(n)  # [N m], held
     h = dt / substeps
     t = s_k * h
     q, v = x[:nq], x[nq:nq + nv]
@@ -231,7 +269,7 @@ def build_period(setup: Setup, verbose: bool = True) -> tuple[Any, Layout]:
         phi = law.constraint_phi(Kp, p_a)
         gamma = ca.mtimes(Jc, drift) + law.constraint_curvature(Kp, ca.mtimes(J_a, vv))
         gamma = gamma + (2.0 * alpha) * ca.mtimes(A, vv) + alpha**2 * phi
-        tau_full = ca.vertcat(ca.SX.zeros(nb), tau + _disturbance(setup, tt, P))
+        tau_full = ca.vertcat(ca.SX.zeros(nb), tau + _disturbance(setup, tt, P) + d_in)
         Y = _chol_solve(M, ca.horzcat(tau_full - nle, A.T))
         qdd0, Z = Y[:, 0], Y[:, 1:]
         S = ca.mtimes(A, Z)
@@ -277,21 +315,29 @@ def build_period(setup: Setup, verbose: bool = True) -> tuple[Any, Layout]:
         qk = qk + (h / 6.0) * (k1v + 2.0 * v2 + 2.0 * v3 + v4)
         vk = vk + (h / 6.0) * (k1a + 2.0 * k2a + 2.0 * k3a + k4a)
     x_next = ca.vertcat(qk, vk, tau, out.Theta_next, P)
+    taud = _disturbance(setup, t, P) + d_in
 
     sizes = {"t": 1, "q": nq, "v": nv, "tau": n, "taud": n, "lam": m, "lamd": m,
              "x1": con.r, "x1d": con.r, "phi": m, "p": pdem.task_dim, "pdot": pdem.task_dim,
              "s_tilde": 2 * con.r, "theta_norm": 1, "det_j": 1, "q_dem": nominal.nq,
              "Xi": n * nth if nth else 0, "ratio": 1, "ratio_nominal": 1, "det_nominal": 1}
-    rows = {"t": t, "q": q, "v": v, "tau": tau, "taud": _disturbance(setup, t, P), "lam": lam,
+    rows = {"t": t, "q": q, "v": v, "tau": tau, "taud": taud, "lam": lam,
             "lamd": out.lam_d, "x1": out.x1, "x1d": out.x1d, "phi": phi, "p": p,
             "pdot": pdot, "s_tilde": out.s_tilde,
             "theta_norm": ca.sqrt(ca.dot(out.Theta_next, out.Theta_next)) if nth
             else ca.SX(0.0),
             "det_j": det_j, "q_dem": q, "Xi": ca.vec(out.Xi.T) if nth else ca.SX(0, 1),
             "ratio": ratio, "ratio_nominal": out.ratio_nominal, "det_nominal": out.det_nominal}
+    if disturbance_input:  # w = L^T G tau_d on the nominal model at the sample
+        w_c, w_l = _entering(K, T0, p_nom, J_nom, taud)
+        sizes["w_in"] = sizes["w_coupled"] = con.r
+        rows["w_in"], rows["w_coupled"] = w_l, w_c
     y = ca.vertcat(*[rows[k] for k in sizes])
     # merge identical subexpressions (e.g. the plant's and the nominal model's sin/cos of q,
     # the network's repeated hidden rows): about 30 % fewer instructions, same values
     x_next, y = ca.cse([x_next, y])
-    F = ca.Function("period", [x, s_k, w], [x_next, y], ["x", "s", "w"], ["x_next", "y"])
+    ins, names = [x, s_k, w], ["x", "s", "w"]
+    if disturbance_input:
+        ins, names = [*ins, d_in], [*names, "d"]
+    F = ca.Function("period", ins, [x_next, y], names, ["x_next", "y"])
     return F, Layout(nq, nv, n, m, nth, sizes)
