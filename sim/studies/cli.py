@@ -20,15 +20,22 @@ def _print_summary(name: str, s: dict[str, Any]) -> None:
             print(f"  {key}: lambda_d keeping contact strictly: {v['strict_ok'] or 'none'}; "
                   f"within tolerance: {v['within_tolerance_ok'] or 'none'}")
     elif name == "attenuation":
-        for variant, w in s["worst"].items():
-            for key in ("ok", "finished"):
-                b = w[key]
-                if b:
-                    print(f"  {variant}: worst measured L2 gain over the {key} runs "
-                          f"{b['gain']:.3f} at {b['frequency_hz']:g} Hz (amplitude "
-                          f"x{b['amplitude_scale']:g}, {b['status']}) against gamma = "
-                          f"{s['gamma']:g}")
-            print(f"  {variant}: runs not finished: {w['not_finished'] or 'none'}")
+        g = s["gamma"]
+        for variant, w in s["sweep"].items():
+            b = w["finished"]
+            if b:
+                print(f"  {variant}: sweep's largest incremental gain {b['gain']:.3f} at "
+                      f"{b['frequency_hz']:g} Hz (amplitude x{b['amplitude_scale']:g}); "
+                      f"hypotheses broken on {len(w['hypotheses_broken'])} runs")
+            wc = s["worst_case"].get(variant)
+            if wc:
+                print(f"  {variant}: searched {wc['searched_gain']:.3f} (linearised "
+                      f"{wc['linearised_gain']:.3f}); worst case found "
+                      f"{wc['worst_case_gain']:.3f}, over the weightings "
+                      f"{wc['max_gain_over_weightings']:.3f} (linearised "
+                      f"{wc['linearised_gain_over_weightings']:.3f}); a torque with w = 0 "
+                      f"moves s~ by {wc['null_direction_gain_per_nm']:.3f} per N m; "
+                      f"gamma = {g:g} (all lower bounds)")
     elif name == "workspace":
         print(f"  static conditions hold on {s['fraction_of_valid_starts_stable']:.0%} of the "
               f"non-singular starts (position gain > 0: "
@@ -60,7 +67,8 @@ def _runner(name: str) -> Callable[..., dict[str, Any]]:
 #: the small grids of ``--quick``
 QUICK: dict[str, dict[str, Any]] = {
     "pressing": {"lambda_d": (0.02, 0.05), "ramps": (0.5,)},
-    "attenuation": {"frequencies": (1.0, 10.0), "amplitudes": (1.0,)},
+    "attenuation": {"frequencies": (1.0, 10.0), "amplitudes": (1.0,), "search_duration": 1.0,
+                    "iterations": 3},
     "workspace": {"points": 15, "run_points": 2},
     "constraint": {"tilts": (0.0, 0.05), "offsets": (0.0,)},
     "variants": {},
@@ -92,11 +100,12 @@ def add_study_command(sub: argparse._SubParsersAction) -> None:
     """Register ``pin-dem study``."""
     p = sub.add_parser("study", help="run a study (sweep of runs) into results/studies/NAME")
     p.add_argument("name", choices=STUDIES,
-                   help="pressing (lambda_d a one-sided contact needs), attenuation (measured L2 "
-                        "gain vs gamma), workspace (literal-law loop gains over start "
-                        "configurations), constraint (tilted/offset surface), variants "
-                        "(literal vs coupled input map), contact (every controller on one-sided, "
-                        "frictional surfaces of the SM and MuJoCo plants)")
+                   help="pressing (lambda_d a one-sided contact needs), attenuation (sweep and "
+                        "searched worst-case L2 gain, lower bounds, vs gamma), workspace "
+                        "(literal-law loop gains over start configurations), constraint "
+                        "(tilted/offset surface), variants (literal vs coupled input map), "
+                        "contact (every controller on one-sided, frictional surfaces of the SM "
+                        "and MuJoCo plants)")
     p.add_argument("--out", default=None, metavar="DIR",
                    help="output folder (default results/studies/NAME)")
     p.add_argument("--duration", type=float, default=None, help="override run length [s]")
