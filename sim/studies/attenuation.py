@@ -310,14 +310,17 @@ def _figure(rows: list[dict[str, Any]], gamma: float, variants: tuple[str, ...],
             brk = [r for r in sel if not r["hypotheses"]["hold"]]
             ax.loglog([r["frequency_hz"] for r in brk], [r["gain"] for r in brk], "ks", ms=9,
                       mfc="none")
+            bad = [r for r in sel if r["status"] not in FINISHED]
+            ax.loglog([r["frequency_hz"] for r in bad], [r["gain"] for r in bad], "kx", ms=10)
     for variant, w in summary.get("worst_case", {}).items():
         ax.axhline(w["worst_case_gain"], color="tab:gray", lw=1.0,
                    ls="-" if variant == "paper" else "--",
-                   label=f"{variant}: searched worst case {w['worst_case_gain']:.3g}")
+                   label=f"{variant}: worst case found {w['worst_case_gain']:.3g}")
     ax.axhline(gamma, color="tab:red", lw=1.2, label=f"gamma = {gamma:g}")
     ax.set_xlabel("disturbance frequency [Hz]")
     ax.set_ylabel("incremental L2 gain w -> (s~, u~) (a lower bound)")
-    ax.set_title("sinusoid sweep and searched worst case (square: a hypothesis broken)")
+    ax.set_title("sinusoid sweep and worst case found (square: a hypothesis broken; "
+                 "x: diverged, up to the failure)", fontsize=10)
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     fig.tight_layout()
