@@ -98,6 +98,8 @@ def test_worst_case_search_against_the_linearisation():
     input exceeds."""
     from pin_dem.sim.studies.worst_case import (
         WorstCaseProblem,
+        _z_weight,
+        frozen_hinf,
         linearisation,
         linearised_gains,
         search,
@@ -131,6 +133,15 @@ def test_worst_case_search_against_the_linearisation():
         rnd = search(prob, 1e-4 * rng.standard_normal((1, prob.K)), beta, 0,
                      (value, grad))["gain"]
         assert rnd <= gl * 1.001
+    # the loop frozen at the start: its H-infinity norm against a frequency grid
+    (hf,) = frozen_hinf(prob, lin, 0, (beta,))
+    A, B, C = lin
+    Wh = np.linalg.cholesky(_z_weight(prob, beta)).T
+    Bw, Cz = B[0] @ prob.entering[0], Wh @ C[0]
+    grid = max(np.linalg.svd(Cz @ np.linalg.solve(np.exp(1j * t) * np.eye(A.shape[1]) - A[0],
+                                                   Bw), compute_uv=False)[0]
+               for t in np.logspace(-5, np.log10(np.pi), 3000))
+    assert hf == pytest.approx(grid, rel=1e-3)
 
 
 def test_attenuation_summary_bounds(tmp_path):

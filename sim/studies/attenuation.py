@@ -51,6 +51,7 @@ from ..scenario import Scenario, load_scenario
 from .common import STUDY_ROOT, progress, simulate
 from .worst_case import (
     WorstCaseProblem,
+    frozen_hinf,
     linearisation,
     linearised_gains,
     search,
@@ -199,6 +200,7 @@ def worst_case(variant: str, duration: float, sweep_worst: dict[str, Any],
     betas = tuple(gamma**2 * f for f in BETA_FRACTIONS)
     ent = linearised_gains(prob, lin, prob.entering, betas)
     null = linearised_gains(prob, lin, prob.null, (0.5 * gamma**2,))[0][0]
+    frozen = frozen_hinf(prob, lin, 0, betas)
     design = ent[BETA_FRACTIONS.index(0.5)]
     # start: the linearised worst input at the sweep's worst rms w
     c0 = design[1] * (rms_w * np.sqrt(duration / (prob.dt * prob.segment))
@@ -218,6 +220,10 @@ def worst_case(variant: str, duration: float, sweep_worst: dict[str, Any],
            "max_gain_over_weightings": max(family["gain"], at_design["gain"],
                                            sweep_worst["gain_over_weightings"]),
            "linearised_gain": design[0], "small_amplitude_gain": small,
+           "hinf_norm_at_start": frozen[BETA_FRACTIONS.index(0.5)],
+           "hinf_norm_at_start_over_weightings": max(frozen),
+           "hinf_norm_at_start_by_beta": {f"{f:g} gamma^2": g for f, g in
+                                          zip(BETA_FRACTIONS, frozen, strict=True)},
            "linearised_gain_over_weightings": max(g for g, _ in ent),
            "linearised_by_beta": {f"{f:g} gamma^2": g for f, (g, _) in
                                   zip(BETA_FRACTIONS, ent, strict=True)},
@@ -292,6 +298,8 @@ def run_study(out: Path = STUDY_ROOT / "attenuation",
                                            for v, w in summary["worst_case"].items()}
     summary["linearised_gain"] = {v: w["linearised_gain"]
                                   for v, w in summary["worst_case"].items()}
+    summary["hinf_norm_at_start"] = {v: w["hinf_norm_at_start"]
+                                     for v, w in summary["worst_case"].items()}
     atomic_write_json(out / "summary.json", summary)
     save(_figure(rows, gamma, variants, amplitudes, summary), out / "attenuation")
     return summary

@@ -33,7 +33,10 @@ def _print_summary(name: str, s: dict[str, Any]) -> None:
                       f"{wc['linearised_gain']:.3f}); worst case found "
                       f"{wc['worst_case_gain']:.3f}, over the weightings "
                       f"{wc['max_gain_over_weightings']:.3f} (linearised "
-                      f"{wc['linearised_gain_over_weightings']:.3f}); a torque with w = 0 "
+                      f"{wc['linearised_gain_over_weightings']:.3f}); the loop frozen at "
+                      f"the start: H-infinity norm {wc['hinf_norm_at_start']:.3f} (over the "
+                      f"weightings {wc['hinf_norm_at_start_over_weightings']:.3f}); a torque "
+                      f"with w = 0 "
                       f"moves s~ by {wc['null_direction_gain_per_nm']:.3f} per N m; "
                       f"gamma = {g:g} (all lower bounds)")
     elif name == "workspace":

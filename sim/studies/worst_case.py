@@ -51,6 +51,7 @@ from ..build import Setup, build
 from ..compiled.loop import CompiledLoop
 from ..compiled.period import Layout, build_period
 from ..scenario import Scenario
+from .hinf_norm import hinf_norm
 
 
 def z2_over_family(a: float, b: float, gamma: float) -> tuple[float, float]:
@@ -269,3 +270,28 @@ def linearised_gains(prob: WorstCaseProblem, lin: tuple[np.ndarray, ...], basis:
         vals, vecs = np.linalg.eigh(d[:, None] * P * d[None, :])
         results.append((float(np.sqrt(max(vals[-1], 0.0))), (d * vecs[:, -1]).reshape(q, K)))
     return results
+
+
+def _z_weight(prob: WorstCaseProblem, beta: float) -> np.ndarray:
+    """W_z (2r, 2r) with z^2(beta) = k0^2 [beta (1 - beta/gamma^2) |Ma ds|^2 + beta |ds2|^2]
+    per sample (``Delta s~`` = ds, ``Ma ds = [ds2 - p ds1; p ds1]``)."""
+    c, r = prob.setup.scenario.controller, prob.setup.constraint.r
+    I, O = np.eye(r), np.zeros((r, r))
+    Ma = np.block([[-c.p * I, I], [c.p * I, O]])
+    E2 = np.block([[O, O], [O, I]])
+    return c.k0**2 * (beta * (1 - beta / c.gamma**2) * Ma.T @ Ma + beta * E2)
+
+
+def frozen_hinf(prob: WorstCaseProblem, lin: tuple[np.ndarray, ...], k: int,
+                betas: tuple[float, ...]) -> list[float]:
+    """Per beta: the H-infinity norm w -> z of the loop frozen at sample ``k`` (time-invariant
+    at that sample's A, B G_ref^+, W_z^{1/2} C; :func:`sim.studies.hinf_norm.hinf_norm`).
+    At the start (k = 0) the reference is at rest, so that is the loop's linearisation at an
+    equilibrium; later samples carry the slow drift (an eigenvalue 1.0003) and have none."""
+    A, B, C = lin
+    out = []
+    for beta in betas:
+        w, V = np.linalg.eigh(_z_weight(prob, beta))
+        Wh = (V * np.sqrt(np.clip(w, 0.0, None))) @ V.T
+        out.append(hinf_norm(A[k], B[k] @ prob.entering[k], Wh @ C[k]))
+    return out
