@@ -4,7 +4,8 @@ sits at the SM's centre of mass (section 2), loaded in Pinocchio from its URDF.
 Coordinates ``q = [q_b, q_m]`` (passive first). Planar DEM: ``q_b`` is one angle about z and
 ``p = [phi_ef, x_ef, y_ef]``. Spatial DEM: ``q_b`` are Z-Y-X Euler angles
 (:mod:`pin_dem.euler`, Pinocchio's ``JointModelSphericalZYX``, whose velocity is the Euler
-rates) and ``p = [yaw, pitch, roll, x, y, z]`` of the end-effector.
+rates) and, with three active joints, ``p = [yaw, pitch, roll, x, y, z]`` of the end-effector;
+with more, ``p = [q_b; x, y, z; orientation; extra joints]`` (:mod:`pin_dem.task_coords`).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from .errors import (
     SingularConfigurationError,
 )
 from .rigid import Array, RigidModel
+from .task_coords import TaskCoordinates, TaskCoordinatesError, TaskLayout, resolve
 from .task_space import (
     TaskSpaceDynamics,
     TaskSpaceMass,
@@ -74,15 +76,39 @@ class DEMModel(RigidModel):
         chain: the DEM chain (body 0 = first, passive link; its joint at the origin).
         urdf: the URDF text of ``chain`` (written from it when omitted).
         singular_tol: Hadamard-ratio threshold for :class:`SingularConfigurationError`.
+        task: the choice of p_a (:mod:`pin_dem.task_coords`; default per number of joints).
+        orientation_ref: R_ref (3 x 3) of the orientation rows of a base-rooted layout
+            (default identity): the angles are those of ``R_ref^T R``, so a start at R_ref
+            sits at zero, far from the ZYX angles' +-pi cut and gimbal lock.
+
+    When no square layout follows from ``task`` (e.g. seven joints and no ``extra``), the model
+    keeps ``p = [yaw, pitch, roll, x, y, z]`` for its joint-space and kinematic queries and
+    the task-space dynamics raise the :class:`~pin_dem.task_coords.TaskCoordinatesError`
+    naming the missing key.
     """
 
     def __init__(self, chain: Chain, urdf: str | None = None,
-                 singular_tol: float = SINGULAR_TOL) -> None:
+                 singular_tol: float = SINGULAR_TOL, task: TaskCoordinates | None = None,
+                 orientation_ref: ArrayLike | None = None) -> None:
         self.planar = chain.planar
         root = pin.JointModelRZ() if self.planar else pin.JointModelSphericalZYX()
         super().__init__(chain, root, urdf)
-        self.task_dim = 3 if self.planar else 6
-        self.n_u = self.task_dim - self.n_active
+        self.task = task or TaskCoordinates()
+        self.task_error: TaskCoordinatesError | None = None
+        try:
+            self.layout: TaskLayout | None = resolve(
+                self.task, self.planar, self.n_active, tuple(j.name for j in chain.joints))
+        except TaskCoordinatesError as exc:
+            if task is not None and (task.controlled or task.extra):
+                raise  # an explicit choice that cannot work: say so now
+            self.layout, self.task_error = None, exc
+        self._R_ref = np.eye(3) if orientation_ref is None else np.array(
+            orientation_ref, dtype=float).reshape(3, 3)
+        self._R_ref_T = self._R_ref.T.copy()
+        #: p = [q_b; position; orientation; extra joints] (not the paper's p)
+        self.base_rooted = self.layout is not None and not self.layout.paper
+        self.task_dim = self.nv if self.base_rooted else (3 if self.planar else 6)
+        self.n_u = self.n_base if self.base_rooted else self.task_dim - self.n_active
         self.singular_tol = float(singular_tol)
         self.square = self.task_dim == self.nv
         if not self.planar:  # velocity-dependent terms and task kinematics on the exact twin
@@ -98,7 +124,8 @@ class DEMModel(RigidModel):
 
     @classmethod
     def from_urdf(cls, source: str | os.PathLike[str] | Chain, ee: str | None = None,
-                  singular_tol: float = SINGULAR_TOL) -> DEMModel:
+                  singular_tol: float = SINGULAR_TOL, task: TaskCoordinates | None = None,
+                  orientation_ref: ArrayLike | None = None) -> DEMModel:
         """Load a DEM URDF (root link = the DEM's first link; the passive root joint, revolute
         about z for planar chains and spherical ZYX otherwise, is added here).
 
@@ -128,7 +155,17 @@ class DEMModel(RigidModel):
         chain, urdf = cls._read(source, ee)
         if not isinstance(source, Chain) and continuous:
             urdf = None  # written from the chain: revolute joints, one angle each
-        return cls(chain, urdf, singular_tol)
+        return cls(chain, urdf, singular_tol, task, orientation_ref)
+
+    def with_task(self, task: TaskCoordinates | None = None,
+                  orientation_ref: ArrayLike | None = None) -> DEMModel:
+        """The same DEM with other task coordinates (a new model; this one is unchanged)."""
+        return type(self)(self.chain, self.urdf, self.singular_tol, task, orientation_ref)
+
+    @property
+    def orientation_ref(self) -> Array:
+        """R_ref of the orientation rows (a copy)."""
+        return self._R_ref.copy()
 
     # ------------------------------------------------------------------------ task vector
     def _frame(self) -> pin.SE3:
@@ -142,19 +179,79 @@ class DEMModel(RigidModel):
     def task_vector_from_placement(self, q: Array, oMf: pin.SE3) -> Array:
         """p from q and an end-effector placement computed elsewhere (e.g. a plant's Data):
         planar ``[phi_ef, x, y]`` with the continuous angle sum, spatial ZYX angles and
-        position."""
+        position, or the base-rooted layout of :mod:`pin_dem.task_coords`."""
         if self.planar:
             phi = float(self._phi_signs @ q) + self._phi0
             x, y, _ = oMf.translation.tolist()  # one read of the translation (a copy each)
             return np.array((phi, x, y))
+        if self.base_rooted:
+            lay = self.layout
+            assert lay is not None
+            ang = euler.rotation_to_zyx(self._R_ref_T @ oMf.rotation)
+            return np.concatenate((q[:3], oMf.translation, ang[lay.orientation],
+                                   q[lay.extra_v]))
         return np.concatenate([euler.rotation_to_zyx(oMf.rotation), oMf.translation])
+
+    @staticmethod
+    def ee_pose_from_placement(oMf: pin.SE3) -> Array:
+        """The camera's end-effector pose ``[yaw, pitch, roll, x, y, z]`` (inertial frame)."""
+        return np.concatenate([euler.rotation_to_zyx(oMf.rotation), oMf.translation])
+
+    def task_from_pose(self, q: ArrayLike, pose: ArrayLike, pose_rate: ArrayLike,
+                       qdot_m: ArrayLike) -> tuple[Array, Array]:
+        """(p, pdot) from what is measured: q = [q_b, q_m], the camera's pose
+        ``[yaw, pitch, roll, x, y, z]`` and its rate, the joint rates.
+
+        The paper's layout is the pose itself. The base-rooted one needs qdot_b: it is
+        solved from the angular rows, ``omega = J_wb qdot_b + J_wm qdot_m`` (3 equations, 3
+        unknowns, regular away from the root's gimbal lock; the angular rows see neither link
+        lengths nor a translation of the centre of mass).
+        """
+        pose, rate = np.asarray(pose, dtype=float), np.asarray(pose_rate, dtype=float)
+        if not self.base_rooted:
+            return pose.copy(), rate.copy()
+        lay = self.layout
+        assert lay is not None
+        qa = self._q(q)
+        qdm = np.asarray(qdot_m, dtype=float)
+        omega = euler.rate_matrix(pose[:3]) @ rate[:3]  # world angular velocity
+        pin.computeJointJacobians(self._vmodel, self._vdata, qa)
+        Jw = pin.getFrameJacobian(self._vmodel, self._vdata, self._vee, _LWA)[3:]
+        qdot_b = np.linalg.solve(Jw[:, :3], omega - Jw[:, 3:] @ qdm)
+        ang = euler.rotation_to_zyx(self._R_ref_T @ euler.zyx_to_rotation(pose[:3]))
+        ang_rate = euler.rate_matrix_inverse(ang) @ (self._R_ref_T @ omega)
+        v = np.concatenate((qdot_b, qdm))
+        p = np.concatenate((qa[:3], pose[3:], ang[lay.orientation], qa[lay.extra_v]))
+        pdot = np.concatenate((qdot_b, rate[3:], ang_rate[lay.orientation], v[lay.extra_v]))
+        return p, pdot
 
     def _J_from_data(self, p: Array) -> Array:
         J6 = pin.getFrameJacobian(self._vmodel, self._vdata, self._vee, _LWA)
         if self.planar:
             return J6.take(self._rows, 0)
+        if self.base_rooted:
+            return self._J_base(J6)
         # [E^{-1} J_w; J_v] with the closed-form inverse of the ZYX rate matrix
         return np.vstack((euler.rate_matrix_inverse(p[:3]) @ J6[3:], J6[:3]))
+
+    def _orientation_angles(self) -> Array:
+        """All three ZYX angles of R_ref^T R at the data's frame placement (updated by the
+        task-vector pass before every use)."""
+        return euler.rotation_to_zyx(self._R_ref_T @ self._vdata.oMf[self._vee].rotation)
+
+    def _J_base(self, J6: Array) -> Array:
+        """[I 0; J_v; (E^{-1} R_ref^T J_w)_sel; e_extra^T] (module doc of task_coords)."""
+        lay = self.layout
+        assert lay is not None
+        J = np.zeros((self.nv, self.nv))
+        J[:3, :3] = np.eye(3)
+        J[3:6] = J6[:3]
+        k = 6 + lay.orientation.size
+        if lay.orientation.size:
+            Jr = euler.rate_matrix_inverse(self._orientation_angles()) @ (self._R_ref_T @ J6[3:])
+            J[6:k] = Jr[lay.orientation]
+        J[np.arange(k, self.nv), lay.extra_v] = 1.0
+        return J
 
     def task_vector(self, q: ArrayLike) -> Array:
         """Task vector p(q): end-effector orientation then position (eq. 3)."""
@@ -182,14 +279,35 @@ class DEMModel(RigidModel):
                                                _LWA)
         if self.planar:
             return dJ6[self._rows, :]
+        if self.base_rooted:
+            return self._Jdot_base(dJ6, v)
         rates = J[:3] @ v
         Edot = euler.rate_matrix_dot(p[:3], rates)
         # d/dt (E^{-1} J_w) = E^{-1} (dJ_w - Edot E^{-1} J_w)
         top = euler.rate_matrix_inverse(p[:3]) @ (dJ6[3:] - Edot @ J[:3])
         return np.vstack((top, dJ6[:3]))
 
+    def _Jdot_base(self, J6_dot: Array, v: Array) -> Array:
+        """dJ/dt of the base-rooted layout: zero rows for q_b and the extra joints, dJ_v,
+        and d/dt (E^{-1} R_ref^T J_w) = E^{-1} (R_ref^T dJ_w - Edot E^{-1} R_ref^T J_w)."""
+        lay = self.layout
+        assert lay is not None
+        Jd = np.zeros((self.nv, self.nv))
+        Jd[3:6] = J6_dot[:3]
+        if lay.orientation.size:
+            ang = self._orientation_angles()
+            J6 = pin.getFrameJacobian(self._vmodel, self._vdata, self._vee, _LWA)
+            E_inv = euler.rate_matrix_inverse(ang)
+            Jw_ref = self._R_ref_T @ J6[3:]
+            Edot = euler.rate_matrix_dot(ang, E_inv @ (Jw_ref @ v))
+            top = E_inv @ (self._R_ref_T @ J6_dot[3:] - Edot @ (E_inv @ Jw_ref))
+            Jd[6:6 + lay.orientation.size] = top[lay.orientation]
+        return Jd
+
     # ------------------------------------------------------------------------- eq. (3)
     def _require_square(self) -> None:
+        if self.task_error is not None:
+            raise self.task_error
         if not self.square:
             raise NonSquareTaskJacobianError(self.task_dim, self.nv)
 
