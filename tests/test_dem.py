@@ -14,7 +14,7 @@ import pinocchio as pin
 import pytest
 
 from pin_dem import DEMModel
-from pin_dem.errors import DimensionError, NonSquareTaskJacobianError, SingularConfigurationError
+from pin_dem.errors import DimensionError, SingularConfigurationError
 from pin_dem.examples import urdf_path
 
 H = 1e-6
@@ -165,6 +165,11 @@ def test_task_vector_is_ee_placement(dem: DEMModel) -> None:
             R = oMf.rotation
             assert _wrap(p[0] - np.arctan2(R[1, 0], R[0, 0])) == pytest.approx(0, abs=1e-14)
             np.testing.assert_allclose(p[1:], oMf.translation[:2], atol=1e-15)
+        elif dem.base_rooted:  # [q_b; position; ZYX angles of R_ref^T R] (R_ref = I here)
+            from pin_dem.euler import zyx_to_rotation
+            np.testing.assert_array_equal(p[:3], q[:3])
+            np.testing.assert_allclose(p[3:6], oMf.translation, atol=1e-15)
+            np.testing.assert_allclose(zyx_to_rotation(p[6:9]), oMf.rotation, atol=1e-14)
         else:
             from pin_dem.euler import zyx_to_rotation
             np.testing.assert_allclose(zyx_to_rotation(p[:3]), oMf.rotation, atol=1e-14)
@@ -290,15 +295,13 @@ def test_singular_configuration_spatial() -> None:
     dem.task_mass(np.r_[q[:4], root + 0.05, q[5]])  # 0.05 rad away: regular
 
 
-def test_non_square_task_jacobian_ur5() -> None:
+def test_ur5_task_jacobian_square() -> None:
+    """Six joints: p = [q_b; pose] (pin_dem.task_coords), J is 9 x 9 (tests/test_task_coords.py
+    covers the layouts)."""
     dem = DEMModel.from_urdf(urdf_path("ur5_dem"))
-    q = dem.neutral()
-    assert dem.task_jacobian(q).shape == (6, 9)
-    with pytest.raises(NonSquareTaskJacobianError) as info:
-        dem.task_mass(q)
-    assert (info.value.rows, info.value.cols) == (6, 9)
-    with pytest.raises(NonSquareTaskJacobianError):
-        dem.task_dynamics(q, np.zeros(9))
+    q = dem.neutral() + 0.3
+    assert dem.task_jacobian(q).shape == (9, 9)
+    assert dem.task_dynamics(q, np.zeros(9)).M_ef.shape == (9, 9)
 
 
 def test_dimension_errors(dem: DEMModel) -> None:
