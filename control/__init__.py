@@ -13,6 +13,7 @@ from .constraints import (
                           GenericConstraint,
                           LineConstraint,
                           PlaneConstraint,
+                          PositionConstraint,
 )
 from .contact_controller import ContactController, ContactGains
 from .controller import ConstrainedController, Controller, LawGains
@@ -45,7 +46,8 @@ __all__ = [
     "CriterionReport", "E_u", "F_a",
     "GenericConstraint", "HinfController", "HinfGains", "LawGains", "LineConstraint",
     "Measurement", "ModelBasedHinfController", "NetworkConfigError", "NeuralNetwork",
-    "PDForceController", "PassiveElimination", "PlaneConstraint", "QuinticReference",
+    "PDForceController", "PassiveElimination", "PlaneConstraint", "PositionConstraint",
+    "QuinticReference",
     "ReducedOrderModel", "Reference", "VARIANTS", "chen_residual", "design_gains",
     "eliminate_passive", "estimate_theta_star", "input_map", "paper_weight",
     "performance_criterion", "quintic", "reduced_order_model", "riccati_residual",

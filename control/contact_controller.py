@@ -225,9 +225,9 @@ class ContactController(AdaptiveNNHinfController):
         # 2. network and position feedback along the surface (eqs. 19, 22)
         if cg.consistent:
             ML = Mt @ L
-            b += ML @ np.linalg.solve(L.T @ ML, L.T @ h_nn - g.k0 * s2)
+            b += ML @ np.linalg.solve(L.T @ ML, L.T @ h_nn - self._k0 * s2)
         else:
-            b += h_nn - g.k0 * (self._T @ s2)
+            b += h_nn - self._T @ (self._k0 * s2)
         # 4. friction compensation (adapted mu_hat)
         lam_r = self._lam_r
         np.maximum(self._lam_d, cg.lambda_min, out=lam_r)

@@ -43,11 +43,19 @@ def _ro_view(a: Array) -> Array:
 
 @dataclass(frozen=True)
 class LawGains:
-    """Gains of eqs. (9), (19), (20): p > 0 [1/s], k0 > 0 [N s/m], k_lambda >= 0 [-]."""
+    """Gains of eqs. (9), (19), (20): p > 0 [1/s], k0 > 0 [N s/m], k_lambda >= 0 [-].
+
+    ``k0_held`` > 0 [N m s/rad] is k0 on the held rows of x1 (the orientation angles and
+    extra joints of a base-rooted p_a, :class:`~control.constraints.PositionConstraint`),
+    whose reduced inertia is that of the wrist, two orders below the arm's mass: a single
+    k0 of 55 makes the sampled loop k0 dt / M_bar unstable there. None: k0 (eq. 19 with
+    k0 = R^{-1} T11 diagonal, see :mod:`control.gains`).
+    """
 
     p: float = 1.5
     k0: float = 55.0
     k_lambda: float = 0.5
+    k0_held: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("p", "k0", "k_lambda"):
@@ -60,6 +68,19 @@ class LawGains:
                 raise PinDemError(f"gain {name} must be positive, got {v}")
         if not (np.isfinite(self.k_lambda) and self.k_lambda >= 0):
             raise PinDemError(f"gain k_lambda must be >= 0, got {self.k_lambda}")
+        if self.k0_held is not None and not (isinstance(self.k0_held, (int, float))
+                                             and np.isfinite(self.k0_held)
+                                             and self.k0_held > 0):
+            raise PinDemError(f"gain k0_held must be positive, got {self.k0_held}")
+
+    def k0_rows(self, constraint: Constraint) -> Array:
+        """k0 per x1 row (r,): k0, and ``k0_held`` on the held rows of a
+        :class:`~control.constraints.PositionConstraint`."""
+        k = np.full(constraint.r, float(self.k0))
+        held = getattr(constraint, "k", None)
+        if held is not None and self.k0_held is not None:
+            k[np.array(constraint.x1_index) >= held] = self.k0_held
+        return k
 
 
 class Controller(ABC):
@@ -148,8 +169,10 @@ class ConstrainedController(Controller):
             self._JcT_const = self._Jc_const.T.copy()
         #: x1 and x1dot read from p and pdot in one index each
         self._x1p = self.n_u + self._x1i
+        #: k0 per x1 row (k0_held on the held orientation rows)
+        self._k0 = gains.k0_rows(constraint)
         #: -k0 [0 T] acting on s~ = [s~1; s~2]: the feedback term of eq. (23) in one product
-        self._k0T = np.hstack([np.zeros((n, r)), -self.gains.k0 * self._T])
+        self._k0T = np.hstack([np.zeros((n, r)), -self._T * self._k0])
 
     # ---- accessors ---------------------------------------------------------------------
     @property

@@ -26,11 +26,13 @@ from pin_dem.control import (
     NeuralNetwork,
     PDForceController,
     PlaneConstraint,
+    PositionConstraint,
     QuinticReference,
 )
 from pin_dem.description import Chain
 from pin_dem.errors import ConstraintViolationError, ScenarioError, SingularConfigurationError
 from pin_dem.examples import repo_urdf_dir
+from pin_dem.task_coords import TaskCoordinates, TaskCoordinatesError
 from pin_dem.task_space import hadamard_ratio
 from pin_dem.urdf_io import urdf_role
 
@@ -117,12 +119,26 @@ def nominal_total_mass(sc: Scenario, nominal_chain: Chain) -> float:
 
 
 def _network(sc: Scenario, n: int) -> NeuralNetwork:
-    """The network of ``[network]`` (eqs. 11-14) for n active joints."""
-    w = np.asarray(sc.network.input_weights, dtype=float)
-    if w.size != 5 * n:
-        raise ScenarioError("network.input_weights",
-                            f"needs 5 n = {5 * n} entries (x_e of eq. 14), got {w.size}")
-    return NeuralNetwork.uniform(n, w, np.asarray(sc.network.biases, dtype=float))
+    """The network of ``[network]`` (eqs. 11-14) for n active joints: the hidden weights
+    ``W`` (one row per neuron, or the single row for all) times ``input_scale`` per input."""
+    cfg = sc.network
+    b = np.asarray(cfg.biases, dtype=float)
+    if cfg.input_weight_rows:
+        W = np.asarray(cfg.input_weight_rows, dtype=float)
+        key = "network.input_weight_rows"
+    else:
+        W = np.tile(np.asarray(cfg.input_weights, dtype=float), (b.size, 1))
+        key = "network.input_weights"
+    if W.shape[1] != 5 * n:
+        raise ScenarioError(key, f"needs 5 n = {5 * n} entries (x_e of eq. 14) per row, got "
+                            f"{W.shape[1]}")
+    if cfg.input_scale:
+        scale = np.asarray(cfg.input_scale, dtype=float)
+        if scale.size != 5 * n:
+            raise ScenarioError("network.input_scale", f"needs 5 n = {5 * n} entries, got "
+                                f"{scale.size}")
+        W = W * scale
+    return NeuralNetwork(weights=tuple(W for _ in range(n)), biases=tuple(b for _ in range(n)))
 
 
 def _check_theta0(sc: Scenario, net: NeuralNetwork) -> None:
@@ -141,7 +157,7 @@ def make_controller(sc: Scenario, nominal: DEMModel, constraint: Constraint,
     """The controller of ``sc.controller`` on the nominal model (``nominal_chain``: the
     nominal DEM chain, for the contact controller's total mass)."""
     c, dt = sc.controller, sc.sim.dt_control
-    gains = LawGains(p=c.p, k0=c.k0, k_lambda=c.k_lambda)
+    gains = LawGains(p=c.p, k0=c.k0, k_lambda=c.k_lambda, k0_held=c.k0_held or None)
     n = nominal.n_active
     if c.kind == "contact":
         k = c.contact
@@ -219,31 +235,50 @@ def build(sc: Scenario) -> Setup:
                             "give its DEM (written by: pin-dem dem "
                             f"{shlex.quote(str(path))} -o {shlex.quote(dem_file)})")
     nominal_chain = chain_from_urdf(path)
-    nominal = DEMModel(nominal_chain, path.read_text())
-    plant_chain = perturb_dem(nominal_chain, sc.uncertainty)
-    plant_dem = DEMModel(plant_chain)
+    try:
+        task = TaskCoordinates(sc.task.controlled, sc.task.extra)
+        nominal = DEMModel(nominal_chain, path.read_text(), task=task)
+    except TaskCoordinatesError as exc:
+        raise ScenarioError(exc.key, str(exc).split(": ", 1)[1]) from exc
     q0 = np.asarray(sc.initial.q, dtype=float)
+    if nominal.task_error is not None:  # e.g. seven joints and no [task] extra
+        raise ScenarioError(nominal.task_error.key, str(nominal.task_error).split(": ", 1)[1])
+    R_ref = None
+    if nominal.base_rooted:  # orientation rows relative to the start: they start at zero
+        if q0.shape != (nominal.nq,):
+            raise ScenarioError("initial.q", f"needs {nominal.nq} entries, got {q0.size}")
+        R_ref = nominal.ee_placement(q0).rotation
+        nominal = nominal.with_task(task, R_ref)
+    plant_chain = perturb_dem(nominal_chain, sc.uncertainty)
+    plant_dem = DEMModel(plant_chain, task=task, orientation_ref=R_ref)
     v0 = np.zeros(nominal.nv) if not sc.initial.v else np.asarray(sc.initial.v, dtype=float)
     if q0.shape != (nominal.nq,):
         raise ScenarioError("initial.q", f"needs {nominal.nq} entries, got {q0.size}")
     if v0.shape != (nominal.nv,):
         raise ScenarioError("initial.v", f"needs {nominal.nv} entries, got {v0.size}")
-    J0 = plant_dem.task_jacobian(q0) if plant_dem.square else None
-    if J0 is None:
-        raise ScenarioError("robot.dem", "the paper's controller needs a square task Jacobian")
+    if not plant_dem.square:
+        raise ScenarioError("robot.dem", f"the task Jacobian is {plant_dem.task_dim} x "
+                            f"{plant_dem.nv}: the controllers need it square")
+    J0 = plant_dem.task_jacobian(q0)
     det, ratio = hadamard_ratio(J0)
     if ratio < sc.sim.min_hadamard:
         raise SingularConfigurationError(q0, det, ratio, sc.sim.min_hadamard)
     p0 = plant_dem.task_vector(q0)
+    # the surface acts on the end-effector position (the last rows of the paper's p, the
+    # first three of a base-rooted p_a)
+    pos = slice(plant_dem.n_u, plant_dem.n_u + 3) if plant_dem.base_rooted \
+        else slice(plant_dem.n_u, None)
     p_a0 = p0[plant_dem.n_u:]
-    constraint = make_constraint(sc, p_a0)
+    pos0 = p0[pos]
+    surface = make_constraint(sc, pos0)
     exact = sc.constraint.plant_offset_m == 0.0 and sc.constraint.plant_tilt_rad == 0.0
-    plant_con = constraint if exact else make_constraint(sc, p_a0, real=True)
-    phi0 = plant_con.phi(p0[plant_dem.n_u:])
+    plant_con = surface if exact else make_constraint(sc, pos0, real=True)
+    constraint: Constraint = PositionConstraint(surface, nominal.n_active) \
+        if plant_dem.base_rooted else surface
+    phi0 = plant_con.phi(pos0)
     if np.abs(phi0).max() > 1e-9:  # a given constraint point off the initial end-effector
         raise ConstraintViolationError(phi0, 1e-9)
-    J_a0 = J0[plant_dem.n_u:]
-    tangent = plant_con.J_c(p0[plant_dem.n_u:]) @ (J_a0 @ v0)
+    tangent = plant_con.J_c(pos0) @ (J0[pos] @ v0)
     if np.abs(tangent).max() > 1e-9:
         raise ScenarioError("initial.v", f"the end-effector velocity leaves the constraint "
                             f"(d phi/dt = {tangent} at t = 0)")
@@ -254,9 +289,11 @@ def build(sc: Scenario) -> Setup:
     if sc.sensor.torque_limit and len(sc.sensor.torque_limit) != n:
         raise ScenarioError("sensor.torque_limit", f"needs {n} entries (one per active joint), "
                             f"got {len(sc.sensor.torque_limit)}")
-    if len(sc.reference.distance) != constraint.r:
-        raise ScenarioError("reference.distance", f"needs n - m = {constraint.r} entries, "
-                            f"got {len(sc.reference.distance)}")
+    if len(sc.reference.distance) not in (constraint.r, surface.r):
+        held = f" (or {surface.r}: the held orientation rows travel 0)" \
+            if surface is not constraint else ""
+        raise ScenarioError("reference.distance", f"needs n - m = {constraint.r} entries"
+                            f"{held}, got {len(sc.reference.distance)}")
     if len(sc.reference.lambda_d) != constraint.m:
         raise ScenarioError("reference.lambda_d", f"needs m = {constraint.m} entries, got "
                             f"{len(sc.reference.lambda_d)}")
@@ -265,11 +302,11 @@ def build(sc: Scenario) -> Setup:
     kind = sc.plant_kind
     plant: ConstrainedPlant
     if kind == "mujoco":
-        if plant_con is not constraint:
+        if plant_con is not surface:
             raise ScenarioError("constraint.plant_tilt_rad", "a tilted or offset real surface "
                                 "is not available on the MuJoCo plant")
         sm_chain = dem_to_sm(plant_chain, sc.robot.sm_base_mass * sc.uncertainty.mass)
-        plant = make_mujoco_plant(sc, nominal_chain, sm_chain, constraint, disturbance,
+        plant = make_mujoco_plant(sc, nominal_chain, sm_chain, surface, disturbance,
                                   q0, v0, reference_lambda0(sc), nominal.n_base)
     elif kind == "dem":
         com_mass = None
@@ -286,7 +323,8 @@ def build(sc: Scenario) -> Setup:
         qs, vs = sm.state_from_dem(q0, v0)
         plant.reset(qs, vs, attitude=q0[: nominal.n_base])
     x1_0 = p_a0[list(constraint.x1_index)]
-    dist = np.asarray(sc.reference.distance, dtype=float)
+    dist = np.zeros(constraint.r)
+    dist[: len(sc.reference.distance)] = sc.reference.distance
     lam_d = np.asarray(sc.reference.lambda_d, dtype=float)
     ramp = sc.reference.lambda_ramp
     if ramp > 0:
@@ -303,4 +341,5 @@ def build(sc: Scenario) -> Setup:
                                  lambda_d=lam_ref, m=constraint.m)  # type: ignore[arg-type]
     controller = make_controller(sc, nominal, constraint, nominal_chain)
     return Setup(sc, nominal_chain, plant_chain, nominal, plant_dem, plant, constraint,
-                 reference, controller, sm_chain, plant_con)
+                 reference, controller, sm_chain,
+                 plant_con if (plant_con is not surface or surface is not constraint) else None)

@@ -16,6 +16,10 @@ interval.
 
 Passive coordinates (left free by the controller): ``base_attitude_drift_rad`` (largest
 |q_b(t) - q_b(0)|) and ``ee_orientation_drift_rad`` (largest |phi_ef(t) - phi_ef(0)|).
+``max_orientation_error_rad``: the largest rotation angle of the end-effector from its start
+orientation (the rotation's angle, not per Euler angle); with more than three joints the
+orientation is held by the controller and this is its error (only the controlled angles when
+``[task] controlled`` names some of them).
 Disturbance: ``peak_disturbance_nm`` (largest |tau_d,i|) and ``peak_disturbance_t_s`` (where).
 
 Free floating (:func:`com_and_reach`): ``com_drift_m`` is the largest distance [m] of the
@@ -28,9 +32,12 @@ and cannot follow the surface any further.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
+
+from pin_dem.euler import zyx_to_rotation
 
 from .run import RunResult
 from .tracking import along_across, contact_force_n, distance_across, pulling_stats
@@ -52,11 +59,44 @@ def _nan_if_empty(f: Any, a: np.ndarray) -> float:
 
 def passive_drift(res: RunResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(t, q_b(t) - q_b(0), p_u(t) - p_u(0)) [rad]: the coordinates the controller leaves
-    free (base attitude in DEM coordinates, end-effector orientation)."""
+    free (base attitude in DEM coordinates, end-effector orientation; with more than three
+    joints p_u is q_b)."""
     L = res.log.trimmed()
     nb, n_u = res.setup.nominal.n_base, res.setup.nominal.n_u
     qb, pu = L["q_dem"][:, :nb], L["p"][:, :n_u]
     return L["t"][:, 0], qb - qb[:1], pu - pu[:1]
+
+
+def position_rows(res: RunResult) -> slice:
+    """Columns of the logged p holding the end-effector position."""
+    dem = res.setup.nominal
+    return slice(dem.n_u, dem.n_u + 3) if dem.base_rooted else slice(dem.n_u, None)
+
+
+def orientation_error(res: RunResult) -> np.ndarray:
+    """The end-effector's rotation from its start [rad] per sample: the angle of
+    ``R(0)^T R(t)`` from the logged ZYX angles (planar: |phi_ef(t) - phi_ef(0)|); the held
+    angles' largest error when only some are controlled."""
+    L = res.log.trimmed()
+    dem, P = res.setup.nominal, L["p"]
+    if not P.shape[0]:
+        return np.zeros(0)
+    if dem.planar:
+        return np.abs(P[:, 0] - P[0, 0])
+    if dem.base_rooted:
+        lay = dem.layout
+        k = 3 + dem.n_u
+        ang = P[:, k:k + lay.orientation.size]
+        if lay.orientation.size < 3:
+            return np.abs(ang - ang[:1]).max(axis=1) if ang.shape[1] else np.zeros(len(P))
+    else:
+        ang = P[:, :3]
+    R0 = zyx_to_rotation(ang[0])
+    out = np.empty(len(P))
+    for i, a in enumerate(ang):
+        c = (np.trace(R0.T @ zyx_to_rotation(a)) - 1.0) / 2.0
+        out[i] = math.acos(min(1.0, max(-1.0, c)))
+    return out
 
 
 def reach_length(res: RunResult) -> float:
@@ -79,7 +119,7 @@ def com_and_reach(res: RunResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return t, np.zeros(0), np.zeros(0)
     c = res.setup.plant.com_positions(L["q"])
     drift = np.linalg.norm(c - c[:1], axis=1)
-    reach = reach_length(res) - np.linalg.norm(L["p"][:, n_u:] - c, axis=1)
+    reach = reach_length(res) - np.linalg.norm(L["p"][:, position_rows(res)] - c, axis=1)
     return t, drift, reach
 
 
@@ -92,6 +132,9 @@ def compute_metrics(res: RunResult, criterion: dict[str, float | bool | str] | N
     along, _ = along_across(con, p_a, L["x1d"])
     across = distance_across(con, p_a, L["phi"])  # from the plant's phi (the true surface)
     e1 = L["x1"] - L["x1d"]
+    if res.setup.nominal.base_rooted:  # the in-plane rows (the held angles: below)
+        e1 = e1[:, : con.r - (con.n - 3)]
+    orient = orientation_error(res)
     fc = contact_force_n(con, p_a, L["lam"])
     t = L["t"][:, 0]
     pull_frac, pull_long = pulling_stats(t, L["lam"])
@@ -127,6 +170,7 @@ def compute_metrics(res: RunResult, criterion: dict[str, float | bool | str] | N
         "max_torque_nm": _nan_if_empty(lambda a: np.abs(a).max(), L["tau"]),
         "base_attitude_drift_rad": _nan_if_empty(lambda a: np.nanmax(np.abs(a)), dqb),
         "ee_orientation_drift_rad": _nan_if_empty(lambda a: np.nanmax(np.abs(a)), dpu),
+        "max_orientation_error_rad": _nan_if_empty(np.nanmax, orient),
         "com_drift_m": _nan_if_empty(np.nanmax, com_drift),
         "reach_margin_m": _nan_if_empty(np.nanmin, reach),
         "peak_disturbance_nm": _nan_if_empty(np.nanmax, taud),

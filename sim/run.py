@@ -7,6 +7,8 @@ taken so far and gives the run its status (:mod:`sim.outcome`).
 
 from __future__ import annotations
 
+import dataclasses
+
 import math
 import sys
 import time
@@ -185,6 +187,12 @@ def simulate(sc: Scenario | Setup, progress: bool = False, reference: bool = Fal
         plant.accel(plant.t, plant.q, plant.v, tau)
     # the plant's own task Jacobian (DEM plant) or one of the plant's DEM (SM plant), det J
     plant_J = getattr(plant, "task_jacobian", None)
+    # base-rooted task coordinates (more than three joints): the camera's pose, the base
+    # attitude and the encoders give p = [q_b; pose; extra] (pin_dem.task_coords); the plant's
+    # own Jacobian is the pose's, so det J comes from the plant's DEM
+    to_task = nominal.task_from_pose if nominal.base_rooted else None
+    if to_task is not None:
+        plant_J = None
     D = log.data
     # the fast path writes into the preallocated logs through local names
     Dt, Dq, Dv, Dtau, Dtaud, Dlam, Dlamd, Dx1d, Dphi, Dp, Dpdot, Ds, Dtheta, Dqdem = (
@@ -202,6 +210,9 @@ def simulate(sc: Scenario | Setup, progress: bool = False, reference: bool = Fal
     try:
         for k in range(N):
             out = plant.output()
+            if to_task is not None:
+                p_k, pdot_k = to_task(out.q_dem, out.p, out.pdot, out.qdot_m)
+                out = dataclasses.replace(out, p=p_k, pdot=pdot_k)
             if sensors is not None:  # noisy / delayed readings (sim/sensors.py)
                 meas = Measurement(out.t, *sensors.measure(out))
             elif reference:

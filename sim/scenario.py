@@ -360,6 +360,7 @@ class ControllerConfig:
     p: float = 1.5  # [1/s] error filter, eq. (9)
     k0: float = 55.0  # position gain, eq. (19)
     k_lambda: float = 0.5  # force gain, eq. (20)
+    k0_held: float = 0.0  # [N m s/rad] k0 on the held orientation rows (0: k0); > 3 joints
     Z_inv: float = 1.0  # adaptation rate Z^{-1} (Z = I / Z_inv), eq. (22)
     M_theta: float = 50.0  # bound on ||Theta||, eq. (22)
     theta0: float = 0.0  # initial value of every weight
@@ -377,18 +378,40 @@ class ControllerConfig:
             _positive(f"{key}.{name}", getattr(self, name))
         if self.k_lambda < 0:
             raise ScenarioError(f"{key}.k_lambda", "must be >= 0")
+        if self.k0_held < 0:
+            raise ScenarioError(f"{key}.k0_held", "must be >= 0 (0: k0)")
 
 
 @dataclass(frozen=True)
 class NetworkConfig:
-    """Fixed hidden layer of every output network, eq. (11) (paper values by default)."""
+    """Fixed hidden layer of every output network, eq. (11) (paper values by default): one
+    weight row for every neuron (``input_weights``, the paper's) or a row per neuron
+    (``input_weight_rows``), each times ``input_scale`` entry by entry."""
 
     biases: tuple[float, ...] = (-3.0, -2.0, -1.0, 0.0, 1.0, 2.0, 3.0)
     input_weights: tuple[float, ...] = (1, 1, 1, 1, -1, -1, -1, -1, -1, -1)
+    input_weight_rows: tuple[tuple[float, ...], ...] = ()  # one row of 5 n per neuron
+    input_scale: tuple[float, ...] = ()  # 5 n factors on x_e (default: all 1)
 
     def validate(self, key: str) -> None:
         if not self.biases:
             raise ScenarioError(f"{key}.biases", "need at least one hidden neuron")
+        if self.input_weight_rows:
+            if len(self.input_weight_rows) != len(self.biases):
+                raise ScenarioError(f"{key}.input_weight_rows", f"needs one row per neuron "
+                                    f"({len(self.biases)} biases), got "
+                                    f"{len(self.input_weight_rows)}")
+            if len({len(r) for r in self.input_weight_rows}) != 1:
+                raise ScenarioError(f"{key}.input_weight_rows", "rows differ in length")
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """Task coordinates p = [p_u; p_a] for arms with more than three joints
+    (:mod:`pin_dem.task_coords`; empty: the default for the number of joints)."""
+
+    controlled: tuple[str, ...] = ()  # end-effector coordinates of p_a (x y z yaw pitch roll)
+    extra: tuple[str, ...] = ()  # active joints completing p_a (n - 6 of them for n >= 7)
 
 
 @dataclass(frozen=True)
@@ -493,6 +516,7 @@ class Scenario:
     disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     network: NetworkConfig = field(default_factory=NetworkConfig)
+    task: TaskConfig = field(default_factory=TaskConfig)
     sensor: SensorConfig = field(default_factory=SensorConfig)
     sim: SimConfig = field(default_factory=SimConfig)
     plant: PlantConfig = field(default_factory=PlantConfig)

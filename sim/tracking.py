@@ -20,7 +20,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from pin_dem.control import CircleConstraint, Constraint
+from pin_dem.control import CircleConstraint, Constraint, PositionConstraint
 
 Array = NDArray[np.float64]
 
@@ -30,7 +30,11 @@ def along_across(con: Constraint, p_a: Array, x1d: Array) -> tuple[Array, Array]
 
     The sign (r = 1) is that of ``x1 - x1^d``; for r > 1 the along error is a norm.
     Affine constraints (line, plane) take a vectorised path, equal to the per-sample loop
-    (:func:`along_across_per_sample`, tested)."""
+    (:func:`along_across_per_sample`, tested). A surface inside a larger p_a
+    (:class:`~control.constraints.PositionConstraint`) is measured on the position rows: the
+    held orientation is reported apart (``max_orientation_error_rad``)."""
+    if isinstance(con, PositionConstraint):
+        return along_across(con.inner, p_a[:, : con.k], x1d[:, : con.inner.r])
     if _hyperplane(con):
         return _along_across_affine(con, p_a, x1d)
     return along_across_per_sample(con, p_a, x1d)

@@ -2,8 +2,9 @@
 
 from .base import Constraint
 from .circle import CircleConstraint
+from .embedded import PositionConstraint
 from .generic import GenericConstraint
 from .hyperplane import LineConstraint, PlaneConstraint
 
 __all__ = ["Constraint", "LineConstraint", "PlaneConstraint", "CircleConstraint",
-           "GenericConstraint"]
+           "GenericConstraint", "PositionConstraint"]

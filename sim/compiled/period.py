@@ -46,6 +46,8 @@ from .law import LawConstants
 def unsupported(setup: Setup) -> str | None:
     """Why the compiled period cannot run ``setup`` (None when it can)."""
     sc = setup.scenario
+    if setup.nominal.base_rooted:
+        return "task coordinates with the base attitude (more than three joints)"
     if sc.plant_kind != "dem":
         return f"plant '{sc.plant_kind}' (only the DEM plant is compiled)"
     if sc.plant.com_translation:

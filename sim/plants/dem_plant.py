@@ -206,18 +206,20 @@ class DEMPlant(ConstrainedPlant):
             J = self._J = J6.take(dem._rows, 0)
             pdot = J @ v
             p = dem.task_vector_from_placement(q, oMf)
-        else:
+        else:  # the camera's pose [ZYX angles; position] (any task coordinates)
             w_v = J6 @ v
-            p = dem.task_vector_from_placement(q, oMf)
+            p = dem.ee_pose_from_placement(oMf)
             E_inv = euler.rate_matrix_inverse(p[:3])
             pdot = np.concatenate((E_inv @ w_v[3:], w_v[:3]))
             self._J = np.vstack((E_inv @ J6[3:], J6[:3]))
+        nc = self._nc
         if ncom:  # the camera sees the inertial end-effector c + p_DEM
-            p[dem.n_u:] += self.q[nq:]
-            pdot[dem.n_u:] += self.v[nvr:]
-        phi = self._phi_val if self._J6 is J6 else self.constraint._phi(p[dem.n_u:])
+            p[-nc:] += self.q[nq:]
+            pdot[-nc:] += self.v[nvr:]
+        phi = self._phi_val if self._J6 is J6 else self.constraint._phi(p[-nc:])
         return PlantOutput(self.t, q, v[self.nb:], p, pdot, self.lam, phi)
 
     def task_jacobian(self) -> np.ndarray:
-        """J(q) = dp/dq of the plant's DEM at the last :meth:`output` (a diagnostic: det J)."""
+        """dp/dq of the camera's pose at the last :meth:`output` (a diagnostic: det J; the
+        paper's J for two and three joints)."""
         return self._J
