@@ -46,16 +46,16 @@ class LawGains:
     """Gains of eqs. (9), (19), (20): p > 0 [1/s], k0 > 0 [N s/m], k_lambda >= 0 [-].
 
     ``k0_held`` > 0 [N m s/rad] is k0 on the held rows of x1 (the orientation angles and
-    extra joints of a base-rooted p_a, :class:`~control.constraints.PositionConstraint`),
-    whose reduced inertia is that of the wrist, two orders below the arm's mass: a single
-    k0 of 55 makes the sampled loop k0 dt / M_bar unstable there. None: k0 (eq. 19 with
-    k0 = R^{-1} T11 diagonal, see :mod:`control.gains`).
+    extra joints of a base-rooted p_a, :class:`~control.constraints.PositionConstraint`), one
+    value for all or one per held row: their reduced inertia is the wrist's, two to five
+    orders below the arm's mass, so a single k0 of 55 makes the sampled loop k0 dt / M_bar
+    unstable there. None: k0 (eq. 19 with k0 = R^{-1} T11 diagonal, see :mod:`control.gains`).
     """
 
     p: float = 1.5
     k0: float = 55.0
     k_lambda: float = 0.5
-    k0_held: float | None = None
+    k0_held: float | tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         for name in ("p", "k0", "k_lambda"):
@@ -68,18 +68,24 @@ class LawGains:
                 raise PinDemError(f"gain {name} must be positive, got {v}")
         if not (np.isfinite(self.k_lambda) and self.k_lambda >= 0):
             raise PinDemError(f"gain k_lambda must be >= 0, got {self.k_lambda}")
-        if self.k0_held is not None and not (isinstance(self.k0_held, (int, float))
-                                             and np.isfinite(self.k0_held)
-                                             and self.k0_held > 0):
-            raise PinDemError(f"gain k0_held must be positive, got {self.k0_held}")
+        if self.k0_held is not None:
+            held = np.atleast_1d(np.asarray(self.k0_held, dtype=float))
+            if held.ndim != 1 or not held.size or not (np.all(np.isfinite(held))
+                                                       and np.all(held > 0)):
+                raise PinDemError(f"gain k0_held must be positive, got {self.k0_held}")
 
     def k0_rows(self, constraint: Constraint) -> Array:
         """k0 per x1 row (r,): k0, and ``k0_held`` on the held rows of a
         :class:`~control.constraints.PositionConstraint`."""
         k = np.full(constraint.r, float(self.k0))
-        held = getattr(constraint, "k", None)
-        if held is not None and self.k0_held is not None:
-            k[np.array(constraint.x1_index) >= held] = self.k0_held
+        pos = getattr(constraint, "k", None)
+        if pos is not None and self.k0_held is not None:
+            rows = np.array(constraint.x1_index) >= pos
+            held = np.atleast_1d(np.asarray(self.k0_held, dtype=float))
+            if held.size not in (1, int(rows.sum())):
+                raise PinDemError(f"gain k0_held needs 1 or {int(rows.sum())} values (one per "
+                                  f"held row), got {held.size}")
+            k[rows] = held
         return k
 
 

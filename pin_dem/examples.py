@@ -139,6 +139,27 @@ def ur5_sm() -> Chain:
     return chain_from_urdf(text, ee="tool0")
 
 
+def _mounted(relative: str, name: str, ee: str) -> Chain:
+    """An example-robot-data arm mounted (:func:`pin_dem.mount.mount_arm`) on a 150 kg
+    spacecraft (principal inertia 20, 25, 30 kg m^2) at (0.5, 0, 0.4) m, as a chain (meshes
+    dropped)."""
+    from .mount import mount_arm
+    text = mount_arm(example_robot_path(relative), base_mass=150.0, base_inertia=(20, 25, 30),
+                     at=(0.5, 0.0, 0.4), ee=ee, name=name)
+    return chain_from_urdf(text, ee=ee)
+
+
+def kinova_sm() -> Chain:
+    """Kinova j2s6s200 (six joints, example-robot-data) on a 150 kg spacecraft."""
+    return _mounted("kinova_description/robots/kinova.urdf", "kinova_sm",
+                    "j2s6s200_end_effector")
+
+
+def xarm7_sm() -> Chain:
+    """UFactory xArm7 (seven joints, example-robot-data) on a 150 kg spacecraft."""
+    return _mounted("xarm_description/urdf/xarm7.urdf", "xarm7_sm", "link_eef")
+
+
 @dataclass(frozen=True)
 class Recipe:
     """How a committed URDF is made: a file name, a producer and the command that runs it."""
@@ -164,6 +185,12 @@ RECIPES: tuple[Recipe, ...] = (
     Recipe("ur5_sm.urdf", ur5_sm, "pin-dem example ur5_sm -o urdf/ur5_sm.urdf"),
     Recipe("ur5_dem.urdf", lambda: sm_to_dem(_via_urdf(ur5_sm)),
            "pin-dem dem urdf/ur5_sm.urdf -o urdf/ur5_dem.urdf"),
+    Recipe("kinova_sm.urdf", kinova_sm, "pin-dem example kinova_sm -o urdf/kinova_sm.urdf"),
+    Recipe("kinova_dem.urdf", lambda: sm_to_dem(_via_urdf(kinova_sm)),
+           "pin-dem dem urdf/kinova_sm.urdf -o urdf/kinova_dem.urdf"),
+    Recipe("xarm7_sm.urdf", xarm7_sm, "pin-dem example xarm7_sm -o urdf/xarm7_sm.urdf"),
+    Recipe("xarm7_dem.urdf", lambda: sm_to_dem(_via_urdf(xarm7_sm)),
+           "pin-dem dem urdf/xarm7_sm.urdf -o urdf/xarm7_dem.urdf"),
 )
 
 EXAMPLES: dict[str, Callable[[], Chain]] = {
@@ -171,6 +198,8 @@ EXAMPLES: dict[str, Callable[[], Chain]] = {
     "uarm_sm": uarm_sm,
     "spatial3_sm": spatial3_sm,
     "ur5_sm": ur5_sm,
+    "kinova_sm": kinova_sm,
+    "xarm7_sm": xarm7_sm,
 }
 
 

@@ -30,7 +30,12 @@ from pin_dem.control import (
     QuinticReference,
 )
 from pin_dem.description import Chain
-from pin_dem.errors import ConstraintViolationError, ScenarioError, SingularConfigurationError
+from pin_dem.errors import (
+    ConstraintViolationError,
+    PinDemError,
+    ScenarioError,
+    SingularConfigurationError,
+)
 from pin_dem.examples import repo_urdf_dir
 from pin_dem.task_coords import TaskCoordinates, TaskCoordinatesError
 from pin_dem.task_space import hadamard_ratio
@@ -158,6 +163,10 @@ def make_controller(sc: Scenario, nominal: DEMModel, constraint: Constraint,
     nominal DEM chain, for the contact controller's total mass)."""
     c, dt = sc.controller, sc.sim.dt_control
     gains = LawGains(p=c.p, k0=c.k0, k_lambda=c.k_lambda, k0_held=c.k0_held or None)
+    try:
+        gains.k0_rows(constraint)
+    except PinDemError as exc:
+        raise ScenarioError("controller.k0_held", str(exc)) from exc
     n = nominal.n_active
     if c.kind == "contact":
         k = c.contact

@@ -360,7 +360,7 @@ class ControllerConfig:
     p: float = 1.5  # [1/s] error filter, eq. (9)
     k0: float = 55.0  # position gain, eq. (19)
     k_lambda: float = 0.5  # force gain, eq. (20)
-    k0_held: float = 0.0  # [N m s/rad] k0 on the held orientation rows (0: k0); > 3 joints
+    k0_held: tuple[float, ...] = ()  # [N m s/rad] k0 on the held rows, one or one per row
     Z_inv: float = 1.0  # adaptation rate Z^{-1} (Z = I / Z_inv), eq. (22)
     M_theta: float = 50.0  # bound on ||Theta||, eq. (22)
     theta0: float = 0.0  # initial value of every weight
@@ -378,8 +378,8 @@ class ControllerConfig:
             _positive(f"{key}.{name}", getattr(self, name))
         if self.k_lambda < 0:
             raise ScenarioError(f"{key}.k_lambda", "must be >= 0")
-        if self.k0_held < 0:
-            raise ScenarioError(f"{key}.k0_held", "must be >= 0 (0: k0)")
+        if any(not k > 0 for k in self.k0_held):
+            raise ScenarioError(f"{key}.k0_held", "must be positive (empty: k0)")
 
 
 @dataclass(frozen=True)

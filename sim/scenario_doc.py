@@ -42,10 +42,11 @@ MEANINGS: dict[str, str] = {
                            "along the constraint, eq. 6)",
     "disturbance.time_origin": "absolute (the paper as written) or onset (t - t_on)",
     "network.biases": "biases of the fixed hidden layer of each output network, eq. (11)",
-    "network.input_weights": "input weights of the hidden layer, 5 n entries (x_e, eq. 14)",
+    "network.input_weights": "input weights of the hidden layer, 5 n entries (x_e, eq. 14), "
+                             "the same row for every neuron",
     "controller.variant": "input map: paper (literal eqs. 18-23) or coupled",
-    "robot.dem": "DEM URDF: a shipped robot's name (uarm_dem, spatial3_dem, ur5_dem) or a path "
-                 "(relative to the scenario file)",
+    "robot.dem": "DEM URDF: a shipped robot's name (uarm_dem, spatial3_dem, ur5_dem, "
+                 "kinova_dem, xarm7_dem) or a path (relative to the scenario file)",
     "constraint.radius": "circle radius (circle only)",
     "reference.distance": "travel of x1^d along each x1 coordinate (quintic, eq. 24)",
     "reference.t_f": "duration of the quintic travel; x1^d is held after it",
@@ -81,6 +82,8 @@ def _type_name(hint: Any) -> str:
     origin = typing.get_origin(hint)
     if origin is tuple:
         inner = typing.get_args(hint)[0]
+        if typing.get_origin(inner) is tuple:  # rows: "list of lists of numbers"
+            return f"list of lists of {_type_name(typing.get_args(inner)[0])}s"
         return f"list of {_type_name(inner)}s"
     return {float: "number", int: "integer", str: "string", bool: "boolean"}.get(
         hint, getattr(hint, "__name__", str(hint)))
