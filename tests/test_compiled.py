@@ -101,12 +101,15 @@ def _compiled_scenario(name: str):
 
 def test_every_shipped_scenario_is_compared_or_names_why_not():
     """Each shipped scenario is either held to the reference twin below (DEM plant) or gives
-    the reason it is not compiled (the SM and MuJoCo plants), which the fallback prints."""
+    the reason it is not compiled (the SM and MuJoCo plants, the arms with more than three
+    joints), which the fallback prints."""
     assert len(SHIPPED) >= 6
     for name in sorted(set(ALL_SHIPPED) - set(SHIPPED)):
         why = unsupported(build(load_scenario(name)))
         assert why is not None and ("only the DEM plant is compiled" in why
-                                    or why == "controller 'contact' (not compiled)"), (name, why)
+                                    or why == "controller 'contact' (not compiled)"
+                                    or why.startswith("task coordinates with the base")), \
+            (name, why)
 
 
 @pytest.mark.parametrize("name", SHIPPED)

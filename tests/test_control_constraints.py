@@ -180,3 +180,33 @@ def test_newton_failure_is_a_constraint_error() -> None:
     with pytest.raises(ConstraintError, match="not finite"):
         domain.sigma([0.1])
     np.testing.assert_allclose(domain.sigma([0.1], [3.0]), [4.0], rtol=1e-12)
+
+
+# ------------------------------------------------------------- surface inside a larger p_a
+def test_position_constraint_blocks() -> None:
+    """PositionConstraint: phi, J_c = [J_c,pos 0], L = blockdiag(L_pos, I), J_c L = 0, the
+    lift keeps the held rows, Ldot (a curved inner surface) against finite differences."""
+    from pin_dem.control import LawGains, PositionConstraint
+
+    inner = CircleConstraint.through(np.array([0.5, 0.1]), np.array([0.2, -0.1]))
+    c = PositionConstraint(inner, 5)
+    assert (c.n, c.m, c.r) == (5, 1, 4)
+    assert c.x1_index == tuple(inner.x1_index) + (2, 3, 4)
+    x1 = np.array([0.45, 0.3, -0.2, 0.1])
+    p = c.lift(x1)
+    np.testing.assert_allclose(p[:2], inner.lift(x1[:1]), atol=1e-15)
+    np.testing.assert_array_equal(p[2:], x1[1:])
+    assert abs(c.phi(p)[0]) < 1e-12
+    Jc, L = c.J_c(p), c.L(x1, p)
+    np.testing.assert_array_equal(Jc[:, 2:], 0.0)
+    np.testing.assert_allclose(Jc @ L, 0.0, atol=1e-12)
+    np.testing.assert_array_equal(L[2:, 1:], np.eye(3))
+    xd = np.array([0.3, 1.0, -2.0, 0.5])
+    h = 1e-6
+    Lfd = (c.L(x1 + h * xd) - c.L(x1 - h * xd)) / (2 * h)
+    np.testing.assert_allclose(c.Ldot(x1, xd, p), Lfd, atol=1e-7)
+    np.testing.assert_allclose(c._lift(x1), p, atol=1e-15)
+    k = LawGains(k0=55.0, k0_held=(1.0, 2.0, 3.0)).k0_rows(c)
+    np.testing.assert_array_equal(k, [55.0, 1.0, 2.0, 3.0])
+    np.testing.assert_array_equal(LawGains(k0_held=0.5).k0_rows(c), [55.0, 0.5, 0.5, 0.5])
+    np.testing.assert_array_equal(LawGains().k0_rows(c), [55.0] * 4)

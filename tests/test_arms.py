@@ -1,0 +1,95 @@
+"""Arms with six and seven joints on the free-floating SM plant (ur5_press, kinova_press,
+xarm7_press): short runs of the contact controller and of every baseline, and the scenario
+errors of a missing task choice with their suggestion executed. The full runs (5 s) are
+measured by ``pin-dem run <name>``; here 0.4 s keeps the suite short."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+from pin_dem.errors import ScenarioError
+from pin_dem.sim.build import build
+from pin_dem.sim.metrics import compute_metrics
+from pin_dem.sim.run import simulate
+from pin_dem.sim.scenario import load_scenario
+
+ARMS = ["ur5_press", "kinova_press", "xarm7_press"]
+
+
+@pytest.mark.parametrize("name", ARMS)
+def test_arm_presses_and_holds_the_tool(name: str) -> None:
+    sc = load_scenario(name).replace(sim={"duration": 0.4})
+    res = simulate(sc)
+    assert res.status == "ok", res.reason
+    m = compute_metrics(res)
+    assert m["rms_tracking_error_m"] <= 1e-3
+    assert m["max_orientation_error_rad"] <= 5e-3
+    assert m["min_lambda"] >= -1e-9  # strictly one-sided
+    nominal = res.setup.nominal
+    assert nominal.base_rooted and nominal.task_dim == nominal.nv
+    L = res.log.trimmed()
+    # the logged p is the task vector: its first rows are the base attitude q_b
+    np.testing.assert_allclose(L["p"][:, :3], L["q_dem"][:, :3], atol=1e-12)
+
+
+@pytest.mark.parametrize("controller", [{"kind": "adaptive_hinf", "variant": "coupled"},
+                                        {"kind": "adaptive_hinf", "variant": "paper"},
+                                        {"kind": "hinf_no_nn"}, {"kind": "model_based"},
+                                        {"kind": "pd_force"}])
+def test_baselines_run_on_ur5(controller: dict) -> None:
+    """Every controller kind runs on the 6-joint arm (the shapes follow from p)."""
+    sc = load_scenario("ur5_press").replace(controller=controller, sim={"duration": 0.1})
+    res = simulate(sc)
+    assert res.status == "ok", res.reason
+
+
+def _suggestion(exc: ScenarioError) -> list[str]:
+    m = re.search(r"e\.g\. extra = (\[.*?\])", str(exc))
+    assert m, str(exc)
+    return re.findall(r"'([^']+)'", m.group(1))
+
+
+def test_seven_joints_without_extra_names_the_key_and_the_fix_works() -> None:
+    sc = load_scenario("xarm7_press").replace(task={"extra": []},
+                                              controller={"k0_held": [0.005, 0.5, 0.5]})
+    with pytest.raises(ScenarioError) as info:
+        build(sc)
+    assert info.value.key == "task.extra"
+    fixed = sc.replace(task={"extra": _suggestion(info.value)},
+                       controller={"k0_held": [0.005, 0.5, 0.5, 0.5]},
+                       sim={"duration": 0.02})
+    assert simulate(fixed).status == "ok"
+
+
+def test_wrong_task_choices_name_their_keys() -> None:
+    sc = load_scenario("xarm7_press")
+    with pytest.raises(ScenarioError) as info:
+        build(sc.replace(task={"extra": ["elbow"]}))
+    assert info.value.key == "task.extra"
+    with pytest.raises(ScenarioError) as info:
+        build(sc.replace(task={"controlled": ["x", "y", "yaw"]}))
+    assert info.value.key == "task.controlled"
+    with pytest.raises(ScenarioError) as info:
+        build(sc.replace(controller={"k0_held": [1.0, 2.0]}))
+    assert info.value.key == "controller.k0_held"
+    with pytest.raises(ScenarioError) as info:
+        build(sc.replace(network={"input_scale": [1.0, 2.0]}))
+    assert info.value.key == "network.input_scale"
+
+
+def test_network_input_scale_and_rows_are_the_same_hidden_layer() -> None:
+    """input_weight_rows (a row per neuron) equal to the single row, times input_scale, give
+    the network ``W diag(scale)``."""
+    from pin_dem.sim.build import _network
+    sc = load_scenario("ur5_press")
+    n, rows = 6, len(sc.network.biases)
+    w = np.asarray(sc.network.input_weights, dtype=float)
+    scale = np.linspace(0.5, 2.0, 5 * n)
+    a = _network(sc.replace(network={"input_scale": scale.tolist()}), n)
+    b = _network(sc.replace(network={"input_weight_rows": [(w * scale).tolist()] * rows}), n)
+    for Wa, Wb in zip(a.weights, b.weights, strict=True):
+        np.testing.assert_array_equal(Wa, Wb)
+    np.testing.assert_array_equal(a.weights[0][0], w * scale)
