@@ -245,7 +245,7 @@ class ContactController(AdaptiveNNHinfController):
         np.maximum(lam_c, 0.0, out=lam_c)
         self._lam_c[:] = lam_c
         b -= JcT @ lam_c
-        tau = np.linalg.solve(G, b)
+        tau: Array = np.asarray(np.linalg.solve(G, b), dtype=np.float64)
         # state updates: integral (anti-windup), friction estimate, CoM rate, weights
         grow = np.where(clamped & (err < 0.0), 0.0, err)
         self._xi += (dt * cg.k_i) * grow

@@ -176,7 +176,7 @@ class ConstrainedController(Controller):
         #: x1 and x1dot read from p and pdot in one index each
         self._x1p = self.n_u + self._x1i
         #: k0 per x1 row (k0_held on the held orientation rows)
-        self._k0 = gains.k0_rows(constraint)
+        self._k0: Array = gains.k0_rows(constraint)
         #: -k0 [0 T] acting on s~ = [s~1; s~2]: the feedback term of eq. (23) in one product
         self._k0T = np.hstack([np.zeros((n, r)), -self._T * self._k0])
 

@@ -85,9 +85,10 @@ def orientation_error(res: RunResult) -> np.ndarray:
         return np.abs(P[:, 0] - P[0, 0])
     if dem.base_rooted:
         lay = dem.layout
-        k = 3 + dem.n_u
-        ang = P[:, k:k + lay.orientation.size]
-        if lay.orientation.size < 3:
+        assert lay is not None
+        k, no = 3 + dem.n_u, int(lay.orientation.size)
+        ang = P[:, k:k + no]
+        if no < 3:
             return np.abs(ang - ang[:1]).max(axis=1) if ang.shape[1] else np.zeros(len(P))
     else:
         ang = P[:, :3]
@@ -113,7 +114,6 @@ def com_and_reach(res: RunResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     ``pinocchio.centerOfMass`` on the SM and MuJoCo plants, the c states of the DEM plant with
     ``com_translation``, zero on the pinned DEM plant), p_a the logged inertial end-effector."""
     L = res.log.trimmed()
-    n_u = res.setup.nominal.n_u
     t = L["t"][:, 0]
     if not t.size:
         return t, np.zeros(0), np.zeros(0)

@@ -8,7 +8,6 @@ taken so far and gives the run its status (:mod:`sim.outcome`).
 from __future__ import annotations
 
 import dataclasses
-
 import math
 import sys
 import time
