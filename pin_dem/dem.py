@@ -108,7 +108,12 @@ class DEMModel(RigidModel):
         #: p = [q_b; position; orientation; extra joints] (not the paper's p)
         self.base_rooted = self.layout is not None and not self.layout.paper
         self.task_dim = self.nv if self.base_rooted else (3 if self.planar else 6)
-        self.n_u = self.n_base if self.base_rooted else self.task_dim - self.n_active
+        if self.base_rooted:
+            self.n_u = self.n_base
+        elif self.layout is None:  # no square layout: p = [ZYX angles; position]
+            self.n_u = 3
+        else:
+            self.n_u = self.task_dim - self.n_active
         self.singular_tol = float(singular_tol)
         self.square = self.task_dim == self.nv
         if not self.planar:  # velocity-dependent terms and task kinematics on the exact twin

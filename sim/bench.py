@@ -706,7 +706,7 @@ def _scaling_calls(n: int, mujoco: Any) -> dict[str, Callable[[], object]]:
     dem = _random_spatial_dem(n, seed=n)
     rng = np.random.default_rng(1)
     q0 = rng.uniform(-0.3, 0.3, dem.nq)
-    p_a0 = dem.task_vector(q0)[3:]
+    p_a0 = dem.ee_placement(q0).translation  # the end-effector position (any n)
     plane = PlaneConstraint(point=p_a0, normal=np.array([0.0, 0.0, 1.0]))
     plant = DEMPlant(dem, plane)
     plant.reset(q0, np.zeros(dem.nv))

@@ -132,7 +132,9 @@ def _network(sc: Scenario, n: int) -> NeuralNetwork:
         W = np.asarray(cfg.input_weight_rows, dtype=float)
         key = "network.input_weight_rows"
     else:
-        W = np.tile(np.asarray(cfg.input_weights, dtype=float), (b.size, 1))
+        w = np.asarray(cfg.input_weights, dtype=float) if cfg.input_weights \
+            else NeuralNetwork.paper_default(n).weights[0][0]
+        W = np.tile(w, (b.size, 1))
         key = "network.input_weights"
     if W.shape[1] != 5 * n:
         raise ScenarioError(key, f"needs 5 n = {5 * n} entries (x_e of eq. 14) per row, got "

@@ -385,11 +385,12 @@ class ControllerConfig:
 @dataclass(frozen=True)
 class NetworkConfig:
     """Fixed hidden layer of every output network, eq. (11) (paper values by default): one
-    weight row for every neuron (``input_weights``, the paper's) or a row per neuron
+    weight row for every neuron (``input_weights``; empty: the paper's row for n joints, +1 on
+    q_m and qdot_m and -1 on the 3 n reference inputs, section 4) or a row per neuron
     (``input_weight_rows``), each times ``input_scale`` entry by entry."""
 
     biases: tuple[float, ...] = (-3.0, -2.0, -1.0, 0.0, 1.0, 2.0, 3.0)
-    input_weights: tuple[float, ...] = (1, 1, 1, 1, -1, -1, -1, -1, -1, -1)
+    input_weights: tuple[float, ...] = ()
     input_weight_rows: tuple[tuple[float, ...], ...] = ()  # one row of 5 n per neuron
     input_scale: tuple[float, ...] = ()  # 5 n factors on x_e (default: all 1)
 

@@ -43,7 +43,8 @@ MEANINGS: dict[str, str] = {
     "disturbance.time_origin": "absolute (the paper as written) or onset (t - t_on)",
     "network.biases": "biases of the fixed hidden layer of each output network, eq. (11)",
     "network.input_weights": "input weights of the hidden layer, 5 n entries (x_e, eq. 14), "
-                             "the same row for every neuron",
+                             "the same row for every neuron; empty: the paper's row (+1 on "
+                             "q_m, qdot_m, -1 on the references)",
     "controller.variant": "input map: paper (literal eqs. 18-23) or coupled",
     "robot.dem": "DEM URDF: a shipped robot's name (uarm_dem, spatial3_dem, ur5_dem, "
                  "kinova_dem, xarm7_dem) or a path (relative to the scenario file)",

@@ -93,3 +93,16 @@ def test_network_input_scale_and_rows_are_the_same_hidden_layer() -> None:
     for Wa, Wb in zip(a.weights, b.weights, strict=True):
         np.testing.assert_array_equal(Wa, Wb)
     np.testing.assert_array_equal(a.weights[0][0], w * scale)
+
+
+def test_playback_of_an_arm_run(tmp_path) -> None:
+    """pin-dem viz reads a 7-joint run (the logged p in the run's task coordinates): the
+    reference point lies on the tool's path."""
+    from pin_dem.sim.outputs import write_run
+    from pin_dem.sim.viz.replay import load_replay
+
+    res = simulate(load_scenario("xarm7_press").replace(sim={"duration": 0.1}))
+    write_run(res, tmp_path / "xarm7")
+    replay = load_replay(tmp_path / "xarm7")
+    assert replay.ref.shape[1] == 3
+    assert np.abs(replay.ref - replay.dem_ee).max() < 1e-5

@@ -53,10 +53,10 @@ def test_reference_covers_every_key(capsys: pytest.CaptureFixture[str]) -> None:
     assert units["sim.duration"] == "s" and units["robot.sm_base_mass"] == "kg"
 
 
-@pytest.mark.parametrize("index", [0, 1])
+@pytest.mark.parametrize("index", [0, 1, 2])
 def test_readme_example_scenarios_build(index: int) -> None:
     blocks = re.findall(r"```toml\n(.*?)```", README.read_text(), flags=re.S)
-    assert len(blocks) >= 2
+    assert len(blocks) >= 3
     sc = scenario_from_dict(tomllib.loads(blocks[index]))
     setup = build(sc)
     assert setup.constraint.m == 1

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from pin_dem.errors import (
@@ -39,7 +40,10 @@ def test_paper_values():
     u = sc.uncertainty
     assert (u.mass, u.inertia, u.length, u.com) == (0.7, 1.2, 1.1, 0.8)
     assert sc.network.biases == (-3.0, -2.0, -1.0, 0.0, 1.0, 2.0, 3.0)
-    assert sc.network.input_weights == (1, 1, 1, 1, -1, -1, -1, -1, -1, -1)
+    from pin_dem.sim.build import _network
+    assert sc.network.input_weights == ()  # the paper's row for n joints:
+    np.testing.assert_array_equal(_network(sc, 2).weights[0],
+                                  np.tile([1, 1, 1, 1, -1, -1, -1, -1, -1, -1], (7, 1)))
     assert sc.reference.t_f == 3.0 and sc.reference.lambda_d == (0.0,)
     assert sc.disturbance.t_on == 1.0 and sc.disturbance.amplitude == (0.02, 0.01)
 

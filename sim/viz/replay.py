@@ -21,6 +21,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from pin_dem import DEMModel, SMModel, chain_from_urdf, dem_to_sm, sm_to_dem
+from pin_dem.task_coords import TaskCoordinates
 from pin_dem.description import Chain
 from pin_dem.errors import PinDemError
 
@@ -164,7 +165,9 @@ def load_replay(run_dir: str | Path, fps: float = 30.0) -> Replay:
         sm_chain, dem_chain = plant_chain, sm_to_dem(plant_chain)
     else:
         dem_chain, sm_chain = plant_chain, dem_to_sm(plant_chain, sc.robot.sm_base_mass)
-    dem, sm = DEMModel(dem_chain), SMModel(sm_chain)
+    # the run's task coordinates (the layout of the logged p; R_ref does not move positions)
+    dem = DEMModel(dem_chain, task=TaskCoordinates(sc.task.controlled, sc.task.extra))
+    sm = SMModel(sm_chain)
 
     t_all = cols["t"]
     idx = frame_indices(t_all, fps)
@@ -187,13 +190,16 @@ def load_replay(run_dir: str | Path, fps: float = 30.0) -> Replay:
             points += c
 
     n_u = dem.n_u
+    # the end-effector position rows of p (a base-rooted p_a holds the held angles after them)
+    pos = slice(n_u, n_u + 3) if dem.base_rooted else slice(n_u, None)
     p_all = group(cols, "p")
-    p_a = p_all[idx, n_u:]
+    p_a = p_all[idx, pos]
     # the constraint through the DEM's initial end-effector (the MuJoCo plant may start
     # pressed into its surface by micrometres: its first measured p is not on the constraint)
-    p_a0 = dem.task_vector(q_dem[0])[n_u:] if kind == "mujoco" else p_all[0, n_u:]
+    p_a0 = dem.ee_placement(q_dem[0]).translation[: p_a.shape[1]] if kind == "mujoco" \
+        else p_all[0, pos]
     con = make_constraint(sc, p_a0)
-    x1d = group(cols, "x1d_")[idx]
+    x1d = group(cols, "x1d_")[idx][:, : con.r]
     lam = group(cols, "lam")[idx]
     ref = np.array([con.lift(x) for x in x1d]) if x1d.shape[1] else p_a.copy()
     force = np.array([con.J_c(p).T @ lm for p, lm in zip(p_a, lam, strict=True)])
