@@ -21,9 +21,9 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from pin_dem import DEMModel, SMModel, chain_from_urdf, dem_to_sm, sm_to_dem
-from pin_dem.task_coords import TaskCoordinates
 from pin_dem.description import Chain
 from pin_dem.errors import PinDemError
+from pin_dem.task_coords import TaskCoordinates
 
 from ..build import make_constraint
 from ..scenario import Scenario, scenario_from_dict
