@@ -64,6 +64,14 @@ the ablation of ``pin-dem study contact``:
    c' and uses relative velocities and accelerations in the model term and in the velocity
    estimate qdot = J^{-1}(pdot - [0; c']). No base rate is read.
 
+6. **Arms with more than three joints** (:mod:`pin_dem.task_coords`). p_u is then the base
+   attitude q_b and p_a = [position; held angles; extra joints], the surface a
+   :class:`~control.constraints.PositionConstraint`: every term above keeps its form with
+   these shapes. J_c^T lambda is zero on the held rows, so the CoM prediction moves the
+   position rows only; pdot_u = qdot_b comes with the measured p (the camera's angular rate
+   and the encoders); the held rows take their own gain ``LawGains.k0_held`` in the
+   position feedback (the wrist's reduced inertia is far below the arm's mass).
+
 The multiplier convention is the paper's (eq. 5): lambda > 0 is the surface pushing.
 """
 

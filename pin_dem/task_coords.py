@@ -82,16 +82,6 @@ class TaskLayout:
     extra_v: NDArray[np.intp]
     names: tuple[str, ...]
 
-    @property
-    def position(self) -> slice:
-        """Rows of the end-effector position in p_a (base layout: the first three)."""
-        return slice(0, 3)
-
-    @property
-    def orientation_rows(self) -> slice:
-        """Rows of the controlled orientation angles in p_a (base layout)."""
-        return slice(3, 3 + self.orientation.size)
-
 
 def resolve(task: TaskCoordinates, planar: bool, n_active: int,
             joint_names: tuple[str, ...]) -> TaskLayout:
