@@ -64,6 +64,14 @@ the ablation of ``pin-dem study contact``:
    c' and uses relative velocities and accelerations in the model term and in the velocity
    estimate qdot = J^{-1}(pdot - [0; c']). No base rate is read.
 
+6. **Arms with more than three joints** (:mod:`pin_dem.task_coords`). p_u is then the base
+   attitude q_b and p_a = [position; held angles; extra joints], the surface a
+   :class:`~control.constraints.PositionConstraint`: every term above keeps its form with
+   these shapes. J_c^T lambda is zero on the held rows, so the CoM prediction moves the
+   position rows only; pdot_u = qdot_b comes with the measured p (the camera's angular rate
+   and the encoders); the held rows take their own gain ``LawGains.k0_held`` in the
+   position feedback (the wrist's reduced inertia is far below the arm's mass).
+
 The multiplier convention is the paper's (eq. 5): lambda > 0 is the surface pushing.
 """
 
@@ -227,9 +235,9 @@ class ContactController(AdaptiveNNHinfController):
         # 2. network and position feedback along the surface (eqs. 19, 22)
         if cg.consistent:
             ML = Mt @ L
-            b += ML @ linalg.solve(L.T @ ML, L.T @ h_nn - g.k0 * s2)
+            b += ML @ linalg.solve(L.T @ ML, L.T @ h_nn - self._k0 * s2)
         else:
-            b += h_nn - g.k0 * (self._T @ s2)
+            b += h_nn - self._T @ (self._k0 * s2)
         # 4. friction compensation (adapted mu_hat)
         lam_r = self._lam_r
         np.maximum(self._lam_d, cg.lambda_min, out=lam_r)
