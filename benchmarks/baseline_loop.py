@@ -382,6 +382,8 @@ class AdaptiveHinfV0(AdaptiveNNHinfController):
 def adopt(setup: Setup) -> Setup:
     """Swap the old hot paths into a freshly built setup (its plant and controller)."""
     plant = setup.plant
+    if setup.nominal.n_active > 3:  # the frozen loop predates task coordinates for n > 3
+        raise NotImplementedError("no frozen loop for arms with more than 3 joints")
     if type(plant) is DEMPlant:
         plant.__class__ = DEMPlantV0
     elif type(plant) is SMPlant:
