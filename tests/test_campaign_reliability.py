@@ -398,3 +398,15 @@ def test_sigkill_cli_scheduler_then_rerun_on_a_new_one(tmp_path, no_figures):
                     p.wait(timeout=30)
                 except subprocess.TimeoutExpired:
                     p.kill()
+
+
+def test_a_part_never_overwrites_another(tmp_path):
+    """Two writes with the same sequence number in the same second (a rerun in the same
+    process) keep both parts (the second used to replace the first: its rows were lost)."""
+    from pin_dem.sim.campaign.table import write_part
+
+    rows = [{"trial": 0, "controller": "paper", "status": "ok"}]
+    a = write_part(tmp_path, rows, 0)
+    b = write_part(tmp_path, [{**rows[0], "trial": 1}], 0)
+    assert a is not None and b is not None and a != b
+    assert a.is_file() and b.is_file() and len(part_files(tmp_path)) == 2

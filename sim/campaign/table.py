@@ -61,8 +61,12 @@ def write_part(folder: Path, rows: Sequence[dict[str, Any]], seq: int) -> Path |
         if f.type == pa.int64():
             columns[f.name] = [None if v is None else int(v) for v in columns[f.name]]
     table = pa.table(columns, schema=schema)
-    name = f"part-{time.strftime('%Y%m%dT%H%M%S')}-{os.getpid()}-{seq:05d}.parquet"
-    path = folder / name
+    stem = f"part-{time.strftime('%Y%m%dT%H%M%S')}-{os.getpid()}-{seq:05d}"
+    path, k = folder / f"{stem}.parquet", 0
+    while path.exists():  # a rerun in the same second and process restarts seq: never overwrite
+        k += 1
+        path = folder / f"{stem}-{k}.parquet"
+    name = path.name
     tmp = folder / f".{name}.tmp"
     pq.write_table(table, tmp)
     os.replace(tmp, path)
