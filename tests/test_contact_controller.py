@@ -56,7 +56,7 @@ def test_consistent_projection_leaves_the_multiplier_alone():
 def test_com_prediction_follows_the_free_floating_plant():
     """The controller's c' = integral of J_c^T lambda / m (measured lambda, the nominal total
     mass) against the SM plant's own CoM velocity (pinocchio.centerOfMass), without model
-    uncertainty: the same to the sampling's first order (measured 0.1 %)."""
+    uncertainty: the same to 1.9e-5 relative (measured; the sampled lambda is held per period)."""
     sc = load_scenario("contact_sm").replace(uncertainty=NO_UNCERTAINTY,
                                              disturbance={"kind": "none"},
                                              sim={"duration": 1.5})
@@ -68,7 +68,7 @@ def test_com_prediction_follows_the_free_floating_plant():
     vcom = np.array(data.vcom[0])[:2]  # world axes
     predicted = np.array(ctrl.com_velocity)
     assert np.linalg.norm(vcom) > 1e-4  # the contact has moved the system
-    assert np.linalg.norm(predicted - vcom) < 5e-3 * np.linalg.norm(vcom), (predicted, vcom)
+    assert np.linalg.norm(predicted - vcom) < 1e-4 * np.linalg.norm(vcom), (predicted, vcom)
     m = nominal_total_mass(sc, res.setup.nominal_chain)
     assert m == pytest.approx(sum(i.mass for i in plant.model.inertias), rel=1e-12)
 
