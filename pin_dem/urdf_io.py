@@ -195,7 +195,7 @@ def _merge(name: str, cluster: _Cluster, links: dict[str, yourdfpy.Link]) -> Bod
         raise InvalidInertiaError(name, "moving body is a point mass (zero inertia): give "
                                   "it an inertia")
     mass = sum(p[0] for p in parts)
-    com = sum(p[0] * p[1] for p in parts) / mass
+    com = np.sum([p[0] * p[1] for p in parts], axis=0) / mass
     inertia = np.zeros((3, 3))
     for m_k, c_k, i_k in parts:  # parallel-axis theorem about the merged centre of mass
         d = c_k - com

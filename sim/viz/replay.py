@@ -114,7 +114,7 @@ def group(cols: dict[str, Array], prefix: str) -> Array:
     return np.column_stack([cols[name] for _, name in found]) if found else np.zeros((n, 0))
 
 
-def frame_indices(t: Array, fps: float) -> Array:
+def frame_indices(t: Array, fps: float) -> NDArray[np.intp]:
     """Return the indices of the samples nearest to a uniform ``fps`` clock over ``t``."""
     if fps <= 0:
         raise ReplayError("fps", f"must be positive, got {fps}")
@@ -123,7 +123,7 @@ def frame_indices(t: Array, fps: float) -> Array:
     idx = np.clip(np.searchsorted(t, clock), 0, t.size - 1)
     prev = np.clip(idx - 1, 0, t.size - 1)
     closer = np.abs(t[prev] - clock) < np.abs(t[idx] - clock)
-    return np.where(closer, prev, idx)
+    return np.asarray(np.where(closer, prev, idx), dtype=np.intp)
 
 
 def body_placements(model: pin.Model, data: pin.Data, chain: Chain,
