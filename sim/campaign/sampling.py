@@ -4,7 +4,9 @@ A trial's random stream is ``numpy.random.SeedSequence(seed, spawn_key=(trial,))
 ``trial``-th child that ``SeedSequence(seed).spawn`` would give: a draw depends on (seed,
 trial) alone, never on the worker, the order, or how many trials run. Every parameter is drawn
 in a fixed order whether or not the scenario can apply it, so adding a key to the scenario
-schema does not shift the other draws.
+schema does not shift the other draws; keys added later are drawn after the earlier ones
+(``travel``, ``reverse``, ``friction`` after the run's seed), so that an older campaign's
+draws stay what they were.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ CONTROLLERS: dict[str, dict[str, str]] = {
     "nn_off": {"kind": "hinf_no_nn", "variant": "paper"},
     "model_based": {"kind": "model_based", "variant": "paper"},
     "pd": {"kind": "pd_force", "variant": "paper"},
+    "contact": {"kind": "contact", "variant": "paper"},
 }
 
 
@@ -56,6 +59,9 @@ class TrialDraw:
     noise_qdot: float  # [rad/s]
     noise_lambda: float  # [N]
     sim_seed: int  # the trial scenario's ``seed`` (for the sensor-noise stream)
+    travel: float = 1.0  # factor on the magnitude of reference.distance
+    reversed: bool = False  # the trial travels the other way (reference.distance negated)
+    friction: float = float("nan")  # MuJoCo Coulomb coefficient (nan: the scenario's)
 
     def columns(self) -> dict[str, Any]:
         """Flat ``p_*`` columns of the campaign table."""
@@ -68,6 +74,8 @@ class TrialDraw:
                 out.update({f"p_{f.name}_{i}": float(v) for i, v in enumerate(value)})
             elif f.name == "sim_seed":
                 out["sim_seed"] = int(value)
+            elif f.name == "reversed":
+                out["p_reversed"] = bool(value)
             else:
                 out[f"p_{f.name}"] = float(value)
         return out
@@ -91,28 +99,37 @@ def draw_trial(mc: MonteCarloConfig, seed: int, trial: int, n_links: int, nq: in
     tilt, offset = u(mc.surface_tilt), u(mc.surface_offset)
     nq_, nqd, nlam = u(mc.noise_q), u(mc.noise_qdot), u(mc.noise_lambda)
     sim_seed = int(rng.integers(0, 2**31 - 1))
+    # keys added later: drawn after the others, always (the earlier draws stay as they were)
+    travel = float(u(mc.travel))
+    reverse = bool(rng.uniform() < mc.reverse)
+    unit = float(rng.uniform())  # mapped onto the friction range when there is one
+    friction = mc.friction[0] + unit * (mc.friction[1] - mc.friction[0]) if mc.friction else \
+        float("nan")
     return TrialDraw(trial, seed, mass, inertia, length, com, float(amp), float(freq),
                      float(phase), start_q, float(tilt), float(offset), float(nq_),
-                     float(nqd), float(nlam), sim_seed)
+                     float(nqd), float(nlam), sim_seed, travel, reverse, float(friction))
 
 
 def applied_groups(base: Scenario) -> dict[str, bool]:
     """Which drawn groups a trial of ``base`` applies (the ``applied_*`` columns of a row)."""
     return {"applied_disturbance": base.disturbance.kind != "none",
             "applied_surface": base.plant_kind != "mujoco",
-            "applied_sensor": True}
+            "applied_sensor": True,
+            "applied_friction": base.plant_kind == "mujoco" and bool(base.montecarlo.friction)}
 
 
 def trial_scenario(base: Scenario, draw: TrialDraw, controller: str
                    ) -> tuple[Scenario, dict[str, bool]]:
     """The scenario of one (trial, controller) and which drawn groups it applies.
 
-    Mass/inertia/length/com factors and the start offset always apply. The disturbance draw
+    Mass/inertia/length/com factors, the start offset and the travel (its factor and
+    direction on ``reference.distance``) always apply. The disturbance draw
     applies when the scenario has a disturbance (kind != "none"). The surface tilt/offset
     (``constraint.plant_tilt_rad``, ``constraint.plant_offset_m``) applies on the DEM and SM
     plants (the MuJoCo plant refuses a real surface off the controller's one: recorded, not
     applied), the sensor noise (``[sensor] noise_q, noise_qdot, noise_lambda``) on every
-    plant; the row records it (``applied_*``).
+    plant, the friction draw on the MuJoCo plant when ``montecarlo.friction`` gives a range;
+    the row records it (``applied_*``).
     """
     if controller not in CONTROLLERS:
         raise ScenarioError("--controllers", f"unknown controller {controller!r} "
@@ -128,6 +145,8 @@ def trial_scenario(base: Scenario, draw: TrialDraw, controller: str
                         "link_mass": draw.mass, "link_inertia": draw.inertia,
                         "link_length": draw.length, "link_com": draw.com},
         "initial": {"q": tuple((q0 + np.asarray(draw.start_q)).tolist())},
+        "reference": {"distance": tuple((-1.0 if draw.reversed else 1.0) * draw.travel * d
+                                        for d in base.reference.distance)},
         "controller": CONTROLLERS[controller],
     }
     # the MuJoCo plant places its surface where the controller's constraint is (it refuses a
@@ -140,6 +159,8 @@ def trial_scenario(base: Scenario, draw: TrialDraw, controller: str
     if applied["applied_surface"]:
         sections["constraint"] = {"plant_tilt_rad": draw.surface_tilt,
                                   "plant_offset_m": draw.surface_offset}
+    if applied["applied_friction"]:
+        sections["plant"] = {"mujoco": {"friction": draw.friction}}
     if applied["applied_sensor"]:
         sections["sensor"] = {"noise_q": draw.noise_q, "noise_qdot": draw.noise_qdot,
                               "noise_lambda": draw.noise_lambda}

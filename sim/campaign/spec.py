@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from ..io import atomic_write_json, atomic_write_text
-from ..scenario import Scenario, scenario_to_toml
+from ..scenario import MonteCarloConfig, Scenario, scenario_to_toml
 from .errors import CampaignError
 from .sampling import CONTROLLERS
 
@@ -20,6 +20,8 @@ BACKENDS = ("python", "compiled", "compiled-c")
 #: the largest ``--trials``: pairs are generated lazily, but the table, the set of finished
 #: pairs read on a rerun and the summary hold one entry per row
 MAX_TRIALS = 1_000_000
+#: ``[montecarlo]`` keys added after campaigns were first recorded (see :attr:`identity`)
+LATER_MONTECARLO_KEYS = ("travel", "reverse", "friction")
 
 
 @dataclass(frozen=True)
@@ -51,8 +53,15 @@ class CampaignSpec:
 
     @property
     def identity(self) -> dict[str, Any]:
-        """What rows of one campaign share (a rerun must match it to append)."""
-        return {"scenario": self.base.to_dict(), "seed": self.seed, "backend": self.backend}
+        """What rows of one campaign share (a rerun must match it to append). The
+        ``[montecarlo]`` keys added later enter it only when set off their defaults (which
+        leave the draws as they were), so an older campaign's directory keeps its id."""
+        scenario = self.base.to_dict()
+        defaults = dataclasses.asdict(MonteCarloConfig())
+        for key in LATER_MONTECARLO_KEYS:
+            if scenario["montecarlo"][key] == defaults[key]:
+                del scenario["montecarlo"][key]
+        return {"scenario": scenario, "seed": self.seed, "backend": self.backend}
 
     @property
     def campaign_id(self) -> str:

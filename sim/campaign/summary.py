@@ -2,11 +2,12 @@
 
 Success is ``status == "ok"`` (statuses are taken as the run reports them). Success rates carry
 a 95 % Wilson score interval (``scipy.stats.binomtest(...).proportion_ci("wilson")``). The
-paired comparison of the main controller (the first listed) against each baseline uses the
-trials both ran: the success pairs with an exact McNemar test (a two-sided binomial test on
-the discordant pairs), and, on the trials both finished ``ok``, the per-trial differences
-main - baseline of the rms tracking and force errors with a sign test and a Wilcoxon
-signed-rank test (``scipy.stats``).
+headline compares the main controller (the first listed) with each baseline over *every*
+trial both ran, failures included (:mod:`.compare`: success, time to failure, a composite
+rank; effects with 95 % intervals, a verdict per baseline). A secondary table keeps the
+tracking and force quality on the trials both finished ``ok`` (per-trial differences
+main - baseline, Hodges-Lehmann intervals, sign and Wilcoxon signed-rank tests): it cannot
+see failures. Every p-value of the summary is Holm-corrected as one family.
 """
 
 from __future__ import annotations
@@ -22,9 +23,18 @@ from scipy import stats
 
 from ..io import atomic_write_json, atomic_write_text
 from ..scenario import scenario_to_toml
+from .compare import (
+    adjust_family,
+    all_trials_md,
+    compare_all,
+    leaderboard,
+    time_reached,
+    verdict,
+)
 from .errors import CampaignError, DuplicateRowsError
 from .sampling import draw_trial, trial_scenario
 from .spec import CampaignSpec, check_record, recorded_spec, rerun_command
+from .stats import hodges_lehmann
 from .table import duplicate_keys, read_table, rows_of
 from .trial import chain_sizes
 
@@ -76,7 +86,9 @@ def paired(by_key: dict[tuple[int, str], dict[str, Any]], trials: list[int], mai
         entry: dict[str, Any] = {"n": int(d.size)}
         if d.size:
             pos, neg = int((d > 0).sum()), int((d < 0).sum())
+            hl = hodges_lehmann(d)
             entry.update(median_difference=float(np.median(d)), mean_difference=float(d.mean()),
+                         hodges_lehmann=hl["estimate"], ci=[hl["low"], hl["high"]],
                          main_better=neg, baseline_better=pos,
                          sign_test_p=(float(stats.binomtest(neg, pos + neg).pvalue)
                                       if pos + neg else 1.0))
@@ -126,24 +138,33 @@ def write_summary(out: Path, spec: CampaignSpec, record: CampaignSpec | None = N
         ok_rows = [r for r in mine if r["status"] == "ok"]
         per[c] = {"runs": n, "ok": k, "success_rate": k / n if n else float("nan"),
                   "wilson95": [lo, hi],
+                  "time_to_failure_s": _quantiles(np.array([time_reached(r) for r in mine])),
                   "outcomes": dict(Counter(r["status"] for r in mine)),
                   "reasons": dict(reasons.most_common(5)),
                   **{m: _quantiles(_finite([r.get(m) for r in ok_rows]))
                      for m in PAIRED_METRICS}}
     main = spec.controllers[0]
     comparisons = {b: paired(by_key, trials, main, b) for b in spec.controllers[1:]}
+    all_trials = {b: compare_all(by_key, trials, main, b) for b in spec.controllers[1:]}
     worst = _write_worst(out, spec, rows, main)
     applied = {f: sorted({bool(r.get(f)) for r in rows}) for f in
-               ("applied_disturbance", "applied_surface", "applied_sensor")}
+               ("applied_disturbance", "applied_surface", "applied_sensor",
+                "applied_friction")}
     summary: dict[str, Any] = {
         "scenario": spec.base.name, "seed": spec.seed, "trials_requested": spec.trials,
         "trials_in_table": len(trials), "rows": len(rows), "backend": spec.backend,
         "duration_s": spec.base.sim.duration, "controllers": per, "main": main,
-        "paired": comparisons, "worst": worst, "applied": applied,
+        "all_trials": all_trials, "paired": comparisons, "worst": worst, "applied": applied,
         "montecarlo": spec.base.montecarlo.__dict__,
         "record": {"trials": record.trials, "controllers": list(record.controllers)},
     }
-    summary["table_md"] = _table_md(per)
+    summary["holm_family"] = adjust_family(summary)
+    for comp in all_trials.values():
+        comp["verdict"] = verdict(comp) if comp.get("trials") else {
+            "verdict": "no shared trials", "by": "", "p_holm": float("nan")}
+    summary["leaderboard"] = leaderboard(per, rows)
+    summary["table_md"] = "\n".join([_table_md(per, summary["leaderboard"]), "",
+                                     *all_trials_md(summary)])
     _figures(out, spec, rows, per, comparisons)
     atomic_write_json(out / "summary.json", summary)
     atomic_write_text(out / "summary.md", _markdown(summary, spec))
@@ -189,14 +210,17 @@ def _fmt(x: Any, spec: str = ".3g") -> str:
         format(x, spec)
 
 
-def _table_md(per: dict[str, Any]) -> str:
-    lines = ["| controller | runs | ok | success rate [95% Wilson] | outcomes | median rms "
-             "tracking [m] | median rms lam-lam_d [mult.] |", "|---|---|---|---|---|---|---|"]
-    for c, p in per.items():
+def _table_md(per: dict[str, Any], order: list[str]) -> str:
+    lines = ["| rank | controller | runs | ok | success rate [95% Wilson] | outcomes | median "
+             "time to failure [s] | median rms tracking [m] (ok runs) | median rms lam-lam_d "
+             "[mult.] (ok runs) |", "|---|---|---|---|---|---|---|---|---|"]
+    for i, c in enumerate(order, 1):
+        p = per[c]
         lo, hi = p["wilson95"]
         outc = ", ".join(f"{k} {v}" for k, v in sorted(p["outcomes"].items()))
-        lines.append(f"| {c} | {p['runs']} | {p['ok']} | {p['success_rate']:.3f} "
+        lines.append(f"| {i} | {c} | {p['runs']} | {p['ok']} | {p['success_rate']:.3f} "
                      f"[{lo:.3f}, {hi:.3f}] | {outc} | "
+                     f"{_fmt(p['time_to_failure_s'].get('median'))} | "
                      f"{_fmt(p['rms_tracking_error_m'].get('median'))} | "
                      f"{_fmt(p['rms_force_error'].get('median'))} |")
     return "\n".join(lines)
@@ -212,27 +236,42 @@ def _markdown(s: dict[str, Any], spec: CampaignSpec) -> str:
          "Applied draw groups (values seen in the rows): " + ", ".join(
              f"{k} {v}" for k, v in s["applied"].items()) + " (surface False: the MuJoCo plant, "
          "whose surface is the controller's, records the draw without applying it).", "",
-         s["table_md"], ""]
+         _table_md(s["controllers"], s["leaderboard"]), "",
+         "Rank: the highest success rate first, then the longer median time to failure, then "
+         "the lower median rms tracking error of the `ok` runs (the order of the verdicts "
+         "below, on each controller's own numbers).", ""]
     for c, p in s["controllers"].items():
         if p["reasons"]:
             L.append(f"- {c}, reasons of the runs not ok: " + "; ".join(
                 f"{k} ({v})" for k, v in p["reasons"].items()))
-    L += ["", f"## Paired: {s['main']} against each baseline (same draws)", "",
-          "| baseline | trials | both ok | only main ok | only baseline ok | McNemar p | "
-          "tracking: median diff [m] (main better / worse), sign p, Wilcoxon p | force: "
-          "median diff [mult.] (main better / worse), sign p, Wilcoxon p |",
-          "|---|---|---|---|---|---|---|---|"]
+    L += ["", f"## Paired over every trial: {s['main']} against each baseline (failures "
+          "count)", "", *all_trials_md(s), "",
+          "Positive differences favour the main controller. Success: the difference of "
+          "success rates with Tango's paired score interval, exact McNemar test. Time to "
+          "failure: the simulated time each run reached (the whole duration when it "
+          "finished), Hodges-Lehmann estimate and interval of the paired differences, "
+          "Wilcoxon signed-rank test. Composite: per trial, the better run is the `ok` one; "
+          "if neither or both are, the one that ran longer; then the lower rms tracking error; "
+          "net benefit (wins - losses) / trials with Tango's interval, sign test, and the "
+          "Wilcoxon signed-rank test on the runs' ranks pooled over both controllers. "
+          "Verdict: the first of success, time to failure, composite (Wilcoxon) whose "
+          f"Holm-adjusted p is below 0.05. p-values: raw (Holm over all {s['holm_family']} "
+          "p-values of this summary).", "",
+          "## Quality on the trials both finished `ok` (cannot see failures)", "",
+          "| baseline | both ok | tracking: median diff [m], Hodges-Lehmann [95% CI] (main "
+          "better / worse), sign p (Holm), Wilcoxon p (Holm) | force: the same [mult.] |",
+          "|---|---|---|---|"]
     for b, c in s["paired"].items():
         cells = []
         for m in PAIRED_METRICS:
             e = c[m]
             cells.append("n = 0" if not e["n"] else (
-                f"{_fmt(e['median_difference'])} ({e['main_better']} / "
-                f"{e['baseline_better']}), {_fmt(e['sign_test_p'])}, "
-                f"{_fmt(e['wilcoxon_p'])}"))
-        L.append(f"| {b} | {c['trials']} | {c['both_ok']} | {c['main_only_ok']} | "
-                 f"{c['baseline_only_ok']} | {_fmt(c['mcnemar_exact_p'])} | {cells[0]} | "
-                 f"{cells[1]} |")
+                f"{_fmt(e['median_difference'])}, {_fmt(e['hodges_lehmann'])} "
+                f"[{_fmt(e['ci'][0])}, {_fmt(e['ci'][1])}] ({e['main_better']} / "
+                f"{e['baseline_better']}), {_fmt(e['sign_test_p'])} "
+                f"({_fmt(e.get('sign_test_p_holm'))}), {_fmt(e['wilcoxon_p'])} "
+                f"({_fmt(e.get('wilcoxon_p_holm'))})"))
+        L.append(f"| {b} | {c['both_ok']} | {cells[0]} | {cells[1]} |")
     L += ["", "Differences are main - baseline on the trials both finished `ok` (negative: "
           "the main controller is better).", "", f"## Worst trials of {s['main']}", ""]
     for w in s["worst"]:
