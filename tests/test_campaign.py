@@ -100,6 +100,35 @@ def test_worst_trial_toml_replays_its_row(tmp_path):
     assert w["replay"].startswith(f"pin-dem run {w['scenario_toml']}")
 
 
+def test_wide_contact_scenario_runs_a_tiny_campaign(tmp_path, capsys):
+    """campaign_contact_wide (MuJoCo, friction, both directions) with the contact controller
+    and the paper law: 2 trials of 0.3 s; the rows carry the drawn travel, direction and
+    friction, the summary compares over every trial with Holm-corrected p-values."""
+    import json
+
+    out = tmp_path / "wide"
+    args = ["montecarlo", "campaign_contact_wide", "--trials", "2", "--controllers",
+            "contact,paper", "--duration", "0.3", "--workers", "1", "--out", str(out),
+            "--quiet"]
+    assert main(args) == 0
+    printed = capsys.readouterr().out
+    assert "| contact vs | trials | verdict" in printed and "| rank | controller |" in printed
+    rows = read_table(out).to_pylist()
+    mc = load_scenario("campaign_contact_wide").montecarlo
+    for r in rows:
+        d = draw_trial(mc, 0, r["trial"], 3, 3)
+        assert r["applied_friction"] and r["p_friction"] == d.friction
+        assert mc.friction[0] <= r["p_friction"] <= mc.friction[1]
+        assert r["p_reversed"] == d.reversed and r["p_travel"] == d.travel
+        assert r["kind"] == ("contact" if r["controller"] == "contact" else "adaptive_hinf")
+    s = json.loads((out / "summary.json").read_text())
+    comp = s["all_trials"]["paper"]
+    assert comp["trials"] == 2 and comp["verdict"]["verdict"] in (
+        "better", "worse", "no difference detected")
+    assert "mcnemar_exact_p_holm" in comp["success"] and s["holm_family"] >= 1
+    assert sorted(s["leaderboard"]) == ["contact", "paper"]
+
+
 def test_wilson_interval_closed_form():
     """Against the closed form (z = 1.95996): k = 7 of n = 10."""
     z, n, p = 1.959963984540054, 10, 0.7

@@ -167,3 +167,83 @@ def test_trial_scenario_applies_the_draw_and_is_paired_across_controllers(tmp_pa
         assert same == dataclasses.replace(scs["paper"], controller=base.controller, name="x"), c
     with pytest.raises(ScenarioError, match="unknown controller"):
         trial_scenario(base, d, "magic")
+
+
+WIDE = load_scenario("campaign_contact_wide")
+
+
+def test_every_draw_of_the_wide_scenario_falls_in_its_range_and_replays_from_the_seed():
+    """campaign_contact_wide: each drawn quantity within its [low, high] (both sides of 1 for
+    the model factors, both travel directions), the same from (seed, trial) again, another
+    seed another draw."""
+    mc = WIDE.montecarlo
+    ranges = {f.name: getattr(mc, f.name) for f in dataclasses.fields(mc)
+              if f.name != "reverse"}
+    draws = [draw_trial(mc, 4, i, 3, 3) for i in range(120)]
+    for d in draws:
+        for name, (lo, hi) in ranges.items():
+            values = getattr(d, name)
+            for v in (values if isinstance(values, tuple) else (values,)):
+                assert lo <= v <= hi, (name, v)
+        assert d == draw_trial(mc, 4, d.trial, 3, 3)
+        assert d != draw_trial(mc, 5, d.trial, 3, 3)
+    for name in ("mass", "inertia", "length", "com"):  # parameter errors both ways
+        values = np.concatenate([getattr(d, name) for d in draws])
+        assert values.min() < 1.0 < values.max(), name
+    amp = np.array([d.disturbance_amplitude for d in draws])
+    assert amp.max() > 15 and amp.min() < 5
+    rev = np.mean([d.reversed for d in draws])
+    assert 0.35 <= rev <= 0.65  # reverse = 0.5 (binomial sd 0.046 over 120)
+    assert np.abs(np.concatenate([d.start_q for d in draws])).max() > 0.25
+
+
+def test_keys_added_later_leave_the_earlier_draws_and_the_campaign_id_as_they_were():
+    """travel, reverse and friction are drawn after the run's seed: setting them changes
+    no earlier entry, and at their defaults neither the trial scenario nor the campaign id."""
+    from pin_dem.sim.campaign.spec import CampaignSpec
+
+    wide = dataclasses.replace(MC, travel=(0.5, 1.5), reverse=0.5, friction=(0.2, 0.8))
+    for i in range(10):
+        a, b = draw_trial(MC, 2, i, 3, 3), draw_trial(wide, 2, i, 3, 3)
+        assert dataclasses.replace(b, travel=1.0, reversed=False, friction=a.friction) == a
+        assert (a.travel, a.reversed, a.friction) == (1.0, False, None)
+    base = load_scenario("paper_disturbed")
+    sc, applied = trial_scenario(base, draw_trial(base.montecarlo, 2, 3, 3, 3), "paper")
+    assert sc.reference == base.reference and sc.plant == base.plant
+    assert not applied["applied_friction"]
+    ident = CampaignSpec(base, 3, ("paper",), 0).identity["scenario"]["montecarlo"]
+    assert not {"travel", "reverse", "friction"} & set(ident)
+    moved = base.replace(montecarlo={"reverse": 0.5})
+    assert CampaignSpec(moved, 3, ("paper",), 0).identity["scenario"]["montecarlo"][
+        "reverse"] == 0.5
+    assert CampaignSpec(moved, 3, ("paper",), 0).campaign_id != \
+        CampaignSpec(base, 3, ("paper",), 0).campaign_id
+
+
+def test_trial_scenario_applies_travel_direction_and_friction():
+    seen = set()
+    for i in range(12):
+        d = draw_trial(WIDE.montecarlo, 0, i, 3, 3)
+        sc, applied = trial_scenario(WIDE, d, "contact")
+        sign = -1.0 if d.reversed else 1.0
+        assert sc.reference.distance == (sign * d.travel * WIDE.reference.distance[0],)
+        assert applied["applied_friction"] and sc.plant.mujoco.friction == d.friction
+        assert sc.plant.mujoco.solimp == WIDE.plant.mujoco.solimp  # the rest of the plant kept
+        assert sc.controller.kind == "contact"
+        seen.add(d.reversed)
+        path_toml = scenario_to_toml(sc)
+        assert "friction" in path_toml
+    assert seen == {True, False}
+
+
+@pytest.mark.parametrize("patch, key", [
+    ({"reverse": 1.5}, "montecarlo.reverse"),
+    ({"friction": [-0.1, 0.5]}, "montecarlo.friction"),
+    ({"friction": [0.5]}, "montecarlo.friction"),
+    ({"travel": [0.0, 1.0]}, "montecarlo.travel[0]"),
+])
+def test_bad_later_montecarlo_keys_name_themselves(patch, key):
+    with pytest.raises(ScenarioError) as err:
+        scenario_from_dict({"name": "t", "initial": {"q": [0.785, 1.6, 1.2]},
+                            "montecarlo": patch})
+    assert err.value.key == key

@@ -61,7 +61,7 @@ class TrialDraw:
     sim_seed: int  # the trial scenario's ``seed`` (for the sensor-noise stream)
     travel: float = 1.0  # factor on the magnitude of reference.distance
     reversed: bool = False  # the trial travels the other way (reference.distance negated)
-    friction: float = float("nan")  # MuJoCo Coulomb coefficient (nan: the scenario's)
+    friction: float | None = None  # MuJoCo Coulomb coefficient (None: the scenario's)
 
     def columns(self) -> dict[str, Any]:
         """Flat ``p_*`` columns of the campaign table."""
@@ -76,6 +76,8 @@ class TrialDraw:
                 out["sim_seed"] = int(value)
             elif f.name == "reversed":
                 out["p_reversed"] = bool(value)
+            elif value is None:  # not drawn (friction without a range): no column
+                continue
             else:
                 out[f"p_{f.name}"] = float(value)
         return out
@@ -103,11 +105,11 @@ def draw_trial(mc: MonteCarloConfig, seed: int, trial: int, n_links: int, nq: in
     travel = float(u(mc.travel))
     reverse = bool(rng.uniform() < mc.reverse)
     unit = float(rng.uniform())  # mapped onto the friction range when there is one
-    friction = mc.friction[0] + unit * (mc.friction[1] - mc.friction[0]) if mc.friction else \
-        float("nan")
+    friction = float(mc.friction[0] + unit * (mc.friction[1] - mc.friction[0])) \
+        if mc.friction else None
     return TrialDraw(trial, seed, mass, inertia, length, com, float(amp), float(freq),
                      float(phase), start_q, float(tilt), float(offset), float(nq_),
-                     float(nqd), float(nlam), sim_seed, travel, reverse, float(friction))
+                     float(nqd), float(nlam), sim_seed, travel, reverse, friction)
 
 
 def applied_groups(base: Scenario) -> dict[str, bool]:

@@ -15,9 +15,9 @@ form or a coverage simulation in ``tests/test_campaign_stats.py``.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy import optimize, stats
 
 #: above this many differences the Hodges-Lehmann estimate (n (n + 1) / 2 Walsh averages)
@@ -25,7 +25,7 @@ from scipy import optimize, stats
 HL_MAX_N = 2000
 
 
-def holm(pvalues: Sequence[float]) -> np.ndarray:
+def holm(pvalues: ArrayLike) -> np.ndarray:
     """Holm-adjusted p-values, in the order given.
 
     With the m finite p-values sorted, p_(1) <= ... <= p_(m), the adjusted value of p_(i) is
@@ -74,7 +74,7 @@ def _signed_rank_k(n: int, level: float) -> int:
     return max(0, int(math.floor(mean - stats.norm.ppf(1 - alpha / 2) * sd)))
 
 
-def hodges_lehmann(d: Sequence[float], level: float = 0.95) -> dict[str, float | int | str]:
+def hodges_lehmann(d: ArrayLike, level: float = 0.95) -> dict[str, float | int | str]:
     """Location of paired differences ``d`` with a ``level`` interval.
 
     Up to :data:`HL_MAX_N` differences: the Hodges-Lehmann estimate (median of the Walsh
