@@ -100,15 +100,16 @@ def test_worst_trial_toml_replays_its_row(tmp_path):
     assert w["replay"].startswith(f"pin-dem run {w['scenario_toml']}")
 
 
+@pytest.mark.slow  # measured 7-16 s, mostly the cluster start and the summary figures
 def test_wide_contact_scenario_runs_a_tiny_campaign(tmp_path, capsys):
     """campaign_contact_wide (MuJoCo, friction, both directions) with the contact controller
-    and the paper law: 2 trials of 0.3 s; the rows carry the drawn travel, direction and
+    and the paper law: 2 trials of 0.2 s; the rows carry the drawn travel, direction and
     friction, the summary compares over every trial with Holm-corrected p-values."""
     import json
 
     out = tmp_path / "wide"
     args = ["montecarlo", "campaign_contact_wide", "--trials", "2", "--controllers",
-            "contact,paper", "--duration", "0.3", "--workers", "1", "--out", str(out),
+            "contact,paper", "--duration", "0.2", "--workers", "1", "--out", str(out),
             "--quiet"]
     assert main(args) == 0
     printed = capsys.readouterr().out

@@ -192,7 +192,8 @@ def test_no_difference_when_the_table_cannot_tell():
 
 def test_synthetic_effects_are_covered_by_their_intervals():
     """A table with a known effect: success 0.9 against 0.6 independently per trial (true
-    difference 0.3): the 95 % intervals of the success difference cover 0.3 in about 95 % of 300 tables."""
+    difference 0.3): the 95 % intervals of the success difference cover 0.3 in about 95 % of
+    200 tables (binomial sd 1.5 %)."""
     rng = np.random.default_rng(2)
     cover = []
     for _ in range(200):
