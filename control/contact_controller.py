@@ -151,7 +151,10 @@ class ContactController(AdaptiveNNHinfController):
         gains: p [1/s], k0 [N s/m], k_lambda [-] (eqs. 9, 19, 20).
         contact: the additions' gains (:class:`ContactGains`).
         total_mass: the SM's total mass m [kg] (CoM prediction; None: off).
-        Z, M_theta, dt, Theta0: as :class:`~control.hinf_controller.AdaptiveNNHinfController`.
+        Z: adaptation weight, as :class:`~control.hinf_controller.AdaptiveNNHinfController`.
+        M_theta: bound on ||Theta||, as there.
+        dt: controller period [s], as there.
+        Theta0: initial weights, as there.
     """
 
     def __init__(self, model: Any, constraint: Constraint, network: NeuralNetwork | None,

@@ -37,7 +37,7 @@ class Measurement:
 
     Attributes:
         t: time [s].
-        q: joint angles q = [q_b, q_m] [rad] (base attitude included).
+        q: joint angles ``q = [q_b, q_m]`` [rad] (base attitude included).
         qdot_m: active-joint rates [rad/s].
         p: end-effector task vector p = [p_u, p_a] (orientation [rad], position [m]).
         pdot: its rate [rad/s, m/s].

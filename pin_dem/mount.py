@@ -128,8 +128,8 @@ def mount_arm(arm: str | os.PathLike[str], base_mass: float, base_inertia: Array
             :mod:`pin_dem.lock`): written as fixed joints into the SM URDF.
 
     Raises:
-        InvalidModelError (and its subclasses) for a bad arm or bad spacecraft data;
-        LockError for a bad lock.
+        InvalidModelError: (and its subclasses) a bad arm or bad spacecraft data.
+        LockError: a bad lock.
     """
     text = str(arm)
     urdf_dir = None if _is_xml(text) else Path(text).resolve().parent

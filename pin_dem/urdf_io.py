@@ -265,10 +265,11 @@ def chain_from_urdf(source: str | os.PathLike[str], ee: str | None = None,
             body.
 
     Raises:
-        URDFParseError, DuplicateNameError, KinematicLoopError, BranchingTreeError,
-        UnsupportedJointError, MimicJointError, LockError, InvalidInertiaError,
-        EndEffectorError, InvalidModelError. A joint type, a mimic joint or a branch that
-        locking would remove names the working ``--lock`` options (``exc.suggested_lock``).
+        InvalidModelError: or one of its subclasses (URDFParseError, DuplicateNameError,
+            KinematicLoopError, BranchingTreeError, UnsupportedJointError, MimicJointError,
+            LockError, InvalidInertiaError, EndEffectorError). A joint type, a mimic joint or
+            a branch that locking would remove names the working ``--lock`` options
+            (``exc.suggested_lock``).
     """
     tree = read_xml(source)
     lock = dict(lock or {})

@@ -5,12 +5,17 @@ Every figure is drawn from a run's logs only, saved as PNG and SVG.
 
 from __future__ import annotations
 
+import os
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 
 import matplotlib
 
-matplotlib.use("Agg")
+# Files only, no window: Agg, unless the caller chose a backend (MPLBACKEND, or pyplot already
+# imported, as in a notebook whose inline backend would otherwise stop showing figures).
+if not os.environ.get("MPLBACKEND") and "matplotlib.pyplot" not in sys.modules:
+    matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 

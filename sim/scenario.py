@@ -161,7 +161,7 @@ class UncertaintyConfig:
 
 @dataclass(frozen=True)
 class InitialConfig:
-    """Initial DEM state: q = [q_b, q_m] [rad], v [rad/s] (default at rest)."""
+    """Initial DEM state: ``q = [q_b, q_m]`` [rad], v [rad/s] (default at rest)."""
 
     q: tuple[float, ...] = ()
     v: tuple[float, ...] = ()

@@ -149,7 +149,7 @@ def add_viz_command(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--serve", action="store_true",
                    help="start the viewer headless (no browser), print its URL, replay")
     p.add_argument("--host", default="127.0.0.1",
-                   help="address the viewer listens on (default: this machine only)")
+                   help="address the viewer listens on (default: the loopback address only)")
     p.add_argument("--port", type=int, default=None,
                    help="viewer HTTP port (default: first free from 7000; 0: any)")
     p.add_argument("--fps", type=float, default=30.0, help="display frames per second")
