@@ -78,12 +78,6 @@ def test_cli_page_covers_every_option() -> None:
                     assert f"`{opt}`" in text, (name, opt)
 
 
-def test_exit_statuses_are_documented() -> None:
-    text = " ".join((DOCS / "reference" / "cli.md").read_text().split())
-    assert "Exit status of every command: 0 done; 1 `pin-dem run` whose run is not `ok`" in text
-    assert "130 Ctrl-C, at any point" in text
-
-
 def _documented(page: str) -> set[str]:
     """The names in backticks of the first column of every table of a page."""
     names: set[str] = set()

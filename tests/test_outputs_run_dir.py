@@ -179,7 +179,7 @@ def test_study_checks_out_before_its_runs(tmp_path: Path, monkeypatch: pytest.Mo
 
 
 def test_exit_statuses_are_documented() -> None:
-    readme = (SCENARIOS.parent.parent / "README.md").read_text()
-    text = " ".join(readme.split())
+    page = (SCENARIOS.parent.parent / "docs" / "reference" / "cli.md").read_text()
+    text = " ".join(page.split())
     assert "Exit status of every command: 0 done; 1 `pin-dem run` whose run is not `ok`" in text
     assert "130 Ctrl-C, at any point" in text

@@ -1,5 +1,5 @@
-"""The README's scenario reference is the one generated from the dataclasses, covers every
-key, and its example scenarios are valid (issue 8, section 5)."""
+"""The scenario reference page (docs/reference/scenario-keys.md) is the one generated from the
+dataclasses and covers every key, and every example scenario of the docs is valid."""
 
 from __future__ import annotations
 
@@ -14,14 +14,19 @@ import pytest
 from pin_dem.sim.build import build
 from pin_dem.sim.cli import main
 from pin_dem.sim.scenario import Scenario, scenario_from_dict
-from pin_dem.sim.scenario_doc import keys, readme_block, scenario_reference
+from pin_dem.sim.scenario_doc import PAGE, keys, page_block, scenario_reference
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
 
-README = Path(__file__).resolve().parent.parent / "README.md"
+ROOT = Path(__file__).resolve().parent.parent
+#: every full example scenario (a TOML block with a name) of the README and the pages
+EXAMPLES = [(str(p.relative_to(ROOT)), i)
+            for p in [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
+            for i, block in enumerate(re.findall(r"```toml\n(.*?)```", p.read_text(), flags=re.S))
+            if re.search(r"^name = ", block, flags=re.M)]
 
 
 def _all_keys(cls: type, prefix: str = "") -> list[str]:
@@ -36,12 +41,24 @@ def _all_keys(cls: type, prefix: str = "") -> list[str]:
     return out
 
 
-def test_readme_table_is_generated() -> None:
-    block = readme_block(README.read_text())
-    assert block is not None, "README lacks the scenario-keys markers"
+def test_page_table_is_generated() -> None:
+    block = page_block((ROOT / PAGE).read_text())
+    assert block is not None, f"{PAGE} lacks the scenario-keys markers"
     assert block == scenario_reference(), (
-        "README scenario reference is stale: "
-        "run python -m pin_dem.sim.scenario_doc --write README.md")
+        f"the scenario reference is stale: run python -m pin_dem.sim.scenario_doc --write {PAGE}")
+
+
+def test_write_refuses_a_file_without_markers_and_names_the_page(tmp_path: Path) -> None:
+    from pin_dem.sim.scenario_doc import main as doc_main
+
+    readme = tmp_path / "README.md"
+    readme.write_text("# no table here\n")
+    with pytest.raises(SystemExit, match="docs/reference/scenario-keys.md"):
+        doc_main(["--write", str(readme)])
+    page = tmp_path / "keys.md"
+    page.write_text((ROOT / PAGE).read_text())
+    assert doc_main(["--write", str(page)]) == 0  # the suggestion works
+    assert page_block(page.read_text()) == scenario_reference()
 
 
 def test_reference_covers_every_key(capsys: pytest.CaptureFixture[str]) -> None:
@@ -53,10 +70,14 @@ def test_reference_covers_every_key(capsys: pytest.CaptureFixture[str]) -> None:
     assert units["sim.duration"] == "s" and units["robot.sm_base_mass"] == "kg"
 
 
-@pytest.mark.parametrize("index", [0, 1, 2])
-def test_readme_example_scenarios_build(index: int) -> None:
-    blocks = re.findall(r"```toml\n(.*?)```", README.read_text(), flags=re.S)
-    assert len(blocks) >= 3
+def test_the_docs_have_example_scenarios() -> None:
+    pages = {p for p, _ in EXAMPLES}
+    assert {"docs/how-to/write-a-scenario.md", "docs/how-to/six-and-seven-joints.md"} <= pages
+
+
+@pytest.mark.parametrize(("page", "index"), EXAMPLES)
+def test_example_scenarios_build(page: str, index: int) -> None:
+    blocks = re.findall(r"```toml\n(.*?)```", (ROOT / page).read_text(), flags=re.S)
     sc = scenario_from_dict(tomllib.loads(blocks[index]))
     setup = build(sc)
     assert setup.constraint.m == 1
