@@ -7,7 +7,6 @@ from __future__ import annotations
 import json
 import os
 import re
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -163,24 +162,36 @@ def _blocks(page: str) -> list[tuple[str, str]]:
     return re.findall(r"```(python|bash)\n(.*?)```", page, flags=re.S)
 
 
+_DRIVER = """
+import json, subprocess, sys
+blocks = json.load(open(sys.argv[1]))
+ns = {"__name__": "__main__"}
+for i, (lang, code) in enumerate(blocks):
+    if lang == "bash":
+        subprocess.run(["bash", "-euo", "pipefail", "-c", code], check=True)
+    else:
+        exec(compile(code, f"<block {i}>", "exec"), ns)
+"""
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", TUTORIALS)
 def test_tutorial_runs(name: str, tmp_path: Path) -> None:
-    """Each bash and python block of the tutorial, ``pin-dem`` run as this interpreter's
-    ``python -m pin_dem.sim.cli`` (so that the checkout under test is the one run)."""
+    """The tutorial's bash and python blocks in order, in an empty folder, the python blocks in
+    one session; ``pin-dem`` is run as this interpreter's ``python -m pin_dem.sim.cli`` (so that
+    the checkout under test is the one run)."""
     blocks = _blocks((DOCS / "tutorials" / f"{name}.md").read_text())
     assert blocks
-    env = dict(os.environ, MPLBACKEND="Agg")
-    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), env.get("PYTHONPATH")]))
     pin_dem = f"{sys.executable} -m pin_dem.sim.cli"
+    fixed = []
     for lang, code in blocks:
         if lang == "bash":
             code = re.sub(r"^pin-dem\b", pin_dem, code, flags=re.M)
             code = code.replace("$(python ", f"$({sys.executable} ")
-            cmd = ["bash", "-euo", "pipefail", "-c", code]
-        else:
-            cmd = [sys.executable, "-c", code]
-        proc = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True,
-                              timeout=600)
-        assert proc.returncode == 0, f"{name}: {code[:200]}\n{proc.stderr[-3000:]}"
-    assert shutil.which("bash")
+        fixed.append((lang, code))
+    (tmp_path / "blocks.json").write_text(json.dumps(fixed))
+    env = dict(os.environ, MPLBACKEND="Agg")
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), env.get("PYTHONPATH")]))
+    proc = subprocess.run([sys.executable, "-c", _DRIVER, str(tmp_path / "blocks.json")],
+                          cwd=tmp_path, env=env, capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, f"{name}:\n{proc.stderr[-3000:]}"
