@@ -232,3 +232,43 @@ def test_paper_results_rows(row: str) -> None:
     assert _same(cells[1], 1e3 * m["rms_tracking_error_m"]), (row, m["rms_tracking_error_m"])
     assert _same(cells[2], 1e3 * m["max_tracking_error_m"]), (row, m["max_tracking_error_m"])
     assert round(100 * m["pull_fraction"]) == int(cells[5].rstrip("%")), row
+
+
+@pytest.mark.slow
+def test_studies_page_paper_pressing() -> None:
+    """The `pin-dem run paper_pressing` sentence of docs/results/studies.md."""
+    text = " ".join((DOCS / "results" / "studies.md").read_text().split())
+    assert ("(`pin-dem run paper_pressing`: `ok`, minimum contact force -0.56 mN, RMS error "
+            "along the line 0.52 mm") in text
+    assert "RMS force error 0.027, and lambda = 0.125 at 4 s against lambda^d = 0.05" in text
+    assert "the base turns by 1.0 rad over the run" in text
+    sc = load_scenario("paper_pressing")
+    res = simulate(sc)
+    m = compute_metrics(res)
+    L = res.log.trimmed()
+    assert res.status == "ok" and _same("-0.56", 1e3 * m["min_contact_force_n"])
+    assert _same("0.52", 1e3 * m["rms_tracking_error_m"]) and _same("0.027", m["rms_force_error"])
+    assert L["t"][-1, 0] == pytest.approx(4.0)
+    assert _same("0.125", float(L["lam"][-1, 0])) and float(L["lamd"][-1, 0]) == 0.05
+    assert _same("1.0", m["base_attitude_drift_rad"])
+
+
+@pytest.mark.slow
+def test_contact_results_rows_of_the_shipped_scenarios() -> None:
+    """Two rows of `pin-dem study contact` (docs/results/contact.md) are shipped scenarios:
+    the strict SM case at lambda_d = 0.02, travel +0.1 m is `contact_sm`, the spatial case is
+    `contact_spatial`; `pin-dem run` of each gives the study's numbers."""
+    text = (DOCS / "results" / "contact.md").read_text()
+    row = "| sm strict lambda_d=0.02 d=+0.1 | ok | 0.155 | 0.00267 | 0 |"
+    assert row in text
+    status, _, m, _ = _run("contact_sm")
+    assert status == "ok" and _same("0.155", 1e3 * m["rms_tracking_error_m"])
+    assert _same("0.00267", m["max_force_error"]) and m["min_lambda"] >= 0.0
+    assert ("| sm strict lambda_d=0.02 d=+0.1 | ok 0.16 mm | contact_lost at 1.68 s |"
+            in text)
+    status, reason, _, _ = _run("contact_sm", controller=(("kind", "adaptive_hinf"),))
+    assert status == "contact_lost" and "t = 1.6780 s" in str(reason)
+    assert "| spatial sm strict | ok | 0.000198 | 0.00289 |" in text
+    status, _, m, _ = _run("contact_spatial")
+    assert status == "ok" and _same("0.000198", 1e3 * m["rms_tracking_error_m"])
+    assert _same("0.00289", m["max_force_error"])
