@@ -114,4 +114,5 @@ nav:
       - Contact controller: results/contact.md
       - Three plants: results/mujoco.md
       - Campaigns: results/campaigns.md
+      - A campaign that separates the controllers: results/campaign-wide.md
       - Speed: results/speed.md
