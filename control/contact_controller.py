@@ -49,12 +49,23 @@ the ablation of ``pin-dem study contact``:
 
    .. math::
        b \mathrel{+}= \hat\mu\,\varphi_f, \quad
-       \varphi_f = |J_c^T \lambda|\ \frac{L \dot x_1}{\sqrt{|L \dot x_1|^2 + v_\epsilon^2}},
+       \varphi_f = |J_c^T \lambda|\ \frac{L \dot x_{1r}}{\sqrt{|L \dot x_{1r}|^2 + v_\epsilon^2}},
        \quad \dot{\hat\mu} = -\gamma_\mu\, \varphi_f^T L \tilde s_2,
        \ \hat\mu \in [0, \mu_{max}]
 
    (the gradient law of eq. 22 for a one-parameter regressor entering the bracket as
-   Xi Theta does; lambda is the measured multiplier, the sliding speed the camera's).
+   Xi Theta does; lambda is the measured multiplier, the sliding direction that of the
+   reference rate xdot_1r = xdot_1^d - p s~1). The normal force is the measured one, not
+   lambda_r: Coulomb's friction follows the force the surface carries, and on a compliant
+   surface that one oscillates about lambda_r; compensated with lambda_r, the difference
+   mu (lambda - lambda_r) reaches the normal direction through M~^{-1} and feeds the
+   oscillation (UR5 on MuJoCo, mu = 0.3, elliptic cone, lambda_d = 0.2, 5 s: rms
+   |lambda - lambda_d| 0.040 with lambda_r, growing to 0.16 while sliding; 0.018 with the
+   measured lambda). Only the position rows of p_a slide: with more than three joints the
+   held angles and the extra joints are left out of the sliding direction (with them, at
+   the end of the travel, where the in-plane speed vanishes, phi_f pointed along the held
+   wrist angles with the whole f_n and the xArm7 on the frictionless SM plant lost the
+   contact at 2.88 s).
 
 5. **The moving centre of mass.** The DEM's origin is the system's CoM, which the contact
    force accelerates: m c'' = f = J_c^T lambda (the barycentric split: the motion relative to
@@ -177,6 +188,10 @@ class ContactController(AdaptiveNNHinfController):
         self._cdot = np.zeros(n)  # predicted CoM velocity, p_a rows [m/s]
         self._cddot = np.zeros(n)
         self._lam_r = np.zeros(m)
+        # the rows of p_a that slide on the surface (item 4): its position rows; with more
+        # than three joints p_a also holds angles and joints, which do not slide
+        self._slides = np.zeros(n)
+        self._slides[: 3 if getattr(model, "base_rooted", False) else n] = 1.0
         self._cdot_ro = _ro_view(self._cdot)
         self._xi_ro = _ro_view(self._xi)
 
@@ -244,8 +259,8 @@ class ContactController(AdaptiveNNHinfController):
         # 4. friction compensation (adapted mu_hat)
         lam_r = self._lam_r
         np.maximum(self._lam_d, cg.lambda_min, out=lam_r)
-        vt = L @ xr_dot
-        f_n = float(np.linalg.norm(JcT @ lam_r))
+        vt = (L @ xr_dot) * self._slides  # the sliding velocity: position rows only
+        f_n = float(np.linalg.norm(JcT @ lam))  # the measured normal force (item 4)
         phi_f = (f_n / math.sqrt(float(vt @ vt) + cg.slip_speed**2)) * vt
         b += self.mu_hat * phi_f
         # 3. force loop: floor, P + I, normal impedance (eq. 20 extended)
