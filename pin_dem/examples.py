@@ -160,6 +160,35 @@ def xarm7_sm() -> Chain:
     return _mounted("xarm_description/urdf/xarm7.urdf", "xarm7_sm", "link_eef")
 
 
+#: the shipped arms' visual sources: example-robot-data file, spacecraft (mass [kg], principal
+#: inertia [kg m^2], box edges [m] or None), mount position [m], end-effector; as the chains above
+_VISUALS: dict[str, tuple[str, float, tuple[float, float, float],
+                          tuple[float, float, float] | None, tuple[float, float, float], str]] = {
+    "ur5": ("ur_description/urdf/ur5_robot.urdf", 120.0, (16.4, 20.8, 24.4),  # _box(120, ...)
+            (1.2, 1.0, 0.8), (0.3, 0.0, 0.4), "tool0"),
+    "kinova": ("kinova_description/robots/kinova.urdf", 150.0, (20.0, 25.0, 30.0), None,
+               (0.5, 0.0, 0.4), "j2s6s200_end_effector"),
+    "xarm7": ("xarm_description/urdf/xarm7.urdf", 150.0, (20.0, 25.0, 30.0), None,
+              (0.5, 0.0, 0.4), "link_eef"),
+}
+
+
+def visual_urdf(name: str) -> str | None:
+    """The SM URDF text of a shipped arm with its visuals (meshes as absolute paths), for
+    playback: ``name`` is a shipped robot's name (``ur5_dem``, ``kinova_sm``, ...) or its
+    stem (``ur5``); None for a robot without one (the planar and spatial examples). The
+    spacecraft and the mount are those of the shipped SM, so the link frames are the SM
+    chain's body frames."""
+    key = name.removesuffix(".urdf").removesuffix("_dem").removesuffix("_sm")
+    if key not in _VISUALS:
+        return None
+    from .mount import mount_arm
+
+    relative, mass, inertia, size, at, ee = _VISUALS[key]
+    return mount_arm(example_robot_path(relative), base_mass=mass, base_inertia=inertia,
+                     base_size=size, at=at, ee=ee, name=f"{key}_sm")
+
+
 @dataclass(frozen=True)
 class Recipe:
     """How a committed URDF is made: a file name, a producer and the command that runs it."""

@@ -5,7 +5,8 @@ in a source checkout). Modules:
 
 - :mod:`sim.viz.replay`: a run directory -> per-frame body placements of the DEM and the SM,
   end-effector, reference point and contact force (no meshcat needed);
-- :mod:`sim.viz.scene`: the geometry (primitives only) and its per-frame transforms;
+- :mod:`sim.viz.meshes`: the SM URDF's visuals (the arm's meshes) placed on the bodies;
+- :mod:`sim.viz.scene`: the geometry (meshes or primitives) and its per-frame transforms;
 - :mod:`sim.viz.recording`: an offline meshcat window, whose ``static_html`` is the
   self-contained animation (no server, no network);
 - :mod:`sim.viz.server`: the meshcat server bound to one address (127.0.0.1 by default),
@@ -21,8 +22,11 @@ from .replay import Replay, load_replay
 __all__ = ["Replay", "export_html", "load_replay"]
 
 
-def export_html(run_dir: str, fps: float = 30.0) -> str:
-    """Return the self-contained HTML animation of a run directory (see :mod:`sim.viz.scene`)."""
+def export_html(run_dir: str, fps: float = 30.0, urdf: str | None = None) -> str:
+    """Return the self-contained HTML animation of a run directory (see :mod:`sim.viz.scene`;
+    the SM drawn with the visuals of ``urdf`` or of the shipped arm, :mod:`sim.viz.meshes`)."""
+    from .meshes import find_visuals
     from .scene import export_html as _export
 
-    return _export(load_replay(run_dir, fps=fps))
+    replay = load_replay(run_dir, fps=fps)
+    return _export(replay, find_visuals(replay, urdf)[0])

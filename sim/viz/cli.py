@@ -5,6 +5,7 @@
                                                           # replays in real time until Ctrl-C
     pin-dem viz RUN --serve --repeat 1                    # one replay, then exit
     pin-dem viz RUN -o anim.html --screenshot shot.png --at 2.0   # headless Chromium PNG
+    pin-dem viz RUN -o anim.html --urdf my_sm.urdf        # the arm's meshes from its SM URDF
 
 The server listens on 127.0.0.1 unless ``--host`` says otherwise, and stops with the command
 (normal exit, Ctrl-C, SIGTERM; it also stops by itself if the command is killed).
@@ -94,13 +95,18 @@ def cmd_viz(args: argparse.Namespace) -> int:
         if note is not None:
             print(f"viz: warning: {note}", file=sys.stderr)
     replay = load_replay(args.run_dir, fps=args.fps)
+    from .meshes import find_visuals
+
+    visuals, note = find_visuals(replay, args.urdf)
+    if note is not None:
+        print(f"viz: {note}", file=sys.stderr)
     out = Path(args.output) if args.output else None
     if args.screenshot and out is None:
         out = Path(tempfile.mkdtemp(prefix="pin-dem-viz-")) / "anim.html"
     if out is not None:
         from pin_dem.sim.io import atomic_write_text
 
-        html = export_html(replay)
+        html = export_html(replay, visuals)
         atomic_write_text(out, html)
         if args.output:
             print(f"wrote {out} ({replay.n_frames} frames, {replay.duration:.2f} s at "
@@ -120,7 +126,7 @@ def cmd_viz(args: argparse.Namespace) -> int:
     try:
         server.start()
         vis = server.visualizer()
-        scene = Scene(replay)
+        scene = Scene(replay, visuals=visuals)
         scene.build(vis)
         print(f"meshcat viewer: {server.web_url}", flush=True)
         print(f"replaying {replay.name}: {replay.n_frames} frames, {replay.duration:.2f} s "
@@ -156,6 +162,8 @@ def add_viz_command(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--repeat", type=int, default=0,
                    help="number of live replays, 0 = until interrupted")
     p.add_argument("--speed", type=float, default=1.0, help="live replay speed factor")
+    p.add_argument("--urdf", help="SM URDF whose visuals (meshes) to draw on the SM, e.g. "
+                   "the output of pin-dem mount (default: the shipped arm's; else cylinders)")
     p.add_argument("--screenshot", help="PNG of the exported page in headless Chromium")
     p.add_argument("--at", type=float, default=2.0,
                    help="seconds after load of the --screenshot")

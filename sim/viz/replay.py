@@ -55,6 +55,7 @@ class Replay:
         force: (F, 3) contact force on the end-effector, J_c(p_a)^T lambda [N].
         constraint: kind ("line", "plane", "circle"), point [m], normal, radius [m],
             centre [m] (circle) of the contact constraint.
+        robot: the scenario's ``robot.dem`` (a shipped name or a path).
     """
 
     name: str
@@ -72,6 +73,7 @@ class Replay:
     ref: Array
     force: Array
     constraint: dict[str, object]
+    robot: str = ""
 
     @property
     def n_frames(self) -> int:
@@ -212,4 +214,4 @@ def load_replay(run_dir: str | Path, fps: float = 30.0) -> Replay:
     return Replay(name=sc.name, plant=kind, planar=dem.planar, fps=float(fps),
                   t=t_all[idx], dem_chain=dem_chain, sm_chain=sm_chain, dem_oMb=dem_oMb,
                   sm_oMb=sm_oMb, dem_ee=dem_ee, sm_ee=sm_ee, sm_com=sm_com, ref=_pad3(ref),
-                  force=_pad3(force), constraint=info)
+                  force=_pad3(force), constraint=info, robot=sc.robot.dem)

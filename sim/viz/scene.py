@@ -1,4 +1,4 @@
-"""The meshcat scene of a replay, from primitives only.
+"""The meshcat scene of a replay: the arm's meshes on the SM (:mod:`sim.viz.meshes`) or primitives.
 
 The DEM (left) and the SM it stands for (right), each with its links (cylinders), joints
 (spheres), end-effector, the constraint (line, plane or circle), the reference point and the
@@ -23,12 +23,16 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import meshcat
 import meshcat.geometry as g
 import numpy as np
 from meshcat.animation import Animation
 
+from pin_dem.description import Chain
+
+from .meshes import Visual
 from .recording import RecordingWindow
 from .replay import Array, Replay
 
@@ -99,6 +103,7 @@ class Scene:
     centre: Array = field(default_factory=lambda: np.zeros(3))
     half_extent: tuple[float, float] = (1.0, 1.0)  # camera half width, half height [m]
     force_scale: float = 0.0  # arrow length per newton [m/N]
+    visuals: list[Visual] = field(default_factory=list)  # the SM's own (URDF) geometry
     _last_dir: dict[str, Array] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -119,6 +124,11 @@ class Scene:
         pts = [T[:, :3, 3] for T in oMb.values()] + [ee, r.ref]
         if side == "sm":
             pts.append(r.sm_com)
+            for v in self.visuals:  # the corners of the boxes (the spacecraft) at the start
+                if v.kind == "box":
+                    c = np.array([[sx, sy, sz, 2.0] for sx in (-1, 1) for sy in (-1, 1)
+                                  for sz in (-1, 1)]) * np.array([*v.size, 1.0]) / 2.0
+                    pts.append((r.sm_oMb[v.body][0] @ v.bMv @ c.T).T[:, :3])
         P = np.concatenate(pts)
         pad = self.size * 0.4
         return np.concatenate([P.min(0, keepdims=True) - pad, P.max(0, keepdims=True) + pad])
@@ -144,22 +154,13 @@ class Scene:
         for side, chain in (("dem", r.dem_chain), ("sm", r.sm_chain)):
             sv = root[side]
             sv.set_transform(homogeneous(p=self.offsets[side]))
-            color = COLORS[side]
+            meshes = side == "sm" and bool(self.visuals)
+            if meshes:
+                self._visuals(sv)
             for k, body in enumerate(chain.bodies):
                 bv = sv[body.name]
-                end = (chain.joints[k].translation if k < chain.n else chain.ee_translation)
-                if np.linalg.norm(end) > 1e-9:
-                    bv["link"].set_object(g.Cylinder(float(np.linalg.norm(end)), 0.06 * s),
-                                          _material(color))
-                    bv["link"].set_transform(segment(np.zeros(3), np.asarray(end)))
-                if k == 0 and side == "sm":  # the spacecraft base, centred on its CoM
-                    a = 0.55 * s
-                    bv["joint"].set_object(g.Box([a, a, 0.2 * a]), _material(COLORS["base"]))
-                    bv["joint"].set_transform(homogeneous(p=np.array([0, 0, -0.15 * s])))
-                elif k == 0:  # the DEM's passive joint, at the system centre of mass
-                    bv["joint"].set_object(g.Sphere(0.14 * s), _material(COLORS["com"]))
-                else:
-                    bv["joint"].set_object(g.Sphere(0.11 * s), _material(COLORS["joint"]))
+                if not meshes:  # with meshes the URDF's geometry stands for links and base
+                    self._primitives(bv, side, chain, k)
                 if k == chain.n:
                     bv["ee"].set_object(g.Sphere(0.06 * s), _material(COLORS["ee"]))
                     lift = np.array([0, 0, 0.12 * s])
@@ -188,6 +189,49 @@ class Scene:
             vis["/Cameras/default/rotated/<object>"].set_property("position",
                                                                    [0.0, 0.6 * d, 2.0 * d])
         self.apply(vis, 0)
+
+    def _primitives(self, bv: meshcat.Visualizer, side: str, chain: Chain, k: int) -> None:
+        """Link ``k`` as a cylinder and its joint as a sphere (body 0 of the SM: a box)."""
+        s = self.size
+        end = chain.joints[k].translation if k < chain.n else chain.ee_translation
+        if np.linalg.norm(end) > 1e-9:
+            bv["link"].set_object(g.Cylinder(float(np.linalg.norm(end)), 0.06 * s),
+                                  _material(COLORS[side]))
+            bv["link"].set_transform(segment(np.zeros(3), np.asarray(end)))
+        if k == 0 and side == "sm":  # the spacecraft base, centred on its CoM
+            a = 0.55 * s
+            bv["joint"].set_object(g.Box([a, a, 0.2 * a]), _material(COLORS["base"]))
+            bv["joint"].set_transform(homogeneous(p=np.array([0, 0, -0.15 * s])))
+        elif k == 0:  # the DEM's passive joint, at the system centre of mass
+            bv["joint"].set_object(g.Sphere(0.14 * s), _material(COLORS["com"]))
+        else:
+            bv["joint"].set_object(g.Sphere(0.11 * s), _material(COLORS["joint"]))
+
+    def _visuals(self, sv: meshcat.Visualizer) -> None:
+        """The URDF visuals under their bodies (static in the body frame)."""
+        loaded: dict[str, g.MeshGeometry] = {}
+        for i, v in enumerate(self.visuals):
+            rgba = v.rgba or (0.72, 0.74, 0.78, 1.0)
+            color = int(255 * rgba[0]) << 16 | int(255 * rgba[1]) << 8 | int(255 * rgba[2])
+            mat = _material(color, float(rgba[3]) if len(rgba) > 3 else 1.0)
+            T = v.bMv
+            if v.kind == "mesh":
+                if v.path not in loaded:
+                    ext = Path(v.path).suffix.lower()
+                    loader = {".stl": g.StlMeshGeometry, ".dae": g.DaeMeshGeometry,
+                              ".obj": g.ObjMeshGeometry}[ext]
+                    loaded[v.path] = loader.from_file(v.path)
+                geom: g.Geometry = loaded[v.path]
+            elif v.kind == "box":
+                geom = g.Box(list(v.size))
+            elif v.kind == "cylinder":  # URDF cylinders run along z, meshcat's along y
+                geom = g.Cylinder(v.size[1], v.size[0])
+                T = T @ homogeneous(np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]]))
+            else:
+                geom = g.Sphere(v.size[0])
+            node = sv[v.body][f"visual{i}"]
+            node.set_object(geom, mat)
+            node.set_transform(T)
 
     def _constraint(self, cv: meshcat.Visualizer, side: str) -> None:
         info, s = self.replay.constraint, self.size
@@ -274,10 +318,11 @@ right: <span style="color:#d9822b">SM</span> (grey base, yellow: centre of mass)
 """
 
 
-def export_html(replay: Replay) -> str:
-    """Self-contained HTML page that plays the replay with no server (meshcat static_html)."""
+def export_html(replay: Replay, visuals: list[Visual] | None = None) -> str:
+    """Self-contained HTML page that plays the replay with no server (meshcat static_html);
+    ``visuals``: the SM's URDF geometry (:mod:`sim.viz.meshes`), else primitives."""
     vis = meshcat.Visualizer(window=RecordingWindow())
-    scene = Scene(replay)
+    scene = Scene(replay, visuals=visuals or [])
     scene.build(vis)
     write_animation(vis, scene)
     html = vis.static_html()
