@@ -106,3 +106,54 @@ def test_playback_of_an_arm_run(tmp_path) -> None:
     replay = load_replay(tmp_path / "xarm7")
     assert replay.ref.shape[1] == 3
     assert np.abs(replay.ref - replay.dem_ee).max() < 1e-5
+
+
+MUJOCO_ARMS = ["ur5_press_mujoco", "ur5_press_mujoco_mu03", "kinova_press_mujoco",
+               "kinova_press_mujoco_mu03", "xarm7_press_mujoco", "xarm7_press_mujoco_mu03",
+               "ur5_press_mujoco_mu03_disturbed"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", MUJOCO_ARMS)
+def test_arm_on_mujoco_presses_and_holds_the_tool(name: str) -> None:
+    """1.2 s on MuJoCo (the force ramp and the start of the slide): ok, tracking and the tool's
+    orientation within the issue's bounds, never off the surface, the force near lambda_d;
+    with friction the adapted mu_hat has found the surface's mu = 0.3 to within 0.1 (the
+    friction compensation uses the measured normal force)."""
+    pytest.importorskip("mujoco")
+    sc = load_scenario(name).replace(sim={"duration": 1.2})
+    res = simulate(sc)
+    assert res.status == "ok", res.reason
+    m = compute_metrics(res)
+    assert m["rms_tracking_error_m"] <= 1e-3
+    assert m["max_orientation_error_rad"] <= 5e-3
+    assert m["contact_separation_count"] == 0
+    assert m["max_force_error"] <= 0.5 * sc.reference.lambda_d[0]
+    mu_hat = res.setup.controller.mu_hat
+    if sc.plant.mujoco.friction > 0:
+        assert abs(mu_hat - sc.plant.mujoco.friction) < 0.1, mu_hat
+    else:
+        assert mu_hat < 0.05, mu_hat
+
+
+@pytest.mark.slow
+def test_xarm7_holds_the_contact_to_the_end_of_the_slide() -> None:
+    """The friction regressor slides along the position rows only: with the held wrist
+    angles in it, xarm7_press (frictionless SM plant, gamma_mu = 2e4) lost the contact at
+    2.88 s, where the in-plane speed vanishes."""
+    res = simulate(load_scenario("xarm7_press").replace(sim={"duration": 3.2}))
+    assert res.status == "ok", res.reason
+    m = compute_metrics(res)
+    assert m["rms_tracking_error_m"] <= 1e-5 and m["max_orientation_error_rad"] <= 2e-3
+
+
+def test_disturbed_arm_on_the_sm_plant() -> None:
+    """ur5_press_disturbed, 1.2 s (tau_d on from 1 s, the plant's model off by the paper's
+    delta): ok, tracking below 1 mm, orientation below 5 mrad, strictly one-sided."""
+    sc = load_scenario("ur5_press_disturbed").replace(sim={"duration": 1.2})
+    assert sc.uncertainty.length == 1.1 and sc.disturbance.kind == "paper"
+    res = simulate(sc)
+    assert res.status == "ok", res.reason
+    m = compute_metrics(res)
+    assert m["rms_tracking_error_m"] <= 1e-3 and m["max_orientation_error_rad"] <= 5e-3
+    assert m["min_lambda"] >= -1e-9 and m["peak_disturbance_nm"] > 0.0
