@@ -47,7 +47,8 @@ CASES = [
 
 #: the arms with six and seven joints: the plant's fast step and its twin differ by rounding,
 #: which the held wrist rows amplify by 1 / M_bar (reduced inertia down to 1.4e-4 kg m^2)
-ARM_FACTOR = {"ur5_press": 10.0, "kinova_press": 10.0, "xarm7_press": 100.0}
+ARM_FACTOR = {"ur5_press": 10.0, "ur5_press_disturbed": 10.0, "kinova_press": 10.0,
+              "xarm7_press": 100.0}
 
 
 def _compare(fast: dict[str, np.ndarray], slow: dict[str, np.ndarray],

@@ -19,6 +19,7 @@ from pin_dem.sim.viz.meshes import find_visuals, visuals_from_urdf  # noqa: E402
 from pin_dem.sim.viz.replay import body_placements  # noqa: E402
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("arm", ["ur5", "kinova", "xarm7"])
 def test_visuals_sit_where_pinocchio_puts_them(arm: str) -> None:
     text = visual_urdf(arm)
@@ -94,5 +95,12 @@ def test_no_meshes_falls_back_with_a_note(tmp_path) -> None:
 
     res = simulate(load_scenario("paper_nominal").replace(sim={"duration": 0.02}))
     write_run(res, tmp_path / "uarm")
-    visuals, note = find_visuals(load_replay(tmp_path / "uarm"))
+    replay = load_replay(tmp_path / "uarm")
+    visuals, note = find_visuals(replay)
     assert visuals == [] and note is not None and "--urdf" in note
+    from pin_dem.errors import PinDemError
+
+    with pytest.raises(PinDemError, match="no such file"):
+        find_visuals(replay, str(tmp_path / "missing.urdf"))
+    with pytest.raises(PinDemError, match="no visual on the run's bodies"):  # a UR5 on a UARM
+        find_visuals(replay, visual_urdf("ur5"))

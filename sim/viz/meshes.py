@@ -141,6 +141,7 @@ def find_visuals(replay: Replay, urdf: str | None = None) -> tuple[list[Visual],
             return [], (f"no meshes for {replay.robot or replay.name} (give the SM URDF with "
                         "its visuals, e.g. from pin-dem mount, with --urdf): links drawn as "
                         "cylinders")
+    assert source is not None
     visuals, missing = visuals_from_urdf(source, bodies)
     if urdf is not None and not visuals and not missing:
         raise PinDemError(f"--urdf {urdf}: no visual on the run's bodies ({', '.join(bodies)})")
