@@ -80,6 +80,7 @@ nav:
       - The controller: tutorials/the-controller.md
       - Pressing on a surface: tutorials/pressing-on-a-surface.md
       - Campaigns: tutorials/campaigns.md
+      - An arm on a spacecraft: tutorials/arm-on-a-spacecraft.md
       - "Notebook: dynamics queries": notebooks/01_dynamics_queries.ipynb
       - "Notebook: controller tuning": notebooks/02_controller_tuning.ipynb
       - "Notebook: reproduce the paper": notebooks/03_reproduce_paper.ipynb
