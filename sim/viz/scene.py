@@ -185,7 +185,7 @@ class Scene:
             vis["/Cameras/default/rotated/<object>"].set_property("position", [0.0, 0.0, 0.0])
             vis["/Cameras/default"].set_transform(homogeneous(p=np.array([0.0, 0.0, 1.0])))
         else:
-            d = 1.6 * max(self.half_extent)
+            d = 1.0 * max(self.half_extent)
             vis["/Cameras/default/rotated/<object>"].set_property("position",
                                                                    [0.0, 0.6 * d, 2.0 * d])
         self.apply(vis, 0)
