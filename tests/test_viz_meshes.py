@@ -104,3 +104,24 @@ def test_no_meshes_falls_back_with_a_note(tmp_path) -> None:
         find_visuals(replay, str(tmp_path / "missing.urdf"))
     with pytest.raises(PinDemError, match="no visual on the run's bodies"):  # a UR5 on a UARM
         find_visuals(replay, visual_urdf("ur5"))
+
+
+def test_screenshot_without_a_browser_is_one_error_line(tmp_path, monkeypatch, capsys) -> None:
+    """``pin-dem viz --screenshot`` with no Chromium: ``pin-dem: error: ...`` and exit 2 (it
+    was a traceback), naming the package to install; the HTML is written all the same."""
+    from pin_dem.sim import cli
+    from pin_dem.sim.outputs import write_run
+    from pin_dem.sim.run import simulate
+    from pin_dem.sim.scenario import load_scenario
+    from pin_dem.sim.viz import chromium
+
+    write_run(simulate(load_scenario("paper_nominal").replace(sim={"duration": 0.02})),
+              tmp_path / "run")
+    monkeypatch.setattr(chromium, "find_chromium", lambda: None)
+    code = cli.main(["viz", str(tmp_path / "run"), "-o", str(tmp_path / "a.html"),
+                     "--screenshot", str(tmp_path / "a.png")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") <= 2, err
+    assert "pin-dem: error: --screenshot: no chromium executable" in err
+    assert "apt-get install chromium" in err
+    assert (tmp_path / "a.html").is_file() and not (tmp_path / "a.png").exists()

@@ -113,7 +113,12 @@ def cmd_viz(args: argparse.Namespace) -> int:
                   f"{replay.fps:g} fps, {len(html) / 1e6:.2f} MB, self-contained)")
     if args.screenshot:
         assert out is not None
-        screenshot(out, Path(args.screenshot), args.at)
+        from .chromium import ChromiumError
+
+        try:
+            screenshot(out, Path(args.screenshot), args.at)
+        except ChromiumError as exc:  # no browser, or it crashed: one line, not a traceback
+            raise PinDemError(f"--screenshot: {exc}") from None
         print(f"wrote {args.screenshot}")
     if out is not None and not args.serve:
         return 0
