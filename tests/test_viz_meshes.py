@@ -125,3 +125,14 @@ def test_screenshot_without_a_browser_is_one_error_line(tmp_path, monkeypatch, c
     assert "pin-dem: error: --screenshot: no chromium executable" in err
     assert "apt-get install chromium" in err
     assert (tmp_path / "a.html").is_file() and not (tmp_path / "a.png").exists()
+
+
+def test_shipped_meshes_only_for_the_shipped_robot(tmp_path) -> None:
+    """A user's own DEM file that happens to be called ur5_dem.urdf is not given the shipped
+    UR5's meshes (its mount may differ); the shipped name and file are."""
+    from pin_dem.sim.viz.meshes import _shipped
+
+    own = tmp_path / "ur5_dem.urdf"
+    own.write_text(urdf_path("ur5_dem").read_text())
+    assert _shipped("ur5_dem") and _shipped(str(urdf_path("ur5_dem")))
+    assert not _shipped(str(own)) and not _shipped("")

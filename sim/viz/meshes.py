@@ -118,6 +118,19 @@ def visuals_from_urdf(source: str | Path, bodies: list[str]) -> tuple[list[Visua
     return out, missing
 
 
+def _shipped(robot: str) -> bool:
+    """Whether ``robot.dem`` names a shipped robot (a bare name, or a file of the shipped
+    ``urdf/`` folder): only then are the shipped arm's meshes its own."""
+    from pin_dem.examples import repo_urdf_dir
+
+    if not robot:
+        return False
+    path = Path(robot)
+    if path.parent == Path(".") and path.suffix != ".urdf":
+        return True
+    return path.is_file() and path.resolve().parent == repo_urdf_dir().resolve()
+
+
 def find_visuals(replay: Replay, urdf: str | None = None) -> tuple[list[Visual], str | None]:
     """The visuals to draw on the replay's SM and a one-line note when there are none (or
     some meshes are missing): ``urdf`` if given, else the shipped arm's.
@@ -134,7 +147,7 @@ def find_visuals(replay: Replay, urdf: str | None = None) -> tuple[list[Visual],
         from pin_dem.examples import visual_urdf
 
         try:
-            source = visual_urdf(Path(replay.robot).name) if replay.robot else None
+            source = visual_urdf(replay.robot) if _shipped(replay.robot) else None
         except PinDemError as exc:  # example-robot-data not installed
             return [], f"no meshes for {replay.robot} ({exc}): links drawn as cylinders"
         if source is None:
