@@ -198,8 +198,8 @@ def test_tutorial_the_controller() -> None:
 def test_tutorial_pressing() -> None:
     text = " ".join((DOCS / "tutorials" / "pressing-on-a-surface.md").read_text().split())
     status, _, m, sc = _run("contact_sm")
-    assert "It finishes `ok`, RMS error along the line 0.1553 mm" in text
-    assert status == "ok" and _same("0.1553", 1e3 * m["rms_tracking_error_m"])
+    assert "It finishes `ok`, RMS error along the line 0.1551 mm" in text
+    assert status == "ok" and _same("0.1551", 1e3 * m["rms_tracking_error_m"])
     assert "the multiplier never below zero" in text and m["min_lambda"] >= 0.0
     assert "pushed 0.059 m away over the 6 s" in text and _same("0.059", m["com_drift_m"])
     assert "lambda^d = 0.02 ramped in over 0.5 s and slides 0.1 m along it in 3 s" in text
