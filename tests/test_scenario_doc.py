@@ -22,11 +22,21 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 ROOT = Path(__file__).resolve().parent.parent
+#: pages whose scenarios need files an earlier command of the page writes (a mounted URDF):
+#: their own test runs the page's commands in order
+RUN_BY_OWN_TEST = {"docs/tutorials/arm-on-a-spacecraft.md": "tests/test_tutorial_arm.py"}
 #: every full example scenario (a TOML block with a name) of the README and the pages
 EXAMPLES = [(str(p.relative_to(ROOT)), i)
             for p in [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
+            if str(p.relative_to(ROOT)) not in RUN_BY_OWN_TEST
             for i, block in enumerate(re.findall(r"```toml\n(.*?)```", p.read_text(), flags=re.S))
             if re.search(r"^name = ", block, flags=re.M)]
+
+
+@pytest.mark.parametrize(("page", "test"), RUN_BY_OWN_TEST.items())
+def test_pages_left_out_are_run_by_their_own_test(page: str, test: str) -> None:
+    assert re.search(r"^name = ", (ROOT / page).read_text(), flags=re.M), page
+    assert page in (ROOT / test).read_text(), f"{test} does not run {page}"
 
 
 def _all_keys(cls: type, prefix: str = "") -> list[str]:
