@@ -10,6 +10,7 @@ Subcommands:
     paper    reproduce section 4 of the paper (Figures 2 and 3) into results/paper
     run      run one scenario TOML
     study    run a study: pressing, attenuation, workspace, constraint, variants
+    tune     tune a controller's gains with Optuna over campaign draws
     viz      replay a run in meshcat (browser) or export a static HTML animation
 
 Errors: every :class:`~pin_dem.errors.PinDemError` and every operating-system error (a path
@@ -270,6 +271,9 @@ def build_parser() -> argparse.ArgumentParser:
     from pin_dem.sim import bench
 
     bench.add_command(sub)
+    from pin_dem.sim.tune.cli import add_tune_command
+
+    add_tune_command(sub)
     return parser
 
 

@@ -18,6 +18,8 @@ from typing import Any
 
 from pin_dem.errors import ScenarioError, ScenarioFileError
 
+from .tune.config import TuneConfig
+
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
@@ -533,6 +535,7 @@ class Scenario:
     sim: SimConfig = field(default_factory=SimConfig)
     plant: PlantConfig = field(default_factory=PlantConfig)
     montecarlo: MonteCarloConfig = field(default_factory=MonteCarloConfig)
+    tune: TuneConfig = field(default_factory=TuneConfig)
 
     def __post_init__(self) -> None:
         if not _NAME.fullmatch(self.name) or ".." in self.name:
