@@ -24,9 +24,9 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     out = Path(args.out)
     command = shlex.join(["pin-dem", "tune", *args.argv[1:]]) if args.argv else ""
     try:
-        s = run_tune(base, out, args.trials, storage=args.storage, workers=args.workers,
-                     scheduler=args.scheduler, backend=args.backend,
-                     progress=not args.quiet, timeout=args.timeout, command=command)
+        run_tune(base, out, args.trials, storage=args.storage, workers=args.workers,
+                 scheduler=args.scheduler, backend=args.backend, progress=not args.quiet,
+                 timeout=args.timeout, command=command)
     except KeyboardInterrupt:
         print(f"interrupted: every finished candidate is in the study; rerun the same "
               f"command to run the missing ones ({out})", file=sys.stderr)

@@ -103,10 +103,10 @@ def requeue_running(study: Any, numbers: Sequence[int] | None = None) -> int:
     running = [t for t in study.get_trials(deepcopy=False,
                                            states=(optuna.trial.TrialState.RUNNING,))
                if numbers is None or t.number in numbers]
-    for t in running:
+    for t in running:  # the parameters it was given when queued, and those it drew
+        params = {**t.system_attrs.get("fixed_params", {}), **t.params}
         study.tell(t.number, state=optuna.trial.TrialState.FAIL, skip_if_finished=True)
-        study.enqueue_trial(dict(t.params), user_attrs={"retry_of": t.number},
-                            skip_if_exists=False)
+        study.enqueue_trial(params, user_attrs={"retry_of": t.number}, skip_if_exists=False)
     return len(running)
 
 
@@ -201,10 +201,11 @@ def optimise(study: Any, base: Scenario, names: Sequence[str], n_new: int, ev: E
                 time.sleep(0.02)
                 continue
             for number in ready:
-                trial, futures = in_flight.pop(number)
-                try:
+                trial, futures = in_flight[number]
+                try:  # an interrupt here leaves it in flight: requeued below
                     rows = [f.result() for f in futures]
                 except Exception as exc:  # the cluster's failure (a lost worker), not a run's
+                    del in_flight[number]
                     requeue_running(study, [number])
                     asked -= 1
                     retried += 1
@@ -212,6 +213,7 @@ def optimise(study: Any, base: Scenario, names: Sequence[str], n_new: int, ev: E
                         raise TuneError(f"evaluations keep failing on the cluster "
                                         f"({type(exc).__name__}: {exc})") from None
                     continue
+                del in_flight[number]
                 value = candidate_value(rows, cfg)
                 for key, v in value.items():
                     trial.set_user_attr(key, v)
