@@ -82,7 +82,7 @@ def pareto_figure(trials: list[Any], best: int, baseline: int | None, out: Path)
 
 
 def holdout_figure(h: dict[str, Any], out: Path) -> None:
-    """Success rates with Wilson intervals, and the per-draw cost differences."""
+    """Success rates with Wilson intervals, and the paired costs of every held-out draw."""
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
@@ -98,13 +98,18 @@ def holdout_figure(h: dict[str, Any], out: Path) -> None:
     ax.set_ylabel("success rate (status ok)")
     ax.set_title(f"{h['draws']} held-out draws, 95% Wilson interval", fontsize=10)
     ax = axes[1]
-    d = np.array(h["costs_tuned"]) - np.array(h["costs_own"])
-    ax.hist(d, bins=min(40, max(5, d.size // 2)), color="tab:blue", alpha=0.8)
+    c_o, c_t = np.array(h["costs_own"]), np.array(h["costs_tuned"])
+    ax.loglog(c_o, c_t, ".", color="tab:blue", alpha=0.6)
+    lim = [min(c_o.min(), c_t.min()) * 0.8, max(c_o.max(), c_t.max()) * 1.25]
+    ax.plot(lim, lim, "k-", lw=0.8, label="equal cost")
+    ax.set_xlim(lim)
+    ax.set_ylim(lim)
     cd = h["cost_difference"]
-    ax.axvline(0, color="k", lw=0.8)
-    ax.axvline(cd["mean"], color="tab:red", label=f"mean {cd['mean']:.3g} "
-               f"[{cd['t95'][0]:.3g}, {cd['t95'][1]:.3g}]")
-    ax.set_xlabel("cost, tuned - own, per held-out draw (negative: tuned better)")
-    ax.set_ylabel("draws")
+    ax.set_xlabel("cost with the own gains, per held-out draw")
+    ax.set_ylabel("cost with the tuned gains")
+    ax.set_title(f"below the line: tuned better ({cd['tuned_better']} of {h['draws']}); mean "
+                 f"difference {cd['mean']:.3g} [{cd['t95'][0]:.3g}, {cd['t95'][1]:.3g}]",
+                 fontsize=9)
     ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
     _save(fig, out / "holdout")

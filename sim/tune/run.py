@@ -87,6 +87,10 @@ def run_tune(base: Scenario, out: Path, trials: int, storage: str | None = None,
                                             gains_of(base, names))
                 info.update(optimise(study, base, names, info["to_run"], ev, backend,
                                      n_links, progress))
+            if progress and base.tune.holdout:
+                print(f"held-out comparison: {2 * base.tune.holdout} runs (own and tuned "
+                      f"gains on {base.tune.holdout} draws of seed {base.tune.holdout_seed}; "
+                      "kept in holdout.json)", flush=True)
             summary = write_outputs(base, out, study, names, ev, backend, n_links, command)
     summary.update(run=info)
     atomic_write_json(out / "best.json", summary)

@@ -182,7 +182,7 @@ def optimise(study: Any, base: Scenario, names: Sequence[str], n_new: int, ev: E
     flight are requeued (FAIL + enqueue), then the interrupt goes on."""
     cfg = base.tune
     draws = list(range(cfg.draws))
-    window = max(1, math.ceil(2 * ev.slots / len(draws))) if ev.client is not None else 1
+    window = max(2, math.ceil(2 * ev.slots / len(draws))) if ev.client is not None else 1
     in_flight: dict[int, tuple[Any, list[Any]]] = {}
     asked = told = retried = 0
     t0 = time.perf_counter()
