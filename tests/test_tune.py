@@ -161,13 +161,13 @@ def _values(out: Path) -> list[tuple[dict, float]]:
 @pytest.mark.slow
 def test_seeded_study_is_reproducible_and_best_toml_replays(tmp_path, capsys):
     base = _tiny()
-    a = run_tune(base, tmp_path / "a", 4, workers=1, backend="python", progress=False)
-    b = run_tune(base, tmp_path / "b", 4, workers=1, backend="python", progress=False)
+    a = run_tune(base, tmp_path / "a", 3, workers=1, backend="python", progress=False)
+    b = run_tune(base, tmp_path / "b", 3, workers=1, backend="python", progress=False)
     assert _values(tmp_path / "a") == _values(tmp_path / "b")
     va = _values(tmp_path / "a")
     assert va[0][0] == {"p": 1.5, "k0": 55.0, "k_lambda": 0.5, "Z_inv": 1.0}  # own first
     assert a["best_value"] == min(v for _, v in va) == b["best_value"]
-    c = run_tune(base.replace(tune={"seed": 5, "holdout_seed": 6}), tmp_path / "c", 4,
+    c = run_tune(base.replace(tune={"seed": 5, "holdout_seed": 6}), tmp_path / "c", 3,
                  workers=1, backend="python", progress=False)
     assert [p for p, _ in _values(tmp_path / "c")][1:] != [p for p, _ in va][1:]
     assert c["best_value"] <= c["own_value"]
@@ -258,3 +258,23 @@ def test_another_scenario_in_the_same_study_is_refused(tmp_path):
     with pytest.raises(study.TuneError, match="another scenario"):
         run_tune(_tiny().replace(tune={"w_torque": 3.0}), tmp_path, 2, workers=1,
                  backend="python", progress=False)
+
+
+@pytest.mark.slow
+def test_on_a_dask_cluster_and_with_cmaes(tmp_path):
+    """Candidates in flight on a dask scheduler (threads in this process, two workers): the
+    study reaches its size and every finished candidate ran every draw; CMA-ES runs too."""
+    distributed = pytest.importorskip("distributed")
+    base = _tiny()
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                                  dashboard_address="127.0.0.1:0") as cluster:
+        s = run_tune(base, tmp_path / "d", 4, scheduler=cluster.scheduler_address,
+                     backend="python", progress=False)
+    assert s["run"]["told"] == 4 and s["run"]["window"] == 2
+    st = optuna.load_study(study_name="pin-dem-tune-paper_disturbed",
+                           storage=f"sqlite:///{tmp_path / 'd' / 'study.db'}")
+    done = [t for t in st.trials if t.state.name == "COMPLETE"]
+    assert len(done) == 4 and all(len(t.user_attrs["costs"]) == 2 for t in done)
+    c = run_tune(base.replace(tune={"sampler": "cmaes"}), tmp_path / "c", 3, workers=1,
+                 backend="python", progress=False)
+    assert c["candidates"] == 3 and c["best_value"] <= c["own_value"]

@@ -83,8 +83,7 @@ def run_tune(base: Scenario, out: Path, trials: int, storage: str | None = None,
                      else ""), flush=True)
         with evaluator(workers, scheduler, timeout) as ev:
             if info["to_run"]:
-                study.sampler = sampler_for(base.tune, done, ev.slots,
-                                            gains_of(base, names))
+                study.sampler = sampler_for(base.tune, done, ev.slots)
                 info.update(optimise(study, base, names, info["to_run"], ev, backend,
                                      n_links, progress))
             if progress and base.tune.holdout:

@@ -68,15 +68,14 @@ def open_storage(url: str) -> Any:
                         "reachable, e.g. sqlite:///DIR/study.db") from None
 
 
-def sampler_for(cfg: TuneConfig, finished: int, parallel: int, base_gains: dict[str, float]
-                ) -> Any:
+def sampler_for(cfg: TuneConfig, finished: int, parallel: int) -> Any:
     """TPE (multivariate, with a constant liar when candidates run in parallel) or CMA-ES,
-    seeded from ``tune.seed`` and the number of finished candidates."""
+    seeded from ``tune.seed`` and the number of finished candidates (the scenario's own gains
+    are the study's first candidate, queued, for either)."""
     optuna = optuna_module()
     seed = int(np.random.SeedSequence([cfg.seed, finished]).generate_state(1)[0])
     if cfg.sampler == "cmaes":
-        return optuna.samplers.CmaEsSampler(seed=seed, x0=base_gains or None,
-                                            warn_independent_sampling=False)
+        return optuna.samplers.CmaEsSampler(seed=seed, warn_independent_sampling=False)
     return optuna.samplers.TPESampler(seed=seed, multivariate=True,
                                       constant_liar=parallel > 1)
 
