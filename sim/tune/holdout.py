@@ -12,6 +12,7 @@ differences with their t intervals.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -101,8 +102,8 @@ def holdout(base: Scenario, own: Mapping[str, float], tuned: Mapping[str, float]
     for name, part in (("own", rows[:H]), ("tuned", rows[H:])):
         reasons: dict[str, int] = {}
         for r in part:
-            if r["status"] != "ok":
-                key = f"{r['status']}: {str(r['reason'])[:60]}"
+            if r["status"] != "ok":  # grouped by the reason's words, numbers left out
+                key = f"{r['status']}: " + re.sub(r"[-+]?\d[\d.e+-]*", "#", str(r["reason"]))[:70]
                 reasons[key] = reasons.get(key, 0) + 1
         out[name]["not_ok"] = reasons
     return out
