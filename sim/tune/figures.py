@@ -53,7 +53,7 @@ def history_figure(trials: list[Any], baseline: float | None, out: Path, title: 
 def pareto_figure(trials: list[Any], best: int, baseline: int | None, out: Path) -> int:
     """The three pairs of cost terms, the 3-D Pareto front highlighted; returns its size."""
     import matplotlib.pyplot as plt
-    from matplotlib.ticker import NullFormatter
+    from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
 
     names = list(TERMS)
     P = np.array([[t.user_attrs[k] for k in names] for t in trials], dtype=float)
@@ -71,8 +71,10 @@ def pareto_figure(trials: list[Any], best: int, baseline: int | None, out: Path)
                     label=label)
         ax.set_xscale("log")
         ax.set_yscale("log")
-        for axis in (ax.xaxis, ax.yaxis):  # a narrow log range labels its minor ticks: not
-            axis.set_minor_formatter(NullFormatter())  # legible, left out
+        for axis in (ax.xaxis, ax.yaxis):  # labels at 1, 2, 5 x 10^k, legible on any range
+            axis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+            axis.set_major_formatter(FormatStrFormatter("%.3g"))
+            axis.set_minor_formatter(NullFormatter())
         ax.set_xlabel(f"{names[i]} term")
         ax.set_ylabel(f"{names[j]} term")
         ax.grid(alpha=0.3)
