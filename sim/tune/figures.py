@@ -71,8 +71,10 @@ def pareto_figure(trials: list[Any], best: int, baseline: int | None, out: Path)
                     label=label)
         ax.set_xscale("log")
         ax.set_yscale("log")
-        for axis in (ax.xaxis, ax.yaxis):  # labels at 1, 2, 5 x 10^k, legible on any range
-            axis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+        for axis, (lo, hi) in ((ax.xaxis, ax.get_xlim()), (ax.yaxis, ax.get_ylim())):
+            # labels at 1, 2, 5 x 10^k on a narrow range, at 10^k on a wide one
+            subs = (1.0, 2.0, 5.0) if hi < 100 * lo else (1.0,)
+            axis.set_major_locator(LogLocator(subs=subs))
             axis.set_major_formatter(FormatStrFormatter("%.3g"))
             axis.set_minor_formatter(NullFormatter())
         ax.set_xlabel(f"{names[i]} term")
