@@ -90,6 +90,7 @@ nav:
       - Arms with six and seven joints: how-to/six-and-seven-joints.md
       - Run on a cluster: how-to/run-on-a-cluster.md
       - Run the compiled path: how-to/compiled.md
+      - Tune the gains: how-to/tune.md
       - Play a run back: how-to/playback.md
   - Reference:
       - Command line: reference/cli.md
