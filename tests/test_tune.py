@@ -167,9 +167,9 @@ def test_seeded_study_is_reproducible_and_best_toml_replays(tmp_path, capsys):
     va = _values(tmp_path / "a")
     assert va[0][0] == {"p": 1.5, "k0": 55.0, "k_lambda": 0.5, "Z_inv": 1.0}  # own first
     assert a["best_value"] == min(v for _, v in va) == b["best_value"]
-    c = run_tune(base.replace(tune={"seed": 5, "holdout_seed": 6}), tmp_path / "c", 3,
+    c = run_tune(base.replace(tune={"seed": 5, "holdout_seed": 6}), tmp_path / "c", 2,
                  workers=1, backend="python", progress=False)
-    assert [p for p, _ in _values(tmp_path / "c")][1:] != [p for p, _ in va][1:]
+    assert _values(tmp_path / "c")[1][0] != va[1][0]  # another seed, another candidate
     assert c["best_value"] <= c["own_value"]
     best = load_scenario(tmp_path / "a" / "best.toml")
     assert objective.gains_of(best, a["gains"]) == pytest.approx(a["best_gains"], rel=1e-15)
