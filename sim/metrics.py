@@ -20,6 +20,14 @@ Passive coordinates (left free by the controller): ``base_attitude_drift_rad`` (
 orientation (the rotation's angle, not per Euler angle); with more than three joints the
 orientation is held by the controller and this is its error (only the controlled angles when
 ``[task] controlled`` names some of them).
+The measures the ``[tolerances]`` judge (:mod:`sim.outcome`): ``base_attitude_excursion_rad``
+(the base's largest rotation from its start: the angle of ``R(0)^T R(t)``; planar the
+unwrapped angle), ``final_max_tracking_error_m`` and ``final_max_force_error`` (largest over the
+final window: the last seconds after the reference stops moving; NaN if the run ends before),
+``final_tracking_trend_m_per_s`` and ``final_force_trend_per_s`` (slope of a least-squares line
+through the error's size there), ``separations_after_touch`` and
+``separation_time_after_touch_s`` (one-sided contacts only, else NaN: intervals with
+lambda <= 0 after the first sample with lambda > 0).
 Disturbance: ``peak_disturbance_nm`` (largest |tau_d,i|) and ``peak_disturbance_t_s`` (where).
 
 Free floating (:func:`com_and_reach`): ``com_drift_m`` is the largest distance [m] of the
@@ -39,6 +47,7 @@ import numpy as np
 
 from pin_dem.euler import zyx_to_rotation
 
+from .outcome import measures_of
 from .run import RunResult
 from .tracking import along_across, contact_force_n, distance_across, pulling_stats
 
@@ -184,6 +193,16 @@ def compute_metrics(res: RunResult, criterion: dict[str, float | bool | str] | N
         "hinf_criterion_lhs": float("nan"),
         "hinf_criterion_rhs": float("nan"),
     }
+    v = measures_of(res.setup, L) if t.size else {}
+    out.update({  # the measures the [tolerances] judge (sim.outcome), by their own names
+        "base_attitude_excursion_rad": v.get("base_attitude", float("nan")),
+        "final_max_tracking_error_m": v.get("final_tracking", float("nan")),
+        "final_tracking_trend_m_per_s": v.get("final_tracking_trend", float("nan")),
+        "final_max_force_error": v.get("final_force", float("nan")),
+        "final_force_trend_per_s": v.get("final_force_trend", float("nan")),
+        "separations_after_touch": v.get("separations", float("nan")),
+        "separation_time_after_touch_s": v.get("separation_time", float("nan")),
+    })
     contact = getattr(res.setup.plant, "contact_summary", None)
     if contact is not None:  # a one-sided surface (MuJoCo plant): its contact events
         out.update(contact())

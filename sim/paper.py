@@ -6,7 +6,9 @@ without tau_d, ``disturbance_only`` adds tau_d to the nominal plant, so the two 
 disturbed case are seen apart. ``--case all`` runs the four, then adds, for both controller
 variants (paper-literal and coupled) on the nominal and disturbed cases, the fast-adaptation
 run (Z^{-1} = 100 I) and the network-off baseline; the model-based and PD baselines on the
-disturbed case; the pressing cases (unilateral contact); the DEM-vs-SM runs; an
+disturbed case; the pressing cases (unilateral contact; on the DEM plant they check the model, the
+contact verdict is ``sm_pressing`` on the free-floating SM plant, see ``contact_verdicts`` in
+``summary.json``); the DEM-vs-SM runs; an
 adaptation-rate sweep; and the comparison figures. Every table row shows the run's status
 and its reason (:mod:`sim.outcome`).
 """
@@ -75,10 +77,14 @@ def jobs(case: str, plant: str = "dem", duration: float | None = None) -> list[J
         out.append(Job(f"disturbed_{kind}", _sc("disturbed", plant, duration, kind=kind),
                        f"disturbed case: {kind} baseline"))
     if plant == "dem":  # the same tasks on the free-floating SM: how exact is the DEM?
+        # pressing on the DEM plant pins the CoM, which the contact force moves: these two
+        # runs check the model (against sm_pressing), the contact verdict is the SM plant's
         out.append(Job("force", _sc("force", "dem", duration),
-                       "pressing (lambda_d = 0.02, unilateral): adaptive NN H-infinity"))
+                       "pressing (lambda_d = 0.02, unilateral), DEM plant: a model check, not "
+                       "a contact verdict"))
         out.append(Job("pressing", _sc("pressing", "dem", duration),
-                       "pressing under delta and tau_d (unilateral): adaptive NN H-infinity"))
+                       "pressing under delta and tau_d (unilateral), DEM plant: a model check, "
+                       "not a contact verdict (see sm_pressing)"))
         for c in ("nominal", "disturbed", "pressing"):
             out.append(Job(f"sm_{c}", _sc(c, "sm", duration),
                            f"{c} case on the free-floating SM plant (paper, Z = I)"))
@@ -124,6 +130,7 @@ def sweep_jobs(plant: str = "dem", duration: float | None = None) -> list[Job]:
 #: (metric, column header, format); tracking errors are printed in mm
 TABLE_KEYS = (
     ("status", "status", "{}"),
+    ("plant", "plant", "{}"),
     ("rms_tracking_error_m", "rms e along [mm]", "{:.4f}"),
     ("max_tracking_error_m", "max e along [mm]", "{:.4f}"),
     ("rms_force_error", "rms lam-lam_d", "{:.2e}"),
@@ -212,6 +219,13 @@ def run_paper(case: str = "all", plant: str = "dem", out: Path = Path("results/p
              out / "controller_vs_baselines")
     summary: dict[str, Any] = {"runs": results, "ratios": {}, "pull_fraction": {
         k: m.get("pull_fraction") for k, m in results.items() if not k.startswith("sweep/")}}
+    if "sm_pressing" in results:  # the pressing verdict: the free-floating SM plant's
+        summary["contact_verdicts"] = {
+            "pressing": {"run": "sm_pressing", "plant": "sm",
+                         "status": results["sm_pressing"].get("status"),
+                         "reason": results["sm_pressing"].get("reason")},
+            "not_contact_verdicts": {"force": "DEM plant (CoM pinned)",
+                                     "pressing": "DEM plant (CoM pinned)"}}
     for c in ("nominal", "disturbed", "pressing"):
         if c in runs and f"sm_{c}" in runs:
             summary.setdefault("dem_vs_sm_max_ee_difference_m", {})[c] = plant_difference(

@@ -23,7 +23,7 @@ from pin_dem.errors import ContactLost, PinDemError, SimulationDiverged
 from pin_dem.task_space import hadamard_ratio
 
 from .build import Setup, build
-from .outcome import classify_finished, status_of_exception
+from .outcome import classify_log, status_of_exception
 from .scenario import Scenario
 from .sensors import Sensors
 
@@ -306,9 +306,7 @@ def simulate(sc: Scenario | Setup, progress: bool = False, reference: bool = Fal
     if not reference:
         D["x1"][: log.count] = D["p"][: log.count, n_u + np.array(x1i)]
     if status == "ok":
-        Lt = log.trimmed()
-        status, error = classify_finished(sc.tolerances, con, Lt["p"][:, n_u:], Lt["x1d"],
-                                          Lt["lam"], Lt["lamd"], Lt["tau"])
+        status, error = classify_log(setup, log.trimmed())
     wall = time.perf_counter() - t_wall
     if progress:
         print("", file=sys.stderr)

@@ -18,6 +18,8 @@ from typing import Any
 
 from pin_dem.errors import ScenarioError, ScenarioFileError
 
+from .tolerances import TolerancesConfig
+
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
@@ -225,25 +227,6 @@ class ContactConfig:
     def validate(self, key: str) -> None:
         if self.pull_tolerance < 0:
             raise ScenarioError(f"{key}.pull_tolerance", "must be >= 0")
-
-
-@dataclass(frozen=True)
-class TolerancesConfig:
-    """What a finished run must meet to be ``ok`` (otherwise ``degraded``, with the reason).
-
-    Defaults: RMS tracking error along the constraint 5 mm (5 % of the paper's 0.1 m travel),
-    largest multiplier error |lambda - lambda^d| 0.1 (multiplier units; 0.14 N on the paper's
-    line, five times the paper run's 0.02), largest joint torque 1 N m (the paper's runs peak
-    below 0.01 N m).
-    """
-
-    rms_tracking_m: float = 5e-3  # [m] RMS arc-length tracking error
-    max_force_error: float = 0.1  # [multiplier units] max |lambda - lambda^d|
-    max_torque_nm: float = 1.0  # [N m] max |tau_i|
-
-    def validate(self, key: str) -> None:
-        for name in ("rms_tracking_m", "max_force_error", "max_torque_nm"):
-            _positive(f"{key}.{name}", getattr(self, name))
 
 
 @dataclass(frozen=True)
@@ -622,6 +605,9 @@ def _build(cls: type, data: dict[str, Any], prefix: str) -> Any:
         raise ScenarioError(prefix, f"expected a table, got {type(data).__name__}")
     hints = typing.get_type_hints(cls)
     names = {f.name for f in dataclasses.fields(cls)}
+    replaced = getattr(cls, "REPLACED", {})
+    for name in sorted(set(data) & set(replaced)):
+        raise ScenarioError(f"{prefix}.{name}" if prefix else name, replaced[name])
     unknown = sorted(set(data) - names)
     if unknown:
         raise ScenarioError(f"{prefix}.{unknown[0]}" if prefix else unknown[0],

@@ -2,12 +2,15 @@
 
 The paper's lambda^d = 0 leaves the contact to a bilateral guide: the multiplier pulls in a
 large part of the run. Here the paper's disturbed case (uncertainty delta and tau_d, paper
-gains) is run with lambda^d > 0, ramped in over ``lambda_ramp``, on the bilateral plant (so the
-whole trajectory is seen; a unilateral run is the same trajectory up to its first pulling
-sample, see tests/test_sim_outcome.py), for a grid of lambda^d, ramp times and both input
-maps. For each run: the smallest multiplier, where it occurs, the pulling fraction, and the
-outcome a unilateral contact with zero tolerance and with ``pull_tolerance`` would have had
-(``contact_lost`` at the first sample below -tolerance, else the run's ok/degraded status).
+gains) is run with lambda^d > 0, ramped in over ``lambda_ramp``, on the free-floating SM plant
+(``paper_disturbed_sm``: the contact force moves the system's centre of mass, which the pinned
+DEM plant leaves out, so a contact verdict is made there), held bilateral (so the whole
+trajectory is seen; a unilateral run is the same trajectory up to its first pulling sample,
+see tests/test_sim_outcome.py), for a grid of lambda^d, ramp times and both input maps. For
+each run: the smallest multiplier, where it occurs, the pulling fraction, and the outcome a
+unilateral contact with zero tolerance and with ``pull_tolerance`` would have had
+(``contact_lost`` at the first sample below -tolerance, else the run's verdict as a one-sided
+contact: the ``[tolerances]`` with the separations after the first touch counted).
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ import numpy as np
 
 from ..figures import plt, save
 from ..io import atomic_write_json
+from ..outcome import FINISHED, classify_log
 from ..scenario import load_scenario
 from .common import STUDY_ROOT, progress, run_row, simulate
 
@@ -27,9 +31,14 @@ RAMPS = (0.1, 0.5)
 VARIANTS = ("paper", "coupled")
 
 
+#: the plant of the study's verdicts
+PLANT = "sm"
+
+
 def _unilateral_outcome(lam: np.ndarray, t: np.ndarray, status: str, tol: float
                         ) -> tuple[str, float | None]:
-    """(status a unilateral contact with ``tol`` would have had, time it would stop)."""
+    """(status a unilateral contact with ``tol`` would have had, time it would stop);
+    ``status``: the run's verdict as a one-sided contact."""
     bad = np.flatnonzero(lam.min(axis=1) < -tol)
     if bad.size:
         return "contact_lost", float(t[bad[0]])
@@ -41,7 +50,8 @@ def run_study(out: Path = STUDY_ROOT / "pressing", lambda_d: tuple[float, ...] =
               pull_tolerance: float = 1e-3, duration: float | None = None,
               show_progress: bool = True) -> dict[str, Any]:
     """Run the sweep, write ``summary.json`` and ``pressing.png/svg``; return the summary."""
-    base = load_scenario("paper_disturbed").replace(contact={"unilateral": False})
+    base = load_scenario("paper_disturbed_sm").replace(contact={"unilateral": False})
+    assert base.plant_kind == PLANT
     if duration is not None:
         base = base.replace(sim={"duration": duration})
     rows: list[dict[str, Any]] = []
@@ -55,17 +65,21 @@ def run_study(out: Path = STUDY_ROOT / "pressing", lambda_d: tuple[float, ...] =
         L = res.log.trimmed()
         t, lam = L["t"][:, 0], L["lam"]
         row = {"variant": variant, "lambda_ramp_s": ramp, "lambda_d": ld, **run_row(res)}
+        one_sided = res.status
+        if res.status in FINISHED:  # the verdict of a one-sided contact: separations count
+            one_sided, row["one_sided_reason"] = classify_log(res.setup, L, one_sided=True)
         k = int(np.argmin(lam.min(axis=1)))
         row["min_lambda_t_s"] = float(t[k])
         row["unilateral_strict"], row["unilateral_strict_stop_s"] = _unilateral_outcome(
-            lam, t, res.status, 0.0)
+            lam, t, one_sided, 0.0)
         row["unilateral_tol"], row["unilateral_tol_stop_s"] = _unilateral_outcome(
-            lam, t, res.status, pull_tolerance)
+            lam, t, one_sided, pull_tolerance)
         rows.append(row)
     summary: dict[str, Any] = {
         "question": "which lambda_d keeps a one-sided contact in the disturbed case",
-        "scenario": "paper_disturbed with lambda_d > 0 ramped in (bilateral plant, outcomes "
-                    "of a unilateral contact derived from the multiplier)",
+        "scenario": "paper_disturbed_sm with lambda_d > 0 ramped in (free-floating SM "
+                    "plant held bilateral, outcomes of a unilateral contact derived from the "
+                    "multiplier)", "plant": PLANT,
         "pull_tolerance": pull_tolerance, "rows": rows, "keeps_contact": {}}
     for variant in variants:
         for ramp in ramps:
