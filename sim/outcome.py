@@ -133,7 +133,8 @@ def outcome_measures(tol: TolerancesConfig, con: Constraint, t: Array, p_a: Arra
                    final_window=float(t[final][-1] - t[final][0]))
     if one_sided:
         n_sep, t_sep = separations(t, lam)
-        out.update(separations=float(n_sep), separation_time=t_sep)
+        out.update(separations=float(n_sep), separation_time=t_sep,
+                   touched=float(bool(N) and bool((lam.min(axis=1) > 0.0).any())))
     return out
 
 
@@ -207,9 +208,10 @@ def classify_finished(tol: TolerancesConfig, con: Constraint, t: Array, p_a: Arr
                     bound = f"tolerances.final_force = {tol.final_force:g} x {bound}"
                 bound += f" = {limit:.3g}"
             elif key == "separations":
-                bound = f"tolerances.separations = {tol.separations}"
-                value_s = f"{int(value)}"
-                why.append(f"{what} {value_s} > {bound}")
+                what = what if m["touched"] else "no sample in contact (lambda > 0): " \
+                    "separations"
+                why.append(f"{what} {int(value)} > tolerances.separations = "
+                           f"{tol.separations}")
                 continue
             else:
                 bound = f"tolerances.{key} = {limit:g}{unit}"
@@ -218,7 +220,7 @@ def classify_finished(tol: TolerancesConfig, con: Constraint, t: Array, p_a: Arr
 
 
 def _log_args(setup: Any, L: dict[str, Array], one_sided: bool | None
-              ) -> tuple[tuple[Any, ...], dict[str, bool]]:
+              ) -> tuple[tuple[Any, ...], dict[str, Any]]:
     sc, nominal = setup.scenario, setup.nominal
     n_u, nb = nominal.n_u, nominal.n_base
     if one_sided is None:

@@ -99,6 +99,10 @@ def test_every_shipped_scenario_runs_and_writes(name, tmp_path):
     res = simulate(sc)
     # a unilateral (pressing) scenario may end with the contact lost; the files still come
     expected = ("ok", "contact_lost") if sc.contact.unilateral else ("ok",)
+    if sc.plant_kind == "mujoco" and max(sc.reference.lambda_d) == 0.0:
+        # lambda_d = 0 on a one-sided surface: touching at zero force, never pushed
+        expected = ("degraded",)
+        assert "no sample in contact" in str(res.reason), res.reason
     assert res.status in expected, res.reason
     m = write_run(res, tmp_path / name)
     assert m["status"] == res.status
