@@ -18,6 +18,7 @@ def test_pressing_study_outcomes_follow_the_multiplier(tmp_path):
     s = run_study(tmp_path, lambda_d=(0.05,), ramps=(0.5,), variants=("paper",),
                   duration=0.3, show_progress=False)
     (row,) = s["rows"]
+    assert s["plant"] == "sm"  # the contact verdict on the free-floating plant
     assert (tmp_path / "summary.json").is_file() and (tmp_path / "pressing.png").is_file()
     # strict: any pulling sample loses the contact; within 1e-3 this one keeps it
     assert row["min_lambda"] < 0 and row["unilateral_strict"] == "contact_lost"
