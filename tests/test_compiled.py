@@ -175,7 +175,10 @@ def test_baselines_match_reference_twin(name, kind):
                                      contact={"unilateral": False})
     ref = simulate(sc, reference=True)
     res = CompiledLoop.build(build(sc)).run()
-    assert (res.status, res.log.count) == (ref.status, ref.log.count) == ("ok", 1101)
+    assert (res.status, res.reason, res.log.count) == (ref.status, ref.reason, ref.log.count)
+    # finished: ok, or degraded (the PD baseline's force error on spatial_plane reaches 0.087,
+    # 87 % of lambda_d = 0.1, beyond tolerances.force_relative)
+    assert res.log.count == 1101 and res.status in ("ok", "degraded")
     name_, diff = _max_log_difference(res, ref)
     assert diff < TOL, (name_, diff)
 
