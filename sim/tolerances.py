@@ -30,7 +30,7 @@ class TolerancesConfig:
     over the final window, where its slope may be at most ``final_force_trend``.
     ``force_relative`` 0.5 (a pressing task whose force error reaches half its command has not
     held its force), ``force_floor`` 0.03 multiplier units (0.042 N on the paper's line; the
-    paper's own lambda^d = 0 runs reach 0.022 in their start transient), ``final_force`` 0.2
+    paper's own lambda^d = 0 runs reach 0.022, at 2.5 s of the nominal case), ``final_force`` 0.2
     (at the end the error must have settled to a fifth of the allowance).
 
     Base attitude: the spacecraft's rotation from its start, at most ``base_attitude``
@@ -49,15 +49,15 @@ class TolerancesConfig:
 
     rms_tracking_m: float = 5e-3  # [m] RMS arc-length tracking error over the run
     force_relative: float = 0.5  # max |lambda - lambda^d| / max |lambda^d| over the run
-    force_floor: float = 0.03  # [multiplier units] the force error always allowed
+    force_floor: float = 0.03  # [multiplier units] force error always allowed (lambda_d = 0 too)
     base_attitude: float = 0.5  # [rad] largest rotation of the base from its start
     separations: int = 0  # [count] separations after the first touch (one-sided contacts)
     separation_time: float = 0.01  # [s] total time out of contact after the first touch
-    final_window: float = 1.0  # [s] the end of the run judged on its own
+    final_window: float = 1.0  # [s] the end of the run judged on its own, after the reference stops
     final_tracking: float = 1e-3  # [m] largest tracking error over the final window
-    final_tracking_trend: float = 1e-3  # [m/s] slope of the tracking error's size there
-    final_force: float = 0.2  # largest force error there, as a fraction of the run's allowance
-    final_force_trend: float = 5e-3  # [multiplier units/s] slope of the force error's size
+    final_tracking_trend: float = 1e-3  # [m/s] slope of the tracking error's size, final window
+    final_force: float = 0.2  # largest force error in the final window / the run's allowance
+    final_force_trend: float = 5e-3  # [multiplier units/s] slope of the force error, final window
     max_torque_nm: float = 1.0  # [N m] max |tau_i|
 
     #: keys of older scenario files and what replaces them
