@@ -108,6 +108,7 @@ nav:
       - The contact controller: explanation/contact-controller.md
       - The MuJoCo contact: explanation/mujoco-contact.md
       - Choices where the paper is silent: explanation/choices.md
+      - Verdicts and tolerances: explanation/verdicts.md
   - Results:
       - How to read them: results/index.md
       - The paper's cases: results/paper.md
