@@ -66,7 +66,8 @@ def _check_row(name: str, status_cell: str, rms_cell: str) -> None:
     force = re.search(r"max \\\|lambda - lambda_d\\\| ([\d.]+) > ([\d.]+)", rest)
     if force:
         assert _same(force.group(1), m["max_force_error"]), (name, m["max_force_error"])
-        assert float(force.group(2)) == _run(name)[3].tolerances.max_force_error
+        sc = _run(name)[3]  # the allowance: max(force_floor, force_relative max |lambda_d|)
+        assert float(force.group(2)) == sc.tolerances.force_allowed(max(sc.reference.lambda_d))
     if rms_cell.strip() != "-":
         mm = re.fullmatch(r"([\d.]+) mm", rms_cell.strip())
         assert mm, rms_cell
@@ -238,7 +239,7 @@ def test_paper_results_rows(row: str) -> None:
 def test_studies_page_paper_pressing() -> None:
     """The `pin-dem run paper_pressing` sentence of docs/results/studies.md."""
     text = " ".join((DOCS / "results" / "studies.md").read_text().split())
-    assert ("(`pin-dem run paper_pressing`: `ok`, minimum contact force -0.56 mN, RMS error "
+    assert ("(`pin-dem run paper_pressing`: `degraded`, minimum contact force -0.56 mN, RMS error "
             "along the line 0.52 mm") in text
     assert "RMS force error 0.027, and lambda = 0.125 at 4 s against lambda^d = 0.05" in text
     assert "the base turns by 1.0 rad over the run" in text
@@ -246,7 +247,8 @@ def test_studies_page_paper_pressing() -> None:
     res = simulate(sc)
     m = compute_metrics(res)
     L = res.log.trimmed()
-    assert res.status == "ok" and _same("-0.56", 1e3 * m["min_contact_force_n"])
+    assert res.status == "degraded" and _same("-0.56", 1e3 * m["min_contact_force_n"])
+    assert "tolerances.base_attitude" in str(res.reason)
     assert _same("0.52", 1e3 * m["rms_tracking_error_m"]) and _same("0.027", m["rms_force_error"])
     assert L["t"][-1, 0] == pytest.approx(4.0)
     assert _same("0.125", float(L["lam"][-1, 0])) and float(L["lamd"][-1, 0]) == 0.05
