@@ -79,7 +79,7 @@ def test_cost_terms_scale_cap_and_penalise():
     sc = load_scenario("paper_disturbed")
     cfg, tol = sc.tune, sc.tolerances
     row = {"status": "ok", "rms_tracking_error_m": 0.5 * tol.rms_tracking_m,
-           "rms_force_error": 0.25 * tol.max_force_error, "max_torque_nm": 0.1}
+           "rms_force_error": 0.25 * tol.force_floor, "max_torque_nm": 0.1}  # lambda_d = 0
     t = objective.run_terms(row, sc, cfg)
     assert t["tracking"] == pytest.approx(0.5) and t["force"] == pytest.approx(0.25)
     assert t["cost"] == pytest.approx(0.5 + 0.25 + 0.1 / tol.max_torque_nm)
@@ -87,6 +87,16 @@ def test_cost_terms_scale_cap_and_penalise():
     t = objective.run_terms(bad, sc, cfg)
     assert t["tracking"] == t["force"] == cfg.penalty  # capped; not finite counts the cap
     assert t["cost"] == pytest.approx(2 * cfg.penalty + t["torque"] + cfg.penalty)
+
+
+def test_force_term_is_scaled_by_the_runs_force_allowance():
+    sc = load_scenario("contact_sm_short")  # pressing: the allowance is relative to lambda_d
+    tol, lambda_d = sc.tolerances, float(np.linalg.norm(sc.reference.lambda_d))
+    allowance = max(tol.force_floor, tol.force_relative * lambda_d)
+    assert objective.term_scales(sc)["force"] == pytest.approx(allowance)
+    row = {"status": "ok", "rms_tracking_error_m": 0.0, "rms_force_error": 0.5 * allowance,
+           "max_torque_nm": 0.0}
+    assert objective.run_terms(row, sc, sc.tune)["force"] == pytest.approx(0.5)
 
 
 def test_cvar_is_the_mean_of_the_worst_fraction():

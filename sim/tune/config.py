@@ -110,7 +110,7 @@ class TuneConfig:
     objective: str = "cvar"  # aggregation over the draws: cvar (mean of the worst) or mean
     cvar_alpha: float = 0.25  # fraction of the worst draws averaged by cvar, in (0, 1]
     w_tracking: float = 1.0  # weight of rms tracking error / tolerances.rms_tracking_m
-    w_force: float = 1.0  # weight of rms force error / tolerances.max_force_error
+    w_force: float = 1.0  # weight of rms force error / the run's force allowance
     w_torque: float = 1.0  # weight of max torque / tolerances.max_torque_nm
     penalty: float = 10.0  # cost added for a run that is not ok (and cap of each term)
     ranges: TuneRanges = field(default_factory=TuneRanges)

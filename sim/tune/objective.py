@@ -8,8 +8,10 @@ tolerances costs w_tracking + w_force + w_torque)
         \lambda^d\|_{rms}}{\lambda_{tol}}, P) + w_\tau \min(\tfrac{\max|\tau|}{\tau_{tol}}, P)
         + P\,[\text{status} \ne \text{ok}]
 
-with e_rms the RMS tracking error along the constraint [m] (``rms_tracking_error_m``), the RMS
-multiplier error (``rms_force_error``), the largest joint torque [N m] (``max_torque_nm``), and
+with e_rms the RMS tracking error along the constraint [m] (``rms_tracking_error_m``, scaled by
+``tolerances.rms_tracking_m``), the RMS multiplier error (``rms_force_error``, scaled by the
+run's force allowance ``max(tolerances.force_floor, tolerances.force_relative |lambda_d|)``),
+the largest joint torque [N m] (``max_torque_nm``, by ``tolerances.max_torque_nm``), and
 P the ``tune.penalty``. A term that is not finite (a run that failed before it had samples)
 counts P. Each term is capped at P: a run that diverges costs at most 4 P, so one bad draw
 cannot hide every other one from the optimiser.
@@ -34,10 +36,20 @@ import numpy as np
 from ..scenario import Scenario
 from .config import GAINS, TuneConfig
 
-#: the per-run terms of the cost, the metric each reads and the tolerance that scales it
-TERMS = {"tracking": ("rms_tracking_error_m", "rms_tracking_m", "w_tracking"),
-         "force": ("rms_force_error", "max_force_error", "w_force"),
-         "torque": ("max_torque_nm", "max_torque_nm", "w_torque")}
+#: the per-run terms of the cost, the metric each reads and the weight of the term
+TERMS = {"tracking": ("rms_tracking_error_m", "w_tracking"),
+         "force": ("rms_force_error", "w_force"),
+         "torque": ("max_torque_nm", "w_torque")}
+
+
+def term_scales(sc: Scenario) -> dict[str, float]:
+    """The tolerance that scales each term: the RMS tracking tolerance [m], the run's force
+    allowance ``max(force_floor, force_relative max |lambda_d|)`` [multiplier units] and the
+    torque limit [N m]."""
+    tol = sc.tolerances
+    lambda_d = float(np.linalg.norm(sc.reference.lambda_d))
+    return {"tracking": tol.rms_tracking_m, "force": tol.force_allowed(lambda_d),
+            "torque": tol.max_torque_nm}
 
 
 def apply_gains(sc: Scenario, gains: Mapping[str, float]) -> Scenario:
@@ -68,9 +80,10 @@ def run_terms(row: Mapping[str, Any], sc: Scenario, cfg: TuneConfig) -> dict[str
     P = cfg.penalty
     out: dict[str, float] = {}
     cost = 0.0
-    for term, (metric, tol, weight) in TERMS.items():
+    scales = term_scales(sc)
+    for term, (metric, weight) in TERMS.items():
         value = row.get(metric)
-        scaled = float(value) / getattr(sc.tolerances, tol) \
+        scaled = float(value) / scales[term] \
             if isinstance(value, (int, float)) and math.isfinite(value) else math.inf
         out[term] = min(scaled, P)
         cost += getattr(cfg, weight) * out[term]
