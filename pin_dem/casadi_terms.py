@@ -1,29 +1,37 @@
-"""Pinocchio's own algorithms on CasADi symbols: a model's dynamics terms as a
-``casadi.Function``, generated once per model and cached (the ``[fast]`` extra).
+"""Pinocchio's own algorithms on CasADi symbols: a robot structure's dynamics terms as a
+``casadi.Function`` of the configuration, the velocity and the model's parameters, generated
+once per structure and cached (the ``[fast]`` extra).
 
 No pip wheel ships the Python module ``pinocchio.casadi``, but the ``pin`` wheel ships
 Pinocchio's headers with ``pinocchio/autodiff/casadi.hpp`` (the algorithms templated on
 ``casadi::SX``). A small C++ program (``casadi_gen/generator.cpp``) is compiled once per
 machine against those headers, the ``casadi`` wheel's headers and ``libcasadi``, and Eigen's
-headers from ``cmeel-eigen``. It reads a kinematic tree as numbers (:func:`model_text`),
-rebuilds it with ``addJoint`` / ``appendBodyToJoint`` / ``addFrame``, runs ``crba``,
-``nonLinearEffects``, ``computeJointJacobians`` and the frame algorithms on symbols and saves
+headers from ``cmeel-eigen``. It reads a kinematic tree (:func:`model_text`), rebuilds it
+with ``addJoint`` / ``appendBodyToJoint`` / ``addFrame``, makes every joint placement, body
+inertia and the frame placement a symbol, runs ``crba``, ``nonLinearEffects``,
+``computeJointJacobians`` and the frame algorithms on symbols and saves
 
-``terms(q, v) -> (M, nle, pos, rot, J, acc)``
+``terms(q, v, theta) -> (M, nle, pos, rot, J, acc, C, dJ)``
 
 M(q) [kg m^2] (symmetric), nle = C(q, v) v [N m] (gravity is zero), and for one frame its
 position [m], rotation, LOCAL_WORLD_ALIGNED Jacobian [linear; angular] and classical
-acceleration at qddot = 0 [linear; angular] (the drift Jdot v) [m/s^2, rad/s^2].
+acceleration at qddot = 0 [linear; angular] (the drift Jdot v) [m/s^2, rad/s^2]; C the
+Coriolis matrix and dJ the frame Jacobian's time variation. ``theta`` (:func:`model_params`)
+holds per joint the placement (R row-major, t [m]) and the inertia (m [kg], centre of mass
+[m], Ixx Ixy Iyy Ixz Iyz Izz [kg m^2] about it), then the frame's placement: one function
+serves every model of a structure (joint types, parents, axes, the frame's joint:
+:func:`model_structure`), e.g. every trial of a campaign that draws masses and lengths.
 
 Cache: ``$PIN_DEM_CACHE`` or ``~/.cache/pin-dem``. The generator binary is keyed by its source
-and the pin / casadi versions, a model's terms by the hash of its :func:`model_text` and the
-generator key, so a user's own robot is compiled once.
+and the pin / casadi versions, a structure's terms by the hash of :func:`model_structure` and
+the generator key (on disk, and in memory per process).
 """
 
 from __future__ import annotations
 
 import contextlib
 import fcntl
+import functools
 import hashlib
 import os
 import shutil
@@ -97,6 +105,7 @@ def _prefixes() -> tuple[Path, Path]:
     return cm, cas
 
 
+@functools.lru_cache(maxsize=1)
 def generator_key() -> str:
     """Hash of the generator source, the pin and casadi versions and the compiler."""
     h = hashlib.sha256(_SOURCE.read_bytes())
@@ -194,23 +203,72 @@ def model_text(model: pin.Model, frame: int) -> str:
     return "\n".join(lines) + "\n"
 
 
+def model_structure(model: pin.Model, frame: int) -> str:
+    """What shapes the generated terms (:func:`model_text` without its numbers): per joint
+    its type, parent and (unaligned revolute) axis, then the frame's parent joint."""
+    if np.any(np.asarray(model.gravity.linear) != 0.0):
+        raise CompiledPathUnavailable("the generator assumes zero gravity")
+    lines = [f"joints {model.njoints - 1}"]
+    for i in range(1, model.njoints):
+        jm = model.joints[i]
+        kind = _JOINTS.get(jm.shortname())
+        if kind is None:
+            raise CompiledPathUnavailable(f"joint type {jm.shortname()} is not supported by "
+                                          "the term generator")
+        row = f"joint {kind} {model.parents[i]}"
+        if kind == "RU":
+            row += " " + _num(jm.extract().axis)
+        lines.append(row)
+    lines.append(f"frame {model.frames[frame].parentJoint}")
+    return "\n".join(lines) + "\n"
+
+
+def rotation_entries(njoints: int) -> np.ndarray:
+    """Indices of :func:`model_params` that hold rotations (the joints' placements and the
+    frame's): fixed by a structure (:mod:`sim.compiled.period` keys on their values)."""
+    return np.concatenate([22 * j + np.arange(9) for j in range(njoints + 1)])
+
+
+def model_params(model: pin.Model, frame: int) -> np.ndarray:
+    """``theta`` of the generated terms (module doc): 22 numbers per joint (placement R
+    row-major, t [m]; mass [kg], centre of mass [m], Ixx Ixy Iyy Ixz Iyz Izz [kg m^2]), then
+    the frame placement (R row-major, t [m])."""
+    out = []
+    for i in range(1, model.njoints):
+        M, Y = model.jointPlacements[i], model.inertias[i]
+        In = np.asarray(Y.inertia)
+        out += [np.asarray(M.rotation).ravel(), np.asarray(M.translation), [Y.mass],
+                np.asarray(Y.lever), [In[0, 0], In[0, 1], In[1, 1], In[0, 2], In[1, 2],
+                                      In[2, 2]]]
+    f = model.frames[frame].placement
+    out += [np.asarray(f.rotation).ravel(), np.asarray(f.translation)]
+    return np.concatenate([np.asarray(a, dtype=float).ravel() for a in out])
+
+
 def model_key(model: pin.Model, frame: int) -> str:
-    """Content hash of a model's terms (model text and generator)."""
-    h = hashlib.sha256(model_text(model, frame).encode())
+    """Content hash of a structure's terms (:func:`model_structure` and generator)."""
+    h = hashlib.sha256(model_structure(model, frame).encode())
     h.update(generator_key().encode())
     return h.hexdigest()[:24]
 
 
-def model_terms(model: pin.Model, frame: int, verbose: bool = True) -> Any:
-    """``terms(q, v) -> (M, nle, pos, rot, J, acc)`` of ``model`` (see module doc) as a
-    ``casadi.Function``, from the cache or generated now."""
+#: terms functions loaded in this process, by :func:`model_key`
+_LOADED: dict[str, Any] = {}
+
+
+def structure_terms(model: pin.Model, frame: int, verbose: bool = True) -> Any:
+    """``terms(q, v, theta) -> (M, nle, pos, rot, J, acc, C, dJ)`` of the structure of
+    ``model`` (module doc) as a ``casadi.Function``, from memory, the disk cache or
+    generated now."""
     casadi = _casadi()
-    text = model_text(model, frame)
     key = model_key(model, frame)
+    if key in _LOADED:
+        return _LOADED[key]
     d = cache_dir() / "terms"
     d.mkdir(parents=True, exist_ok=True)
     out = d / f"{key}.casadi"
     if not out.is_file():
+        text = model_text(model, frame)
         exe = generator_path(verbose=verbose)
         with tempfile.TemporaryDirectory(dir=d) as tmp:
             src, dst = Path(tmp) / "model.txt", Path(tmp) / "terms.casadi"
@@ -226,6 +284,20 @@ def model_terms(model: pin.Model, frame: int, verbose: bool = True) -> Any:
             if proc.returncode != 0:
                 raise CompiledPathUnavailable(f"term generation failed: "
                                               f"{proc.stderr.strip()[:200]}")
-            (d / f"{key}.txt").write_text(text)
+            (d / f"{key}.txt").write_text(model_structure(model, frame))
             dst.replace(out)
-    return casadi.Function.load(str(out))
+    f = casadi.Function.load(str(out))
+    _LOADED[key] = f
+    return f
+
+
+def model_terms(model: pin.Model, frame: int, verbose: bool = True) -> Any:
+    """``terms(q, v) -> (M, nle, pos, rot, J, acc, C, dJ)`` of ``model`` itself: the
+    structure's terms (:func:`structure_terms`) at this model's :func:`model_params`."""
+    casadi = _casadi()
+    f = structure_terms(model, frame, verbose)
+    q = casadi.SX.sym("q", model.nq)
+    v = casadi.SX.sym("v", model.nv)
+    out = f(q=q, v=v, theta=casadi.DM(model_params(model, frame)))
+    names = list(f.name_out())
+    return casadi.Function("terms", [q, v], [out[k] for k in names], ["q", "v"], names)

@@ -165,6 +165,87 @@ def test_random_perturbed_scenarios_match_reference_twin(seed):
                                                                    rel=1e-12)
 
 
+def _perturbed_draw(rng: np.random.Generator, base):
+    """A trial of one structure: every number the compiled period takes as input drawn
+    (per-link masses, inertias, lengths and centres of mass of the plant, the controller's
+    gains, the disturbance's amplitude, frequency and phase, the real surface's tilt and
+    offset, the Baumgarte gain, the start and the reference)."""
+    links = len(base.initial.q)
+    draw = {k: tuple(float(a) for a in rng.uniform(0.8, 1.2, links))
+            for k in ("link_mass", "link_inertia", "link_length", "link_com")}
+    return base.replace(
+        uncertainty=draw,
+        initial={"q": tuple(float(a) for a in np.asarray(base.initial.q)
+                            + rng.uniform(-0.05, 0.05, links))},
+        # (a draw that drives the loop unstable, lambda ~ 1e3, amplifies rounding past any
+        # tolerance: the ranges keep to stable runs, the paper's gains within +-30 %)
+        reference={"distance": (float(rng.uniform(0.03, 0.06)),),
+                   "t_f": float(rng.uniform(0.7, 1.0))},
+        controller={"k0": float(rng.uniform(40, 70)), "p": float(rng.uniform(1.0, 2.0)),
+                    "k_lambda": float(rng.uniform(0.1, 0.8)),
+                    "Z_inv": float(rng.uniform(0.5, 2.0))},
+        disturbance={"t_on": float(rng.uniform(0.2, 0.5)),
+                     "amplitude": tuple(float(a) for a in rng.uniform(0.01, 0.2, 2)),
+                     "frequency": float(rng.uniform(0.5, 3.0)),
+                     "phase": float(rng.uniform(-3, 3))},
+        constraint={"plant_tilt_rad": float(rng.uniform(0.01, 0.05)),
+                    "plant_offset_m": float(rng.uniform(0.0005, 0.003))},
+        sim={"duration": 1.0, "baumgarte": float(rng.uniform(30, 70))})
+
+
+def test_one_compiled_function_serves_every_draw_of_a_structure():
+    """Masses, lengths, gains, disturbance and surface drawn per trial: the same period
+    function (one object, no rebuild) runs every draw, each equal to its own Python twin to
+    1e-10, and the draws really differ (the numbers are inputs, not baked constants)."""
+    from pin_dem.sim.compiled.period import parametric_period, period_key
+
+    base = load_scenario("paper_disturbed").replace(contact={"unilateral": False})
+    rng = np.random.default_rng(7)
+    first = None
+    finals = []
+    for _ in range(4):
+        sc = _perturbed_draw(rng, base)
+        setup = build(sc)
+        par = parametric_period(setup)
+        if first is None:
+            first = par
+        assert par is first and period_key(setup) == first.key
+        loop = CompiledLoop.build(setup)
+        assert loop.period is first.F
+        res, ref = loop.run(), simulate(sc, reference=True)
+        assert (res.status, res.log.count) == (ref.status, ref.log.count)
+        assert res.log.count == 1001  # the whole run (a tilted surface may degrade it)
+        name, diff = _max_log_difference(res, ref)
+        assert diff < TOL, (name, diff)
+        finals.append(res.log.trimmed()["q"][-1])
+    assert min(np.abs(a - b).max() for i, a in enumerate(finals) for b in finals[:i]) > 1e-6
+    # what shapes the graph gives another function: another controller kind, or a gain
+    # that is exactly zero (folded out of the graph)
+    for other in (base.replace(controller={"kind": "pd_force"}),
+                  base.replace(controller={"k_lambda": 0.0})):
+        assert period_key(build(other)) != first.key
+
+
+def test_trials_map_over_drawn_numbers_equals_single_runs():
+    """run_trials maps one chunk function over trials with their own numbers (theta per
+    column): each trial's final state equals its own single run."""
+    from pin_dem.sim.compiled.period import period_numbers
+
+    base = load_scenario("paper_disturbed").replace(contact={"unilateral": False},
+                                                    sim={"duration": 0.6})
+    rng = np.random.default_rng(3)
+    scs = [_perturbed_draw(rng, base).replace(sim={"duration": 0.6}) for _ in range(3)]
+    setups = [build(sc) for sc in scs]
+    loops = [CompiledLoop.build(s) for s in setups]
+    x0 = np.column_stack([lp.x0() for lp in loops])
+    theta = np.column_stack([period_numbers(s) for s in setups])
+    xf = run_trials(loops[0], x0, theta=theta)
+    nq = setups[0].plant.rigid.nq
+    for j, lp in enumerate(loops):
+        np.testing.assert_allclose(xf[:nq, j], lp.run().log.trimmed()["q"][-1], rtol=0,
+                                   atol=1e-12)
+
+
 @pytest.mark.parametrize("name,kind", [("paper_disturbed", "hinf_no_nn"),
                                        ("paper_disturbed", "pd_force"),
                                        ("paper_disturbed", "model_based"),

@@ -1,12 +1,18 @@
 // pin-dem model-term generator: Pinocchio's own algorithms templated on casadi::SX.
 //
-// Reads a kinematic tree as numbers (written by pin_dem.casadi_terms.model_text), rebuilds
-// the Pinocchio model with addJoint / appendBodyToJoint / addFrame, casts it to casadi::SX
-// and saves one casadi::Function
+// Reads a kinematic tree (written by pin_dem.casadi_terms.model_text): its structure (joint
+// types, parents, unaligned axes, the frame's parent joint) is fixed, its numbers are not:
+// every joint placement, body inertia and the frame placement become symbols, so one
+// generated function serves every model of that structure. Rebuilds the Pinocchio model with
+// addJoint / appendBodyToJoint / addFrame, casts it to casadi::SX, replaces each
+// jointPlacements[i], inertias[i] and the frame placement by symbols and saves
 //
-//   terms(q[nq], v[nv]) -> (M[nv x nv], nle[nv], pos[3], rot[3 x 3], J[6 x nv], acc[6],
-//                           C[nv x nv], dJ[6 x nv])
+//   terms(q[nq], v[nv], theta[22 njoints + 12]) -> (M[nv x nv], nle[nv], pos[3],
+//         rot[3 x 3], J[6 x nv], acc[6], C[nv x nv], dJ[6 x nv])
 //
+// theta per joint: placement R (row-major 9) and t (3) [m], mass [kg], centre of mass in the
+// joint frame (3) [m], rotational inertia about the centre of mass Ixx Ixy Iyy Ixz Iyz Izz
+// [kg m^2]; then the frame placement R (9), t (3) [m].
 // M from crba (symmetrised), nle = C(q, v) v (+ g, zero here) from nonLinearEffects, and for
 // the one frame given: its placement, its LOCAL_WORLD_ALIGNED Jacobian [linear; angular] and
 // its classical acceleration at qddot = 0 [linear; angular] (the drift J_dot v); C the
@@ -116,9 +122,36 @@ int main(int argc, char ** argv)
     typedef casadi::SX SX;
     typedef pin::ModelTpl<SX> ADModel;
     typedef ADModel::Data ADData;
-    const ADModel ad = model.cast<SX>();
+    ADModel ad = model.cast<SX>();
+    const int nj = static_cast<int>(model.njoints) - 1;
+    SX th_sx = SX::sym("theta", 22 * nj + 12);
+    Eigen::Matrix<SX, Eigen::Dynamic, 1> th(22 * nj + 12);
+    pin::casadi::copy(th_sx, th);
+    typedef Eigen::Matrix<SX, 3, 3> Mat3;
+    typedef Eigen::Matrix<SX, 3, 1> Vec3;
+    auto se3_at = [&th](int o) {
+      Mat3 R;
+      Vec3 t;
+      for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j)
+          R(i, j) = th[o + 3 * i + j];
+      for (int i = 0; i < 3; ++i)
+        t[i] = th[o + 9 + i];
+      return pin::SE3Tpl<SX>(R, t);
+    };
+    for (int i = 0; i < nj; ++i)
+    {
+      const int o = 22 * i;
+      ad.jointPlacements[i + 1] = se3_at(o);
+      Vec3 c(th[o + 13], th[o + 14], th[o + 15]);
+      Mat3 I;
+      I << th[o + 16], th[o + 17], th[o + 19], th[o + 17], th[o + 18], th[o + 20], th[o + 19],
+        th[o + 20], th[o + 21];
+      ad.inertias[i + 1] = pin::InertiaTpl<SX>(th[o + 12], c, I);
+    }
     ADData d_m(ad), d_n(ad), d_k(ad), d_c(ad), d_d(ad);
     const pin::FrameIndex ee = ad.getFrameId("ee");
+    ad.frames[ee].placement = se3_at(22 * nj);
 
     SX q_sx = SX::sym("q", model.nq), v_sx = SX::sym("v", model.nv);
     ADModel::ConfigVectorType q(model.nq);
@@ -157,8 +190,8 @@ int main(int argc, char ** argv)
     pin::casadi::copy(d_k.oMf[ee].rotation(), rot_sx);
     pin::casadi::copy(J, J_sx);
     pin::casadi::copy(acc6, acc_sx);
-    casadi::Function f("terms", {q_sx, v_sx},
-                       {M_sx, nle_sx, pos_sx, rot_sx, J_sx, acc_sx, C_sx, dJ_sx}, {"q", "v"},
+    casadi::Function f("terms", {q_sx, v_sx, th_sx},
+                       {M_sx, nle_sx, pos_sx, rot_sx, J_sx, acc_sx, C_sx, dJ_sx}, {"q", "v", "theta"},
                        {"M", "nle", "pos", "rot", "J", "acc", "C", "dJ"});
     f.save(argv[2]);
   }

@@ -72,6 +72,7 @@ class LawConstants:
     singular_tol: float
     k_p: float = 0.0       # pd_force only
     k_d: float = 0.0
+    ramped: bool = False   # lambda^d ramps in (lam_ramp > 0)
 
     @property
     def n_theta(self) -> int:
@@ -102,13 +103,55 @@ class LawConstants:
             M_theta=float(lw.M_theta) if lw is not None else 0.0,
             x1_start=np.asarray(ref.x1_start), x1_end=np.asarray(ref.x1_end),
             t0=float(ref.t0), tf=float(ref.tf), lam_d=lam_d, lam_ramp=lam_ramp,
+            ramped=lam_ramp > 0,
             singular_tol=float(getattr(setup.nominal, "singular_tol", SINGULAR_TOL)))
-
 
     def with_constraint(self, con: Any) -> LawConstants:
         """These constants with another constraint's numbers (e.g. the plant's real surface,
         tilted or offset from the one the controller knows: ``Setup.plant_constraint``)."""
         return dataclasses.replace(self, **_constraint_fields(con, con.r))
+
+    def structure(self, fields: tuple[str, ...] | None = None) -> tuple[Any, ...]:
+        """What shapes the law's graph: the structural fields and the shapes of the numeric
+        ones (``fields``: :data:`NUMERIC` by default)."""
+        fields = NUMERIC if fields is None else fields
+        st = tuple((f.name, getattr(self, f.name)) for f in dataclasses.fields(self)
+                   if f.name not in NUMERIC and f.name != "singular_tol")
+        return st + tuple((k, np.shape(getattr(self, k))) for k in fields)
+
+    def values(self, fields: tuple[str, ...] | None = None) -> np.ndarray:
+        """The numeric fields (:data:`NUMERIC` by default) flattened in CasADi's
+        column-major order (the inputs of :meth:`symbolic`)."""
+        fields = NUMERIC if fields is None else fields
+        return np.concatenate([np.asarray(getattr(self, k), dtype=float).ravel(order="F")
+                               for k in fields])
+
+    def symbolic(self, prefix: str = "",
+                 fields: tuple[str, ...] | None = None) -> tuple[LawConstants, Any]:
+        """(these constants with every numeric field a CasADi symbol of its shape, the
+        vector of those symbols in :meth:`values` order): one graph for every gain,
+        reference, constraint and network of this structure."""
+        fields = NUMERIC if fields is None else fields
+        syms: dict[str, Any] = {}
+        for k in fields:
+            shape = np.shape(getattr(self, k))
+            rows, cols = (shape + (1, 1))[:2] if len(shape) < 2 else shape
+            syms[k] = ca.SX.sym(prefix + k, rows, cols)
+        vec = ca.vertcat(*[ca.vec(syms[k]) for k in fields])
+        return dataclasses.replace(self, **syms), vec
+
+
+#: the law's numbers that are inputs of the compiled period (the rest shapes its graph)
+NUMERIC = ("p", "k0", "k_lambda", "dt", "L", "T", "Jc", "normal", "point", "center", "radius",
+           "branch", "W", "b", "Z_inv", "M_theta", "x1_start", "x1_end", "t0", "tf", "lam_d",
+           "lam_ramp", "k_p", "k_d")
+#: the constraint's numbers among them (:meth:`LawConstants.with_constraint`)
+CONSTRAINT_NUMERIC = ("L", "T", "Jc", "normal", "point", "center", "radius", "branch")
+
+
+def _c(a: Any) -> Any:
+    """A numeric constant as a CasADi DM, a symbol as itself."""
+    return ca.DM(a) if isinstance(a, np.ndarray) else a
 
 
 def _constraint_fields(con: Any, r: int) -> dict[str, Any]:
@@ -157,13 +200,13 @@ def quintic(K: LawConstants, t: Any) -> tuple[Any, Any, Any]:
 def reference(K: LawConstants, t: Any) -> tuple[Any, Any, Any, Any]:
     """x1^d, x1dot^d, x1ddot^d and lambda^d at t (the setup's QuinticReference)."""
     s, ds, dds = quintic(K, t)
-    d = ca.DM(K.x1_end - K.x1_start)
-    x1d = d * s + ca.DM(K.x1_start)
-    if K.lam_ramp > 0:
+    d = _c(K.x1_end) - _c(K.x1_start)
+    x1d = d * s + _c(K.x1_start)
+    if K.ramped:
         u = ca.fmin(ca.fmax(t / K.lam_ramp, 0.0), 1.0)
-        lam_d = ca.DM(K.lam_d) * (u * u * (3.0 - 2.0 * u))
+        lam_d = _c(K.lam_d) * (u * u * (3.0 - 2.0 * u))
     else:
-        lam_d = ca.DM(K.lam_d)
+        lam_d = _c(K.lam_d)
     return x1d, d * ds, d * dds, lam_d
 
 
@@ -184,23 +227,23 @@ def lift(K: LawConstants, x1: Any) -> Any:
         h2 = K.radius**2 - (x1[0] - c[i]) ** 2
         return _join(K, x1, c[j] + K.branch * ca.sqrt(h2))
     nu, p0 = K.normal, K.point
-    x2 = p0[K.i2] - ca.dot(ca.DM(nu[i1]), x1 - ca.DM(p0[i1])) / nu[K.i2]
+    x2 = p0[K.i2] - ca.dot(_c(nu[i1]), x1 - _c(p0[i1])) / nu[K.i2]
     return _join(K, x1, x2)
 
 
 def constraint_phi(K: LawConstants, p_a: Any) -> Any:
     """phi(p_a), eq. (4): nu^T (p_a - p_0), or (|p_a - c|^2 - rho^2) / (2 rho)."""
     if K.kind == "circle":
-        d = p_a - ca.DM(K.center)
+        d = p_a - _c(K.center)
         return (ca.dot(d, d) - K.radius**2) / (2.0 * K.radius)
-    return ca.dot(ca.DM(K.normal), p_a - ca.DM(K.point))
+    return ca.dot(_c(K.normal), p_a - _c(K.point))
 
 
 def constraint_jacobian(K: LawConstants, p_a: Any) -> Any:
     """J_c(p_a) (1, n): nu^T, or (p_a - c)^T / rho."""
     if K.kind == "circle":
-        return ((p_a - ca.DM(K.center)) / K.radius).T
-    return ca.DM(K.Jc)
+        return ((p_a - _c(K.center)) / K.radius).T
+    return _c(K.Jc)
 
 
 def constraint_curvature(K: LawConstants, pdot_a: Any) -> Any:
@@ -213,7 +256,7 @@ def constraint_curvature(K: LawConstants, pdot_a: Any) -> Any:
 def constraint_L(K: LawConstants, p_a: Any) -> Any:
     """L = [I; Gamma] (n, r) at a point of the constraint, Gamma = -A2^{-1} A1 (eq. 6)."""
     if K.kind != "circle":
-        return ca.DM(K.L)
+        return _c(K.L)
     Jc = constraint_jacobian(K, p_a)
     gamma = -(Jc[0, K.i1[0]] / Jc[0, K.i2])
     return _join(K, ca.DM([1.0]), gamma)
@@ -269,7 +312,7 @@ def step(K: LawConstants, t: Any, q: Any, qdot_m: Any, p: Any, pdot: Any, lam: A
         Ld = constraint_L(K, pad)
         pddd = ca.mtimes(Ld, x1d_ddot) + ca.mtimes(constraint_Ldot(K, x1d_dot, pad), x1d_dot)
         x_e = ca.vertcat(q[nb:], qdot_m, pad, ca.mtimes(Ld, x1d_dot), pddd)  # eq. (14)
-        hid = ca.tanh(ca.mtimes(ca.DM(K.W), x_e) + ca.DM(K.b))          # eq. (11)
+        hid = ca.tanh(ca.mtimes(_c(K.W), x_e) + _c(K.b))          # eq. (11)
         o = K.offsets
         Xi = ca.SX.zeros(n, nth)
         for k in range(n):
@@ -297,7 +340,7 @@ def step(K: LawConstants, t: Any, q: Any, qdot_m: Any, p: Any, pdot: Any, lam: A
         pr_dot = ca.mtimes(L, xr_dot)
         pr_ddot = ca.mtimes(L, xr_ddot) + ca.mtimes(constraint_Ldot(K, x1dot, p_on), xr_dot)
         h = ca.mtimes(Mt, pr_ddot) + ca.mtimes(Ca, pr_dot) + ca.mtimes(Cu, pdot[:nu_])
-        bracket = h - K.k0 * ca.mtimes(ca.DM(K.T), s2) - ca.mtimes(Jc.T, lam_c)
+        bracket = h - K.k0 * ca.mtimes(_c(K.T), s2) - ca.mtimes(Jc.T, lam_c)
         return LawOutput(ca.solve(Jt, bracket), Theta, Xi, ca.vertcat(s1, s2), x1, x1d,
                          lam_d, ratio_nominal, det)
     if K.law == "pd_force":  # control.baselines.PDForceController
@@ -307,7 +350,7 @@ def step(K: LawConstants, t: Any, q: Any, qdot_m: Any, p: Any, pdot: Any, lam: A
         # the baseline inverts nothing: no singularity stop of its own (ratio 1)
         return LawOutput(tau, Theta, Xi, ca.vertcat(s1, s2), x1, x1d, lam_d, ca.SX(1.0),
                          det)
-    bracket = h - K.k0 * ca.mtimes(ca.DM(K.T), s2) - ca.mtimes(Jc.T, lam_c)
+    bracket = h - K.k0 * ca.mtimes(_c(K.T), s2) - ca.mtimes(Jc.T, lam_c)
     J_inv_T = J_inv.T
     J_bar_aa = J_inv_T[nu_:, nb:]
     if K.variant == "paper":

@@ -34,7 +34,7 @@ from ..build import Setup, build
 from ..run import RunLog, RunResult
 from ..scenario import Scenario
 from ..sensors import noise_sequence
-from .period import Layout, build_period
+from .period import Layout, parametric_period, period_numbers
 
 #: default number of periods per chunk: work lost past a failure (at most one chunk, ~1 us
 #: per period as C) and the Python-side cost per chunk (~20-50 us) against the time CasADi
@@ -43,14 +43,16 @@ from .period import Layout, build_period
 CHUNK = 500
 
 
-def _compile_c(F: Any, verbose: bool) -> Any:
-    """``F`` as generated C compiled with ``cc -O3`` (cached by the function's content)."""
+def _compile_c(F: Any, verbose: bool, key: str | None = None) -> Any:
+    """``F`` as generated C compiled with ``cc -O3``, cached on disk by ``key`` (a
+    structure's :func:`~sim.compiled.period.period_key` and the chunk length) or by the
+    function's content."""
     wanted = os.environ.get("CC")
     cc = shutil.which(wanted) if wanted else shutil.which("gcc") or shutil.which("cc")
     if cc is None:
         raise CompiledPathUnavailable(f"no C compiler ({'CC=' + wanted if wanted else 'gcc'}) "
                                       "for the generated C")
-    key = hashlib.sha256(F.serialize().encode()).hexdigest()[:24]
+    key = key or hashlib.sha256(F.serialize().encode()).hexdigest()[:24]
     d = cache_dir() / "periods"
     d.mkdir(parents=True, exist_ok=True)
     so = d / f"{F.name()}_{key}.so"
@@ -59,6 +61,9 @@ def _compile_c(F: Any, verbose: bool) -> Any:
         cwd = os.getcwd()
         tmp = d / f"tmp_{key}_{os.getpid()}"
         tmp.mkdir(exist_ok=True)
+        if verbose:
+            print("pin-dem: compiling the closed-loop period to C once for this structure "
+                  f"(cached in {d})", file=sys.stderr, flush=True)
         try:
             os.chdir(tmp)
             F.generate(f"{F.name()}_{key}.c")
@@ -81,10 +86,11 @@ def _compile_c(F: Any, verbose: bool) -> Any:
 
 class _Evaluator:
     """Calls a chunk function through CasADi's buffer interface (no DM conversions):
-    ``(X, Y) = ev(x0, s)`` with X (nx, chunk T), Y (ny, chunk T) views of its buffers.
+    ``(X, Y) = ev(x0, s, w, theta)`` with X (nx, chunk T), Y (ny, chunk T) views of its
+    buffers.
 
-    ``ev.into(x0, s, Y)`` writes the chunk's outputs straight into ``Y`` (chunk, ny), a
-    C-contiguous block of rows of the caller's own array (the run's log: no copy)."""
+    ``ev.into(x0, s, Y, w, theta)`` writes the chunk's outputs straight into ``Y`` (chunk,
+    ny), a C-contiguous block of rows of the caller's own array (the run's log: no copy)."""
 
     def __init__(self, f: Any, nx: int, ny: int, chunk: int, trials: int) -> None:
         self._buf, self._eval = f.buffer()
@@ -93,34 +99,42 @@ class _Evaluator:
         nw = f.size1_in(2)
         # CasADi's column-major (rows, cols) is numpy's C-order (cols, rows)
         self._w = np.zeros((chunk * trials, nw))  # sensor noise per period (zeros: none)
+        self._th = np.zeros((trials, f.size1_in(3)))  # each trial's numbers
         self._X = np.zeros((chunk * trials, nx))
         self._Y = np.zeros((chunk * trials, ny))
         self._buf.set_arg(0, self._x.data)
         self._buf.set_arg(1, self._s.data)
         self._buf.set_arg(2, self._w.reshape(-1).data)
+        self._buf.set_arg(3, self._th.reshape(-1).data)
         self._buf.set_res(0, self._X.reshape(-1).data)
         self._buf.set_res(1, self._Y.reshape(-1).data)
         self._T = trials
 
-    def __call__(self, x0: np.ndarray, s: np.ndarray,
-                 w: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """``w``: sensor noise (chunk T, nw), trial after trial (zeros when None)."""
+    def __call__(self, x0: np.ndarray, s: np.ndarray, w: np.ndarray | None = None,
+                 theta: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """``w``: sensor noise (chunk T, nw), trial after trial (zeros when None);
+        ``theta``: the numbers (ntheta, T) or (ntheta,) for every trial."""
         self._x[:] = np.asarray(x0).ravel(order="F")
         self._s[:] = np.tile(s, self._T) if self._T > 1 else s
         self._w[:] = 0.0 if w is None else w
+        if theta is not None:
+            th = np.asarray(theta, dtype=float)
+            self._th[:] = th.T if th.ndim == 2 else th
         self._eval()
         return self._X.T, self._Y.T
 
     def into(self, x0: np.ndarray, s: np.ndarray, Y: np.ndarray,
-             w: np.ndarray | None = None) -> np.ndarray:
-        """One trial's chunk with its outputs written into ``Y`` (chunk, ny) and its sensor
-        noise ``w`` (chunk, nw; None: zeros); returns the state after the chunk's last period
-        (a view of the buffer)."""
+             w: np.ndarray | None = None, theta: np.ndarray | None = None) -> np.ndarray:
+        """One trial's chunk with its outputs written into ``Y`` (chunk, ny), its sensor
+        noise ``w`` (chunk, nw; None: zeros) and its numbers ``theta`` (None: as last
+        time); returns the state after the chunk's last period (a view of the buffer)."""
         if self._T != 1 or Y.shape != self._Y.shape or not Y.flags.c_contiguous:
             raise ValueError("into() needs one trial and a C-contiguous (chunk, ny) block")
         self._x[:] = x0
         self._s[:] = s
         self._w[:] = 0.0 if w is None else w
+        if theta is not None:
+            self._th[0] = theta
         self._buf.set_res(1, Y.reshape(-1).data)
         try:
             self._eval()
@@ -129,51 +143,67 @@ class _Evaluator:
         return self._X[-1]
 
 
+#: chunk functions and their callers shared by every loop of a structure in this process,
+#: by (period key, length, C or VM[, trials, threads])
+_CHUNKS: dict[tuple[Any, ...], Any] = {}
+_EVALUATORS: dict[tuple[Any, ...], _Evaluator] = {}
+
+
+def _chunk_of(period: Any, length: int, name: str) -> Any:
+    """``chunk(x0, s[1 x length], w[nw x length], theta) -> (X, Y)``: the parametric period
+    accumulated over ``length`` periods, the same ``theta`` at every period."""
+    f = period.mapaccum(name, length, [0], [0])
+    x0 = ca.MX.sym("x0", period.sparsity_in(0))
+    s = ca.MX.sym("s", 1, length)
+    w = ca.MX.sym("w", period.size1_in(2), length)
+    th = ca.MX.sym("theta", period.size1_in(3))
+    X, Y = f(x0, s, w, ca.repmat(th, 1, length))
+    return ca.Function(name, [x0, s, w, th], [X, Y], ["x0", "s", "w", "theta"], ["X", "Y"])
+
+
 @dataclass
 class CompiledLoop:
-    """A setup's period, chunked (``chunk`` periods per call), in the VM or as C."""
+    """A setup's period, chunked (``chunk`` periods per call), in the VM or as C: the
+    structure's parametric period (:func:`~sim.compiled.period.parametric_period`, shared by
+    every loop of that structure in the process) at this setup's numbers ``theta``."""
 
     setup: Setup
     layout: Layout
     period: Any
     chunk: int
     codegen: bool
-    #: chunk functions by length (the run's own length and its remainder N mod chunk)
-    _fns: dict[int, Any] = field(default_factory=dict)
-    _evs: dict[int, _Evaluator] = field(default_factory=dict)
-    _batch: dict[tuple[int, int, int], _Evaluator] = field(default_factory=dict)
+    theta: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    key: str = ""
 
     @classmethod
     def build(cls, setup: Setup, chunk: int = CHUNK, codegen: bool = False,
               verbose: bool = True) -> CompiledLoop:
-        F, layout = build_period(setup, verbose=verbose)
+        par = parametric_period(setup, verbose=verbose)
         sc = setup.scenario
         periods = int(round(sc.sim.duration / sc.sim.dt_control))  # between N samples
         # a run shorter than one chunk is one chunk of its own periods (compiled like any
         # full chunk: only full chunks are C), plus the last sample's remainder of one
-        return cls(setup, layout, F, max(1, min(int(chunk), periods)), codegen)
+        return cls(setup, par.layout, par.F, max(1, min(int(chunk), periods)), codegen,
+                   period_numbers(setup), par.key)
 
     def chunk_fn(self, length: int | None = None) -> Any:
-        """``chunk(x0, s[1 x length]) -> (X, Y)`` (mapaccum of the period over ``length``
-        periods, the loop's ``chunk`` by default), built (and compiled) once."""
+        """``chunk(x0, s[1 x length], w, theta) -> (X, Y)`` (mapaccum of the period over
+        ``length`` periods, the loop's ``chunk`` by default), built (and compiled) once per
+        structure and process (C: once per structure, on disk)."""
         length = self.chunk if length is None else int(length)
-        if length not in self._fns:
+        # only the full chunk is compiled to C: a remainder (N mod chunk periods, one for
+        # the usual whole-second runs) runs in the VM rather than costing a second gcc call
+        c = self.codegen and length == self.chunk
+        k = (self.key, length, c, os.environ.get("CC") if c else None)
+        if k not in _CHUNKS:
             name = "chunk" if length == self.chunk else f"chunk{length}"
-            f = self.period.mapaccum(name, length, [0], [0])
-            # only the full chunk is compiled to C: a remainder (N mod chunk periods, one for
-            # the usual whole-second runs) runs in the VM rather than costing a second gcc
-            # call per model
-            self._fns[length] = _compile_c(f, True) if self.codegen and length == self.chunk \
-                else f
-        return self._fns[length]
+            f = _chunk_of(self.period, length, name)
+            _CHUNKS[k] = _compile_c(f, True, f"{self.key}_{length}") if c else f
+        return _CHUNKS[k]
 
     def use_vm(self) -> CompiledLoop:
-        """Run in CasADi's virtual machine from now on (e.g. when no C compiler works):
-        forget every chunk function built so far."""
+        """Run in CasADi's virtual machine from now on (e.g. when no C compiler works)."""
         self.codegen = False
-        self._fns.clear()
-        self._evs.clear()
-        self._batch.clear()
         return self
 
     def lengths(self, periods: int | None = None) -> list[int]:
@@ -190,10 +220,11 @@ class CompiledLoop:
         return self
 
     def _one_trial(self, length: int) -> _Evaluator:
-        if length not in self._evs:
-            self._evs[length] = _Evaluator(self.chunk_fn(length), self.layout.nx,
-                                           self.layout.ny, length, 1)
-        return self._evs[length]
+        k = (self.key, length, self.codegen and length == self.chunk, 1, 1)
+        if k not in _EVALUATORS:
+            _EVALUATORS[k] = _Evaluator(self.chunk_fn(length), self.layout.nx,
+                                        self.layout.ny, length, 1)
+        return _EVALUATORS[k]
 
     def batch_fn(self, trials: int, threads: int = 1, length: int | None = None) -> Any:
         """``map`` of the chunk (of ``length`` periods) over ``trials`` trials (columns)."""
@@ -258,7 +289,8 @@ class CompiledLoop:
             for take in self.lengths():
                 Y = buf[k:k + take]
                 x_end = self._one_trial(take).into(x, s_chunk[:take] + k * S, Y,
-                                                   None if W is None else W[k:k + take])
+                                                   None if W is None else W[k:k + take],
+                                                   self.theta)
                 fail = _first_failure(Y.T, sl, sc, setup)
                 stop = take if fail is None else fail[0]
                 log.count = k + stop
@@ -345,22 +377,28 @@ def simulate_compiled(sc: Scenario | Setup, progress: bool = False, codegen: boo
     return CompiledLoop.build(setup, chunk=chunk, codegen=codegen).run(progress)
 
 
-def run_trials(loop: CompiledLoop, x0: np.ndarray, threads: int = 1) -> np.ndarray:
-    """Many trials of one setup at once: ``map`` of the chunk over the columns of ``x0``
-    (nx, T) (e.g. ``loop.x0(amplitude)`` per trial), whole trajectories (the N - 1 periods
-    between a run's N samples); returns the final states (nx, T). No per-sample checks or
-    logs (a campaign inspects the finals)."""
+def run_trials(loop: CompiledLoop, x0: np.ndarray, threads: int = 1,
+               theta: np.ndarray | None = None) -> np.ndarray:
+    """Many trials of one structure at once: ``map`` of the chunk over the columns of ``x0``
+    (nx, T) (e.g. ``loop.x0(amplitude)`` per trial) and of ``theta`` (ntheta, T), each
+    trial's numbers (:func:`~sim.compiled.period.period_numbers` of its own setup: masses,
+    lengths, gains...; the loop's own for every trial when None), whole trajectories (the
+    N - 1 periods between a run's N samples); returns the final states (nx, T). No
+    per-sample checks or logs (a campaign inspects the finals)."""
     T, nx = x0.shape[1], loop.layout.nx
     if loop.noise() is not None:
         raise CompiledPathUnavailable("run_trials draws no sensor noise: the scenario's "
                                       "[sensor] noise runs through CompiledLoop.run")
+    th = np.tile(loop.theta[:, None], (1, T)) if theta is None else np.asarray(theta, float)
+    if th.shape != (loop.theta.size, T):
+        raise ValueError(f"theta must be ({loop.theta.size}, {T}), got {th.shape}")
     S = loop.setup.scenario.sim.substeps
     x, k = x0, 0
     for take in loop.lengths(loop.n_samples() - 1):
-        key = (T, threads, take)
-        if key not in loop._batch:  # the mapped function, built once per shape
-            loop._batch[key] = loop.evaluator(T, threads, take)
-        X, _ = loop._batch[key](x, np.arange(k, k + take) * float(S))
+        key = (loop.key, take, loop.codegen and take == loop.chunk, T, threads)
+        if key not in _EVALUATORS:  # the mapped function, built once per shape
+            _EVALUATORS[key] = loop.evaluator(T, threads, take)
+        X, _ = _EVALUATORS[key](x, np.arange(k, k + take) * float(S), None, th)
         x = X.reshape(nx, T, take)[:, :, take - 1].copy()
         k += take
     return x

@@ -2,12 +2,18 @@ r"""One closed-loop control period of a built :class:`~sim.build.Setup` as a Cas
 function, on the dynamics terms Pinocchio generates for the plant's and the nominal DEM
 (:mod:`pin_dem.casadi_terms`).
 
-``period(x, s, w) -> (x_next, y)`` with the state ``x = [q, v, tau_prev, Theta, P]``, the
+``period(x, s, w, theta) -> (x_next, y)`` with the state ``x = [q, v, tau_prev, Theta, P]``, the
 number of plant substeps ``s`` taken so far (the sample time is ``t = s h``, as the plant
 counts it), the sample's sensor noise ``w = [on q, on qdot_m, on lambda]`` (``[sensor]``
 noise, drawn by :func:`sim.sensors.noise_sequence`; zeros without), the per-trial parameters
-``P = [tau_d amplitude (n)]`` (carried unchanged) and the log row ``y``
-(:data:`LOG`, the same quantities :func:`sim.run.simulate` logs). One period is exactly the
+``P = [tau_d amplitude (n)]`` (carried unchanged), the setup's numbers ``theta``
+(:func:`period_numbers`: the plant's and the nominal model's masses, inertias, centres of
+mass and link placements, the controller's gains, network and reference, the surfaces, the
+disturbance's onset, decay, frequency and phase, the Baumgarte gain, the torque limits) and
+the log row ``y`` (the same quantities :func:`sim.run.simulate` logs). Only the structure
+(:func:`period_key`: the robots' joint trees, the controller's kind, the constraint's kind,
+the time step...) shapes the graph, so one function, built once per process and saved on
+disk, serves every trial and every gain of that structure. One period is exactly the
 Python loop's:
 
 1. sensors at (t, q, v): task vector p, pdot = J v (plant's terms), phi, and lambda from the
@@ -28,19 +34,31 @@ the plant's KKT system of :mod:`sim.plants.base`).
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
+import os
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
-from pin_dem.casadi_terms import CompiledPathUnavailable, model_terms
+from pin_dem.casadi_terms import (
+    CompiledPathUnavailable,
+    cache_dir,
+    model_key,
+    model_params,
+    model_terms,
+    rotation_entries,
+    structure_terms,
+)
 from pin_dem.control import CircleConstraint, LineConstraint, PlaneConstraint
 from pin_dem.dem import DEMModel
 
 from ..build import Setup
 from . import law
-from .law import LawConstants
+from .law import CONSTRAINT_NUMERIC, LawConstants
 
 
 def unsupported(setup: Setup) -> str | None:
@@ -108,13 +126,14 @@ def _rate_matrix(a: Any) -> Any:
                       ca.horzcat(1.0, 0.0, -sp))
 
 
-def _task(dem: DEMModel, q: Any, pos: Any, rot: Any, J6: Any) -> tuple[Any, Any]:
+def _task(dem: DEMModel, q: Any, pos: Any, rot: Any, J6: Any,
+          phi0: Any = None) -> tuple[Any, Any]:
     """(p, J = dp/dq) of the DEM from the generated terms, as :class:`pin_dem.DEMModel`:
     planar [phi_ef, x, y] with the continuous angle sum and J6[[5, 0, 1]]; spatial
     [yaw, pitch, roll, x, y, z] and [E^{-1} J6_angular; J6_linear]."""
     if dem.planar:
-        signs, phi0 = dem._phi_signs, dem._phi0
-        phi = ca.dot(ca.DM(signs), q) + phi0
+        signs = dem._phi_signs
+        phi = ca.dot(ca.DM(signs), q) + (dem._phi0 if phi0 is None else phi0)
         return ca.vertcat(phi, pos[0], pos[1]), J6[[5, 0, 1], :]
     ang = _zyx(rot)
     return ca.vertcat(ang, pos), ca.vertcat(ca.solve(_rate_matrix(ang), J6[3:, :]), J6[:3, :])
@@ -178,17 +197,26 @@ def _chol_solve(M: Any, B: Any) -> Any:
     return ca.horzcat(*cols)
 
 
-def _disturbance(setup: Setup, t: Any, amp: Any) -> Any:
-    """tau_d(t) of :func:`sim.disturbance.make_disturbance` (amplitude a trial parameter)."""
+def _disturbance(setup: Setup, t: Any, amp: Any, num: Any = None) -> Any:
+    """tau_d(t) of :func:`sim.disturbance.make_disturbance` (amplitude a trial parameter;
+    ``num`` = [t_on [s], decay [1/s], omega [rad/s], phase [rad]], the scenario's when
+    None)."""
     cfg = setup.scenario.disturbance
     n = setup.nominal.n_active
     if cfg.kind == "none":
         return ca.SX.zeros(n)
-    shift = cfg.t_on if cfg.time_origin == "onset" else 0.0
-    omega = 2.0 * np.pi * cfg.frequency
+    t_on, decay, omega, phase = _disturbance_numbers(setup) if num is None else \
+        (num[0], num[1], num[2], num[3])
+    shift = t_on if cfg.time_origin == "onset" else 0.0
     s = t - shift
-    val = amp * (ca.exp(-cfg.decay * s) * ca.sin(omega * s + cfg.phase))
-    return ca.if_else(t < cfg.t_on, ca.SX.zeros(n), val)
+    val = amp * (ca.exp(-decay * s) * ca.sin(omega * s + phase))
+    return ca.if_else(t < t_on, ca.SX.zeros(n), val)
+
+
+def _disturbance_numbers(setup: Setup) -> list[float]:
+    cfg = setup.scenario.disturbance
+    return [float(cfg.t_on), float(cfg.decay), 2.0 * np.pi * float(cfg.frequency),
+            float(cfg.phase)]
 
 
 def _entering(K: LawConstants, T0: Any, p_nom: Any, J_nom: Any, taud: Any) -> tuple[Any, Any]:
@@ -220,9 +248,159 @@ def entering_function(setup: Setup) -> Any:
     return ca.Function("entering", [q, taud], [w_c, w_l, _hadamard(J_nom)[1]])
 
 
+def _plant_constraint(setup: Setup) -> Any:
+    """The plant's surface when it differs from the controller's (``Setup.plant_constraint``),
+    else None."""
+    pc = getattr(setup, "plant_constraint", None)
+    return None if pc is None or pc is setup.constraint else pc
+
+
+def _law_constants(setup: Setup) -> tuple[LawConstants, LawConstants | None]:
+    K = LawConstants.from_setup(setup)
+    pc = _plant_constraint(setup)
+    return K, (None if pc is None else K.with_constraint(pc))
+
+
+def period_numbers(setup: Setup) -> np.ndarray:
+    """``theta`` of the period (module doc) for ``setup``: the plant's and the nominal
+    model's :func:`pin_dem.casadi_terms.model_params`, the law's numbers
+    (:meth:`LawConstants.values`), the plant's surface, the Baumgarte gain alpha [1/s], the
+    disturbance's [t_on, decay, omega, phase], the torque limits [N m] and the planar angle
+    offsets [rad]."""
+    plant, nominal, pdem = setup.plant, setup.nominal, setup.plant_dem
+    K, Kp = _law_constants(setup)
+    lim = setup.scenario.sensor.torque_limit
+    return np.concatenate([
+        model_params(plant.model, plant.ee), model_params(nominal._vmodel, nominal._vee),
+        K.values(), (Kp if Kp is not None else K).values(CONSTRAINT_NUMERIC),
+        [float(plant.alpha)], _disturbance_numbers(setup),
+        np.asarray(lim or (), dtype=float),
+        [float(pdem._phi0) if pdem.planar else 0.0,
+         float(nominal._phi0) if nominal.planar else 0.0]])
+
+
+#: bump when the period's graph changes in a way its key does not see
+_VERSION = "period-3"
+
+
+def period_key(setup: Setup, disturbance_input: bool = False) -> str:
+    """What shapes the period's graph (module doc), hashed with the source of the compiled
+    path and the casadi version: the key of its caches in memory and on disk. Raises
+    CompiledPathUnavailable for a setup it does not compile."""
+    why = unsupported(setup)
+    if why is not None:
+        raise CompiledPathUnavailable(f"not compiled: {why}")
+    sc = setup.scenario
+    plant, nominal, pdem, con = setup.plant, setup.nominal, setup.plant_dem, setup.constraint
+    K, Kp = _law_constants(setup)
+    parts = (
+        _VERSION, ca.CasadiMeta.version(), _SOURCE_HASH, model_key(plant.model, plant.ee),
+        model_key(nominal._vmodel, nominal._vee), K.structure(),
+        None if Kp is None else Kp.structure(CONSTRAINT_NUMERIC),
+        plant.rigid.nq, plant.rigid.nv, nominal.nq, nominal.n_active, con.m, con.n, con.r,
+        pdem.planar, pdem.task_dim, nominal.planar,
+        tuple(pdem._phi_signs) if pdem.planar else (),
+        tuple(nominal._phi_signs) if nominal.planar else (),
+        float(sc.sim.dt_control), int(sc.sim.substeps), sc.disturbance.kind,
+        sc.disturbance.time_origin, len(sc.sensor.torque_limit or ()), bool(disturbance_input))
+    fixed, nums = _fixed(setup)
+    h = hashlib.sha256(repr(parts).encode())
+    h.update(np.packbits(fixed).tobytes())
+    h.update(nums[fixed].tobytes())
+    return h.hexdigest()[:24]
+
+
+def _source_hash() -> str:
+    h = hashlib.sha256()
+    here = Path(__file__).parent
+    for name in ("period.py", "law.py"):
+        h.update((here / name).read_bytes())
+    return h.hexdigest()[:16]
+
+
+_SOURCE_HASH = _source_hash()
+
+
+@dataclass(frozen=True)
+class Parametric:
+    """A structure's period ``F(x, s, w, theta[, d])`` (module doc), its layout and key."""
+
+    F: Any
+    layout: Layout
+    key: str
+
+
+#: parametric periods built or loaded in this process, by :func:`period_key`
+_PERIODS: dict[str, Parametric] = {}
+
+
+def parametric_period(setup: Setup, verbose: bool = True,
+                      disturbance_input: bool = False) -> Parametric:
+    """The period of ``setup``'s structure with its numbers as the input ``theta``
+    (:func:`period_numbers`): from memory, from the disk cache (``periods/``) or built now
+    (and saved). Raises CompiledPathUnavailable."""
+    key = period_key(setup, disturbance_input)
+    got = _PERIODS.get(key)
+    if got is not None:
+        return got
+    path = cache_dir() / "periods" / f"period_{key}.casadi"
+    layout = _layout(setup, disturbance_input)
+    F = None
+    if path.is_file():
+        try:
+            F = ca.Function.load(str(path))
+        except RuntimeError:  # a truncated or foreign file: rebuild it
+            F = None
+    if F is None:
+        F, layout = _build_parametric(setup, verbose, disturbance_input)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        F.save(str(tmp))
+        tmp.replace(path)
+    got = Parametric(F, layout, key)
+    _PERIODS[key] = got
+    return got
+
+
 def build_period(setup: Setup, verbose: bool = True,
                  disturbance_input: bool = False) -> tuple[Any, Layout]:
-    """The period function (module doc) and its layout. Raises CompiledPathUnavailable.
+    """The period of ``setup`` with its own numbers, ``F(x, s, w[, d]) -> (x_next, y)``
+    (the structure's :func:`parametric_period` at :func:`period_numbers`), and its layout.
+    Raises CompiledPathUnavailable."""
+    par = parametric_period(setup, verbose, disturbance_input)
+    theta = ca.DM(period_numbers(setup))
+    ins = [ca.SX.sym(par.F.name_in(i), par.F.sparsity_in(i))
+           for i in range(par.F.n_in()) if par.F.name_in(i) != "theta"]
+    args = dict(zip([n for n in par.F.name_in() if n != "theta"], ins, strict=True))
+    out = par.F(**args, theta=theta)
+    return ca.Function("period", ins, [out["x_next"], out["y"]], list(args),
+                       ["x_next", "y"]), par.layout
+
+
+def _layout(setup: Setup, disturbance_input: bool) -> Layout:
+    """The state and log sizes of ``setup``'s period (as :func:`_build_parametric` logs)."""
+    plant, nominal, pdem, con = setup.plant, setup.nominal, setup.plant_dem, setup.constraint
+    n = nominal.n_active
+    nth = LawConstants.from_setup(setup).n_theta
+    sizes = _sizes(plant.rigid.nq, plant.rigid.nv, n, con, pdem.task_dim, nominal.nq, nth)
+    if disturbance_input:
+        sizes["w_in"] = sizes["w_coupled"] = con.r
+    return Layout(plant.rigid.nq, plant.rigid.nv, n, con.m, nth, sizes)
+
+
+def _sizes(nq: int, nv: int, n: int, con: Any, task_dim: int, nq_dem: int,
+           nth: int) -> dict[str, int]:
+    m = con.m
+    return {"t": 1, "q": nq, "v": nv, "tau": n, "taud": n, "lam": m, "lamd": m,
+            "x1": con.r, "x1d": con.r, "phi": m, "p": task_dim, "pdot": task_dim,
+            "s_tilde": 2 * con.r, "theta_norm": 1, "det_j": 1, "q_dem": nq_dem,
+            "Xi": n * nth if nth else 0, "ratio": 1, "ratio_nominal": 1, "det_nominal": 1}
+
+
+def _build_parametric(setup: Setup, verbose: bool = True,
+                      disturbance_input: bool = False) -> tuple[Any, Layout]:
+    """The period function (module doc) and its layout, every number of the setup a part of
+    the input ``theta`` (:func:`period_numbers` order). Raises CompiledPathUnavailable.
 
     ``disturbance_input``: the function takes a fourth input ``d`` (n) [N m], a joint
     disturbance held over the period and added to the scenario's tau_d at every RK4 stage,
@@ -237,19 +415,34 @@ def build_period(setup: Setup, verbose: bool = True,
     plant, nominal = setup.plant, setup.nominal
     con: Any = setup.constraint
     pdem = setup.plant_dem
-    f_plant = model_terms(plant.model, plant.ee, verbose=verbose)
+    f_plant_p = structure_terms(plant.model, plant.ee, verbose=verbose)
     # the nominal DEM's velocity-dependent terms on its exact revolute twin (pin_dem.dem)
-    f_nom = model_terms(nominal._vmodel, nominal._vee, verbose=verbose)
-    K = LawConstants.from_setup(setup)
+    f_nom_p = structure_terms(nominal._vmodel, nominal._vee, verbose=verbose)
+    th_plant = ca.SX.sym("theta_plant", f_plant_p.size1_in(2))
+    th_nom = ca.SX.sym("theta_nominal", f_nom_p.size1_in(2))
+
+    def f_plant(q: Any, v: Any) -> Any:
+        return f_plant_p(q=q, v=v, theta=th_plant)
+
+    def f_nom(q: Any, v: Any) -> Any:
+        return f_nom_p(q=q, v=v, theta=th_nom)
+
+    K0, Kp0 = _law_constants(setup)
+    K, th_law = K0.symbolic("K_")
     # the plant's constraint: the real surface (tilted / offset from the controller's, the
-    # plant of sim.build) or the nominal one
-    pc = getattr(setup, "plant_constraint", None)
-    Kp = K if pc is None or pc is con else K.with_constraint(pc)
+    # plant of sim.build) or the nominal one: its own numbers either way
+    Kp, th_surf = (Kp0 if Kp0 is not None else K0).symbolic("Kp_", CONSTRAINT_NUMERIC)
+    Kp = dataclasses.replace(K, **{k: getattr(Kp, k) for k in CONSTRAINT_NUMERIC})
     nq, nv, n, m = plant.rigid.nq, plant.rigid.nv, nominal.n_active, con.m
     nb, nc = nv - n, con.n
     nth = K.n_theta
     dt, substeps = sc.sim.dt_control, sc.sim.substeps
-    alpha = plant.alpha
+    alpha = ca.SX.sym("alpha")
+    th_dist = ca.SX.sym("disturbance", 4)
+    n_lim = len(sc.sensor.torque_limit or ())
+    th_lim = ca.SX.sym("torque_limit", n_lim)
+    th_phi0 = ca.SX.sym("phi0", 2)
+    theta = ca.vertcat(th_plant, th_nom, th_law, th_surf, alpha, th_dist, th_lim, th_phi0)
 
     x = ca.SX.sym("x", nq + nv + n + nth + n)
     s_k = ca.SX.sym("s")  # substeps taken so far: t = s h exactly as the plant counts time
@@ -271,7 +464,8 @@ def build_period(setup: Setup, verbose: bool = True,
         phi = law.constraint_phi(Kp, p_a)
         gamma = ca.mtimes(Jc, drift) + law.constraint_curvature(Kp, ca.mtimes(J_a, vv))
         gamma = gamma + (2.0 * alpha) * ca.mtimes(A, vv) + alpha**2 * phi
-        tau_full = ca.vertcat(ca.SX.zeros(nb), tau + _disturbance(setup, tt, P) + d_in)
+        tau_full = ca.vertcat(ca.SX.zeros(nb), tau + _disturbance(setup, tt, P, th_dist)
+                              + d_in)
         Y = _chol_solve(M, ca.horzcat(tau_full - nle, A.T))
         qdd0, Z = Y[:, 0], Y[:, 1:]
         S = ca.mtimes(A, Z)
@@ -281,7 +475,7 @@ def build_period(setup: Setup, verbose: bool = True,
 
     # 1. sensors (lambda from the torque held over the last period)
     _, lam, (pos, rot, J6, phi) = accel(t, q, v, tau_prev)
-    p, J = _task(pdem, q, pos, rot, J6)
+    p, J = _task(pdem, q, pos, rot, J6, th_phi0[0])
     pdot = ca.mtimes(J, v)
     det_j, ratio = _hadamard(J)
     # 2. controller on the nominal model, from what it measures: q, qdot_m and lambda plus
@@ -289,7 +483,7 @@ def build_period(setup: Setup, verbose: bool = True,
     # Python loop's; zeros without [sensor] noise), p and pdot as the plant gives them
     qm, qdm, lamm = q + w[:nq], v[nb:] + w[nq:nq + n], lam + w[nq + n:]
     T0 = f_nom(q=qm, v=ca.SX.zeros(nv))
-    p_nom, J_nom = _task(nominal, qm, T0["pos"], T0["rot"], T0["J"])
+    p_nom, J_nom = _task(nominal, qm, T0["pos"], T0["rot"], T0["J"], th_phi0[1])
 
     def rates(v_est: Any) -> tuple[Any, Any]:
         """Nominal C(q, v_est) and Jdot(q, v_est) (the model-based baseline)."""
@@ -298,8 +492,8 @@ def build_period(setup: Setup, verbose: bool = True,
 
     out = law.step(K, t, qm, qdm, p, pdot, lamm, Theta, J_nom, T0["M"], rates)
     tau = out.tau
-    if sc.sensor.torque_limit:  # what the joints apply: clip(tau, -limit, limit), as
-        lim = ca.DM(np.asarray(sc.sensor.torque_limit, dtype=float))  # Sensors.saturate
+    if n_lim:  # what the joints apply: clip(tau, -limit, limit), as Sensors.saturate
+        lim = th_lim
         # a non-finite torque stays non-finite (the check stops the run there, as the
         # controller's own check does in the Python loop)
         tau = ca.if_else(ca.fabs(tau) <= 1e308, ca.fmin(ca.fmax(tau, -lim), lim), tau)
@@ -317,12 +511,9 @@ def build_period(setup: Setup, verbose: bool = True,
         qk = qk + (h / 6.0) * (k1v + 2.0 * v2 + 2.0 * v3 + v4)
         vk = vk + (h / 6.0) * (k1a + 2.0 * k2a + 2.0 * k3a + k4a)
     x_next = ca.vertcat(qk, vk, tau, out.Theta_next, P)
-    taud = _disturbance(setup, t, P) + d_in
+    taud = _disturbance(setup, t, P, th_dist) + d_in
 
-    sizes = {"t": 1, "q": nq, "v": nv, "tau": n, "taud": n, "lam": m, "lamd": m,
-             "x1": con.r, "x1d": con.r, "phi": m, "p": pdem.task_dim, "pdot": pdem.task_dim,
-             "s_tilde": 2 * con.r, "theta_norm": 1, "det_j": 1, "q_dem": nominal.nq,
-             "Xi": n * nth if nth else 0, "ratio": 1, "ratio_nominal": 1, "det_nominal": 1}
+    sizes = _sizes(nq, nv, n, con, pdem.task_dim, nominal.nq, nth)
     rows = {"t": t, "q": q, "v": v, "tau": tau, "taud": taud, "lam": lam,
             "lamd": out.lam_d, "x1": out.x1, "x1d": out.x1d, "phi": phi, "p": p,
             "pdot": pdot, "s_tilde": out.s_tilde,
@@ -337,9 +528,32 @@ def build_period(setup: Setup, verbose: bool = True,
     y = ca.vertcat(*[rows[k] for k in sizes])
     # merge identical subexpressions (e.g. the plant's and the nominal model's sin/cos of q,
     # the network's repeated hidden rows): about 30 % fewer instructions, same values
-    x_next, y = ca.cse([x_next, y])
-    ins, names = [x, s_k, w], ["x", "s", "w"]
+    ins, names = [x, s_k, w, theta], ["x", "s", "w", "theta"]
     if disturbance_input:
         ins, names = [*ins, d_in], [*names, "d"]
+    raw = ca.Function("period_raw", ins, [x_next, y], names, ["x_next", "y"])
+    # the structure's fixed numbers (rotations, exact zeros: period_key) as constants, folded
+    # out of the graph (a zero inertia product or a zero of a normal costs nothing)
+    theta_in = ca.SX.sym("theta", theta.numel())
+    fixed, values = _fixed(setup)
+    used = [ca.SX(float(values[i])) if fixed[i] else theta_in[i] for i in range(len(fixed))]
+    x_next, y = raw(ins[0], ins[1], ins[2], ca.vertcat(*used), *ins[4:])
+    # merge identical subexpressions (e.g. the plant's and the nominal model's sin/cos of q,
+    # the network's repeated hidden rows): about 30 % fewer instructions, same values
+    x_next, y = ca.cse([x_next, y])
+    ins[3] = theta_in
     F = ca.Function("period", ins, [x_next, y], names, ["x_next", "y"])
     return F, Layout(nq, nv, n, m, nth, sizes)
+
+
+def _fixed(setup: Setup) -> tuple[np.ndarray, np.ndarray]:
+    """(mask, numbers): the entries of :func:`period_numbers` the structure fixes: the
+    models' rotations (joint and frame placements) and every exact zero."""
+    nums = period_numbers(setup)
+    fixed = nums == 0.0
+    o = 0
+    for model, frame in ((setup.plant.model, setup.plant.ee),
+                         (setup.nominal._vmodel, setup.nominal._vee)):
+        fixed[o + rotation_entries(model.njoints - 1)] = True
+        o += len(model_params(model, frame))
+    return fixed, nums
