@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 #: sim.run.BACKENDS, spelled out so that building the parser imports no numerics
-BACKENDS = ("python", "compiled", "compiled-c")
+BACKENDS = ("auto", "python", "reference", "compiled", "compiled-c")
 
 
 def _positive_int(text: str) -> int:
@@ -133,7 +133,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    help="output folder (default results/paper)")
     p.add_argument("--duration", type=float, default=None, help="override run length [s]")
     p.add_argument("--no-sweep", action="store_true", help="skip the adaptation-rate sweep")
-    p.add_argument("--backend", choices=BACKENDS, default="python",
+    p.add_argument("--backend", choices=BACKENDS, default="auto",
                    help="closed loop of every run (see pin-dem run --backend)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=_cmd_paper)
@@ -143,10 +143,12 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    "... in sim/scenarios/)")
     p.add_argument("--out", default=None, metavar="DIR",
                    help="run directory to write (default results/<scenario name>)")
-    p.add_argument("--backend", choices=BACKENDS, default="python",
-                   help="closed loop in Python (default), compiled in CasADi's virtual "
-                        "machine, or compiled to C (the [fast] extra; falls back to Python "
-                        "with one line saying why)")
+    p.add_argument("--backend", choices=BACKENDS, default="auto",
+                   help="auto (default): compiled to C where the [fast] extra and the "
+                        "scenario allow, else the Python loop; python: the Python loop; "
+                        "reference: its slow reference twin; compiled: CasADi's virtual "
+                        "machine; compiled-c: generated C (the compiled ones fall back to "
+                        "Python with one line saying why; config.json records the choice)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=_cmd_run)
 

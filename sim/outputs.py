@@ -101,6 +101,9 @@ def _write_files(res: RunResult, out: Path, title: str | None,
     atomic_write_text(out / "model.urdf", chain_to_urdf(setup.nominal_chain, comment=(
         f"controller's nominal model for scenario {res.scenario.name}")))
     config = {"scenario": res.scenario.to_dict(), "seed": res.scenario.seed,
+              "backend": {"requested": getattr(res, "backend_requested", "python"),
+                          "used": getattr(res, "backend", "python"),
+                          "note": getattr(res, "backend_note", "")},
               "versions": versions()}
     atomic_write_json(out / "config.json", config)
     crit = hinf_criterion(res) if criterion and res.log.count > 4 else {}

@@ -176,7 +176,7 @@ def _ratio(results: dict[str, dict[str, Any]], a: str, b: str) -> float | None:
 
 def run_paper(case: str = "all", plant: str = "dem", out: Path = Path("results/paper"),
               duration: float | None = None, sweep: bool = True,
-              progress: bool = True, backend: str = "python") -> dict[str, Any]:
+              progress: bool = True, backend: str = "auto") -> dict[str, Any]:
     """Run the paper job, write every run directory, the comparison figures and a summary
     (``backend`` as in :func:`sim.run.simulate`)."""
     out = Path(out)

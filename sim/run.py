@@ -113,6 +113,11 @@ class RunResult:
     status: str
     reason: str | None
     wall_time: float  # [s]
+    #: the loop that ran (``python``, ``reference``, ``compiled``, ``compiled-c``), the one
+    #: asked for (``auto`` by default) and why they differ ("" when they do not)
+    backend: str = "python"
+    backend_requested: str = "python"
+    backend_note: str = ""
 
     @property
     def scenario(self) -> Scenario:
@@ -137,18 +142,23 @@ def _absmax(a: Array) -> float:
 
 
 #: closed-loop backends of :func:`simulate`
-BACKENDS = ("python", "compiled", "compiled-c")
+BACKENDS = ("auto", "python", "reference", "compiled", "compiled-c")
 
 
 def simulate(sc: Scenario | Setup, progress: bool = False, reference: bool = False,
-             backend: str = "python") -> RunResult:
+             backend: str = "auto") -> RunResult:
     """Run the closed loop of a scenario (or of an already built setup).
 
     ``backend="compiled"`` runs the whole loop as one CasADi function per period in CasADi's
     virtual machine, ``"compiled-c"`` as generated C (:mod:`sim.compiled`, the ``[fast]``
     extra); where that is not possible (extra or toolchain missing, a scenario it does not
     compile) the run falls back to the Python loop with one line on stderr saying why.
-    ``reference=True`` always runs the Python reference twin (the backend is ignored).
+    ``"auto"`` (the default) takes generated C where the ``[fast]`` extra, a C compiler and
+    the scenario allow, the VM where only the compiler is missing, and the Python loop
+    otherwise: silently when the extra is not installed, with the same one line when the
+    scenario is not compiled. The result records the choice (:attr:`RunResult.backend`,
+    ``backend_note``; ``config.json`` of a run directory). ``"python"`` is the Python loop;
+    ``"reference"`` (or ``reference=True``, whatever the backend) its reference twin.
 
     ``reference=True`` runs the slow, clear twin of every hot-path step (validated
     measurements, ``plant.step_reference``, ``controller.step_reference``, det J from a fresh
@@ -158,11 +168,27 @@ def simulate(sc: Scenario | Setup, progress: bool = False, reference: bool = Fal
     if backend not in BACKENDS:
         raise PinDemError(f"unknown backend {backend!r}, expected one of {BACKENDS}")
     setup = sc if isinstance(sc, Setup) else build(sc)
-    if backend != "python" and not reference:
+    requested, note = backend, ""
+    reference = reference or backend == "reference"
+    if reference:
+        backend = "reference"
+    elif backend == "auto":
+        from .compiled import auto_backend
+        backend, note = auto_backend(setup)
+    if backend in ("compiled", "compiled-c"):
         from .compiled import try_compiled
-        res = try_compiled(setup, progress, codegen=backend == "compiled-c")
+        res, note = try_compiled(setup, progress, codegen=backend == "compiled-c",
+                                 noted=True)
         if res is not None:
-            return res
+            return dataclasses.replace(res, backend_requested=requested, backend_note=note)
+        backend = "python"
+    res = _python_loop(setup, progress, reference)
+    return dataclasses.replace(res, backend=backend, backend_requested=requested,
+                               backend_note=note)
+
+
+def _python_loop(setup: Setup, progress: bool, reference: bool) -> RunResult:
+    """The closed loop in Python (``reference``: its reference twin)."""
     sc = setup.scenario
     plant, ctrl, ref, con = setup.plant, setup.controller, setup.reference, setup.constraint
     nominal = setup.nominal

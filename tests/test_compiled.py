@@ -386,7 +386,8 @@ def test_cli_backends_are_the_simulate_backends():
 def test_backend_dispatch_and_fallback(capsys):
     sc = load_scenario("paper_nominal").replace(sim={"duration": 0.3})
     res = simulate(sc, backend="compiled")
-    py = simulate(sc)
+    py = simulate(sc, backend="python")
+    assert (res.backend, py.backend) == ("compiled", "python")
     assert _max_log_difference(res, py)[1] < TOL
     assert capsys.readouterr().err == ""  # no fallback line
     sm = simulate(load_scenario("paper_nominal_sm").replace(sim={"duration": 0.05}),
@@ -394,6 +395,35 @@ def test_backend_dispatch_and_fallback(capsys):
     assert sm.status == "ok"
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "running the Python loop" in err and "plant 'sm'" in err
+
+
+def test_auto_backend_picks_the_compiled_path_and_records_it(capsys, tmp_path):
+    """The default backend: generated C on a compiled scenario (the Python loop's run to
+    1e-10), the Python loop with the one fallback line elsewhere; config.json of a run
+    directory records what ran and why."""
+    import json
+
+    from pin_dem.sim.cli import main
+
+    sc = load_scenario("paper_nominal").replace(sim={"duration": 0.3})
+    res = simulate(sc)
+    assert (res.backend_requested, res.backend, res.backend_note) == ("auto", "compiled-c", "")
+    assert _max_log_difference(res, simulate(sc, backend="python"))[1] < TOL
+    capsys.readouterr()
+    sm = simulate(load_scenario("paper_nominal_sm").replace(sim={"duration": 0.05}))
+    err = capsys.readouterr().err
+    assert (sm.backend, sm.status) == ("python", "ok")
+    assert err.count("\n") == 1 and "plant 'sm'" in err and "plant 'sm'" in sm.backend_note
+    ref = simulate(sc.replace(sim={"duration": 0.05}), backend="reference")
+    assert ref.backend == "reference"
+    out = tmp_path / "run"
+    toml = tmp_path / "short.toml"
+    from pin_dem.sim.scenario import scenario_to_toml
+
+    toml.write_text(scenario_to_toml(sc))
+    assert main(["run", str(toml), "--out", str(out), "--quiet"]) == 0
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["backend"] == {"requested": "auto", "used": "compiled-c", "note": ""}
 
 
 def test_generated_c_unavailable_runs_the_vm(capsys, monkeypatch):

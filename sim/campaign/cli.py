@@ -8,7 +8,7 @@ from pathlib import Path
 
 from .cluster import MAX_WORKERS_PER_CORE
 from .sampling import CONTROLLERS
-from .spec import MAX_TRIALS
+from .spec import BACKENDS, MAX_TRIALS
 
 
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
@@ -85,13 +85,13 @@ def add_montecarlo_command(sub: argparse._SubParsersAction) -> None:
                        "per core)")
     p.add_argument("--timeout", type=float, default=30.0, metavar="S", help="wait at most S "
                    "seconds for the scheduler and its first worker (default 30)")
-    p.add_argument("--backend", choices=("python", "compiled", "compiled-c"),
-                   default="python", help="simulate backend of every run (compiled: CasADi's "
-                   "VM, ~7x python per trial; compiled-c: generated C, but one gcc call "
-                   "(~0.5 s) per new model, i.e. per trial when the masses, inertias or "
-                   "lengths are drawn; both fall back to python, with a note in the row, "
-                   "for what they do not compile: the SM and MuJoCo plants, a sensor "
-                   "delay)")
+    p.add_argument("--backend", choices=BACKENDS, default="auto",
+                   help="simulate backend of every run (auto, the default: generated C "
+                   "where the [fast] extra and the scenario allow, else python; compiled: "
+                   "CasADi's VM; compiled-c: generated C, compiled once per robot structure "
+                   "and controller, cached; the compiled ones fall back to python, with a "
+                   "note in the row, for what they do not compile: the SM and MuJoCo "
+                   "plants, a sensor delay)")
     p.add_argument("--duration", type=float, default=None, help="override sim.duration [s]")
     p.add_argument("--flush-every", type=int, default=20, metavar="N",
                    help="rows per Parquet part file (default 20)")

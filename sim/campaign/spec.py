@@ -16,7 +16,7 @@ from ..scenario import MonteCarloConfig, Scenario, scenario_to_toml
 from .errors import CampaignError
 from .sampling import CONTROLLERS
 
-BACKENDS = ("python", "compiled", "compiled-c")
+BACKENDS = ("auto", "python", "reference", "compiled", "compiled-c")
 #: the largest ``--trials``: pairs are generated lazily, but the table, the set of finished
 #: pairs read on a rerun and the summary hold one entry per row
 MAX_TRIALS = 1_000_000
@@ -32,7 +32,7 @@ class CampaignSpec:
     trials: int
     controllers: tuple[str, ...]
     seed: int
-    backend: str = "python"
+    backend: str = "auto"
 
     def validate(self) -> None:
         if not 1 <= self.trials <= MAX_TRIALS:

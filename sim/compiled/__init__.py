@@ -11,7 +11,7 @@ from typing import Any
 
 from pin_dem.casadi_terms import CompiledPathUnavailable
 
-__all__ = ["CompiledPathUnavailable", "available", "try_compiled"]
+__all__ = ["CompiledPathUnavailable", "auto_backend", "available", "try_compiled"]
 
 
 def available() -> str | None:
@@ -25,25 +25,55 @@ def available() -> str | None:
     return None
 
 
-def try_compiled(setup: Any, progress: bool = False, codegen: bool = False) -> Any:
+def auto_backend(setup: Any) -> tuple[str, str]:
+    """(the backend ``simulate(backend="auto")`` runs, why not generated C): ``compiled-c``
+    with the extra, a C compiler and a compiled scenario; ``compiled`` (CasADi's VM) without
+    the compiler; ``python`` otherwise. Says on stderr why a scenario is not compiled (the
+    extra missing is silent: the Python loop is then the installed choice)."""
+    why = available()
+    if why is not None:
+        return "python", why
+    from .period import unsupported
+
+    why = unsupported(setup)
+    if why is not None:
+        why = f"not compiled: {why}"
+        print(f"pin-dem: compiled backend unavailable ({why}); running the Python loop",
+              file=sys.stderr)
+        return "python", why
+    import os
+    import shutil
+
+    wanted = os.environ.get("CC")
+    if (shutil.which(wanted) if wanted else shutil.which("gcc") or shutil.which("cc")):
+        return "compiled-c", ""
+    return "compiled", "no C compiler for the generated C: CasADi's virtual machine"
+
+
+def try_compiled(setup: Any, progress: bool = False, codegen: bool = False,
+                 noted: bool = False) -> Any:
     """The run on the compiled path, or None after one stderr line saying why not (the
-    caller then runs the Python loop)."""
+    caller then runs the Python loop). ``noted``: ``(run or None, note)``, the note saying
+    why the run is not on the path asked for ("" when it is)."""
+    note = ""
     why = available()
     if why is None:
         from .loop import CompiledLoop
         try:
-            loop = CompiledLoop.build(setup, codegen=False)
+            loop = CompiledLoop.build(setup, codegen=codegen)
             if codegen:
                 try:
-                    loop.codegen = True
                     loop.prepare()
                 except CompiledPathUnavailable as exc:
-                    loop.use_vm()
+                    loop = CompiledLoop.build(setup, codegen=False)
+                    note = f"generated C unavailable ({exc}); CasADi's virtual machine"
                     print(f"pin-dem: generated C unavailable ({exc}); running the compiled "
                           "period in CasADi's virtual machine", file=sys.stderr)
-            return loop.run(progress)
+            res = loop.run(progress)
+            res.backend = "compiled-c" if loop.codegen else "compiled"
+            return (res, note) if noted else res
         except CompiledPathUnavailable as exc:
             why = str(exc)
     print(f"pin-dem: compiled backend unavailable ({why}); running the Python loop",
           file=sys.stderr)
-    return None
+    return (None, why) if noted else None

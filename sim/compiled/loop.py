@@ -61,9 +61,6 @@ def _compile_c(F: Any, verbose: bool, key: str | None = None) -> Any:
         cwd = os.getcwd()
         tmp = d / f"tmp_{key}_{os.getpid()}"
         tmp.mkdir(exist_ok=True)
-        if verbose:
-            print("pin-dem: compiling the closed-loop period to C once for this structure "
-                  f"(cached in {d})", file=sys.stderr, flush=True)
         try:
             os.chdir(tmp)
             F.generate(f"{F.name()}_{key}.c")
@@ -80,7 +77,8 @@ def _compile_c(F: Any, verbose: bool, key: str | None = None) -> Any:
         shutil.rmtree(tmp, ignore_errors=True)
         if verbose:
             print(f"pin-dem: compiled the closed-loop period to C in "
-                  f"{time.perf_counter() - t0:.1f} s", file=sys.stderr)
+                  f"{time.perf_counter() - t0:.1f} s (once per robot structure and "
+                  f"controller, cached in {d})", file=sys.stderr)
     return ca.external(F.name(), str(so))
 
 
@@ -142,6 +140,10 @@ class _Evaluator:
             self._buf.set_res(1, self._Y.reshape(-1).data)
         return self._X[-1]
 
+    def state(self, periods: int) -> np.ndarray:
+        """The state after ``periods`` periods of the last one-trial call (a view)."""
+        return self._X[periods - 1]
+
 
 #: chunk functions and their callers shared by every loop of a structure in this process,
 #: by (period key, length, C or VM[, trials, threads])
@@ -181,9 +183,11 @@ class CompiledLoop:
         par = parametric_period(setup, verbose=verbose)
         sc = setup.scenario
         periods = int(round(sc.sim.duration / sc.sim.dt_control))  # between N samples
-        # a run shorter than one chunk is one chunk of its own periods (compiled like any
-        # full chunk: only full chunks are C), plus the last sample's remainder of one
-        return cls(setup, par.layout, par.F, max(1, min(int(chunk), periods)), codegen,
+        # in the VM a run shorter than one chunk is one chunk of its own periods, plus the
+        # last sample's remainder of one; as C every run uses the one full chunk (compiled
+        # once per structure) and keeps the rows it needs of a shorter one
+        return cls(setup, par.layout, par.F,
+                   int(chunk) if codegen else max(1, min(int(chunk), periods)), codegen,
                    period_numbers(setup), par.key)
 
     def chunk_fn(self, length: int | None = None) -> Any:
@@ -191,15 +195,19 @@ class CompiledLoop:
         ``length`` periods, the loop's ``chunk`` by default), built (and compiled) once per
         structure and process (C: once per structure, on disk)."""
         length = self.chunk if length is None else int(length)
-        # only the full chunk is compiled to C: a remainder (N mod chunk periods, one for
-        # the usual whole-second runs) runs in the VM rather than costing a second gcc call
-        c = self.codegen and length == self.chunk
-        k = (self.key, length, c, os.environ.get("CC") if c else None)
+        k = self._chunk_key(length)
+        c = k[2]
         if k not in _CHUNKS:
             name = "chunk" if length == self.chunk else f"chunk{length}"
             f = _chunk_of(self.period, length, name)
             _CHUNKS[k] = _compile_c(f, True, f"{self.key}_{length}") if c else f
         return _CHUNKS[k]
+
+    def _chunk_key(self, length: int) -> tuple[Any, ...]:
+        # only the full chunk is compiled to C: a remainder (N mod chunk periods) of a
+        # batch runs in the VM rather than costing a second gcc call
+        c = self.codegen and length == self.chunk
+        return (self.key, length, c, os.environ.get("CC") if c else None)
 
     def use_vm(self) -> CompiledLoop:
         """Run in CasADi's virtual machine from now on (e.g. when no C compiler works)."""
@@ -216,11 +224,16 @@ class CompiledLoop:
     def prepare(self) -> CompiledLoop:
         """Build (and compile) every chunk function a run needs, e.g. before timing it."""
         for length in set(self.lengths()):
-            self._one_trial(length)
+            self._one_trial(self._length(length))
         return self
 
+    def _length(self, take: int) -> int:
+        """The chunk that runs ``take`` periods: the full C chunk (its first rows kept), or
+        a VM chunk of exactly ``take``."""
+        return self.chunk if self.codegen else take
+
     def _one_trial(self, length: int) -> _Evaluator:
-        k = (self.key, length, self.codegen and length == self.chunk, 1, 1)
+        k = (*self._chunk_key(length), 1, 1)
         if k not in _EVALUATORS:
             _EVALUATORS[k] = _Evaluator(self.chunk_fn(length), self.layout.nx,
                                         self.layout.ny, length, 1)
@@ -282,15 +295,27 @@ class CompiledLoop:
         x = self.x0()
         W = self.noise()
         s_chunk = np.arange(C, dtype=float) * S  # substeps taken at each sample of a chunk
+        scratch: np.ndarray | None = None
         status, error = "ok", None
         t_wall = time.perf_counter()
         k = 0
         try:
             for take in self.lengths():
+                length = self._length(take)
                 Y = buf[k:k + take]
-                x_end = self._one_trial(take).into(x, s_chunk[:take] + k * S, Y,
-                                                   None if W is None else W[k:k + take],
-                                                   self.theta)
+                w = None if W is None else W[k:k + take]
+                if length == take:
+                    x_end = self._one_trial(take).into(x, s_chunk[:take] + k * S, Y, w,
+                                                       self.theta)
+                else:  # the full chunk into a scratch block, its first rows kept
+                    if scratch is None:
+                        scratch = np.empty((length, lay.ny))
+                    if w is not None:
+                        w = np.vstack([w, np.zeros((length - take, w.shape[1]))])
+                    ev = self._one_trial(length)
+                    ev.into(x, s_chunk + k * S, scratch, w, self.theta)
+                    Y[:] = scratch[:take]
+                    x_end = ev.state(take)
                 fail = _first_failure(Y.T, sl, sc, setup)
                 stop = take if fail is None else fail[0]
                 log.count = k + stop
@@ -395,7 +420,7 @@ def run_trials(loop: CompiledLoop, x0: np.ndarray, threads: int = 1,
     S = loop.setup.scenario.sim.substeps
     x, k = x0, 0
     for take in loop.lengths(loop.n_samples() - 1):
-        key = (loop.key, take, loop.codegen and take == loop.chunk, T, threads)
+        key = (*loop._chunk_key(take), T, threads)
         if key not in _EVALUATORS:  # the mapped function, built once per shape
             _EVALUATORS[key] = loop.evaluator(T, threads, take)
         X, _ = _EVALUATORS[key](x, np.arange(k, k + take) * float(S), None, th)
