@@ -237,18 +237,38 @@ def make_mujoco_plant(sc: Scenario, nominal_chain: Chain, sm_chain: Chain,
     return plant
 
 
+#: parsed robot files by (path, modification time, size): a campaign builds one setup per
+#: trial from the same file (the chain is frozen, so sharing it is safe)
+_CHAINS: dict[tuple[str, int, int], tuple[str | None, Chain | None, str]] = {}
+
+
+def _read_robot(path: Path) -> tuple[str | None, Chain | None, str]:
+    """(role marker, chain, text) of a DEM URDF, parsed once per file version."""
+    st = path.stat()
+    key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
+    got = _CHAINS.get(key)
+    if got is None:
+        role = urdf_role(path)
+        got = (role, chain_from_urdf(path) if role != "sm" else None, path.read_text())
+        if len(_CHAINS) > 64:
+            _CHAINS.clear()
+        _CHAINS[key] = got
+    return got
+
+
 def build(sc: Scenario) -> Setup:
     """Build the nominal model, the plant (with uncertainty) and the controller."""
     path = resolve_urdf(sc.robot.dem)
-    if urdf_role(path) == "sm":
+    role, nominal_chain, text = _read_robot(path)
+    if role == "sm":
         dem_file = f"{path.stem}_dem.urdf"
         raise ScenarioError("robot.dem", f"'{path}' is an SM URDF (the free-floating robot); "
                             "give its DEM (written by: pin-dem dem "
                             f"{shlex.quote(str(path))} -o {shlex.quote(dem_file)})")
-    nominal_chain = chain_from_urdf(path)
+    assert nominal_chain is not None  # parsed for every role but "sm"
     try:
         task = TaskCoordinates(sc.task.controlled, sc.task.extra)
-        nominal = DEMModel(nominal_chain, path.read_text(), task=task)
+        nominal = DEMModel(nominal_chain, text, task=task)
     except TaskCoordinatesError as exc:
         raise ScenarioError(exc.key, str(exc).split(": ", 1)[1]) from exc
     q0 = np.asarray(sc.initial.q, dtype=float)

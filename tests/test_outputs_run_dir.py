@@ -86,7 +86,9 @@ def test_ctrl_c_during_the_simulation_exits_130(tmp_path: Path, monkeypatch: pyt
 
     monkeypatch.setattr(linalg, "hadamard_ratio_fast", ratio)
     out = tmp_path / "run"
-    assert main(["run", str(_short(tmp_path)), "--out", str(out), "--quiet"]) == 130
+    # the Python loop (the interruption is raised inside it; the default may compile)
+    assert main(["run", str(_short(tmp_path)), "--out", str(out), "--quiet",
+                 "--backend", "python"]) == 130
     assert "pin-dem: interrupted" in capsys.readouterr().err
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["status"] == "interrupted" and metrics["samples"] == 9

@@ -313,7 +313,7 @@ def period_key(setup: Setup, disturbance_input: bool = False) -> str:
 def _source_hash() -> str:
     h = hashlib.sha256()
     here = Path(__file__).parent
-    for name in ("period.py", "law.py"):
+    for name in ("period.py", "law.py", "loop.py"):  # loop.py: the C chunk around it
         h.update((here / name).read_bytes())
     return h.hexdigest()[:16]
 
