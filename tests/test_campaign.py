@@ -201,6 +201,22 @@ def test_other_campaign_in_the_directory_is_refused(tmp_path):
         run_campaign(_spec(1, controllers=("pd",), seed=6), out, workers=1, progress=False)
 
 
+def test_campaign_of_another_backend_names_the_flag_that_resumes_it(tmp_path):
+    """A directory of a campaign run with --backend python (the default before auto),
+    resumed with the default: the error names --backend python, and that resumes it."""
+    import dataclasses
+
+    from pin_dem.sim.campaign.spec import check_record
+
+    out = tmp_path / "mc"
+    old = dataclasses.replace(_spec(1, controllers=("pd",)), backend="python")
+    prepare_dir(out, old, ["pin-dem", "montecarlo"])
+    with pytest.raises(CampaignError, match="rerun with --backend python"):
+        check_record(out, _spec(1, controllers=("pd",)))
+    assert check_record(out, dataclasses.replace(_spec(1, controllers=("pd",)),
+                                                 backend="python")) is not None
+
+
 @pytest.mark.slow
 def test_killed_worker_tasks_rerun_elsewhere_exactly_once(tmp_path):
     """SIGKILL one of two worker processes while it runs trials, with

@@ -197,7 +197,7 @@ def test_one_compiled_function_serves_every_draw_of_a_structure():
     """Masses, lengths, gains, disturbance and surface drawn per trial: the same period
     function (one object, no rebuild) runs every draw, each equal to its own Python twin to
     1e-10, and the draws really differ (the numbers are inputs, not baked constants)."""
-    from pin_dem.sim.compiled.period import parametric_period, period_key
+    from pin_dem.sim.compiled.cache import parametric_period, period_key
 
     base = load_scenario("paper_disturbed").replace(contact={"unilateral": False})
     rng = np.random.default_rng(7)
@@ -229,7 +229,7 @@ def test_one_compiled_function_serves_every_draw_of_a_structure():
 def test_trials_map_over_drawn_numbers_equals_single_runs():
     """run_trials maps one chunk function over trials with their own numbers (theta per
     column): each trial's final state equals its own single run."""
-    from pin_dem.sim.compiled.period import period_numbers
+    from pin_dem.sim.compiled.numbers import period_numbers
 
     base = load_scenario("paper_disturbed").replace(contact={"unilateral": False},
                                                     sim={"duration": 0.6})

@@ -91,6 +91,12 @@ def check_record(out: Path, spec: CampaignSpec) -> dict[str, Any] | None:
     except ValueError as exc:
         raise CampaignError(f"{meta_path} is not JSON ({exc}); use another --out") from None
     if old.get("campaign_id") != spec.campaign_id:
+        was = old.get("backend")
+        if was in BACKENDS and was != spec.backend and dataclasses.replace(
+                spec, backend=was).campaign_id == old.get("campaign_id"):
+            raise CampaignError(f"{out} holds this campaign run with --backend {was} (this "
+                                f"one: {spec.backend}); rerun with --backend {was}, or use "
+                                "another --out")
         raise CampaignError(f"{out} holds a campaign of another scenario, seed or backend "
                             f"(id {old.get('campaign_id')}, this one {spec.campaign_id}); "
                             "use another --out")

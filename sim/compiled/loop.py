@@ -34,7 +34,9 @@ from ..build import Setup, build
 from ..run import RunLog, RunResult
 from ..scenario import Scenario
 from ..sensors import noise_sequence
-from .period import Layout, parametric_period, period_numbers
+from .cache import parametric_period
+from .numbers import period_numbers
+from .period import Layout
 
 #: default number of periods per chunk: work lost past a failure (at most one chunk, ~1 us
 #: per period as C) and the Python-side cost per chunk (~20-50 us) against the time CasADi
@@ -45,7 +47,7 @@ CHUNK = 500
 
 def _compile_c(F: Any, verbose: bool, key: str | None = None) -> Any:
     """``F`` as generated C compiled with ``cc -O3``, cached on disk by ``key`` (a
-    structure's :func:`~sim.compiled.period.period_key` and the chunk length) or by the
+    structure's :func:`~sim.compiled.cache.period_key` and the chunk length) or by the
     function's content."""
     wanted = os.environ.get("CC")
     cc = shutil.which(wanted) if wanted else shutil.which("gcc") or shutil.which("cc")
@@ -166,7 +168,7 @@ def _chunk_of(period: Any, length: int, name: str) -> Any:
 @dataclass
 class CompiledLoop:
     """A setup's period, chunked (``chunk`` periods per call), in the VM or as C: the
-    structure's parametric period (:func:`~sim.compiled.period.parametric_period`, shared by
+    structure's parametric period (:func:`~sim.compiled.cache.parametric_period`, shared by
     every loop of that structure in the process) at this setup's numbers ``theta``."""
 
     setup: Setup

@@ -2,19 +2,19 @@ r"""One closed-loop control period of a built :class:`~sim.build.Setup` as a Cas
 function, on the dynamics terms Pinocchio generates for the plant's and the nominal DEM
 (:mod:`pin_dem.casadi_terms`).
 
-``period(x, s, w, theta) -> (x_next, y)`` with the state ``x = [q, v, tau_prev, Theta, P]``, the
-number of plant substeps ``s`` taken so far (the sample time is ``t = s h``, as the plant
-counts it), the sample's sensor noise ``w = [on q, on qdot_m, on lambda]`` (``[sensor]``
-noise, drawn by :func:`sim.sensors.noise_sequence`; zeros without), the per-trial parameters
-``P = [tau_d amplitude (n)]`` (carried unchanged), the setup's numbers ``theta``
-(:func:`period_numbers`: the plant's and the nominal model's masses, inertias, centres of
-mass and link placements, the controller's gains, network and reference, the surfaces, the
-disturbance's onset, decay, frequency and phase, the Baumgarte gain, the torque limits) and
-the log row ``y`` (the same quantities :func:`sim.run.simulate` logs). Only the structure
-(:func:`period_key`: the robots' joint trees, the controller's kind, the constraint's kind,
-the time step...) shapes the graph, so one function, built once per process and saved on
-disk, serves every trial and every gain of that structure. One period is exactly the
-Python loop's:
+``period(x, s, w, theta) -> (x_next, y)`` with the state ``x = [q, v, tau_prev, Theta,
+P]``, the number of plant substeps ``s`` taken so far (the sample time is ``t = s h``, as the
+plant counts it), the sample's sensor noise ``w = [on q, on qdot_m, on lambda]``
+(``[sensor]`` noise, drawn by :func:`sim.sensors.noise_sequence`; zeros without), the
+per-trial parameters ``P = [tau_d amplitude (n)]`` (carried unchanged), the setup's numbers
+``theta`` (:func:`sim.compiled.numbers.period_numbers`: the plant's and the nominal model's
+masses, inertias, centres of mass and link placements, the controller's gains, network and
+reference, the surfaces, the disturbance's onset, decay, frequency and phase, the Baumgarte
+gain, the torque limits) and the log row ``y`` (the same quantities :func:`sim.run.simulate`
+logs). Only the structure (:func:`sim.compiled.cache.period_key`: the robots' joint trees,
+the controller's kind, the constraint's kind, the time step...) shapes the graph, so one
+function, built once per process and saved on disk, serves every trial and every gain of
+that structure. One period is exactly the Python loop's:
 
 1. sensors at (t, q, v): task vector p, pdot = J v (plant's terms), phi, and lambda from the
    constrained accelerations under the torque held over the previous period (tau_prev, zero
@@ -35,30 +35,19 @@ the plant's KKT system of :mod:`sim.plants.base`).
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import os
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import casadi as ca
-import numpy as np
 
-from pin_dem.casadi_terms import (
-    CompiledPathUnavailable,
-    cache_dir,
-    model_key,
-    model_params,
-    model_terms,
-    rotation_entries,
-    structure_terms,
-)
+from pin_dem.casadi_terms import CompiledPathUnavailable, model_terms, structure_terms
 from pin_dem.control import CircleConstraint, LineConstraint, PlaneConstraint
 from pin_dem.dem import DEMModel
 
 from ..build import Setup
 from . import law
 from .law import CONSTRAINT_NUMERIC, LawConstants
+from .numbers import disturbance_numbers, fixed_numbers, law_constants
 
 
 def unsupported(setup: Setup) -> str | None:
@@ -205,18 +194,12 @@ def _disturbance(setup: Setup, t: Any, amp: Any, num: Any = None) -> Any:
     n = setup.nominal.n_active
     if cfg.kind == "none":
         return ca.SX.zeros(n)
-    t_on, decay, omega, phase = _disturbance_numbers(setup) if num is None else \
+    t_on, decay, omega, phase = disturbance_numbers(setup) if num is None else \
         (num[0], num[1], num[2], num[3])
     shift = t_on if cfg.time_origin == "onset" else 0.0
     s = t - shift
     val = amp * (ca.exp(-decay * s) * ca.sin(omega * s + phase))
     return ca.if_else(t < t_on, ca.SX.zeros(n), val)
-
-
-def _disturbance_numbers(setup: Setup) -> list[float]:
-    cfg = setup.scenario.disturbance
-    return [float(cfg.t_on), float(cfg.decay), 2.0 * np.pi * float(cfg.frequency),
-            float(cfg.phase)]
 
 
 def _entering(K: LawConstants, T0: Any, p_nom: Any, J_nom: Any, taud: Any) -> tuple[Any, Any]:
@@ -248,136 +231,7 @@ def entering_function(setup: Setup) -> Any:
     return ca.Function("entering", [q, taud], [w_c, w_l, _hadamard(J_nom)[1]])
 
 
-def _plant_constraint(setup: Setup) -> Any:
-    """The plant's surface when it differs from the controller's (``Setup.plant_constraint``),
-    else None."""
-    pc = getattr(setup, "plant_constraint", None)
-    return None if pc is None or pc is setup.constraint else pc
-
-
-def _law_constants(setup: Setup) -> tuple[LawConstants, LawConstants | None]:
-    K = LawConstants.from_setup(setup)
-    pc = _plant_constraint(setup)
-    return K, (None if pc is None else K.with_constraint(pc))
-
-
-def period_numbers(setup: Setup) -> np.ndarray:
-    """``theta`` of the period (module doc) for ``setup``: the plant's and the nominal
-    model's :func:`pin_dem.casadi_terms.model_params`, the law's numbers
-    (:meth:`LawConstants.values`), the plant's surface, the Baumgarte gain alpha [1/s], the
-    disturbance's [t_on, decay, omega, phase], the torque limits [N m] and the planar angle
-    offsets [rad]."""
-    plant, nominal, pdem = setup.plant, setup.nominal, setup.plant_dem
-    K, Kp = _law_constants(setup)
-    lim = setup.scenario.sensor.torque_limit
-    return np.concatenate([
-        model_params(plant.model, plant.ee), model_params(nominal._vmodel, nominal._vee),
-        K.values(), (Kp if Kp is not None else K).values(CONSTRAINT_NUMERIC),
-        [float(plant.alpha)], _disturbance_numbers(setup),
-        np.asarray(lim or (), dtype=float),
-        [float(pdem._phi0) if pdem.planar else 0.0,
-         float(nominal._phi0) if nominal.planar else 0.0]])
-
-
-#: bump when the period's graph changes in a way its key does not see
-_VERSION = "period-3"
-
-
-def period_key(setup: Setup, disturbance_input: bool = False) -> str:
-    """What shapes the period's graph (module doc), hashed with the source of the compiled
-    path and the casadi version: the key of its caches in memory and on disk. Raises
-    CompiledPathUnavailable for a setup it does not compile."""
-    why = unsupported(setup)
-    if why is not None:
-        raise CompiledPathUnavailable(f"not compiled: {why}")
-    sc = setup.scenario
-    plant, nominal, pdem, con = setup.plant, setup.nominal, setup.plant_dem, setup.constraint
-    K, Kp = _law_constants(setup)
-    parts = (
-        _VERSION, ca.CasadiMeta.version(), _SOURCE_HASH, model_key(plant.model, plant.ee),
-        model_key(nominal._vmodel, nominal._vee), K.structure(),
-        None if Kp is None else Kp.structure(CONSTRAINT_NUMERIC),
-        plant.rigid.nq, plant.rigid.nv, nominal.nq, nominal.n_active, con.m, con.n, con.r,
-        pdem.planar, pdem.task_dim, nominal.planar,
-        tuple(pdem._phi_signs) if pdem.planar else (),
-        tuple(nominal._phi_signs) if nominal.planar else (),
-        float(sc.sim.dt_control), int(sc.sim.substeps), sc.disturbance.kind,
-        sc.disturbance.time_origin, len(sc.sensor.torque_limit or ()), bool(disturbance_input))
-    fixed, nums = _fixed(setup)
-    h = hashlib.sha256(repr(parts).encode())
-    h.update(np.packbits(fixed).tobytes())
-    h.update(nums[fixed].tobytes())
-    return h.hexdigest()[:24]
-
-
-def _source_hash() -> str:
-    h = hashlib.sha256()
-    here = Path(__file__).parent
-    for name in ("period.py", "law.py", "loop.py"):  # loop.py: the C chunk around it
-        h.update((here / name).read_bytes())
-    return h.hexdigest()[:16]
-
-
-_SOURCE_HASH = _source_hash()
-
-
-@dataclass(frozen=True)
-class Parametric:
-    """A structure's period ``F(x, s, w, theta[, d])`` (module doc), its layout and key."""
-
-    F: Any
-    layout: Layout
-    key: str
-
-
-#: parametric periods built or loaded in this process, by :func:`period_key`
-_PERIODS: dict[str, Parametric] = {}
-
-
-def parametric_period(setup: Setup, verbose: bool = True,
-                      disturbance_input: bool = False) -> Parametric:
-    """The period of ``setup``'s structure with its numbers as the input ``theta``
-    (:func:`period_numbers`): from memory, from the disk cache (``periods/``) or built now
-    (and saved). Raises CompiledPathUnavailable."""
-    key = period_key(setup, disturbance_input)
-    got = _PERIODS.get(key)
-    if got is not None:
-        return got
-    path = cache_dir() / "periods" / f"period_{key}.casadi"
-    layout = _layout(setup, disturbance_input)
-    F = None
-    if path.is_file():
-        try:
-            F = ca.Function.load(str(path))
-        except RuntimeError:  # a truncated or foreign file: rebuild it
-            F = None
-    if F is None:
-        F, layout = _build_parametric(setup, verbose, disturbance_input)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        F.save(str(tmp))
-        tmp.replace(path)
-    got = Parametric(F, layout, key)
-    _PERIODS[key] = got
-    return got
-
-
-def build_period(setup: Setup, verbose: bool = True,
-                 disturbance_input: bool = False) -> tuple[Any, Layout]:
-    """The period of ``setup`` with its own numbers, ``F(x, s, w[, d]) -> (x_next, y)``
-    (the structure's :func:`parametric_period` at :func:`period_numbers`), and its layout.
-    Raises CompiledPathUnavailable."""
-    par = parametric_period(setup, verbose, disturbance_input)
-    theta = ca.DM(period_numbers(setup))
-    ins = [ca.SX.sym(par.F.name_in(i), par.F.sparsity_in(i))
-           for i in range(par.F.n_in()) if par.F.name_in(i) != "theta"]
-    args = dict(zip([n for n in par.F.name_in() if n != "theta"], ins, strict=True))
-    out = par.F(**args, theta=theta)
-    return ca.Function("period", ins, [out["x_next"], out["y"]], list(args),
-                       ["x_next", "y"]), par.layout
-
-
-def _layout(setup: Setup, disturbance_input: bool) -> Layout:
+def layout_of(setup: Setup, disturbance_input: bool) -> Layout:
     """The state and log sizes of ``setup``'s period (as :func:`_build_parametric` logs)."""
     plant, nominal, pdem, con = setup.plant, setup.nominal, setup.plant_dem, setup.constraint
     n = nominal.n_active
@@ -397,10 +251,11 @@ def _sizes(nq: int, nv: int, n: int, con: Any, task_dim: int, nq_dem: int,
             "Xi": n * nth if nth else 0, "ratio": 1, "ratio_nominal": 1, "det_nominal": 1}
 
 
-def _build_parametric(setup: Setup, verbose: bool = True,
+def build_graph(setup: Setup, verbose: bool = True,
                       disturbance_input: bool = False) -> tuple[Any, Layout]:
     """The period function (module doc) and its layout, every number of the setup a part of
-    the input ``theta`` (:func:`period_numbers` order). Raises CompiledPathUnavailable.
+    the input ``theta`` (:func:`sim.compiled.numbers.period_numbers` order). Raises
+    CompiledPathUnavailable.
 
     ``disturbance_input``: the function takes a fourth input ``d`` (n) [N m], a joint
     disturbance held over the period and added to the scenario's tau_d at every RK4 stage,
@@ -427,7 +282,7 @@ def _build_parametric(setup: Setup, verbose: bool = True,
     def f_nom(q: Any, v: Any) -> Any:
         return f_nom_p(q=q, v=v, theta=th_nom)
 
-    K0, Kp0 = _law_constants(setup)
+    K0, Kp0 = law_constants(setup)
     K, th_law = K0.symbolic("K_")
     # the plant's constraint: the real surface (tilted / offset from the controller's, the
     # plant of sim.build) or the nominal one: its own numbers either way
@@ -535,7 +390,7 @@ def _build_parametric(setup: Setup, verbose: bool = True,
     # the structure's fixed numbers (rotations, exact zeros: period_key) as constants, folded
     # out of the graph (a zero inertia product or a zero of a normal costs nothing)
     theta_in = ca.SX.sym("theta", theta.numel())
-    fixed, values = _fixed(setup)
+    fixed, values = fixed_numbers(setup)
     used = [ca.SX(float(values[i])) if fixed[i] else theta_in[i] for i in range(len(fixed))]
     x_next, y = raw(ins[0], ins[1], ins[2], ca.vertcat(*used), *ins[4:])
     # merge identical subexpressions (e.g. the plant's and the nominal model's sin/cos of q,
@@ -544,16 +399,3 @@ def _build_parametric(setup: Setup, verbose: bool = True,
     ins[3] = theta_in
     F = ca.Function("period", ins, [x_next, y], names, ["x_next", "y"])
     return F, Layout(nq, nv, n, m, nth, sizes)
-
-
-def _fixed(setup: Setup) -> tuple[np.ndarray, np.ndarray]:
-    """(mask, numbers): the entries of :func:`period_numbers` the structure fixes: the
-    models' rotations (joint and frame placements) and every exact zero."""
-    nums = period_numbers(setup)
-    fixed = nums == 0.0
-    o = 0
-    for model, frame in ((setup.plant.model, setup.plant.ee),
-                         (setup.nominal._vmodel, setup.nominal._vee)):
-        fixed[o + rotation_entries(model.njoints - 1)] = True
-        o += len(model_params(model, frame))
-    return fixed, nums

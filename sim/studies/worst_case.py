@@ -48,8 +48,9 @@ import casadi as ca
 import numpy as np
 
 from ..build import Setup, build
+from ..compiled.cache import build_period
 from ..compiled.loop import CompiledLoop
-from ..compiled.period import Layout, build_period
+from ..compiled.period import Layout
 from ..scenario import Scenario
 from .hinf_norm import hinf_norm
 
