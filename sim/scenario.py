@@ -7,6 +7,7 @@ Unknown keys, wrong types and impossible values raise :class:`ScenarioError` nam
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 import re
@@ -602,11 +603,17 @@ def _coerce(key: str, value: Any, hint: Any) -> Any:
     return value
 
 
+@functools.cache
+def _fields_of(cls: type) -> tuple[dict[str, Any], frozenset[str]]:
+    """(type hints, field names) of a config class (resolved once: a campaign builds a
+    scenario per trial)."""
+    return typing.get_type_hints(cls), frozenset(f.name for f in dataclasses.fields(cls))
+
+
 def _build(cls: type, data: dict[str, Any], prefix: str) -> Any:
     if not isinstance(data, dict):
         raise ScenarioError(prefix, f"expected a table, got {type(data).__name__}")
-    hints = typing.get_type_hints(cls)
-    names = {f.name for f in dataclasses.fields(cls)}
+    hints, names = _fields_of(cls)
     replaced = getattr(cls, "REPLACED", {})
     for name in sorted(set(data) & set(replaced)):
         raise ScenarioError(f"{prefix}.{name}" if prefix else name, replaced[name])
