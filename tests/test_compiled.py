@@ -226,6 +226,28 @@ def test_one_compiled_function_serves_every_draw_of_a_structure():
         assert period_key(build(other)) != first.key
 
 
+def test_generated_c_is_compiled_once_per_structure(monkeypatch):
+    """A new draw of masses, lengths and gains runs as generated C with no compiler call:
+    after the structure's first C build (cached in memory and on disk), the C compiler is
+    made to fail, and a differently drawn trial still runs as C, equal to its twin."""
+    import subprocess
+
+    base = load_scenario("paper_disturbed").replace(contact={"unilateral": False})
+    rng = np.random.default_rng(11)
+    first = CompiledLoop.build(build(_perturbed_draw(rng, base)), codegen=True).prepare()
+    assert first.codegen
+
+    def no_compiler(*args, **kwargs):
+        raise AssertionError(f"a compiler call for a known structure: {args[0]}")
+
+    monkeypatch.setattr(subprocess, "run", no_compiler)
+    sc = _perturbed_draw(rng, base)
+    res = simulate(sc, backend="compiled-c")
+    assert res.backend == "compiled-c" and res.backend_note == ""
+    name, diff = _max_log_difference(res, simulate(sc, reference=True))
+    assert diff < TOL, (name, diff)
+
+
 def test_trials_map_over_drawn_numbers_equals_single_runs():
     """run_trials maps one chunk function over trials with their own numbers (theta per
     column): each trial's final state equals its own single run."""
