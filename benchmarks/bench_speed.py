@@ -11,9 +11,11 @@ the machine may be shared, so absolute times are noisy):
 - ``campaign``: runs per second of ``sim.campaign.runner.run_campaign`` (``pin-dem
   montecarlo``) on ``paper_disturbed`` with every trial drawing its own masses, inertias,
   lengths, centres of mass, disturbance, surface and noise (a new model per trial), 1 and 2
-  LocalCluster workers, steady rate (after each worker's first row).
-- ``paper``: wall time of ``pin-dem paper --out DIR --quiet`` (default backend auto, the
-  cache warm) in a subprocess, and with ``--backend python`` unless ``--no-paper-python``.
+  LocalCluster workers, steady rate (after each worker's first row), for compiled-c,
+  compiled and python (the last on fewer trials).
+- ``paper``: wall time of ``pin-dem paper --out DIR --quiet`` in a subprocess: with the
+  default backend auto twice (the first builds what the cache lacks, once per structure;
+  the second is the timed one), and with ``--backend python`` unless ``--no-paper-python``.
 
     python benchmarks/bench_speed.py                 # ~5 min, writes results/bench/speed.json
     python benchmarks/bench_speed.py --quick         # a smoke run (seconds)
@@ -118,15 +120,19 @@ def main(argv: list[str] | None = None) -> int:
               f"(import {v['import_s'] * 1e3:.0f} ms)")
     trials = 4 if args.quick else args.trials
     camp = []
-    for backend in ("compiled-c", "compiled"):
+    for backend in ("compiled-c", "compiled", "python"):
         for workers in (1, 2):
-            r = measure(backend, workers, trials, duration, ("paper",))
+            # the Python loop: fewer trials (about a second each)
+            n = trials if backend != "python" else min(trials, 8)
+            r = measure(backend, workers, n, duration, ("paper",))
             camp.append(r)
             print(f"  campaign {backend:10s} {workers} worker(s): {r['runs_per_s']:.1f} runs/s "
                   f"steady, {r['per_run_s'] * 1e3:.0f} ms per run on a worker, statuses "
                   f"{r['statuses']}", flush=True)
     out["campaign"] = camp
-    out["paper_wall_s"] = {"auto": paper_wall("auto", args.quick)}
+    # the first run builds what the cache lacks (once per structure); the second is timed
+    first = paper_wall("auto", args.quick)
+    out["paper_wall_s"] = {"auto_first": first, "auto": paper_wall("auto", args.quick)}
     if not args.no_paper_python:
         out["paper_wall_s"]["python"] = paper_wall("python", args.quick)
     print("  pin-dem paper wall: " + ", ".join(f"{k} {v:.1f} s"
