@@ -19,6 +19,11 @@ the machine may be shared, so absolute times are noisy):
 
     python benchmarks/bench_speed.py                 # ~5 min, writes results/bench/speed.json
     python benchmarks/bench_speed.py --quick         # a smoke run (seconds)
+    python benchmarks/bench_speed.py --only-paper-split   # adds paper_split (~3 min)
+
+``paper_split`` (``--only-paper-split``, added to the same JSON): ``pin-dem paper``'s jobs in
+one process, the time of ``simulate`` (auto, and the Python loop, interleaved job by job)
+beside the time of writing the run directories.
 """
 
 from __future__ import annotations
@@ -97,6 +102,36 @@ def paper_wall(backend: str, quick: bool) -> float:
         return time.perf_counter() - t0
 
 
+def paper_split(quick: bool) -> dict[str, float]:
+    """The jobs of ``pin-dem paper`` in one process: the total of ``simulate`` with the
+    default backend (auto) and with the Python loop, interleaved job by job, and of writing
+    the run directories (``write_run``: CSV, URDFs, metrics, H-infinity criterion, figures)
+    of the auto runs [s]. The disk cache is warmed by a first pass over the jobs."""
+    from pin_dem.sim.outputs import write_run
+    from pin_dem.sim.paper import jobs, sweep_jobs
+
+    todo = jobs("all", "dem", 0.3 if quick else None) + sweep_jobs("dem", 0.3 if quick else None)
+    if quick:
+        todo = todo[:3]
+    for job in todo:  # warm: builds what the cache lacks, once per structure
+        simulate(job.scenario)
+    tot = {"simulate_auto_s": 0.0, "simulate_python_s": 0.0, "write_run_s": 0.0}
+    with tempfile.TemporaryDirectory() as tmp:
+        for i, job in enumerate(todo):
+            t0 = time.perf_counter()
+            res = simulate(job.scenario)
+            t1 = time.perf_counter()
+            simulate(job.scenario, backend="python")
+            t2 = time.perf_counter()
+            write_run(res, Path(tmp) / f"run{i}", job.title)
+            t3 = time.perf_counter()
+            tot["simulate_auto_s"] += t1 - t0
+            tot["simulate_python_s"] += t2 - t1
+            tot["write_run_s"] += t3 - t2
+    tot["jobs"] = len(todo)
+    return tot
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("-o", "--output", default=str(DEFAULT_OUTPUT))
@@ -104,7 +139,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--trials", type=int, default=60, help="campaign trials per measure")
     ap.add_argument("--no-paper-python", action="store_true",
                     help="skip timing pin-dem paper with --backend python (minutes)")
+    ap.add_argument("--only-paper-split", action="store_true",
+                    help="only the split of pin-dem paper's time (simulate vs outputs)")
     args = ap.parse_args(argv)
+    if args.only_paper_split:
+        split = paper_split(args.quick)
+        print("pin-dem paper's jobs in one process: " + ", ".join(
+            f"{k} {v:.1f}" for k, v in split.items()))
+        path = Path(args.output)
+        data = json.loads(path.read_text()) if path.is_file() else {}
+        data["paper_split"] = split
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(data, indent=2) + "\n")
+        print(f"wrote {path}")
+        return 0
     duration = 0.5 if args.quick else 4.0
     reps = 2 if args.quick else 7
     out: dict = {"duration_s": duration, "scenario": "paper_disturbed"}

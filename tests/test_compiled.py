@@ -367,6 +367,21 @@ def test_failure_stops_at_the_same_sample_as_python():
     np.testing.assert_allclose(res.log.trimmed()["q"], py.log.trimmed()["q"], atol=1e-12)
 
 
+def test_a_state_blown_up_in_a_step_is_a_divergence_as_in_python():
+    """A disturbance too large for the model makes the state NaN within a plant step: the
+    compiled loop reports the Python loop's divergence (not a singular configuration at
+    q = NaN), at the same sample."""
+    sc = load_scenario("paper_nominal").replace(
+        disturbance={"kind": "paper", "t_on": 0.0, "amplitude": (1e308, 1e308)},
+        sim={"duration": 0.2})
+    py = simulate(sc, backend="python")
+    for backend in ("compiled", "compiled-c"):
+        res = simulate(sc, backend=backend)
+        assert (res.status, res.log.count, res.reason) == (py.status, py.log.count,
+                                                           py.reason)
+    assert py.status == "diverged" and "within a plant step" in py.reason
+
+
 def test_spatial_paper_variant_diverges_at_the_same_sample():
     """The literal law on the spatial plane scenario runs into a near-singular J (see the
     scenario's description): both paths stop at the same sample with the same error."""

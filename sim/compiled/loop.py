@@ -31,6 +31,7 @@ from pin_dem.errors import (
 )
 
 from ..build import Setup, build
+from ..outcome import status_of_exception
 from ..run import RunLog, RunResult
 from ..scenario import Scenario
 from ..sensors import noise_sequence
@@ -377,6 +378,9 @@ def _first_failure(Y: np.ndarray, sl: dict[str, slice], sc: Scenario,
         k = i_c
         if not (np.isfinite(rn[k]) and rn[k] >= tol):
             exc = SingularConfigurationError(q[:, k], float(det_nom[k]), float(rn[k]), tol)
+            if not np.isfinite(q[:, k]).all():  # a NaN state is not a singular one: the
+                _, reason = status_of_exception(exc)  # step before it blew up (as
+                return k, f"SimulationDiverged: {reason}"  # sim.run, via sim.outcome)
         else:
             exc = ControllerError(f"non-finite torque {tau[:, k]}")
         return k, f"{type(exc).__name__}: {exc}"
