@@ -463,6 +463,28 @@ def test_auto_backend_picks_the_compiled_path_and_records_it(capsys, tmp_path):
     assert cfg["backend"] == {"requested": "auto", "used": "compiled-c", "note": ""}
 
 
+def test_a_controller_changed_in_python_is_not_compiled(capsys):
+    """A setup whose controller has a method replaced on the instance, or is of a user's
+    subclass, runs in the Python loop (the compiled period would silently run the package's
+    law instead), with the one line naming why."""
+    from pin_dem.control import AdaptiveNNHinfController
+
+    sc = load_scenario("paper_nominal").replace(sim={"duration": 0.05})
+    setup = build(sc)
+    step = setup.controller.step
+    setup.controller.step = lambda meas, ref: step(meas, ref)
+    res = simulate(setup)
+    assert res.backend == "python" and "controller's step replaced" in res.backend_note
+    assert "controller's step replaced" in capsys.readouterr().err
+
+    class Mine(AdaptiveNNHinfController):
+        pass
+
+    setup = build(sc)
+    setup.controller.__class__ = Mine
+    assert "class Mine" in unsupported(setup)
+
+
 def test_generated_c_unavailable_runs_the_vm(capsys, monkeypatch):
     """backend='compiled-c' without a working C compiler: one line, then the same run in the
     VM (chunk functions built for C are forgotten). The gain k0 is one no other test uses and

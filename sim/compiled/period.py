@@ -67,10 +67,29 @@ def unsupported(setup: Setup) -> str | None:
         return f"disturbance '{sc.disturbance.kind}'"
     if sc.sensor.delay_periods:
         return "a measurement delay ([sensor] delay_periods) runs in the Python loop"
+    for role, obj in (("controller", setup.controller), ("plant", setup.plant)):
+        why = _changed_in_python(role, obj)
+        if why is not None:
+            return why
     ctrl = setup.controller
     lw = getattr(ctrl, "law", None)
     if lw is not None and not lw._scalar:
         return "a matrix adaptation weight Z"
+    return None
+
+
+def _changed_in_python(role: str, obj: Any) -> str | None:
+    """Why the compiled period would not be ``obj``'s behaviour: a class of the user's own
+    (a subclass may change any step), or a method replaced on the instance (the compiled
+    period re-expresses the package's classes, it never calls them)."""
+    cls = type(obj)
+    if not cls.__module__.startswith("pin_dem."):
+        return f"a {role} of class {cls.__name__} from {cls.__module__} (compiled: the " \
+               "package's own classes only)"
+    patched = sorted(k for k, v in vars(obj).items()
+                     if callable(v) and callable(getattr(cls, k, None)))
+    if patched:
+        return f"the {role}'s {patched[0]} replaced on the instance"
     return None
 
 
