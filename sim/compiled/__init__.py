@@ -1,8 +1,11 @@
 """The compiled batch path (``pip install 'pin-dem[fast]'``): the whole closed loop of a DEM
 scenario as one CasADi function per control period, built on Pinocchio's own algorithms
 (:mod:`pin_dem.casadi_terms`), run over whole trajectories in chunks (CasADi VM or generated
-C) and over many trials at once. :func:`sim.run.simulate` dispatches here with
-``backend="compiled"``."""
+C) and over many trials at once. The function takes the setup's numbers (masses, lengths,
+gains, disturbance, surface: :mod:`sim.compiled.numbers`) as an input, so it is built once per
+robot structure and controller kind and cached in memory and on disk (:mod:`sim.compiled.cache`).
+:func:`sim.run.simulate` dispatches here with ``backend="auto"`` (the default),
+``"compiled"`` or ``"compiled-c"``."""
 
 from __future__ import annotations
 
