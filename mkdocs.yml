@@ -119,3 +119,4 @@ nav:
       - Campaigns: results/campaigns.md
       - A campaign that separates the controllers: results/campaign-wide.md
       - Speed: results/speed.md
+      - "Speed: one compiled function per structure": results/speed-compiled.md
