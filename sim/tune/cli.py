@@ -63,10 +63,12 @@ def add_tune_command(sub: argparse._SubParsersAction) -> None:
                        "scheduler, tcp://HOST:PORT")
     p.add_argument("--timeout", type=float, default=30.0, metavar="S",
                    help="wait at most S seconds for the scheduler and its first worker")
-    p.add_argument("--backend", choices=("python", "compiled", "compiled-c"),
-                   default="compiled", help="simulate backend (default compiled; what it "
-                   "does not compile, e.g. the contact controller and the SM plant, runs "
-                   "in Python)")
+    p.add_argument("--backend", choices=("auto", "python", "reference", "compiled",
+                                         "compiled-c"),
+                   default="auto", help="simulate backend (default auto: generated C, "
+                   "compiled once per robot structure and controller, every gain and draw "
+                   "an input; what it does not compile, e.g. the contact controller and the "
+                   "SM plant, runs in Python)")
     p.add_argument("--duration", type=float, default=None, help="override sim.duration [s]")
     p.add_argument("--out", required=True, help="directory of the study and its outputs")
     p.add_argument("--quiet", action="store_true", help="no progress line")

@@ -28,7 +28,7 @@ from .study import (
     sampler_for,
 )
 
-BACKENDS = ("python", "compiled", "compiled-c")
+BACKENDS = ("auto", "python", "reference", "compiled", "compiled-c")
 MAX_TRIALS = 100_000
 
 
@@ -48,7 +48,7 @@ def check_request(base: Scenario, trials: int, backend: str) -> tuple[str, ...]:
 
 def run_tune(base: Scenario, out: Path, trials: int, storage: str | None = None,
              workers: int | None = None, scheduler: str | None = None,
-             backend: str = "compiled", progress: bool = True, timeout: float = 30.0,
+             backend: str = "auto", progress: bool = True, timeout: float = 30.0,
              command: str = "") -> dict[str, Any]:
     """Bring the study to ``trials`` finished candidates, then write the outputs (see the
     module doc). Returns a summary (also in ``best.json``)."""
