@@ -44,7 +44,9 @@ BASE = load_scenario("paper_disturbed").replace(sim={"duration": 0.2})
 
 
 def _spec(trials: int, controllers: tuple[str, ...] = ("paper",)) -> CampaignSpec:
-    return CampaignSpec(BASE, trials, controllers, 5)
+    # the Python loop: rows arrive one by one (a compiled run is fast enough for two rows to
+    # come back in one batch, and so in one part file, which the part counts here exclude)
+    return CampaignSpec(BASE, trials, controllers, 5, backend="python")
 
 
 def _keys(out: Path) -> list[tuple[int, str]]:
