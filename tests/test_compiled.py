@@ -165,6 +165,109 @@ def test_random_perturbed_scenarios_match_reference_twin(seed):
                                                                    rel=1e-12)
 
 
+def _perturbed_draw(rng: np.random.Generator, base):
+    """A trial of one structure: every number the compiled period takes as input drawn
+    (per-link masses, inertias, lengths and centres of mass of the plant, the controller's
+    gains, the disturbance's amplitude, frequency and phase, the real surface's tilt and
+    offset, the Baumgarte gain, the start and the reference)."""
+    links = len(base.initial.q)
+    draw = {k: tuple(float(a) for a in rng.uniform(0.8, 1.2, links))
+            for k in ("link_mass", "link_inertia", "link_length", "link_com")}
+    return base.replace(
+        uncertainty=draw,
+        initial={"q": tuple(float(a) for a in np.asarray(base.initial.q)
+                            + rng.uniform(-0.05, 0.05, links))},
+        # (a draw that drives the loop unstable, lambda ~ 1e3, amplifies rounding past any
+        # tolerance: the ranges keep to stable runs, the paper's gains within +-30 %)
+        reference={"distance": (float(rng.uniform(0.03, 0.06)),),
+                   "t_f": float(rng.uniform(0.7, 1.0))},
+        controller={"k0": float(rng.uniform(40, 70)), "p": float(rng.uniform(1.0, 2.0)),
+                    "k_lambda": float(rng.uniform(0.1, 0.8)),
+                    "Z_inv": float(rng.uniform(0.5, 2.0))},
+        disturbance={"t_on": float(rng.uniform(0.2, 0.5)),
+                     "amplitude": tuple(float(a) for a in rng.uniform(0.01, 0.2, 2)),
+                     "frequency": float(rng.uniform(0.5, 3.0)),
+                     "phase": float(rng.uniform(-3, 3))},
+        constraint={"plant_tilt_rad": float(rng.uniform(0.01, 0.05)),
+                    "plant_offset_m": float(rng.uniform(0.0005, 0.003))},
+        sim={"duration": 1.0, "baumgarte": float(rng.uniform(30, 70))})
+
+
+def test_one_compiled_function_serves_every_draw_of_a_structure():
+    """Masses, lengths, gains, disturbance and surface drawn per trial: the same period
+    function (one object, no rebuild) runs every draw, each equal to its own Python twin to
+    1e-10, and the draws really differ (the numbers are inputs, not baked constants)."""
+    from pin_dem.sim.compiled.cache import parametric_period, period_key
+
+    base = load_scenario("paper_disturbed").replace(contact={"unilateral": False})
+    rng = np.random.default_rng(7)
+    first = None
+    finals = []
+    for _ in range(4):
+        sc = _perturbed_draw(rng, base)
+        setup = build(sc)
+        par = parametric_period(setup)
+        if first is None:
+            first = par
+        assert par is first and period_key(setup) == first.key
+        loop = CompiledLoop.build(setup)
+        assert loop.period is first.F
+        res, ref = loop.run(), simulate(sc, reference=True)
+        assert (res.status, res.log.count) == (ref.status, ref.log.count)
+        assert res.log.count == 1001  # the whole run (a tilted surface may degrade it)
+        name, diff = _max_log_difference(res, ref)
+        assert diff < TOL, (name, diff)
+        finals.append(res.log.trimmed()["q"][-1])
+    assert min(np.abs(a - b).max() for i, a in enumerate(finals) for b in finals[:i]) > 1e-6
+    # what shapes the graph gives another function: another controller kind, or a gain
+    # that is exactly zero (folded out of the graph)
+    for other in (base.replace(controller={"kind": "pd_force"}),
+                  base.replace(controller={"k_lambda": 0.0})):
+        assert period_key(build(other)) != first.key
+
+
+def test_generated_c_is_compiled_once_per_structure(monkeypatch):
+    """A new draw of masses, lengths and gains runs as generated C with no compiler call:
+    after the structure's first C build (cached in memory and on disk), the C compiler is
+    made to fail, and a differently drawn trial still runs as C, equal to its twin."""
+    import subprocess
+
+    base = load_scenario("paper_disturbed").replace(contact={"unilateral": False})
+    rng = np.random.default_rng(11)
+    first = CompiledLoop.build(build(_perturbed_draw(rng, base)), codegen=True).prepare()
+    assert first.codegen
+
+    def no_compiler(*args, **kwargs):
+        raise AssertionError(f"a compiler call for a known structure: {args[0]}")
+
+    monkeypatch.setattr(subprocess, "run", no_compiler)
+    sc = _perturbed_draw(rng, base)
+    res = simulate(sc, backend="compiled-c")
+    assert res.backend == "compiled-c" and res.backend_note == ""
+    name, diff = _max_log_difference(res, simulate(sc, reference=True))
+    assert diff < TOL, (name, diff)
+
+
+def test_trials_map_over_drawn_numbers_equals_single_runs():
+    """run_trials maps one chunk function over trials with their own numbers (theta per
+    column): each trial's final state equals its own single run."""
+    from pin_dem.sim.compiled.numbers import period_numbers
+
+    base = load_scenario("paper_disturbed").replace(contact={"unilateral": False},
+                                                    sim={"duration": 0.6})
+    rng = np.random.default_rng(3)
+    scs = [_perturbed_draw(rng, base).replace(sim={"duration": 0.6}) for _ in range(3)]
+    setups = [build(sc) for sc in scs]
+    loops = [CompiledLoop.build(s) for s in setups]
+    x0 = np.column_stack([lp.x0() for lp in loops])
+    theta = np.column_stack([period_numbers(s) for s in setups])
+    xf = run_trials(loops[0], x0, theta=theta)
+    nq = setups[0].plant.rigid.nq
+    for j, lp in enumerate(loops):
+        np.testing.assert_allclose(xf[:nq, j], lp.run().log.trimmed()["q"][-1], rtol=0,
+                                   atol=1e-12)
+
+
 @pytest.mark.parametrize("name,kind", [("paper_disturbed", "hinf_no_nn"),
                                        ("paper_disturbed", "pd_force"),
                                        ("paper_disturbed", "model_based"),
@@ -264,6 +367,21 @@ def test_failure_stops_at_the_same_sample_as_python():
     np.testing.assert_allclose(res.log.trimmed()["q"], py.log.trimmed()["q"], atol=1e-12)
 
 
+def test_a_state_blown_up_in_a_step_is_a_divergence_as_in_python():
+    """A disturbance too large for the model makes the state NaN within a plant step: the
+    compiled loop reports the Python loop's divergence (not a singular configuration at
+    q = NaN), at the same sample."""
+    sc = load_scenario("paper_nominal").replace(
+        disturbance={"kind": "paper", "t_on": 0.0, "amplitude": (1e308, 1e308)},
+        sim={"duration": 0.2})
+    py = simulate(sc, backend="python")
+    for backend in ("compiled", "compiled-c"):
+        res = simulate(sc, backend=backend)
+        assert (res.status, res.log.count, res.reason) == (py.status, py.log.count,
+                                                           py.reason)
+    assert py.status == "diverged" and "within a plant step" in py.reason
+
+
 def test_spatial_paper_variant_diverges_at_the_same_sample():
     """The literal law on the spatial plane scenario runs into a near-singular J (see the
     scenario's description): both paths stop at the same sample with the same error."""
@@ -305,7 +423,8 @@ def test_cli_backends_are_the_simulate_backends():
 def test_backend_dispatch_and_fallback(capsys):
     sc = load_scenario("paper_nominal").replace(sim={"duration": 0.3})
     res = simulate(sc, backend="compiled")
-    py = simulate(sc)
+    py = simulate(sc, backend="python")
+    assert (res.backend, py.backend) == ("compiled", "python")
     assert _max_log_difference(res, py)[1] < TOL
     assert capsys.readouterr().err == ""  # no fallback line
     sm = simulate(load_scenario("paper_nominal_sm").replace(sim={"duration": 0.05}),
@@ -313,6 +432,57 @@ def test_backend_dispatch_and_fallback(capsys):
     assert sm.status == "ok"
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "running the Python loop" in err and "plant 'sm'" in err
+
+
+def test_auto_backend_picks_the_compiled_path_and_records_it(capsys, tmp_path):
+    """The default backend: generated C on a compiled scenario (the Python loop's run to
+    1e-10), the Python loop with the one fallback line elsewhere; config.json of a run
+    directory records what ran and why."""
+    import json
+
+    from pin_dem.sim.cli import main
+
+    sc = load_scenario("paper_nominal").replace(sim={"duration": 0.3})
+    res = simulate(sc)
+    assert (res.backend_requested, res.backend, res.backend_note) == ("auto", "compiled-c", "")
+    assert _max_log_difference(res, simulate(sc, backend="python"))[1] < TOL
+    capsys.readouterr()
+    sm = simulate(load_scenario("paper_nominal_sm").replace(sim={"duration": 0.05}))
+    err = capsys.readouterr().err
+    assert (sm.backend, sm.status) == ("python", "ok")
+    assert err.count("\n") == 1 and "plant 'sm'" in err and "plant 'sm'" in sm.backend_note
+    ref = simulate(sc.replace(sim={"duration": 0.05}), backend="reference")
+    assert ref.backend == "reference"
+    out = tmp_path / "run"
+    toml = tmp_path / "short.toml"
+    from pin_dem.sim.scenario import scenario_to_toml
+
+    toml.write_text(scenario_to_toml(sc))
+    assert main(["run", str(toml), "--out", str(out), "--quiet"]) == 0
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["backend"] == {"requested": "auto", "used": "compiled-c", "note": ""}
+
+
+def test_a_controller_changed_in_python_is_not_compiled(capsys):
+    """A setup whose controller has a method replaced on the instance, or is of a user's
+    subclass, runs in the Python loop (the compiled period would silently run the package's
+    law instead), with the one line naming why."""
+    from pin_dem.control import AdaptiveNNHinfController
+
+    sc = load_scenario("paper_nominal").replace(sim={"duration": 0.05})
+    setup = build(sc)
+    step = setup.controller.step
+    setup.controller.step = lambda meas, ref: step(meas, ref)
+    res = simulate(setup)
+    assert res.backend == "python" and "controller's step replaced" in res.backend_note
+    assert "controller's step replaced" in capsys.readouterr().err
+
+    class Mine(AdaptiveNNHinfController):
+        pass
+
+    setup = build(sc)
+    setup.controller.__class__ = Mine
+    assert "class Mine" in unsupported(setup)
 
 
 def test_generated_c_unavailable_runs_the_vm(capsys, monkeypatch):
