@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from pin_dem.sim.build import build
+from pin_dem.sim.outcome import FINISHED
 from pin_dem.sim.run import simulate
 from pin_dem.sim.scenario import load_scenario
 from pin_dem.sim.studies.mujoco import on_plant
@@ -37,8 +38,8 @@ def measure_once(kind: str, duration: float) -> tuple[float, float]:
     sc = on_plant(load_scenario("paper_force_mujoco"), kind).replace(
         sim={"duration": duration})
     res = simulate(build(sc))
-    if res.status != "ok":
-        raise RuntimeError(f"benchmark run failed on {kind}: {res.error}")
+    if res.status not in FINISHED:  # timed runs must reach their end; degraded still counts
+        raise RuntimeError(f"benchmark run failed on {kind}: {res.status}: {res.reason}")
     taus = res.log.trimmed()["tau"]
     plant = build(sc).plant
     dt = sc.sim.dt_control
