@@ -49,7 +49,13 @@ from pin_dem.euler import zyx_to_rotation
 
 from .outcome import measures_of
 from .run import RunResult
-from .tracking import along_across, contact_force_n, distance_across, pulling_stats
+from .tracking import (
+    along_across,
+    contact_force_n,
+    distance_across,
+    pulling_stats,
+    tracking_constraint,
+)
 
 
 def _rms(x: np.ndarray) -> float:
@@ -138,7 +144,7 @@ def compute_metrics(res: RunResult, criterion: dict[str, float | bool | str] | N
     L = res.log.trimmed()
     con, n_u = res.setup.constraint, res.setup.nominal.n_u
     p_a = L["p"][:, n_u:]
-    along, _ = along_across(con, p_a, L["x1d"])
+    along, _ = along_across(tracking_constraint(res.setup), p_a, L["x1d"])
     across = distance_across(con, p_a, L["phi"])  # from the plant's phi (the true surface)
     e1 = L["x1"] - L["x1d"]
     if res.setup.nominal.base_rooted:  # the in-plane rows (the held angles: below)

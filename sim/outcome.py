@@ -32,7 +32,7 @@ from pin_dem.control import Constraint
 from pin_dem.errors import ContactLost, SimulationDiverged, SingularConfigurationError
 
 from .scenario import TolerancesConfig
-from .tracking import along_across
+from .tracking import along_across, tracking_constraint
 
 Array = NDArray[np.float64]
 
@@ -149,7 +149,9 @@ def classify_finished(tol: TolerancesConfig, con: Constraint, t: Array, p_a: Arr
 
     Args:
         tol: the scenario's tolerances.
-        con: the constraint (the controller's nominal one: the task's geometry).
+        con: the constraint the tracking error is measured along
+            (:func:`~.tracking.tracking_constraint`: the plant's surface when it is not the
+            controller's).
         t: sample times (N,) [s].
         p_a: controlled end-effector coordinates per sample (N, n) [m].
         x1d: reference x1^d per sample (N, r) [m].
@@ -225,7 +227,7 @@ def _log_args(setup: Any, L: dict[str, Array], one_sided: bool | None
     n_u, nb = nominal.n_u, nominal.n_base
     if one_sided is None:
         one_sided = bool(sc.contact.unilateral or sc.plant_kind == "mujoco")
-    return ((sc.tolerances, setup.constraint, L["t"][:, 0], L["p"][:, n_u:], L["x1d"],
+    return ((sc.tolerances, tracking_constraint(setup), L["t"][:, 0], L["p"][:, n_u:], L["x1d"],
              L["lam"], L["lamd"], L["tau"], L["q_dem"][:, :nb]),
             {"planar": nb == 1, "one_sided": one_sided,
              "t_hold": max(sc.reference.t_f, sc.reference.lambda_ramp)})

@@ -5,6 +5,13 @@
   line, a factor ``|L| = sqrt(2)`` larger than ``x1 - x1^d`` on the paper's line; circle:
   ``rho`` times the angle; plane and other surfaces: the in-plane (tangent) part of
   ``p_a - p_a^d``).
+  When the plant's surface is not the controller's (``[constraint] plant_tilt_rad`` /
+  ``plant_offset_m``: a surface the controller does not know), the end-effector lies on the
+  plant's surface and the reference point is the point of that surface with the commanded
+  coordinates x1^d (:func:`tracking_constraint`): measured along the controller's surface
+  instead, the error would count the surface's tilt over the travel and its offset, the same
+  for every gain and every controller (0.95 mm RMS against 0.106 mm for ``paper_disturbed``
+  on a surface tilted 0.017 rad and offset 1.9 mm).
 - Error *across* the constraint: the distance ``|phi| / |J_c|`` [m] (first order). The plants
   hold phi = 0 by Baumgarte stabilisation: this is the simulator's doing, reported, not a
   control result.
@@ -16,6 +23,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,6 +31,18 @@ from numpy.typing import NDArray
 from pin_dem.control import CircleConstraint, Constraint, PositionConstraint
 
 Array = NDArray[np.float64]
+
+
+def tracking_constraint(setup: Any) -> Constraint:
+    """The constraint a run's tracking error is measured along: the plant's own surface when
+    it differs from the controller's (``Setup.plant_constraint``, embedded in p_a as the
+    controller's is), the controller's otherwise."""
+    con, real = setup.constraint, getattr(setup, "plant_constraint", None)
+    if real is None:
+        return con  # type: ignore[no-any-return]
+    if isinstance(con, PositionConstraint):
+        return PositionConstraint(real, con.n)
+    return real  # type: ignore[no-any-return]
 
 
 def along_across(con: Constraint, p_a: Array, x1d: Array) -> tuple[Array, Array]:

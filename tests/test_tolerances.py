@@ -227,3 +227,33 @@ def test_the_compiled_loop_gives_the_python_verdict():
         assert (comp.status, comp.reason) == (py.status, py.reason)
         assert py.status == want
     assert "tolerances.base_attitude" in py.reason and "tolerances.final_tracking" in py.reason
+
+
+def test_tracking_is_measured_along_the_plants_own_surface():
+    """On a tilted, offset plant surface the target is the point of that surface with the
+    commanded x1^d: an end-effector there has no tracking error, while measured along the
+    controller's surface it would carry the surface's geometry (the tangent part of the gap
+    between the two lifts, computed here independently)."""
+    from types import SimpleNamespace
+
+    from pin_dem.sim.build import make_constraint
+    from pin_dem.sim.scenario import load_scenario
+    from pin_dem.sim.tracking import along_across, tracking_constraint
+
+    sc = load_scenario("paper_disturbed").replace(
+        constraint={"plant_tilt_rad": 0.017, "plant_offset_m": 0.0019})
+    p0 = np.array([0.3, 0.2])
+    nominal, real = make_constraint(sc, p0), make_constraint(sc, p0, real=True)
+    x1d = np.linspace(0.3, 0.4, 11).reshape(-1, 1)
+    on_real = np.array([real.lift(x) for x in x1d])
+    setup = SimpleNamespace(constraint=nominal, plant_constraint=real)
+    along, _ = along_across(tracking_constraint(setup), on_real, x1d)
+    assert np.abs(along).max() < 1e-12
+    along_nominal, _ = along_across(nominal, on_real, x1d)
+    gap = on_real - np.array([nominal.lift(x) for x in x1d])
+    n = np.asarray(sc.constraint.normal, dtype=float) / np.linalg.norm(sc.constraint.normal)
+    tangent_gap = np.linalg.norm(gap - np.outer(gap @ n, n), axis=1)
+    np.testing.assert_allclose(np.abs(along_nominal), tangent_gap, rtol=1e-9, atol=1e-15)
+    assert tangent_gap.max() > 1e-3  # the geometry the controller cannot know: millimetres
+    assert tracking_constraint(SimpleNamespace(constraint=nominal, plant_constraint=None)) \
+        is nominal
