@@ -99,7 +99,8 @@ def scenario_at(base: Scenario, **values: float) -> Scenario:
 
 
 class Explorer:
-    """The closed loop of ``base`` at knob values, drawn against ``base``'s own run.
+    """The closed loop of ``base`` at knob values, drawn against the run of ``base``'s own gains
+    at the same scenario knobs (disturbance, uncertainty, duration), labelled ``label``.
 
     ``backend`` goes to :func:`~pin_dem.sim.run.simulate` (``"compiled"`` falls back to the
     Python loop with one stderr line where the ``[fast]`` extra is missing). With ``out_dir``
@@ -107,12 +108,14 @@ class Explorer:
     """
 
     def __init__(self, base: Scenario, backend: str = "compiled",
-                 out_dir: Path | None = None) -> None:
+                 out_dir: Path | None = None, label: str = "scenario's own gains") -> None:
         self.base = base
         self.backend = backend
         self.out_dir = out_dir
-        self.baseline = self._run(base)
+        self.label = label
         self.values = knob_values(base)
+        self._baselines: dict[tuple[float, ...], tuple[RunResult, dict[str, Any]]] = {}
+        self.baseline = self._baseline(self.values)  # own gains, the latest scenario knobs
         self.last: tuple[RunResult, dict[str, Any]] | None = None  # the latest slider run
         self.figure: plt.Figure | None = None  # the latest redraw (closed, kept for display)
         self.error: str | None = None  # why the latest values were rejected, if they were
@@ -121,23 +124,32 @@ class Explorer:
         res = simulate(sc, backend=self.backend)
         return res, compute_metrics(res)
 
+    def _baseline(self, values: dict[str, float]) -> tuple[RunResult, dict[str, Any]]:
+        knobs = {k: v for k, v in values.items() if k not in _GAINS}
+        key = tuple(knobs.values())
+        if key not in self._baselines:
+            self._baselines[key] = self._run(scenario_at(self.base, **knobs))
+        return self._baselines[key]
+
     def run(self, **values: float) -> tuple[RunResult, dict[str, Any]]:
-        """Simulate at ``values`` (unchanged knobs keep their last values): result, metrics."""
+        """Simulate at ``values`` (unchanged knobs keep their last values): result, metrics.
+        The own gains' run at the same scenario knobs is :attr:`baseline` (run once per set)."""
         merged = {**self.values, **values}
         sc = scenario_at(self.base, **merged)
+        self.baseline = self._baseline(merged)
         self.values = merged
         self.last = self._run(sc)
         return self.last
 
     def draw(self) -> plt.Figure:
-        """Tracking and force errors of the latest run against ``base``'s own run."""
+        """Tracking and force errors of the latest run against :attr:`baseline`."""
         if self.last is None:
             self.run()
         assert self.last is not None
         (res0, m0), (res, m) = self.baseline, self.last
         shown = ", ".join(f"{k}={v:.3g}" for k, v in self.values.items())
-        fig = comparison_figure([("scenario's own", res0), ("sliders", res)],
-                                f"{self.base.name}: {shown}\nrms e: own "
+        fig = comparison_figure([(self.label, res0), ("sliders", res)],
+                                f"{self.base.name}: {shown}\nrms e: {self.label} "
                                 f"{1e3 * m0['rms_tracking_error_m']:.4f} mm, sliders "
                                 f"{1e3 * m['rms_tracking_error_m']:.4f} mm")
         if self.out_dir is not None:

@@ -49,6 +49,11 @@ def test_disturbance_knob_scales_the_applied_torque():
     assert np.abs(taud1).max() > 1e-3  # the disturbance is on after t_on = 1 s
     taud2 = ex.run(disturbance=2.0)[0].log.trimmed()["taud"]
     np.testing.assert_allclose(taud2, 2.0 * taud1, rtol=1e-12, atol=1e-15)
+    # the own gains' run is redone at the new disturbance (the same run here: own gains)
+    np.testing.assert_array_equal(ex.baseline[0].log.trimmed()["taud"], taud2)
+    ex.run(k0=200.0)  # a gain alone keeps the baseline
+    np.testing.assert_array_equal(ex.baseline[0].log.trimmed()["taud"], taud2)
+    assert ex.baseline[0].scenario.controller.k0 == BASE.controller.k0
     assert not ex.run(disturbance=0.0)[0].log.trimmed()["taud"].any()
 
 

@@ -16,7 +16,8 @@ NB_DIR = Path(__file__).resolve().parents[1] / "notebooks"
 NOTEBOOKS = ("01_dynamics_queries", "02_controller_tuning", "03_reproduce_paper")
 FIGURES = {  # at least these files, per notebook
     "01_dynamics_queries": ["equivalence.png"],
-    "02_controller_tuning": ["sweeps.png", "comparison.png", "closed_loop_tuned.png"],
+    "02_controller_tuning": ["sweeps.png", "comparison.png", "closed_loop_tuned.png",
+                             "interactive.png"],
     "03_reproduce_paper": ["figures_2_and_3.png", "nominal_vs_disturbed.png"],
 }
 
