@@ -3,6 +3,7 @@ PIN_DEM_QUICK=1) in under a minute, writing its figures under PIN_DEM_RESULTS on
 
 from __future__ import annotations
 
+import re
 import time
 from pathlib import Path
 
@@ -57,3 +58,6 @@ def test_notebook_runs(name, tmp_path, monkeypatch):
                    for o in c.outputs)
     assert "quick mode" in text
     assert "Traceback" not in text
+    if name == "02_controller_tuning":  # the k0 slider moved from code re-ran the loop
+        moved = re.search(r"k0 = 55 -> 200: rms tracking error (\S+) -> (\S+) mm", text)
+        assert moved and float(moved[1]) != float(moved[2]), text[-2000:]
