@@ -102,12 +102,13 @@ class Explorer:
     """The closed loop of ``base`` at knob values, drawn against the run of ``base``'s own gains
     at the same scenario knobs (disturbance, uncertainty, duration), labelled ``label``.
 
-    ``backend`` goes to :func:`~pin_dem.sim.run.simulate` (``"compiled"`` falls back to the
-    Python loop with one stderr line where the ``[fast]`` extra is missing). With ``out_dir``
+    ``backend`` goes to :func:`~pin_dem.sim.run.simulate` (``"auto"``: the compiled loop where
+    the ``[fast]`` extra allows, else the Python loop; a gain change reuses the compiled
+    function, its numbers are inputs). With ``out_dir``
     every redraw is also saved there as ``interactive.png`` and ``.svg``.
     """
 
-    def __init__(self, base: Scenario, backend: str = "compiled",
+    def __init__(self, base: Scenario, backend: str = "auto",
                  out_dir: Path | None = None, label: str = "scenario's own gains") -> None:
         self.base = base
         self.backend = backend

@@ -59,7 +59,7 @@ def test_disturbance_knob_scales_the_applied_torque():
 
 def test_moving_a_slider_resimulates_and_redraws(tmp_path, capsys):
     pytest.importorskip("ipywidgets", reason="notebook extra not installed (ipywidgets)")
-    ex = Explorer(BASE, backend="compiled", out_dir=tmp_path)
+    ex = Explorer(BASE, out_dir=tmp_path)  # backend "auto"
     ui = ex.widget()  # ipywidgets.interactive runs the callback once at the sliders' values
     assert ex.last is not None and ex.figure is not None
     rms0 = ex.last[1]["rms_tracking_error_m"]
