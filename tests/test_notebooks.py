@@ -3,6 +3,7 @@ PIN_DEM_QUICK=1) in under a minute, writing its figures under PIN_DEM_RESULTS on
 
 from __future__ import annotations
 
+import re
 import time
 from pathlib import Path
 
@@ -16,7 +17,8 @@ NB_DIR = Path(__file__).resolve().parents[1] / "notebooks"
 NOTEBOOKS = ("01_dynamics_queries", "02_controller_tuning", "03_reproduce_paper")
 FIGURES = {  # at least these files, per notebook
     "01_dynamics_queries": ["equivalence.png"],
-    "02_controller_tuning": ["sweeps.png", "comparison.png", "closed_loop_tuned.png"],
+    "02_controller_tuning": ["sweeps.png", "comparison.png", "closed_loop_tuned.png",
+                             "interactive.png"],
     "03_reproduce_paper": ["figures_2_and_3.png", "nominal_vs_disturbed.png"],
 }
 
@@ -56,3 +58,6 @@ def test_notebook_runs(name, tmp_path, monkeypatch):
                    for o in c.outputs)
     assert "quick mode" in text
     assert "Traceback" not in text
+    if name == "02_controller_tuning":  # the k0 slider moved from code re-ran the loop
+        moved = re.search(r"k0 = 55 -> 200: rms tracking error (\S+) -> (\S+) mm", text)
+        assert moved and float(moved[1]) != float(moved[2]), text[-2000:]
