@@ -144,7 +144,11 @@ def compute_metrics(res: RunResult, criterion: dict[str, float | bool | str] | N
     L = res.log.trimmed()
     con, n_u = res.setup.constraint, res.setup.nominal.n_u
     p_a = L["p"][:, n_u:]
-    along, _ = along_across(tracking_constraint(res.setup), p_a, L["x1d"])
+    tracked = tracking_constraint(res.setup)
+    along, _ = along_across(tracked, p_a, L["x1d"])
+    # along the controller's surface: differs from `along` only on a plant surface it does
+    # not know (there it counts the surfaces' geometry, see sim.tracking)
+    along_nominal = along if tracked is con else along_across(con, p_a, L["x1d"])[0]
     across = distance_across(con, p_a, L["phi"])  # from the plant's phi (the true surface)
     e1 = L["x1"] - L["x1d"]
     if res.setup.nominal.base_rooted:  # the in-plane rows (the held angles: below)
@@ -169,6 +173,7 @@ def compute_metrics(res: RunResult, criterion: dict[str, float | bool | str] | N
         "samples": int(res.log.count),
         "unilateral_contact": bool(res.scenario.contact.unilateral),
         "rms_tracking_error_m": _rms(along),
+        "rms_tracking_error_nominal_m": _rms(along_nominal),
         "max_tracking_error_m": _nan_if_empty(lambda a: np.nanmax(np.abs(a)), along),
         "final_tracking_error_m": float(abs(along[-1])) if along.size else float("nan"),
         "rms_x1_error_m": _rms(e1),

@@ -195,8 +195,12 @@ def test_constraint_study_tilt_shows_in_the_error_along_the_line(tmp_path):
                   show_progress=False)
     flat, tilted = s["rows"]
     # the controller tracks x1 on the nominal line; on a line turned by 0.1 rad the nominal
-    # reference projects away from the end-effector: a clearly larger error along the line
-    assert tilted["rms_tracking_error_m"] > 3 * flat["rms_tracking_error_m"]
+    # reference projects away from the end-effector: a clearly larger error along the
+    # controller's line, while along the plant's own line (the point with the commanded x1)
+    # the error stays that of the flat case
+    assert tilted["rms_tracking_error_nominal_m"] > 3 * flat["rms_tracking_error_nominal_m"]
+    assert tilted["rms_tracking_error_m"] < 2 * flat["rms_tracking_error_m"]
+    assert flat["rms_tracking_error_nominal_m"] == flat["rms_tracking_error_m"]
     assert (tmp_path / "constraint.png").is_file()
 
 

@@ -33,7 +33,8 @@ def progress(enabled: bool, i: int, n: int, label: str) -> None:
 def run_row(res: RunResult) -> dict[str, Any]:
     """The metrics a study table quotes for one run (status and reason first)."""
     m = compute_metrics(res)
-    keys = ("status", "reason", "rms_tracking_error_m", "max_tracking_error_m",
+    keys = ("status", "reason", "rms_tracking_error_m", "rms_tracking_error_nominal_m",
+            "max_tracking_error_m",
             "rms_force_error", "max_force_error", "min_lambda", "min_contact_force_n",
             "pull_fraction", "longest_pull_s", "max_torque_nm", "base_attitude_drift_rad",
             "com_drift_m", "reach_margin_m", "max_distance_across_m", "samples", "sim_time_s")
