@@ -175,6 +175,15 @@ def _num(x: Any) -> str:
     return " ".join(repr(float(a)) for a in np.asarray(x, dtype=float).ravel())
 
 
+def _joint_kind(jm: Any) -> str:
+    """The generator's name of a joint model's type (``CompiledPathUnavailable`` if none)."""
+    kind = _JOINTS.get(jm.shortname())
+    if kind is None:
+        raise CompiledPathUnavailable(f"joint type {jm.shortname()} is not supported by "
+                                      "the term generator")
+    return kind
+
+
 def model_text(model: pin.Model, frame: int) -> str:
     """The kinematic tree of ``model`` and frame ``frame`` as the generator reads it: per
     joint its type, parent, placement (R row-major, t) and inertia (m, com, Ixx Ixy Iyy Ixz
@@ -185,10 +194,7 @@ def model_text(model: pin.Model, frame: int) -> str:
     lines = ["pin-dem-model 1", f"joints {model.njoints - 1}"]
     for i in range(1, model.njoints):
         jm = model.joints[i]
-        kind = _JOINTS.get(jm.shortname())
-        if kind is None:
-            raise CompiledPathUnavailable(f"joint type {jm.shortname()} is not supported by "
-                                          "the term generator")
+        kind = _joint_kind(jm)
         M, Y = model.jointPlacements[i], model.inertias[i]
         In = np.asarray(Y.inertia)
         sym6 = [In[0, 0], In[0, 1], In[1, 1], In[0, 2], In[1, 2], In[2, 2]]
@@ -211,10 +217,7 @@ def model_structure(model: pin.Model, frame: int) -> str:
     lines = [f"joints {model.njoints - 1}"]
     for i in range(1, model.njoints):
         jm = model.joints[i]
-        kind = _JOINTS.get(jm.shortname())
-        if kind is None:
-            raise CompiledPathUnavailable(f"joint type {jm.shortname()} is not supported by "
-                                          "the term generator")
+        kind = _joint_kind(jm)
         row = f"joint {kind} {model.parents[i]}"
         if kind == "RU":
             row += " " + _num(jm.extract().axis)

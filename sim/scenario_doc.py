@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from . import scenario as _scenario
+from .generated_block import read_block, write_block
 
 #: the page that holds the generated table
 PAGE = "docs/reference/scenario-keys.md"
@@ -160,20 +161,13 @@ def scenario_reference() -> str:
 
 def page_block(text: str) -> str | None:
     """The generated block of a page (between the markers), or None."""
-    if BEGIN not in text or END not in text:
-        return None
-    return text.split(BEGIN, 1)[1].split(END, 1)[0].strip("\n") + "\n"
+    return read_block(text, BEGIN, END)
 
 
 def write_page(path: Path) -> None:
     """Replace the generated block of ``path`` with the current reference."""
-    text = path.read_text()
-    if BEGIN not in text or END not in text:
-        raise SystemExit(f"{path}: markers {BEGIN!r} ... {END!r} not found (the table is in "
-                         f"{PAGE}: python -m pin_dem.sim.scenario_doc --write {PAGE})")
-    head, rest = text.split(BEGIN, 1)
-    tail = rest.split(END, 1)[1]
-    path.write_text(f"{head}{BEGIN}\n{scenario_reference()}{END}{tail}")
+    write_block(path, BEGIN, END, scenario_reference(),
+                f"the table is in {PAGE}: python -m pin_dem.sim.scenario_doc --write {PAGE}")
 
 
 def main(argv: list[str] | None = None) -> int:
