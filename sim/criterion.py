@@ -44,7 +44,7 @@ from pin_dem.control import design_gains, performance_criterion, weights_from_ga
 from pin_dem.control.reduced_model import reduced_order_model
 from pin_dem.errors import PinDemError
 
-from .run import RunResult
+from .runlog import RunResult
 
 Array = NDArray[np.float64]
 

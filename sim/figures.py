@@ -19,7 +19,7 @@ if not os.environ.get("MPLBACKEND") and "matplotlib.pyplot" not in sys.modules:
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .run import RunResult  # noqa: E402
+from .runlog import RunResult  # noqa: E402
 
 
 def save(fig: plt.Figure, path: Path) -> list[Path]:

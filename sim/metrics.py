@@ -48,7 +48,7 @@ import numpy as np
 from pin_dem.euler import zyx_to_rotation
 
 from .outcome import measures_of
-from .run import RunResult
+from .runlog import RunResult
 from .tracking import (
     along_across,
     contact_force_n,

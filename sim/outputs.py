@@ -26,7 +26,7 @@ from .criterion import hinf_criterion
 from .figures import force_figure, paper_figure, save
 from .io import OutputPathError, _umask, atomic_write_json, atomic_write_text, check_run_dir
 from .metrics import compute_metrics
-from .run import RunResult
+from .runlog import RunResult
 
 #: log entries that go to the CSV (Xi, the regressor, is large and kept out)
 CSV_LOGS = ("q", "v", "tau", "taud", "lam", "lamd", "x1", "x1d", "phi", "theta_norm", "p",

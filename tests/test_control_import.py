@@ -33,3 +33,16 @@ def test_python_control_coexists(tmp_path: Path) -> None:
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert Path(out.stdout.strip()).resolve() != ROOT / "control" / "__init__.py", out.stdout
+
+
+def test_the_compiled_loop_does_not_import_the_dispatcher() -> None:
+    """The backends sit below ``simulate``: the compiled loop shares the run log and result
+    (``pin_dem.sim.runlog``) with the Python loop and never imports ``pin_dem.sim.run``."""
+    code = ("import sys, importlib.util\n"
+            "if importlib.util.find_spec('casadi') is None: print('no casadi'); sys.exit(0)\n"
+            "import pin_dem.sim.compiled.loop\n"
+            "assert 'pin_dem.sim.run' not in sys.modules, 'the compiled loop imports sim.run'\n"
+            "assert 'pin_dem.sim.runlog' in sys.modules\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120, cwd=ROOT)
+    assert out.returncode == 0, out.stderr

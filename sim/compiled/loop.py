@@ -32,7 +32,7 @@ from pin_dem.errors import (
 
 from ..build import Setup, build
 from ..outcome import status_of_exception
-from ..run import RunLog, RunResult
+from ..runlog import RunLog, RunResult, progress_line
 from ..scenario import Scenario
 from ..sensors import noise_sequence
 from .cache import parametric_period
@@ -328,8 +328,7 @@ class CompiledLoop:
                 x = x_end.copy()
                 k += take
                 if progress:
-                    from ..run import _progress
-                    _progress(sc.name, min(k, N) - 1, N, t_wall)
+                    progress_line(sc.name, min(k, N) - 1, N, t_wall)
         except KeyboardInterrupt:
             status, error = "interrupted", "KeyboardInterrupt"
         buf[log.count:] = np.nan  # nothing past the last kept sample is a result

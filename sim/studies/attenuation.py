@@ -46,7 +46,7 @@ from pin_dem.control import design_gains, weights_from_gains
 from ..compiled.period import entering_function
 from ..figures import plt, save
 from ..io import atomic_write_json
-from ..run import RunResult
+from ..runlog import RunResult
 from ..scenario import Scenario, load_scenario
 from .common import STUDY_ROOT, progress, simulate
 from .worst_case import (

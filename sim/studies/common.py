@@ -7,8 +7,8 @@ from pathlib import Path
 from typing import Any
 
 from ..metrics import compute_metrics
-from ..run import RunResult
 from ..run import simulate as _simulate
+from ..runlog import RunResult
 from ..scenario import Scenario
 
 #: default output root of ``pin-dem study``

@@ -24,7 +24,7 @@ import numpy as np
 from ..figures import plt, save
 from ..io import atomic_write_json, atomic_write_text
 from ..outputs import write_run
-from ..run import RunResult
+from ..runlog import RunResult
 from ..scenario import Scenario, load_scenario
 from .common import simulate
 

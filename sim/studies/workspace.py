@@ -30,7 +30,7 @@ from pin_dem.task_space import hadamard_ratio
 from ..build import resolve_urdf
 from ..figures import plt, save
 from ..io import atomic_write_json
-from ..run import RunResult
+from ..runlog import RunResult
 from ..scenario import load_scenario
 from .common import STUDY_ROOT, progress, simulate
 
