@@ -92,7 +92,9 @@ def test_canvas_shows_both_robots(page_shots):
 def test_animation_plays_in_real_time(page_shots):
     a, b = page_shots["imgs"]
     changed = float((np.abs(a - b).max(axis=2) > 30).mean())
-    assert changed > 5e-4, changed  # the robots moved between the screenshots
+    # the robots moved between the screenshots: a still page renders the same pixels (0 change);
+    # the 1 s test run moves the arm by millimetres, 4.5e-4 to over 5e-4 of the frame measured
+    assert changed > 1e-4, changed
     assert page_shots["playing"] is True
     assert page_shots["duration"] == pytest.approx(1.0, abs=0.05)
     ratio = page_shots["anim_dt"] / page_shots["wall_dt"]
