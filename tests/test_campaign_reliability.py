@@ -412,3 +412,31 @@ def test_a_part_never_overwrites_another(tmp_path):
     b = write_part(tmp_path, [{**rows[0], "trial": 1}], 0)
     assert a is not None and b is not None and a != b
     assert a.is_file() and b.is_file() and len(part_files(tmp_path)) == 2
+
+
+def test_a_closed_batched_comm_logs_no_traceback_during_a_campaign():
+    """dask logs "Batched Comm Closed" at INFO with a traceback when the scheduler dies
+    mid-send (seen once in the SIGKILL test above); the campaign's client quiets that logger
+    for the run and restores it afterwards (a fresh interpreter: dask's own log handler)."""
+    code = (
+        "import logging, distributed\n"
+        "from pin_dem.sim.campaign.runner import _quiet_client_log\n"
+        "log = logging.getLogger('distributed.batched')\n"
+        "before = log.level\n"
+        "def closed():\n"
+        "    try:\n"
+        "        raise ConnectionError('comm closed')\n"
+        "    except ConnectionError:\n"
+        "        log.info('Batched Comm Closed', exc_info=True)\n"
+        "restore = _quiet_client_log()\n"
+        "closed()\n"
+        "restore()\n"
+        "assert log.level == before\n"
+        "print('restored', flush=True)\n"
+        "closed()\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "restored" in out.stdout
+    # one traceback, the one after the restore (dask logs it again: the check can fail)
+    assert out.stderr.count("Traceback") == 1, out.stderr

@@ -122,10 +122,17 @@ def _worker_threads(client: Any) -> int:
 
 
 def _quiet_client_log() -> Any:
-    """Returns the restorer of the level of the ``distributed.client`` logger."""
-    log = logging.getLogger("distributed.client")
-    level = log.level
-    return lambda: log.setLevel(level)
+    """Quiets ``distributed.batched`` for the run (when the scheduler dies mid-send, dask logs
+    "Batched Comm Closed" at INFO with a traceback, before the campaign notices the loss and
+    says it in one line); returns the restorer of its level and of ``distributed.client``'s."""
+    logs = [logging.getLogger(name) for name in ("distributed.client", "distributed.batched")]
+    levels = [log.level for log in logs]
+    logs[1].setLevel(logging.WARNING)
+
+    def restore() -> None:
+        for log, level in zip(logs, levels, strict=True):
+            log.setLevel(level)
+    return restore
 
 
 def _quiet_if_lost(info: dict[str, Any]) -> None:
