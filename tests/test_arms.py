@@ -6,6 +6,7 @@ measured by ``pin-dem run <name>``; here 0.4 s keeps the suite short."""
 from __future__ import annotations
 
 import re
+from typing import Any
 
 import numpy as np
 import pytest
@@ -19,14 +20,21 @@ from pin_dem.sim.scenario import load_scenario
 ARMS = ["ur5_press", "kinova_press", "xarm7_press"]
 
 
-@pytest.mark.parametrize("name", ARMS)
-def test_arm_presses_and_holds_the_tool(name: str) -> None:
-    sc = load_scenario(name).replace(sim={"duration": 0.4})
+def _run_within_bounds(name: str, duration: float) -> tuple[Any, Any, dict[str, Any]]:
+    """(scenario, result, metrics) of a shortened arm run, checked against the bounds every
+    arm scenario must meet: ok, RMS tracking <= 1 mm, tool orientation error <= 5 mrad."""
+    sc = load_scenario(name).replace(sim={"duration": duration})
     res = simulate(sc)
     assert res.status == "ok", res.reason
     m = compute_metrics(res)
     assert m["rms_tracking_error_m"] <= 1e-3
     assert m["max_orientation_error_rad"] <= 5e-3
+    return sc, res, m
+
+
+@pytest.mark.parametrize("name", ARMS)
+def test_arm_presses_and_holds_the_tool(name: str) -> None:
+    sc, res, m = _run_within_bounds(name, 0.4)
     assert m["min_lambda"] >= -1e-9  # strictly one-sided
     nominal = res.setup.nominal
     assert nominal.base_rooted and nominal.task_dim == nominal.nv
@@ -121,12 +129,7 @@ def test_arm_on_mujoco_presses_and_holds_the_tool(name: str) -> None:
     with friction the adapted mu_hat has found the surface's mu = 0.3 to within 0.1 (the
     friction compensation uses the measured normal force)."""
     pytest.importorskip("mujoco")
-    sc = load_scenario(name).replace(sim={"duration": 1.2})
-    res = simulate(sc)
-    assert res.status == "ok", res.reason
-    m = compute_metrics(res)
-    assert m["rms_tracking_error_m"] <= 1e-3
-    assert m["max_orientation_error_rad"] <= 5e-3
+    sc, res, m = _run_within_bounds(name, 1.2)
     assert m["contact_separation_count"] == 0
     assert m["max_force_error"] <= 0.5 * sc.reference.lambda_d[0]
     mu_hat = res.setup.controller.mu_hat
