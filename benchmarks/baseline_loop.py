@@ -1,7 +1,7 @@
 """A frozen copy of the closed loop as it was before issue 11 (commit defc555): ``simulate``'s
 fast path with the hot paths it called (plant stage, RK4, sensors, the adaptive H-infinity
 step, the network, the adaptive law, the nominal model's J^{-1}, the small LAPACK helpers),
-copied verbatim and bound onto a freshly built :class:`sim.build.Setup`.
+copied verbatim and bound onto a freshly built :class:`sim.setup.build.Setup`.
 
 Only the benchmark uses it (``benchmarks/bench_fastpath.py``, ``pin-dem bench``): it measures
 the old loop and today's in one process, so that their ratio means something on a busy
@@ -27,10 +27,10 @@ from pin_dem.errors import (
     SingularConfigurationError,
 )
 from pin_dem.integrators import rk4_step
-from pin_dem.sim.build import Setup
+from pin_dem.sim.loop.run import RunLog, RunResult
 from pin_dem.sim.plants import DEMPlant, SMPlant
 from pin_dem.sim.plants.base import ConstrainedPlant, PlantOutput
-from pin_dem.sim.run import RunLog, RunResult
+from pin_dem.sim.setup.build import Setup
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _RK4_WEIGHTS = np.array([1.0, 2.0, 2.0, 1.0])
@@ -401,7 +401,7 @@ def _absmax(a):
 
 
 def simulate_baseline(setup: Setup) -> RunResult:
-    """``sim.run.simulate`` (fast path) of defc555 on a freshly built setup."""
+    """``sim.loop.run.simulate`` (fast path) of defc555 on a freshly built setup."""
     adopt(setup)
     sc = setup.scenario
     plant, ctrl, ref, con = setup.plant, setup.controller, setup.reference, setup.constraint

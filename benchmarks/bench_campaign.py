@@ -10,7 +10,7 @@ took; ``trials_per_s_with_startup`` divides all runs by the whole wall time, clu
 included. ``per_run_s`` is the median task wall time on a worker (draw + build + simulate +
 metrics), from which ``cluster_estimate`` extrapolates: W single-threaded workers give about
 W / per_run_s runs per second while the scheduler is not the bottleneck (dask's overhead is
-~1 ms per task). Backends: ``python``, and ``compiled`` when ``sim.run.simulate`` accepts it.
+~1 ms per task). Backends: ``python``, and ``compiled`` when ``sim.loop.run.simulate`` accepts it.
 """
 
 from __future__ import annotations
@@ -25,8 +25,8 @@ from pathlib import Path
 
 from pin_dem.sim.campaign.runner import CampaignSpec, run_campaign
 from pin_dem.sim.campaign.table import read_table
-from pin_dem.sim.compiled import available
-from pin_dem.sim.scenario import load_scenario
+from pin_dem.sim.loop.compiled import available
+from pin_dem.sim.setup.scenario import load_scenario
 
 REPO = Path(__file__).resolve().parent.parent
 DEFAULT_OUTPUT = REPO / "results" / "bench" / "campaign.json"

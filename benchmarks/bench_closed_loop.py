@@ -5,7 +5,7 @@ the network on and off, and where the time goes.
     python benchmarks/bench_closed_loop.py           # ~1 min, writes results/bench/closed_loop.json
     python benchmarks/bench_closed_loop.py --quick   # a few seconds, for the smoke test
 
-``us_per_period`` is the wall time of ``sim.run.simulate`` over its samples (the number the
+``us_per_period`` is the wall time of ``sim.loop.run.simulate`` over its samples (the number the
 run's metrics.json reports), best of the repeats. The breakdown replays the same loop with a
 timer around each part: plant step (4 RK4 stages + lambda at the sampling instant),
 controller step, plant output + Measurement; ``logging_and_checks`` is the rest of a
@@ -26,9 +26,9 @@ import numpy as np
 import pinocchio as pin
 
 from pin_dem.control import Measurement
-from pin_dem.sim.build import build
-from pin_dem.sim.paper import _sc
-from pin_dem.sim.run import simulate
+from pin_dem.sim.loop.run import simulate
+from pin_dem.sim.reporting.paper import _sc
+from pin_dem.sim.setup.build import build
 
 REPO = Path(__file__).resolve().parent.parent
 DEFAULT_OUTPUT = REPO / "results" / "bench" / "closed_loop.json"

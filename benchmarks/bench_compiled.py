@@ -1,4 +1,4 @@
-"""Cost of one closed-loop control period on the compiled path (sim.compiled) beside today's
+"""Cost of one closed-loop control period on the compiled path (sim.loop.compiled) beside today's
 Python loop (``simulate``), all measured in one run on ``paper_disturbed`` (4 s at 1 kHz):
 
 - ``baseline``: the frozen loop before issue 11 (``baseline_loop.py``, the "today's simulate"
@@ -32,10 +32,10 @@ from pathlib import Path
 import numpy as np
 from baseline_loop import simulate_baseline  # type: ignore[import-not-found]
 
-from pin_dem.sim.build import build
-from pin_dem.sim.compiled.loop import CompiledLoop, run_trials
-from pin_dem.sim.run import simulate
-from pin_dem.sim.scenario import load_scenario
+from pin_dem.sim.loop.compiled.loop import CompiledLoop, run_trials
+from pin_dem.sim.loop.run import simulate
+from pin_dem.sim.setup.build import build
+from pin_dem.sim.setup.scenario import load_scenario
 
 REPO = Path(__file__).resolve().parent.parent
 DEFAULT_OUTPUT = REPO / "results" / "bench" / "compiled.json"

@@ -4,7 +4,7 @@ MuJoCo plant, next to the same case on the DEM and SM plants, measured in one pr
     python benchmarks/bench_mujoco_plant.py          # ~30 s: results/bench/mujoco_plant.json
     python benchmarks/bench_mujoco_plant.py --quick  # a few seconds, for the smoke test
 
-``us_per_period`` is the wall time of ``sim.run.simulate`` over its samples (as metrics.json
+``us_per_period`` is the wall time of ``sim.loop.run.simulate`` over its samples (as metrics.json
 reports it), best of 5 interleaved rounds; ``plant_step_us`` replays the logged torques
 through a fresh plant and times ``plant.step`` + ``plant.output`` alone (the MuJoCo plant: one
 RK4 ``mj_step`` of 1 ms, one ``mj_forward`` for the contact force at the sampling instant, the
@@ -22,10 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-from pin_dem.sim.build import build
-from pin_dem.sim.outcome import FINISHED
-from pin_dem.sim.run import simulate
-from pin_dem.sim.scenario import load_scenario
+from pin_dem.sim.evaluation.outcome import FINISHED
+from pin_dem.sim.loop.run import simulate
+from pin_dem.sim.setup.build import build
+from pin_dem.sim.setup.scenario import load_scenario
 from pin_dem.sim.studies.mujoco import on_plant
 
 REPO = Path(__file__).resolve().parent.parent

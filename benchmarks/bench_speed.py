@@ -41,9 +41,9 @@ from pathlib import Path
 from baseline_loop import simulate_baseline  # type: ignore[import-not-found]
 from bench_campaign import measure  # type: ignore[import-not-found]
 
-from pin_dem.sim.build import build
-from pin_dem.sim.run import simulate
-from pin_dem.sim.scenario import load_scenario
+from pin_dem.sim.loop.run import simulate
+from pin_dem.sim.setup.build import build
+from pin_dem.sim.setup.scenario import load_scenario
 
 REPO = Path(__file__).resolve().parent.parent
 DEFAULT_OUTPUT = REPO / "results" / "bench" / "speed.json"
@@ -52,8 +52,8 @@ BACKENDS = ("compiled", "compiled-c", "auto", "python")
 _FIRST = """
 import time, sys
 t0 = time.perf_counter()
-from pin_dem.sim.run import simulate
-from pin_dem.sim.scenario import load_scenario
+from pin_dem.sim.loop.run import simulate
+from pin_dem.sim.setup.scenario import load_scenario
 t1 = time.perf_counter()
 sc = load_scenario("paper_disturbed").replace(sim={{"duration": {duration}}},
                                               controller={{"k0": 51.0}})
@@ -107,8 +107,8 @@ def paper_split(quick: bool) -> dict[str, float]:
     default backend (auto) and with the Python loop, interleaved job by job, and of writing
     the run directories (``write_run``: CSV, URDFs, metrics, H-infinity criterion, figures)
     of the auto runs [s]. The disk cache is warmed by a first pass over the jobs."""
-    from pin_dem.sim.outputs import write_run
-    from pin_dem.sim.paper import jobs, sweep_jobs
+    from pin_dem.sim.reporting.outputs import write_run
+    from pin_dem.sim.reporting.paper import jobs, sweep_jobs
 
     todo = jobs("all", "dem", 0.3 if quick else None) + sweep_jobs("dem", 0.3 if quick else None)
     if quick:

@@ -19,9 +19,9 @@ import sys
 from pyinstrument import Profiler
 from pyinstrument.renderers import ConsoleRenderer
 
-from pin_dem.sim.build import build
-from pin_dem.sim.run import simulate
-from pin_dem.sim.scenario import load_scenario
+from pin_dem.sim.loop.run import simulate
+from pin_dem.sim.setup.build import build
+from pin_dem.sim.setup.scenario import load_scenario
 
 
 def main(argv: list[str] | None = None) -> int:

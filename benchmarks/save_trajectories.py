@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from pin_dem.sim.run import simulate
-from pin_dem.sim.scenario import load_scenario
+from pin_dem.sim.loop.run import simulate
+from pin_dem.sim.setup.scenario import load_scenario
 
 REPO = Path(__file__).resolve().parent.parent
 DEFAULT_DIR = REPO / "results" / "baseline"

@@ -6,9 +6,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from pin_dem.sim.build import build
-from pin_dem.sim.run import simulate
-from pin_dem.sim.scenario import load_scenario
+from pin_dem.sim.loop.run import simulate
+from pin_dem.sim.setup.build import build
+from pin_dem.sim.setup.scenario import load_scenario
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from baseline_loop import simulate_baseline  # noqa: E402

@@ -5,9 +5,9 @@ gain design and the adaptive neural-network H-infinity controller of the paper (
 Installed as ``pin_dem.control``, unrelated to python-control's ``control`` (never imported).
 """
 
-from .adaptive_law import AdaptiveLaw, AdaptiveLawError
-from .baselines import ModelBasedHinfController, PDForceController
-from .constraints import (
+from pin_dem.control.adaptive_law import AdaptiveLaw, AdaptiveLawError
+from pin_dem.control.baselines import ModelBasedHinfController, PDForceController
+from pin_dem.control.constraints import (
                           CircleConstraint,
                           Constraint,
                           GenericConstraint,
@@ -15,9 +15,9 @@ from .constraints import (
                           PlaneConstraint,
                           PositionConstraint,
 )
-from .contact_controller import ContactController, ContactGains
-from .controller import ConstrainedController, Controller, LawGains
-from .gains import (
+from pin_dem.control.contact_controller import ContactController, ContactGains
+from pin_dem.control.controller import ConstrainedController, Controller, LawGains
+from pin_dem.control.gains import (
                           HinfGains,
                           chen_residual,
                           design_gains,
@@ -25,11 +25,16 @@ from .gains import (
                           riccati_residual,
                           weights_from_gains,
 )
-from .hinf_controller import VARIANTS, AdaptiveNNHinfController, HinfController, input_map
-from .measurement import Measurement
-from .network import NetworkConfigError, NeuralNetwork
-from .performance import CriterionReport, estimate_theta_star, performance_criterion
-from .reduced_model import (
+from pin_dem.control.hinf_controller import (
+                          VARIANTS,
+                          AdaptiveNNHinfController,
+                          HinfController,
+                          input_map,
+)
+from pin_dem.control.measurement import Measurement
+from pin_dem.control.network import NetworkConfigError, NeuralNetwork
+from pin_dem.control.performance import CriterionReport, estimate_theta_star, performance_criterion
+from pin_dem.control.reduced_model import (
                           E_u,
                           F_a,
                           PassiveElimination,
@@ -38,7 +43,7 @@ from .reduced_model import (
                           reduced_order_model,
                           tracking_errors,
 )
-from .reference import QuinticReference, Reference, quintic
+from pin_dem.control.reference import QuinticReference, Reference, quintic
 
 __all__ = [
     "AdaptiveLaw", "AdaptiveLawError", "AdaptiveNNHinfController", "CircleConstraint",

@@ -28,13 +28,12 @@ from typing import Any, cast
 import numpy as np
 from numpy.typing import NDArray
 
+from pin_dem.control.constraints import Constraint
+from pin_dem.control.controller import ConstrainedController, LawGains
+from pin_dem.control.measurement import Measurement
+from pin_dem.control.reduced_model import eliminate_passive
+from pin_dem.control.reference import Reference
 from pin_dem.errors import PinDemError
-
-from .constraints import Constraint
-from .controller import ConstrainedController, LawGains
-from .measurement import Measurement
-from .reduced_model import eliminate_passive
-from .reference import Reference
 
 Array = NDArray[np.float64]
 

@@ -96,15 +96,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pin_dem import linalg
+from pin_dem.control.constraints import Constraint
+from pin_dem.control.controller import LawGains, _ro_view
+from pin_dem.control.hinf_controller import AdaptiveNNHinfController
+from pin_dem.control.measurement import Measurement
+from pin_dem.control.network import NeuralNetwork
+from pin_dem.control.reduced_model import eliminate_passive
+from pin_dem.control.reference import Reference
 from pin_dem.errors import ControllerError, PinDemError
-
-from .constraints import Constraint
-from .controller import LawGains, _ro_view
-from .hinf_controller import AdaptiveNNHinfController
-from .measurement import Measurement
-from .network import NeuralNetwork
-from .reduced_model import eliminate_passive
-from .reference import Reference
 
 Array = NDArray[np.float64]
 

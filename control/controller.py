@@ -26,11 +26,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from pin_dem.control.constraints import Constraint
+from pin_dem.control.measurement import Measurement, check_measurement, is_trusted
+from pin_dem.control.reference import Reference
 from pin_dem.errors import ControllerError, DimensionError, PinDemError
-
-from .constraints import Constraint
-from .measurement import Measurement, check_measurement, is_trusted
-from .reference import Reference
 
 Array = NDArray[np.float64]
 

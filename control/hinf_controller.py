@@ -50,15 +50,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pin_dem import linalg
+from pin_dem.control.adaptive_law import AdaptiveLaw
+from pin_dem.control.constraints import Constraint
+from pin_dem.control.controller import ConstrainedController, LawGains, _ro_view
+from pin_dem.control.measurement import Measurement
+from pin_dem.control.network import NeuralNetwork, network_input_into
+from pin_dem.control.reduced_model import eliminate_passive
+from pin_dem.control.reference import Reference
 from pin_dem.errors import ControllerError, DimensionError
-
-from .adaptive_law import AdaptiveLaw
-from .constraints import Constraint
-from .controller import ConstrainedController, LawGains, _ro_view
-from .measurement import Measurement
-from .network import NeuralNetwork, network_input_into
-from .reduced_model import eliminate_passive
-from .reference import Reference
 
 Array = NDArray[np.float64]
 Variant = Literal["paper", "coupled"]

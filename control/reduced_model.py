@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .constraints import Constraint
+from pin_dem.control.constraints import Constraint
 
 Array = NDArray[np.float64]
 

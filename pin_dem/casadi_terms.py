@@ -228,7 +228,7 @@ def model_structure(model: pin.Model, frame: int) -> str:
 
 def rotation_entries(njoints: int) -> np.ndarray:
     """Indices of :func:`model_params` that hold rotations (the joints' placements and the
-    frame's): fixed by a structure (:mod:`sim.compiled.period` keys on their values)."""
+    frame's): fixed by a structure (:mod:`sim.loop.compiled.period` keys on their values)."""
     return np.concatenate([22 * j + np.arange(9) for j in range(njoints + 1)])
 
 

@@ -17,8 +17,8 @@ from pin_dem.control import Measurement
 from pin_dem.errors import SimulationDiverged
 from pin_dem.examples import repo_urdf_dir
 from pin_dem.sim.plants import DEMPlant
-from pin_dem.sim.scenario import UncertaintyConfig
-from pin_dem.sim.uncertainty import perturb_dem
+from pin_dem.sim.setup.scenario import UncertaintyConfig
+from pin_dem.sim.setup.uncertainty import perturb_dem
 
 Array = NDArray[np.float64]
 

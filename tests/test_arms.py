@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 from pin_dem.errors import ScenarioError
-from pin_dem.sim.build import build
-from pin_dem.sim.metrics import compute_metrics
-from pin_dem.sim.run import simulate
-from pin_dem.sim.scenario import load_scenario
+from pin_dem.sim.evaluation.metrics import compute_metrics
+from pin_dem.sim.loop.run import simulate
+from pin_dem.sim.setup.build import build
+from pin_dem.sim.setup.scenario import load_scenario
 
 ARMS = ["ur5_press", "kinova_press", "xarm7_press"]
 
@@ -91,7 +91,7 @@ def test_wrong_task_choices_name_their_keys() -> None:
 def test_network_input_scale_and_rows_are_the_same_hidden_layer() -> None:
     """input_weight_rows (a row per neuron) equal to the single row, times input_scale, give
     the network ``W diag(scale)``."""
-    from pin_dem.sim.build import _network
+    from pin_dem.sim.setup.build import _network
     sc = load_scenario("ur5_press")
     n, rows = 6, len(sc.network.biases)
     w = np.asarray(sc.network.input_weights, dtype=float)
@@ -106,7 +106,7 @@ def test_network_input_scale_and_rows_are_the_same_hidden_layer() -> None:
 def test_playback_of_an_arm_run(tmp_path) -> None:
     """pin-dem viz reads a 7-joint run (the logged p in the run's task coordinates): the
     reference point lies on the tool's path."""
-    from pin_dem.sim.outputs import write_run
+    from pin_dem.sim.reporting.outputs import write_run
     from pin_dem.sim.viz.replay import load_replay
 
     res = simulate(load_scenario("xarm7_press").replace(sim={"duration": 0.1}))

@@ -29,10 +29,10 @@ from pin_dem.sim.campaign.runner import (  # noqa: E402
 from pin_dem.sim.campaign.sampling import draw_trial  # noqa: E402
 from pin_dem.sim.campaign.summary import wilson, write_summary  # noqa: E402
 from pin_dem.sim.campaign.table import CampaignError, duplicate_keys, part_files, read_table  # noqa
-from pin_dem.sim.cli import main  # noqa: E402
-from pin_dem.sim.metrics import compute_metrics  # noqa: E402
-from pin_dem.sim.run import simulate  # noqa: E402
-from pin_dem.sim.scenario import load_scenario  # noqa: E402
+from pin_dem.sim.cli.main import main  # noqa: E402
+from pin_dem.sim.evaluation.metrics import compute_metrics  # noqa: E402
+from pin_dem.sim.loop.run import simulate  # noqa: E402
+from pin_dem.sim.setup.scenario import load_scenario  # noqa: E402
 
 
 def _keys(out: Path) -> list[tuple[int, str]]:

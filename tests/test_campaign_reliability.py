@@ -37,8 +37,8 @@ from pin_dem.sim.campaign.runner import CampaignSpec, pending_pairs, run_campaig
 from pin_dem.sim.campaign.spec import MAX_TRIALS  # noqa: E402
 from pin_dem.sim.campaign.summary import write_summary  # noqa: E402
 from pin_dem.sim.campaign.table import duplicate_keys, part_files, read_table  # noqa: E402
-from pin_dem.sim.cli import main  # noqa: E402
-from pin_dem.sim.scenario import load_scenario  # noqa: E402
+from pin_dem.sim.cli.main import main  # noqa: E402
+from pin_dem.sim.setup.scenario import load_scenario  # noqa: E402
 
 BASE = load_scenario("paper_disturbed").replace(sim={"duration": 0.2})
 
@@ -120,7 +120,7 @@ def test_worker_that_cannot_import_pin_dem_is_named(tmp_path, cluster, monkeypat
 
 def test_missing_extra_is_named():
     code = ("import sys; sys.modules['pyarrow'] = None\n"
-            "from pin_dem.sim.cli import main\n"
+            "from pin_dem.sim.cli.main import main\n"
             "sys.exit(main(['montecarlo', 'paper_disturbed', '--trials', '1', '--out', 'x']))")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                        timeout=120)

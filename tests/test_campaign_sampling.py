@@ -14,10 +14,10 @@ import pytest
 from pin_dem import DEMModel, chain_from_urdf
 from pin_dem.description import Body, Chain
 from pin_dem.errors import ScenarioError
-from pin_dem.sim.build import resolve_urdf
 from pin_dem.sim.campaign.sampling import CONTROLLERS, draw_trial, trial_scenario
-from pin_dem.sim.disturbance import make_disturbance
-from pin_dem.sim.scenario import (
+from pin_dem.sim.setup.build import resolve_urdf
+from pin_dem.sim.setup.disturbance import make_disturbance
+from pin_dem.sim.setup.scenario import (
     SCENARIO_DIR,
     DisturbanceConfig,
     MonteCarloConfig,
@@ -26,7 +26,7 @@ from pin_dem.sim.scenario import (
     scenario_from_dict,
     scenario_to_toml,
 )
-from pin_dem.sim.uncertainty import perturb_dem
+from pin_dem.sim.setup.uncertainty import perturb_dem
 
 SHIPPED = sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
 MC = MonteCarloConfig()

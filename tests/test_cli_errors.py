@@ -17,7 +17,7 @@ import pytest
 
 from pin_dem import chain_from_urdf
 from pin_dem.examples import example_robot_path, urdf_path
-from pin_dem.sim.cli import build_parser, main
+from pin_dem.sim.cli.main import build_parser, main
 
 
 def _one_line_error(capsys: pytest.CaptureFixture[str], code: int, *needles: str) -> str:
@@ -153,7 +153,7 @@ def test_unwritable_output_folder_even_as_root(tmp_path: Path, capsys: pytest.Ca
 def test_os_errors_are_wrapped_in_main(tmp_path: Path, capsys: pytest.CaptureFixture[str],
                                        monkeypatch: pytest.MonkeyPatch) -> None:
     """Whatever subcommand raises an OSError, main prints one line and returns 2."""
-    import pin_dem.sim.cli as sim_cli
+    import pin_dem.sim.cli.main as sim_cli
 
     def boom(args: argparse.Namespace) -> int:
         raise PermissionError(13, "Permission denied", str(tmp_path / "f"))
@@ -224,7 +224,7 @@ def test_strict_json_outputs(run_dir: Path) -> None:
 
 
 def test_atomic_json_writes_null_for_non_finite(tmp_path: Path) -> None:
-    from pin_dem.sim.io import atomic_write_json
+    from pin_dem.sim.reporting.io import atomic_write_json
 
     atomic_write_json(tmp_path / "x.json", {"a": float("nan"), "b": [np.inf, 1.0],
                                             "c": np.float64(-np.inf)})
@@ -423,7 +423,7 @@ def test_extra_hints_fit_the_install(monkeypatch: pytest.MonkeyPatch) -> None:
 
     import pin_dem.examples as examples
     from pin_dem.install import install_hint
-    from pin_dem.sim.scenario import tomllib  # tomli before Python 3.11
+    from pin_dem.sim.setup.scenario import tomllib  # tomli before Python 3.11
 
     root = Path(__file__).resolve().parent.parent
     extras = tomllib.loads((root / "pyproject.toml").read_text())["project"][

@@ -15,11 +15,11 @@ from pin_dem import DEMModel, dem_to_sm
 from pin_dem.control import CircleConstraint, LineConstraint, PlaneConstraint
 from pin_dem.errors import InvalidModelError, ScenarioError
 from pin_dem.examples import urdf_path
-from pin_dem.sim.build import build
-from pin_dem.sim.metrics import com_and_reach, compute_metrics, reach_length
+from pin_dem.sim.evaluation.metrics import com_and_reach, compute_metrics, reach_length
+from pin_dem.sim.loop.run import RunResult, simulate
 from pin_dem.sim.plants import DEMPlant
-from pin_dem.sim.run import RunResult, simulate
-from pin_dem.sim.scenario import load_scenario
+from pin_dem.sim.setup.build import build
+from pin_dem.sim.setup.scenario import load_scenario
 
 Q0 = np.array([0.785, 1.6, 1.2])
 MASS = 7.0  # [kg] a total mass of the UARM's SM's order
@@ -216,7 +216,7 @@ def test_scenario_key_and_compiled_fallback(capsys) -> None:
     with pytest.raises(ScenarioError, match="plant.com_translation"):
         _pressing(com_translation=1)
     pytest.importorskip("casadi")
-    from pin_dem.sim.compiled.period import unsupported
+    from pin_dem.sim.loop.compiled.period import unsupported
     reason = unsupported(setup)
     assert reason is not None and "com_translation" in reason and "\n" not in reason
     assert unsupported(build(_pressing())) is None
@@ -246,7 +246,7 @@ def test_com_drift_on_the_mujoco_plant() -> None:
 def test_replay_draws_the_arm_at_its_com(tmp_path) -> None:
     """A run directory of the DEM plant with c replays the arm moved by c: the drawn
     end-effector is the logged inertial one."""
-    from pin_dem.sim.outputs import write_run
+    from pin_dem.sim.reporting.outputs import write_run
     from pin_dem.sim.viz.replay import load_replay
     res = simulate(_pressing(com_translation=True).replace(sim={"duration": 0.5}))
     write_run(res, tmp_path / "run", criterion=False)

@@ -1,4 +1,4 @@
-"""The compiled batch path (sim.compiled, the [fast] extra) against the Python loop.
+"""The compiled batch path (sim.loop.compiled, the [fast] extra) against the Python loop.
 
 The generated terms are held to double-precision Pinocchio; the compiled closed loop (its own
 CasADi expression of the plant, the law, the reference and the disturbance) to
@@ -24,11 +24,11 @@ if shutil.which("g++") is None:
 from pin_dem import DEMModel  # noqa: E402
 from pin_dem.casadi_terms import model_terms  # noqa: E402
 from pin_dem.examples import urdf_path  # noqa: E402
-from pin_dem.sim.build import build  # noqa: E402
-from pin_dem.sim.compiled.loop import CompiledLoop, run_trials  # noqa: E402
-from pin_dem.sim.compiled.period import unsupported  # noqa: E402
-from pin_dem.sim.run import simulate  # noqa: E402
-from pin_dem.sim.scenario import load_scenario  # noqa: E402
+from pin_dem.sim.loop.compiled.loop import CompiledLoop, run_trials  # noqa: E402
+from pin_dem.sim.loop.compiled.period import unsupported  # noqa: E402
+from pin_dem.sim.loop.run import simulate  # noqa: E402
+from pin_dem.sim.setup.build import build  # noqa: E402
+from pin_dem.sim.setup.scenario import load_scenario  # noqa: E402
 
 pytestmark = pytest.mark.slow
 TOL = 1e-10
@@ -197,7 +197,7 @@ def test_one_compiled_function_serves_every_draw_of_a_structure():
     """Masses, lengths, gains, disturbance and surface drawn per trial: the same period
     function (one object, no rebuild) runs every draw, each equal to its own Python twin to
     1e-10, and the draws really differ (the numbers are inputs, not baked constants)."""
-    from pin_dem.sim.compiled.cache import parametric_period, period_key
+    from pin_dem.sim.loop.compiled.cache import parametric_period, period_key
 
     base = load_scenario("paper_disturbed").replace(contact={"unilateral": False})
     rng = np.random.default_rng(7)
@@ -251,7 +251,7 @@ def test_generated_c_is_compiled_once_per_structure(monkeypatch):
 def test_trials_map_over_drawn_numbers_equals_single_runs():
     """run_trials maps one chunk function over trials with their own numbers (theta per
     column): each trial's final state equals its own single run."""
-    from pin_dem.sim.compiled.numbers import period_numbers
+    from pin_dem.sim.loop.compiled.numbers import period_numbers
 
     base = load_scenario("paper_disturbed").replace(contact={"unilateral": False},
                                                     sim={"duration": 0.6})
@@ -331,7 +331,7 @@ def test_one_sided_contact_stops_where_python_stops(name, duration):
     ("paper_disturbed", {"noise_qdot": 2e-3, "torque_limit": (0.003, 0.002)}),
     ("spatial_plane", {"noise_q": 1e-4, "noise_lambda": 5e-4})])
 def test_sensor_noise_and_torque_limit_match_reference_twin(name, sensor):
-    """[sensor] noise (drawn ahead by sim.sensors.noise_sequence, the Python loop's own
+    """[sensor] noise (drawn ahead by sim.setup.sensors.noise_sequence, the Python loop's own
     stream) and the torque saturation in the compiled period: the same trajectory as the
     reference twin to 1e-10."""
     sc = _compiled_scenario(name).replace(sensor=sensor, sim={"duration": 1.2},
@@ -416,7 +416,8 @@ def test_generated_c_equals_virtual_machine_and_trials_map():
 
 
 def test_cli_backends_are_the_simulate_backends():
-    from pin_dem.sim import cli_run, run
+    from pin_dem.sim.cli import run as cli_run
+    from pin_dem.sim.loop import run
     assert cli_run.BACKENDS == run.BACKENDS
 
 
@@ -440,7 +441,7 @@ def test_auto_backend_picks_the_compiled_path_and_records_it(capsys, tmp_path):
     directory records what ran and why."""
     import json
 
-    from pin_dem.sim.cli import main
+    from pin_dem.sim.cli.main import main
 
     sc = load_scenario("paper_nominal").replace(sim={"duration": 0.3})
     res = simulate(sc)
@@ -455,7 +456,7 @@ def test_auto_backend_picks_the_compiled_path_and_records_it(capsys, tmp_path):
     assert ref.backend == "reference"
     out = tmp_path / "run"
     toml = tmp_path / "short.toml"
-    from pin_dem.sim.scenario import scenario_to_toml
+    from pin_dem.sim.setup.scenario import scenario_to_toml
 
     toml.write_text(scenario_to_toml(sc))
     assert main(["run", str(toml), "--out", str(out), "--quiet"]) == 0
@@ -492,7 +493,7 @@ def test_generated_c_unavailable_runs_the_vm(capsys, monkeypatch):
     monkeypatch.setenv("CC", "/nonexistent/cc")
     sc = load_scenario("paper_nominal").replace(sim={"duration": 0.3},
                                                 controller={"k0": 47.123})
-    from pin_dem.sim.compiled import try_compiled
+    from pin_dem.sim.loop.compiled import try_compiled
 
     res = try_compiled(build(sc), codegen=True)
     err = capsys.readouterr().err

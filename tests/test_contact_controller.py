@@ -14,9 +14,9 @@ import pytest
 from pin_dem.control import ContactController, ContactGains
 from pin_dem.control.reduced_model import eliminate_passive
 from pin_dem.errors import PinDemError, ScenarioError
-from pin_dem.sim.build import build, nominal_total_mass
-from pin_dem.sim.run import simulate
-from pin_dem.sim.scenario import load_scenario
+from pin_dem.sim.loop.run import simulate
+from pin_dem.sim.setup.build import build, nominal_total_mass
+from pin_dem.sim.setup.scenario import load_scenario
 
 NO_UNCERTAINTY = {"mass": 1.0, "inertia": 1.0, "length": 1.0, "com": 1.0}
 
@@ -107,7 +107,7 @@ def test_mujoco_default_impedance_cannot_slide_at_centinewtons():
 
 
 def _check_holds(res, tol_m: float = 1e-3) -> dict:
-    from pin_dem.sim.metrics import compute_metrics
+    from pin_dem.sim.evaluation.metrics import compute_metrics
 
     m = compute_metrics(res)
     assert res.status == "ok", res.reason

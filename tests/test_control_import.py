@@ -22,7 +22,7 @@ def test_pin_dem_control_is_ours() -> None:
 def test_python_control_coexists(tmp_path: Path) -> None:
     """From a directory outside the checkout, ``control`` is python-control and still works
     next to pin-dem's controller library and CLI (both installed in this interpreter)."""
-    code = ("import control, pin_dem.control, pin_dem.sim.cli\n"
+    code = ("import control, pin_dem.control, pin_dem.sim.cli.main\n"
             "g = control.tf([1.0], [1.0, 1.0])\n"
             "assert abs(control.dcgain(g) - 1.0) < 1e-12\n"
             "assert not hasattr(control, 'AdaptiveNNHinfController')\n"
@@ -37,12 +37,14 @@ def test_python_control_coexists(tmp_path: Path) -> None:
 
 def test_the_compiled_loop_does_not_import_the_dispatcher() -> None:
     """The backends sit below ``simulate``: the compiled loop shares the run log and result
-    (``pin_dem.sim.runlog``) with the Python loop and never imports ``pin_dem.sim.run``."""
+    (``pin_dem.sim.loop.runlog``) with the Python loop and never imports
+    ``pin_dem.sim.loop.run``."""
     code = ("import sys, importlib.util\n"
             "if importlib.util.find_spec('casadi') is None: print('no casadi'); sys.exit(0)\n"
-            "import pin_dem.sim.compiled.loop\n"
-            "assert 'pin_dem.sim.run' not in sys.modules, 'the compiled loop imports sim.run'\n"
-            "assert 'pin_dem.sim.runlog' in sys.modules\n")
+            "import pin_dem.sim.loop.compiled.loop\n"
+            "assert 'pin_dem.sim.loop.run' not in sys.modules, "
+            "'the compiled loop imports sim.loop.run'\n"
+            "assert 'pin_dem.sim.loop.runlog' in sys.modules\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=120, cwd=ROOT)
     assert out.returncode == 0, out.stderr

@@ -13,10 +13,10 @@ from pathlib import Path
 
 import pytest
 
-from pin_dem.sim import cli_doc
-from pin_dem.sim.outputs import write_run
-from pin_dem.sim.run import simulate
-from pin_dem.sim.scenario import load_scenario
+from pin_dem.sim.docgen import cli as cli_doc
+from pin_dem.sim.loop.run import simulate
+from pin_dem.sim.reporting.outputs import write_run
+from pin_dem.sim.setup.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"
@@ -61,12 +61,12 @@ def test_cli_page_is_generated() -> None:
     block = cli_doc.page_block((DOCS / "reference" / "cli.md").read_text())
     assert block is not None, "docs/reference/cli.md lacks the cli-reference markers"
     assert block == cli_doc.cli_reference(), (
-        "the CLI reference is stale: run python -m pin_dem.sim.cli_doc --write "
+        "the CLI reference is stale: run python -m pin_dem.sim.docgen.cli --write "
         "docs/reference/cli.md")
 
 
 def test_cli_page_covers_every_option() -> None:
-    from pin_dem.sim.cli import build_parser
+    from pin_dem.sim.cli.main import build_parser
 
     text = cli_doc.cli_reference()
     for name, _, sub in cli_doc._subcommands(build_parser()):

@@ -1,4 +1,4 @@
-"""sim.explore: the knobs map onto the scenario as documented, and moving a slider re-runs the
+"""sim.tune.explore: the knobs map onto the scenario as documented, and moving a slider re-runs the
 closed loop (the result equals a direct simulate() at those values) and redraws."""
 
 from __future__ import annotations
@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from pin_dem.errors import PinDemError
-from pin_dem.sim.explore import KNOBS, Explorer, knob_values, scenario_at
-from pin_dem.sim.metrics import compute_metrics
-from pin_dem.sim.run import simulate
-from pin_dem.sim.scenario import load_scenario
+from pin_dem.sim.evaluation.metrics import compute_metrics
+from pin_dem.sim.loop.run import simulate
+from pin_dem.sim.setup.scenario import load_scenario
+from pin_dem.sim.tune.explore import KNOBS, Explorer, knob_values, scenario_at
 
 BASE = load_scenario("paper_disturbed").replace(sim={"duration": 1.5})  # disturbance from 1 s
 

@@ -21,7 +21,7 @@ from pin_dem import DEMModel, SMModel, chain_from_urdf, sm_to_dem
 from pin_dem.errors import BranchingTreeError, LockError, MimicJointError
 from pin_dem.examples import example_robot_path
 from pin_dem.lock import lock_joints, parse_lock_option, resolve_lock
-from pin_dem.sim.cli import main
+from pin_dem.sim.cli.main import main
 from pin_dem.urdf_io import read_xml
 
 PANDA = example_robot_path("panda_description/urdf/panda.urdf")

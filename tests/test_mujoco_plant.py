@@ -17,13 +17,13 @@ from pin_dem.errors import ScenarioError
 from pin_dem.examples import urdf_path
 from pin_dem.integrators import rk4_step
 from pin_dem.rigid import RigidModel
-from pin_dem.sim.contact_events import contact_events, contact_summary
-from pin_dem.sim.scenario import load_scenario, scenario_from_dict
+from pin_dem.sim.evaluation.contact_events import contact_events, contact_summary
+from pin_dem.sim.setup.scenario import load_scenario, scenario_from_dict
 
 mujoco = pytest.importorskip("mujoco")
 
+from pin_dem.sim.loop.run import simulate  # noqa: E402
 from pin_dem.sim.plants.mujoco_plant import ContactSettings, MuJoCoPlant  # noqa: E402
-from pin_dem.sim.run import simulate  # noqa: E402
 
 
 def _sm_chain(dem: str, base_mass: float = 5.0):
@@ -37,8 +37,8 @@ def _torque(k: int, n: int) -> np.ndarray:
 
 
 def _perturbed_sm(dem: str):
-    from pin_dem.sim.scenario import UncertaintyConfig
-    from pin_dem.sim.uncertainty import perturb_dem
+    from pin_dem.sim.setup.scenario import UncertaintyConfig
+    from pin_dem.sim.setup.uncertainty import perturb_dem
 
     delta = UncertaintyConfig(mass=0.7, inertia=1.2, length=1.1, com=0.8)
     return dem_to_sm(perturb_dem(chain_from_urdf(urdf_path(dem)), delta), 5.0 * 0.7)
@@ -243,7 +243,8 @@ def test_without_the_extra_one_line_error():
     """With mujoco unimportable, building a MuJoCo scenario fails with one line naming the
     extra (a subprocess with the module blocked)."""
     code = ("import sys; sys.modules['mujoco'] = None\n"
-            "from pin_dem.sim.run import simulate\nfrom pin_dem.sim.scenario import load_scenario\n"
+            "from pin_dem.sim.loop.run import simulate\n"
+            "from pin_dem.sim.setup.scenario import load_scenario\n"
             "from pin_dem.errors import ScenarioError\n"
             "try:\n    simulate(load_scenario('paper_nominal_mujoco'))\n"
             "except ScenarioError as e:\n    print(e)\n")

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from pin_dem.sim.cli import main
+from pin_dem.sim.cli.main import main
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "sim" / "scenarios"
 
@@ -53,7 +53,7 @@ def test_ctrl_c_while_writing_keeps_the_earlier_run(tmp_path: Path,
                                                     capsys: pytest.CaptureFixture[str]) -> None:
     """Defect: an interrupted rerun left config/URDFs/trajectory of the new run beside the
     metrics and figures of the old one (and exited 130 only here, 1 mid-simulation)."""
-    import pin_dem.sim.outputs as outputs
+    import pin_dem.sim.reporting.outputs as outputs
 
     out = tmp_path / "run"
     sc = _short(tmp_path)
@@ -99,7 +99,7 @@ def test_out_holding_other_files_is_refused_before_the_run(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
         capsys: pytest.CaptureFixture[str]) -> None:
     """A run replaces its folder as a whole: `--out .` or `--out results` must not be it."""
-    import pin_dem.sim.run as run
+    import pin_dem.sim.loop.run as run
 
     monkeypatch.setattr(run, "simulate", lambda *a, **k: pytest.fail("simulated"))
     (tmp_path / "notes.txt").write_text("keep me")
@@ -108,7 +108,7 @@ def test_out_holding_other_files_is_refused_before_the_run(
     assert err.startswith("pin-dem: error:") and "holds no run" in err and "\n" not in err
     assert (tmp_path / "notes.txt").read_text() == "keep me"
     # an empty folder is fine (checked only, the run is patched out)
-    from pin_dem.sim.io import check_run_dir
+    from pin_dem.sim.reporting.io import check_run_dir
 
     (tmp_path / "empty").mkdir()
     check_run_dir(tmp_path / "empty")
@@ -148,7 +148,7 @@ def test_study_stops_on_ctrl_c(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                capsys: pytest.CaptureFixture[str]) -> None:
     """Defect: the study marked the run interrupted, went on with the next and exited 0."""
     import pin_dem.sim.studies.common as common
-    from pin_dem.sim.run import RunResult
+    from pin_dem.sim.loop.run import RunResult
 
     calls, real = [], common._simulate
 

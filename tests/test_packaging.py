@@ -84,7 +84,7 @@ def test_wheel_installs_one_namespace(fresh_env: Path, tmp_path: Path) -> None:
     assert {t for t in tops if not t.endswith(".dist-info")} == {"pin_dem"}, tops
     assert len(tops) == 2, tops
     py = fresh_env / "bin" / "python"
-    for first, second in (("control", "pin_dem.sim.cli"), ("pin_dem.sim.cli", "control")):
+    for first, second in (("control", "pin_dem.sim.cli.main"), ("pin_dem.sim.cli.main", "control")):
         code = (f"import {first}, {second}, control, pin_dem.control\n"
                 "assert abs(control.dcgain(control.tf([2.0], [1.0, 1.0])) - 2.0) < 1e-12\n"
                 "assert pin_dem.control.AdaptiveNNHinfController\n")

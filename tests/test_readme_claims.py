@@ -14,9 +14,9 @@ from typing import Any
 
 import pytest
 
-from pin_dem.sim.metrics import compute_metrics
-from pin_dem.sim.run import simulate
-from pin_dem.sim.scenario import Scenario, load_scenario, scenario_from_dict
+from pin_dem.sim.evaluation.metrics import compute_metrics
+from pin_dem.sim.loop.run import simulate
+from pin_dem.sim.setup.scenario import Scenario, load_scenario, scenario_from_dict
 
 if sys.version_info >= (3, 11):
     import tomllib

@@ -24,7 +24,7 @@ from scipy.integrate import solve_ivp
 
 from pin_dem import DEMModel, SMModel, chain_from_urdf, sm_to_dem
 from pin_dem.examples import example_robot_path
-from pin_dem.sim.cli import main
+from pin_dem.sim.cli.main import main
 
 SPART_CHASER = """<?xml version="1.0"?>
 <robot name="spart_chaser">

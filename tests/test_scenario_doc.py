@@ -11,10 +11,10 @@ from pathlib import Path
 
 import pytest
 
-from pin_dem.sim.build import build
-from pin_dem.sim.cli import main
-from pin_dem.sim.scenario import Scenario, scenario_from_dict
-from pin_dem.sim.scenario_doc import PAGE, keys, page_block, scenario_reference
+from pin_dem.sim.cli.main import main
+from pin_dem.sim.docgen.scenario_keys import PAGE, keys, page_block, scenario_reference
+from pin_dem.sim.setup.build import build
+from pin_dem.sim.setup.scenario import Scenario, scenario_from_dict
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -55,11 +55,12 @@ def test_page_table_is_generated() -> None:
     block = page_block((ROOT / PAGE).read_text())
     assert block is not None, f"{PAGE} lacks the scenario-keys markers"
     assert block == scenario_reference(), (
-        f"the scenario reference is stale: run python -m pin_dem.sim.scenario_doc --write {PAGE}")
+        "the scenario reference is stale: run "
+        f"python -m pin_dem.sim.docgen.scenario_keys --write {PAGE}")
 
 
 def test_write_refuses_a_file_without_markers_and_names_the_page(tmp_path: Path) -> None:
-    from pin_dem.sim.scenario_doc import main as doc_main
+    from pin_dem.sim.docgen.scenario_keys import main as doc_main
 
     readme = tmp_path / "README.md"
     readme.write_text("# no table here\n")

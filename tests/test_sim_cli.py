@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-from pin_dem.sim.cli import main
+from pin_dem.sim.cli.main import main
 
 FILES = ("trajectory.csv", "plant.urdf", "model.urdf", "config.json", "metrics.json",
          "trajectory.png", "trajectory.svg", "force.png", "force.svg")
@@ -72,9 +72,9 @@ def test_console_script_help():
 
 
 def test_open_loop_plant_difference_is_small_and_grows():
-    from pin_dem.sim.paper import open_loop_plant_difference
-    from pin_dem.sim.run import simulate
-    from pin_dem.sim.scenario import load_scenario
+    from pin_dem.sim.loop.run import simulate
+    from pin_dem.sim.reporting.paper import open_loop_plant_difference
+    from pin_dem.sim.setup.scenario import load_scenario
 
     short = open_loop_plant_difference(simulate(load_scenario("paper_force").replace(
         sim={"duration": 0.2}, contact={"unilateral": False})))

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from pin_dem.control.reduced_model import reduced_order_model
-from pin_dem.sim.criterion import hinf_criterion, identify_unknown_term
-from pin_dem.sim.run import simulate
-from pin_dem.sim.scenario import load_scenario
+from pin_dem.sim.evaluation.criterion import hinf_criterion, identify_unknown_term
+from pin_dem.sim.loop.run import simulate
+from pin_dem.sim.setup.scenario import load_scenario
 
 
 def test_identified_term_is_F_a_plus_E_u_on_the_nominal_plant():
@@ -67,7 +67,7 @@ def test_wiring_check_21_holds_on_the_law_and_fails_on_a_miswired_one():
     """The check that (21) is: the same run (disturbed case, 2 s) with the law as written
     satisfies it, with the network term's sign flipped it does not. Measured: lhs/rhs = 0.76
     wired, 1.03 mis-wired (the flipped run still finishes: the failure is the inequality's)."""
-    from pin_dem.sim.build import build
+    from pin_dem.sim.setup.build import build
 
     sc = load_scenario("paper_disturbed").replace(sim={"duration": 2.0})
     good = hinf_criterion(simulate(sc))

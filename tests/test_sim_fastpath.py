@@ -19,10 +19,10 @@ import pytest
 from pin_dem import linalg
 from pin_dem.control import Measurement
 from pin_dem.errors import PinDemError
-from pin_dem.sim.build import build
-from pin_dem.sim.paper import _sc
-from pin_dem.sim.run import simulate
-from pin_dem.sim.scenario import load_scenario
+from pin_dem.sim.loop.run import simulate
+from pin_dem.sim.reporting.paper import _sc
+from pin_dem.sim.setup.build import build
+from pin_dem.sim.setup.scenario import load_scenario
 from pin_dem.task_space import hadamard_ratio
 
 TOL = 1e-12

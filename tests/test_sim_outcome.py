@@ -8,16 +8,16 @@ import pytest
 
 from pin_dem.control import CircleConstraint, LineConstraint, PlaneConstraint
 from pin_dem.errors import ContactLost, ScenarioError, SimulationDiverged
-from pin_dem.sim import tracking
-from pin_dem.sim.outcome import STATUSES, status_of_exception
-from pin_dem.sim.run import simulate
-from pin_dem.sim.scenario import load_scenario
-from pin_dem.sim.tracking import (
+from pin_dem.sim.evaluation import tracking
+from pin_dem.sim.evaluation.outcome import STATUSES, status_of_exception
+from pin_dem.sim.evaluation.tracking import (
     along_across,
     along_across_per_sample,
     contact_force_n,
     pulling_stats,
 )
+from pin_dem.sim.loop.run import simulate
+from pin_dem.sim.setup.scenario import load_scenario
 
 
 def test_scenario_contact_and_tolerance_keys():

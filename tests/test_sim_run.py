@@ -7,9 +7,9 @@ import json
 import numpy as np
 import pytest
 
-from pin_dem.sim.outputs import write_run
-from pin_dem.sim.run import simulate
-from pin_dem.sim.scenario import SCENARIO_DIR, load_scenario
+from pin_dem.sim.loop.run import simulate
+from pin_dem.sim.reporting.outputs import write_run
+from pin_dem.sim.setup.scenario import SCENARIO_DIR, load_scenario
 
 
 def _short(name: str = "paper_nominal", **sections):
@@ -51,7 +51,7 @@ def test_runs_are_deterministic():
 
 
 def test_uncertainty_reaches_the_plant_only():
-    from pin_dem.sim.build import build
+    from pin_dem.sim.setup.build import build
 
     setup = build(_short("paper_disturbed"))
     nominal, plant = setup.nominal_chain, setup.plant_chain
@@ -111,7 +111,7 @@ def test_every_shipped_scenario_runs_and_writes(name, tmp_path):
 
 
 def test_criterion_says_which_runs_the_theorem_covers():
-    from pin_dem.sim.criterion import hinf_criterion
+    from pin_dem.sim.evaluation.criterion import hinf_criterion
 
     for ctl, covered in (({}, True), ({"variant": "coupled"}, False),
                          ({"kind": "pd_force"}, False)):
@@ -124,7 +124,7 @@ def test_criterion_says_which_runs_the_theorem_covers():
 
 
 def test_metrics_on_a_synthetic_log():
-    from pin_dem.sim.metrics import compute_metrics
+    from pin_dem.sim.evaluation.metrics import compute_metrics
 
     res = simulate(_short())
     log = res.log

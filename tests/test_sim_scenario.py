@@ -13,8 +13,8 @@ from pin_dem.errors import (
     ScenarioFileError,
     SingularConfigurationError,
 )
-from pin_dem.sim.build import build
-from pin_dem.sim.scenario import SCENARIO_DIR, load_scenario, scenario_from_dict
+from pin_dem.sim.setup.build import build
+from pin_dem.sim.setup.scenario import SCENARIO_DIR, load_scenario, scenario_from_dict
 
 SHIPPED = sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
 
@@ -40,7 +40,7 @@ def test_paper_values():
     u = sc.uncertainty
     assert (u.mass, u.inertia, u.length, u.com) == (0.7, 1.2, 1.1, 0.8)
     assert sc.network.biases == (-3.0, -2.0, -1.0, 0.0, 1.0, 2.0, 3.0)
-    from pin_dem.sim.build import _network
+    from pin_dem.sim.setup.build import _network
     assert sc.network.input_weights == ()  # the paper's row for n joints:
     np.testing.assert_array_equal(_network(sc, 2).weights[0],
                                   np.tile([1, 1, 1, 1, -1, -1, -1, -1, -1, -1], (7, 1)))
@@ -150,7 +150,7 @@ def test_an_sm_urdf_as_robot_dem_says_so_and_the_fix_works(tmp_path, monkeypatch
     import shlex
 
     from pin_dem.examples import urdf_path
-    from pin_dem.sim.cli import main
+    from pin_dem.sim.cli.main import main
 
     monkeypatch.chdir(tmp_path)
     sm = tmp_path / "arm_sm.urdf"

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 from pin_dem.errors import ScenarioError
-from pin_dem.sim.build import build
+from pin_dem.sim.loop.run import simulate
 from pin_dem.sim.plants.base import PlantOutput
-from pin_dem.sim.run import simulate
-from pin_dem.sim.scenario import SensorConfig, load_scenario
-from pin_dem.sim.sensors import Sensors
+from pin_dem.sim.setup.build import build
+from pin_dem.sim.setup.scenario import SensorConfig, load_scenario
+from pin_dem.sim.setup.sensors import Sensors
 
 
 def _out(k: int) -> PlantOutput:

@@ -7,9 +7,9 @@ import json
 import numpy as np
 import pytest
 
-from pin_dem.sim.cli import main
-from pin_dem.sim.run import simulate
-from pin_dem.sim.scenario import load_scenario
+from pin_dem.sim.cli.main import main
+from pin_dem.sim.loop.run import simulate
+from pin_dem.sim.setup.scenario import load_scenario
 
 
 def test_pressing_study_outcomes_follow_the_multiplier(tmp_path):

@@ -6,7 +6,7 @@ import numpy as np
 
 from pin_dem import DEMModel
 from pin_dem.examples import urdf_path
-from pin_dem.sim.workspace import ideal_path
+from pin_dem.sim.setup.workspace import ideal_path
 
 L = np.array([[1.0], [-1.0]])
 

@@ -1,4 +1,5 @@
-"""The verdicts of a finished run (sim.outcome.classify_finished, sim.tolerances): every
+"""The verdicts of a finished run (sim.evaluation.outcome.classify_finished,
+sim.setup.tolerances): every
 tolerance fails a constructed log that breaks it (``degraded``, the reason naming the key, the
 value and the limit) and passes one just inside it; bad values are refused naming the key;
 the older key names its replacement, and the replacement it suggests works; the defaults are
@@ -16,16 +17,16 @@ import pytest
 
 from pin_dem.control import LineConstraint
 from pin_dem.errors import ScenarioError
-from pin_dem.sim import scenario_doc
-from pin_dem.sim.outcome import (
+from pin_dem.sim.docgen import scenario_keys as scenario_doc
+from pin_dem.sim.evaluation.outcome import (
     attitude_excursion,
     classify_finished,
     outcome_measures,
     separations,
     slope,
 )
-from pin_dem.sim.scenario import load_scenario, scenario_from_dict
-from pin_dem.sim.tolerances import TolerancesConfig
+from pin_dem.sim.setup.scenario import load_scenario, scenario_from_dict
+from pin_dem.sim.setup.tolerances import TolerancesConfig
 
 REPO = Path(__file__).resolve().parents[1]
 DT = 1e-3
@@ -207,16 +208,16 @@ def test_defaults_are_documented():
 
 @pytest.mark.slow
 def test_the_compiled_loop_gives_the_python_verdict():
-    """The compiled closed loop (sim.compiled) and the Python loop judge one log the same:
+    """The compiled closed loop (sim.loop.compiled) and the Python loop judge one log the same:
     a run degraded by the new tolerances (base attitude, the final window) and one ok."""
     pytest.importorskip("casadi", reason="the [fast] extra (casadi) is not installed")
     import shutil
 
     if shutil.which("g++") is None:
         pytest.skip("no g++ to build the CasADi term generator")
-    from pin_dem.sim.build import build
-    from pin_dem.sim.compiled.loop import CompiledLoop
-    from pin_dem.sim.run import simulate
+    from pin_dem.sim.loop.compiled.loop import CompiledLoop
+    from pin_dem.sim.loop.run import simulate
+    from pin_dem.sim.setup.build import build
 
     sc = load_scenario("paper_nominal")
     tight = sc.replace(tolerances={"base_attitude": 1e-3, "final_tracking": 1e-5,
@@ -236,9 +237,9 @@ def test_tracking_is_measured_along_the_plants_own_surface():
     between the two lifts, computed here independently)."""
     from types import SimpleNamespace
 
-    from pin_dem.sim.build import make_constraint
-    from pin_dem.sim.scenario import load_scenario
-    from pin_dem.sim.tracking import along_across, tracking_constraint
+    from pin_dem.sim.evaluation.tracking import along_across, tracking_constraint
+    from pin_dem.sim.setup.build import make_constraint
+    from pin_dem.sim.setup.scenario import load_scenario
 
     sc = load_scenario("paper_disturbed").replace(
         constraint={"plant_tilt_rad": 0.017, "plant_offset_m": 0.0019})

@@ -15,8 +15,8 @@ from scipy import stats
 from pin_dem.errors import ScenarioError
 from pin_dem.sim.campaign.sampling import draw_trial, trial_scenario
 from pin_dem.sim.campaign.trial import chain_sizes
-from pin_dem.sim.cli import main
-from pin_dem.sim.scenario import load_scenario, scenario_from_dict
+from pin_dem.sim.cli.main import main
+from pin_dem.sim.setup.scenario import load_scenario, scenario_from_dict
 
 optuna = pytest.importorskip("optuna", reason="tune extra not installed (optuna)")
 

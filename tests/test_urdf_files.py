@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from pin_dem.examples import RECIPES
-from pin_dem.sim.cli import main
+from pin_dem.sim.cli.main import main
 
 REPO = Path(__file__).resolve().parent.parent
 

@@ -154,7 +154,8 @@ def _read_until(proc: subprocess.Popen, needle: str, timeout: float = 30.0) -> s
 def _serving(run_dir: Path, *extra: str) -> Iterator[subprocess.Popen]:
     """``pin-dem viz RUN_DIR --serve`` in a subprocess, killed on the way out whatever the
     test did to it."""
-    proc = subprocess.Popen([sys.executable, "-u", "-m", "pin_dem.sim.cli", "viz", str(run_dir),
+    proc = subprocess.Popen([sys.executable, "-u", "-m", "pin_dem.sim.cli", "viz",
+                             str(run_dir),
                              "--serve", "--port", "0", *extra], cwd=REPO,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:

@@ -61,9 +61,9 @@ def test_ur5_run_plays_with_its_meshes(tmp_path) -> None:
     import umsgpack
     from meshcat.servers.tree import walk
 
-    from pin_dem.sim.outputs import write_run
-    from pin_dem.sim.run import simulate
-    from pin_dem.sim.scenario import load_scenario
+    from pin_dem.sim.loop.run import simulate
+    from pin_dem.sim.reporting.outputs import write_run
+    from pin_dem.sim.setup.scenario import load_scenario
     from pin_dem.sim.viz.recording import RecordingWindow
     from pin_dem.sim.viz.replay import load_replay
     from pin_dem.sim.viz.scene import Scene
@@ -88,9 +88,9 @@ def test_ur5_run_plays_with_its_meshes(tmp_path) -> None:
 
 
 def test_no_meshes_falls_back_with_a_note(tmp_path) -> None:
-    from pin_dem.sim.outputs import write_run
-    from pin_dem.sim.run import simulate
-    from pin_dem.sim.scenario import load_scenario
+    from pin_dem.sim.loop.run import simulate
+    from pin_dem.sim.reporting.outputs import write_run
+    from pin_dem.sim.setup.scenario import load_scenario
     from pin_dem.sim.viz.replay import load_replay
 
     res = simulate(load_scenario("paper_nominal").replace(sim={"duration": 0.02}))
@@ -109,10 +109,10 @@ def test_no_meshes_falls_back_with_a_note(tmp_path) -> None:
 def test_screenshot_without_a_browser_is_one_error_line(tmp_path, monkeypatch, capsys) -> None:
     """``pin-dem viz --screenshot`` with no Chromium: ``pin-dem: error: ...`` and exit 2 (it
     was a traceback), naming the package to install; the HTML is written all the same."""
-    from pin_dem.sim import cli
-    from pin_dem.sim.outputs import write_run
-    from pin_dem.sim.run import simulate
-    from pin_dem.sim.scenario import load_scenario
+    from pin_dem.sim.cli import main as cli
+    from pin_dem.sim.loop.run import simulate
+    from pin_dem.sim.reporting.outputs import write_run
+    from pin_dem.sim.setup.scenario import load_scenario
     from pin_dem.sim.viz import chromium
 
     write_run(simulate(load_scenario("paper_nominal").replace(sim={"duration": 0.02})),

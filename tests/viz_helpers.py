@@ -11,9 +11,9 @@ from pathlib import Path
 def make_run(out: Path, duration: float = 1.0, scenario: str = "paper_nominal",
              **sections) -> Path:
     """A real run directory from a short simulation (``duration`` [s])."""
-    from pin_dem.sim.outputs import write_run
-    from pin_dem.sim.run import simulate
-    from pin_dem.sim.scenario import load_scenario
+    from pin_dem.sim.loop.run import simulate
+    from pin_dem.sim.reporting.outputs import write_run
+    from pin_dem.sim.setup.scenario import load_scenario
 
     sc = load_scenario(scenario).replace(sim={"duration": duration}, **sections)
     res = simulate(sc)

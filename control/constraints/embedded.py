@@ -20,9 +20,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
+from pin_dem.control.constraints.base import Array, Constraint, as_vector
 from pin_dem.errors import ConstraintError
-
-from .base import Array, Constraint, as_vector
 
 
 @dataclass(frozen=True)

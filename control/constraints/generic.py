@@ -14,9 +14,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
+from pin_dem.control.constraints.base import Array, Constraint, as_vector, check_partition
 from pin_dem.errors import ConstraintError, DimensionError
-
-from .base import Array, Constraint, as_vector, check_partition
 
 
 @dataclass(frozen=True)

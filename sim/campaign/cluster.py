@@ -12,7 +12,7 @@ from contextlib import ExitStack, contextmanager
 from pathlib import Path
 from typing import Any
 
-from .errors import ClusterError
+from pin_dem.sim.campaign.errors import ClusterError
 
 #: LocalCluster worker processes allowed per core (each runs one trial at a time)
 MAX_WORKERS_PER_CORE = 4

@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-from .stats import hodges_lehmann, holm, tango_interval
+from pin_dem.sim.campaign.stats import hodges_lehmann, holm, tango_interval
 
 #: family-wise error rate of the verdicts
 ALPHA = 0.05

@@ -12,7 +12,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import IO
 
-from .errors import CampaignError, CampaignLockedError
+from pin_dem.sim.campaign.errors import CampaignError, CampaignLockedError
 
 LOCK_NAME = ".lock"
 

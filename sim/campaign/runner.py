@@ -26,10 +26,10 @@ from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
-from .cluster import connect
-from .errors import CampaignError, CampaignIncomplete
-from .lock import DirLock, check_unlocked
-from .spec import (
+from pin_dem.sim.campaign.cluster import connect
+from pin_dem.sim.campaign.errors import CampaignError, CampaignIncomplete
+from pin_dem.sim.campaign.lock import DirLock, check_unlocked
+from pin_dem.sim.campaign.spec import (
     BACKENDS,
     MAX_TRIALS,
     CampaignSpec,
@@ -37,8 +37,8 @@ from .spec import (
     prepare_dir,
     rerun_command,
 )
-from .table import clean_temp_files, done_keys, repair_duplicates, write_part
-from .trial import chain_sizes, run_trial
+from pin_dem.sim.campaign.table import clean_temp_files, done_keys, repair_duplicates, write_part
+from pin_dem.sim.campaign.trial import chain_sizes, run_trial
 
 __all__ = ["BACKENDS", "MAX_TRIALS", "CampaignSpec", "prepare_dir", "rerun_command",
            "run_campaign", "pending_pairs", "RESUBMITS", "WINDOW_PER_WORKER"]
@@ -211,7 +211,7 @@ def run_campaign(spec: CampaignSpec, out: Path, scheduler: str | None = None,
             raise CampaignIncomplete(missing, spec.trials * len(spec.controllers),
                                      cause or "runs interrupted", rerun)
         if summarize:
-            from .summary import write_summary
+            from pin_dem.sim.campaign.summary import write_summary
 
             info["summary"] = write_summary(out, spec, record=record)
     return info

@@ -18,8 +18,7 @@ from typing import Any
 import numpy as np
 
 from pin_dem.errors import ScenarioError
-
-from ..scenario import MonteCarloConfig, Scenario
+from pin_dem.sim.setup.scenario import MonteCarloConfig, Scenario
 
 #: controller names of a campaign -> the [controller] keys they set (gains from the scenario)
 CONTROLLERS: dict[str, dict[str, str]] = {

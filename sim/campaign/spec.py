@@ -11,10 +11,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..io import atomic_write_json, atomic_write_text
-from ..scenario import MonteCarloConfig, Scenario, scenario_to_toml
-from .errors import CampaignError
-from .sampling import CONTROLLERS
+from pin_dem.sim.campaign.errors import CampaignError
+from pin_dem.sim.campaign.sampling import CONTROLLERS
+from pin_dem.sim.reporting.io import atomic_write_json, atomic_write_text
+from pin_dem.sim.setup.scenario import MonteCarloConfig, Scenario, scenario_to_toml
 
 BACKENDS = ("auto", "python", "reference", "compiled", "compiled-c")
 #: the largest ``--trials``: pairs are generated lazily, but the table, the set of finished

@@ -21,9 +21,7 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-from ..io import atomic_write_json, atomic_write_text
-from ..scenario import scenario_to_toml
-from .compare import (
+from pin_dem.sim.campaign.compare import (
     adjust_family,
     all_trials_md,
     compare_all,
@@ -31,12 +29,14 @@ from .compare import (
     time_reached,
     verdict,
 )
-from .errors import CampaignError, DuplicateRowsError
-from .sampling import draw_trial, trial_scenario
-from .spec import CampaignSpec, check_record, recorded_spec, rerun_command
-from .stats import hodges_lehmann
-from .table import duplicate_keys, read_table, rows_of
-from .trial import chain_sizes
+from pin_dem.sim.campaign.errors import CampaignError, DuplicateRowsError
+from pin_dem.sim.campaign.sampling import draw_trial, trial_scenario
+from pin_dem.sim.campaign.spec import CampaignSpec, check_record, recorded_spec, rerun_command
+from pin_dem.sim.campaign.stats import hodges_lehmann
+from pin_dem.sim.campaign.table import duplicate_keys, read_table, rows_of
+from pin_dem.sim.campaign.trial import chain_sizes
+from pin_dem.sim.reporting.io import atomic_write_json, atomic_write_text
+from pin_dem.sim.setup.scenario import scenario_to_toml
 
 #: metrics compared per trial (lower is better) and shown as distributions
 PAIRED_METRICS = ("rms_tracking_error_m", "rms_force_error")
@@ -290,7 +290,7 @@ def _figures(out: Path, spec: CampaignSpec, rows: list[dict[str, Any]], per: dic
              comparisons: dict[str, Any]) -> None:
     import matplotlib.pyplot as plt
 
-    from ..figures import save
+    from pin_dem.sim.reporting.figures import save
 
     names = list(per)
     x = np.arange(len(names))

@@ -20,8 +20,8 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from .errors import CampaignError
-from .trial import STRING_COLUMNS
+from pin_dem.sim.campaign.errors import CampaignError
+from pin_dem.sim.campaign.trial import STRING_COLUMNS
 
 TABLE_DIR = "table"
 BAD_DIR = "bad"

@@ -17,10 +17,10 @@ import socket
 import time
 from typing import Any
 
-from ..metrics import compute_metrics
-from ..run import simulate
-from ..scenario import Scenario
-from .sampling import TrialDraw, applied_groups, draw_trial, trial_scenario
+from pin_dem.sim.campaign.sampling import TrialDraw, applied_groups, draw_trial, trial_scenario
+from pin_dem.sim.evaluation.metrics import compute_metrics
+from pin_dem.sim.loop.run import simulate
+from pin_dem.sim.setup.scenario import Scenario
 
 #: string-valued columns of a row (everything else is a number or a flag)
 STRING_COLUMNS = ("controller", "status", "reason", "error", "backend", "backend_note",
@@ -30,8 +30,7 @@ STRING_COLUMNS = ("controller", "status", "reason", "error", "backend", "backend
 def chain_sizes(base: Scenario) -> tuple[int, int]:
     """(bodies of the DEM chain, entries of q) of a scenario's robot."""
     from pin_dem import chain_from_urdf
-
-    from ..build import resolve_urdf
+    from pin_dem.sim.setup.build import resolve_urdf
 
     chain = chain_from_urdf(resolve_urdf(base.robot.dem))
     return len(chain.bodies), len(base.initial.q)

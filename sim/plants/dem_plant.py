@@ -35,8 +35,7 @@ import pinocchio as pin
 from pin_dem import euler
 from pin_dem.dem import DEMModel
 from pin_dem.errors import InvalidModelError
-
-from .base import _LWA, Array, ConstrainedPlant, Disturbance, PlantOutput
+from pin_dem.sim.plants.base import _LWA, Array, ConstrainedPlant, Disturbance, PlantOutput
 
 
 class DEMPlant(ConstrainedPlant):

@@ -44,10 +44,9 @@ from numpy.typing import NDArray
 from pin_dem import chain_to_urdf
 from pin_dem.description import Chain
 from pin_dem.errors import ContactLost, ScenarioError
+from pin_dem.sim.plants.base import Disturbance
+from pin_dem.sim.plants.sm_plant import SMPlant
 from pin_dem.sm import SMModel
-
-from .base import Disturbance
-from .sm_plant import SMPlant
 
 try:
     import mujoco
@@ -68,7 +67,7 @@ _CONES = {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL,
 @dataclass(frozen=True)
 class ContactSettings:
     """Contact and integration settings of the MuJoCo plant (see
-    :class:`sim.scenario.MuJoCoConfig` for the meaning and defaults)."""
+    :class:`sim.setup.scenario.MuJoCoConfig` for the meaning and defaults)."""
 
     timestep: float = 1e-3
     integrator: str = "RK4"
@@ -477,8 +476,8 @@ class MuJoCoPlant(SMPlant):
 
     def contact_events(self) -> list[dict[str, object]]:
         """Separation, sliding, sticking and stick-slip events (see
-        :mod:`sim.contact_events`)."""
-        from ..contact_events import contact_events
+        :mod:`sim.evaluation.contact_events`)."""
+        from pin_dem.sim.evaluation.contact_events import contact_events
 
         a = self.contact_arrays()
         return contact_events(a["t"], a["f_n"], a["f_t"], a["slip"], self.settings.friction,
@@ -486,7 +485,7 @@ class MuJoCoPlant(SMPlant):
 
     def contact_summary(self) -> dict[str, object]:
         """Counts and times of the contact events, normal-force range, deepest penetration."""
-        from ..contact_events import contact_summary
+        from pin_dem.sim.evaluation.contact_events import contact_summary
 
         a = self.contact_arrays()
         return contact_summary(a["t"], a["gap"], a["f_n"], a["f_t"], a["slip"],

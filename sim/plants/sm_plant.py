@@ -16,9 +16,8 @@ import numpy as np
 import pinocchio as pin
 
 from pin_dem import euler
+from pin_dem.sim.plants.base import ConstrainedPlant, Disturbance, PlantOutput
 from pin_dem.sm import SMModel
-
-from .base import ConstrainedPlant, Disturbance, PlantOutput
 
 
 class SMPlant(ConstrainedPlant):

@@ -42,14 +42,13 @@ from typing import Any
 import numpy as np
 
 from pin_dem.control import design_gains, weights_from_gains
-
-from ..compiled.period import entering_function
-from ..figures import plt, save
-from ..io import atomic_write_json
-from ..runlog import RunResult
-from ..scenario import Scenario, load_scenario
-from .common import STUDY_ROOT, progress, simulate
-from .worst_case import (
+from pin_dem.sim.loop.compiled.period import entering_function
+from pin_dem.sim.loop.runlog import RunResult
+from pin_dem.sim.reporting.figures import plt, save
+from pin_dem.sim.reporting.io import atomic_write_json
+from pin_dem.sim.setup.scenario import Scenario, load_scenario
+from pin_dem.sim.studies.common import STUDY_ROOT, progress, simulate
+from pin_dem.sim.studies.worst_case import (
     WorstCaseProblem,
     frozen_hinf,
     linearisation,
@@ -85,7 +84,7 @@ def entering_disturbance(res: RunResult) -> dict[str, np.ndarray]:
     which a joint torque reaches the tangential dynamics), ``w_literal`` with the paper's
     ``G = J_bar_aa`` (eq. 7-8; a torque along the null direction of ``L^T J_bar_aa`` still
     reaches s~ through the passive coupling) and the task Jacobian's Hadamard ratio ``ratio``
-    (:func:`sim.compiled.period.entering_function`, mapped over the samples)."""
+    (:func:`sim.loop.compiled.period.entering_function`, mapped over the samples)."""
     L = res.log.trimmed()
     f = entering_function(res.setup).map(L["t"].shape[0])
     w, wl, ratio = (np.asarray(v).T for v in f(L["q_dem"].T, L["taud"].T))

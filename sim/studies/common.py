@@ -6,17 +6,17 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..metrics import compute_metrics
-from ..run import simulate as _simulate
-from ..runlog import RunResult
-from ..scenario import Scenario
+from pin_dem.sim.evaluation.metrics import compute_metrics
+from pin_dem.sim.loop.run import simulate as _simulate
+from pin_dem.sim.loop.runlog import RunResult
+from pin_dem.sim.setup.scenario import Scenario
 
 #: default output root of ``pin-dem study``
 STUDY_ROOT = Path("results") / "studies"
 
 
 def simulate(sc: Scenario, **kwargs: Any) -> RunResult:
-    """:func:`sim.run.simulate` for a study: a run stopped by Ctrl-C stops the whole study
+    """:func:`sim.loop.run.simulate` for a study: a run stopped by Ctrl-C stops the whole study
     (``simulate`` itself keeps the samples and returns status ``interrupted``)."""
     res = _simulate(sc, **kwargs)
     if res.status == "interrupted":

@@ -4,7 +4,8 @@
 The paper folds Delta phi and Delta J_c into Delta f (section 2.2) and never varies them. Here
 the disturbed case (delta, tau_d, paper gains) is run with the plant's line turned by
 ``plant_tilt_rad`` about the start point and shifted by ``plant_offset_m`` along its normal
-(:class:`sim.scenario.ConstraintConfig`), over a grid of both. The controller keeps the nominal
+(:class:`sim.setup.scenario.ConstraintConfig`), over a grid of both. The controller keeps the
+nominal
 J_c, L and sigma. Reported per run: status and reason, RMS tracking error along the line
 (measured from the nominal reference point's projection onto the real line), the multiplier
 error and the pulling fraction.
@@ -17,10 +18,10 @@ from typing import Any
 
 import numpy as np
 
-from ..figures import plt, save
-from ..io import atomic_write_json
-from ..scenario import load_scenario
-from .common import STUDY_ROOT, progress, run_row, simulate
+from pin_dem.sim.reporting.figures import plt, save
+from pin_dem.sim.reporting.io import atomic_write_json
+from pin_dem.sim.setup.scenario import load_scenario
+from pin_dem.sim.studies.common import STUDY_ROOT, progress, run_row, simulate
 
 TILTS = (-0.2, -0.05, 0.0, 0.05, 0.2)  # [rad]
 OFFSETS = (-0.02, -0.005, 0.0, 0.005, 0.02)  # [m]

@@ -27,11 +27,11 @@ from typing import Any
 
 import numpy as np
 
-from ..figures import plt, save
-from ..io import atomic_write_json, atomic_write_text
-from ..run import simulate
-from ..scenario import Scenario, load_scenario
-from .common import STUDY_ROOT, progress, run_row
+from pin_dem.sim.loop.run import simulate
+from pin_dem.sim.reporting.figures import plt, save
+from pin_dem.sim.reporting.io import atomic_write_json, atomic_write_text
+from pin_dem.sim.setup.scenario import Scenario, load_scenario
+from pin_dem.sim.studies.common import STUDY_ROOT, progress, run_row
 
 FRICTIONS = (0.0, 0.25, 0.5, 1.0)
 CONES = ("pyramidal", "elliptic")

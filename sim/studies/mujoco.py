@@ -21,12 +21,12 @@ from typing import Any
 
 import numpy as np
 
-from ..figures import plt, save
-from ..io import atomic_write_json, atomic_write_text
-from ..outputs import write_run
-from ..runlog import RunResult
-from ..scenario import Scenario, load_scenario
-from .common import simulate
+from pin_dem.sim.loop.runlog import RunResult
+from pin_dem.sim.reporting.figures import plt, save
+from pin_dem.sim.reporting.io import atomic_write_json, atomic_write_text
+from pin_dem.sim.reporting.outputs import write_run
+from pin_dem.sim.setup.scenario import Scenario, load_scenario
+from pin_dem.sim.studies.common import simulate
 
 PLANTS = ("dem", "sm", "mujoco")
 #: the sweep: Coulomb coefficients and contact time constants [s] (stiffer: smaller)
@@ -160,7 +160,7 @@ def run_sweep(out: Path, duration: float | None = None, progress: bool = True
     rows: list[dict[str, Any]] = []
     ref = simulate(on_plant(load_scenario("paper_force_mujoco").replace(
         **({"sim": {"duration": duration}} if duration is not None else {})), "dem"))
-    from ..metrics import compute_metrics
+    from pin_dem.sim.evaluation.metrics import compute_metrics
 
     ref_m = compute_metrics(ref)
     for tc in TIMECONSTS:

@@ -20,11 +20,11 @@ from typing import Any
 
 import numpy as np
 
-from ..figures import plt, save
-from ..io import atomic_write_json
-from ..outcome import FINISHED, classify_log
-from ..scenario import load_scenario
-from .common import STUDY_ROOT, progress, run_row, simulate
+from pin_dem.sim.evaluation.outcome import FINISHED, classify_log
+from pin_dem.sim.reporting.figures import plt, save
+from pin_dem.sim.reporting.io import atomic_write_json
+from pin_dem.sim.setup.scenario import load_scenario
+from pin_dem.sim.studies.common import STUDY_ROOT, progress, run_row, simulate
 
 LAMBDA_D = (0.01, 0.02, 0.03, 0.05, 0.07, 0.08, 0.1, 0.12)
 RAMPS = (0.1, 0.5)

@@ -16,12 +16,12 @@ from typing import Any
 
 import numpy as np
 
-from ..build import build
-from ..figures import plt, save
-from ..io import atomic_write_json, atomic_write_text
-from ..scenario import load_scenario
-from .common import STUDY_ROOT, progress, run_row, simulate
-from .workspace import gains_at
+from pin_dem.sim.reporting.figures import plt, save
+from pin_dem.sim.reporting.io import atomic_write_json, atomic_write_text
+from pin_dem.sim.setup.build import build
+from pin_dem.sim.setup.scenario import load_scenario
+from pin_dem.sim.studies.common import STUDY_ROOT, progress, run_row, simulate
+from pin_dem.sim.studies.workspace import gains_at
 
 CONFIGS = {"A": ((0.0, 1.6, 1.2), 0.1), "B": ((0.0, -1.2, -1.6), -0.1)}
 LAWS: tuple[tuple[str, dict[str, Any]], ...] = (

@@ -25,14 +25,13 @@ from pin_dem import DEMModel
 from pin_dem.control import LineConstraint
 from pin_dem.control.hinf_controller import literal_loop_gains
 from pin_dem.errors import PinDemError
+from pin_dem.sim.loop.runlog import RunResult
+from pin_dem.sim.reporting.figures import plt, save
+from pin_dem.sim.reporting.io import atomic_write_json
+from pin_dem.sim.setup.build import resolve_urdf
+from pin_dem.sim.setup.scenario import load_scenario
+from pin_dem.sim.studies.common import STUDY_ROOT, progress, simulate
 from pin_dem.task_space import hadamard_ratio
-
-from ..build import resolve_urdf
-from ..figures import plt, save
-from ..io import atomic_write_json
-from ..runlog import RunResult
-from ..scenario import load_scenario
-from .common import STUDY_ROOT, progress, simulate
 
 K_LAMBDA = 0.5
 

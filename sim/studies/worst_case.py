@@ -14,7 +14,7 @@ the DEM), piecewise constant over ``segment`` control periods:
 the ratio ``g^2(w; beta) = int |Delta s~|_Q^2 + |k0 Delta s~2|_R^2 dt / int |w|^2 dt`` (``w``
 measured on the disturbed state) is maximised on a sphere ``||w||_2 = const`` by projected
 gradient ascent, its gradient the adjoint of the whole run on the compiled CasADi loop
-(:func:`sim.compiled.period.build_period` with a disturbance input, ``mapaccum`` over the
+(:func:`sim.loop.compiled.period.build_period` with a disturbance input, ``mapaccum`` over the
 run, reverse mode).
 
 **The weighting family.** ``weights_from_gains`` gives the same (p, k0) for every
@@ -47,12 +47,12 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..build import Setup, build
-from ..compiled.cache import build_period
-from ..compiled.loop import CompiledLoop
-from ..compiled.period import Layout
-from ..scenario import Scenario
-from .hinf_norm import hinf_norm
+from pin_dem.sim.loop.compiled.cache import build_period
+from pin_dem.sim.loop.compiled.loop import CompiledLoop
+from pin_dem.sim.loop.compiled.period import Layout
+from pin_dem.sim.setup.build import Setup, build
+from pin_dem.sim.setup.scenario import Scenario
+from pin_dem.sim.studies.hinf_norm import hinf_norm
 
 
 def z2_over_family(a: float, b: float, gamma: float) -> tuple[float, float]:
@@ -113,7 +113,7 @@ class WorstCaseProblem:
                    null)
 
     def valid(self, Y: np.ndarray) -> bool:
-        """Whether :func:`sim.run.simulate` would finish the run of these log rows (ny, N):
+        """Whether :func:`sim.loop.run.simulate` would finish the run of these log rows (ny, N):
         finite, the plant's task Jacobian above ``sim.min_hadamard``, the nominal one above
         its singular tolerance. The search keeps to such runs: past them no gain is
         claimed."""

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from .objective import TERMS
+from pin_dem.sim.tune.objective import TERMS
 
 
 def pareto_mask(points: np.ndarray) -> np.ndarray:
@@ -25,7 +25,7 @@ def pareto_mask(points: np.ndarray) -> np.ndarray:
 
 
 def _save(fig: Any, path: Path) -> None:
-    from ..figures import save
+    from pin_dem.sim.reporting.figures import save
 
     save(fig, path)
 

@@ -19,16 +19,16 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-from ..campaign.summary import wilson
-from ..scenario import Scenario
-from .objective import TERMS, evaluate_draw
+from pin_dem.sim.campaign.summary import wilson
+from pin_dem.sim.setup.scenario import Scenario
+from pin_dem.sim.tune.objective import TERMS, evaluate_draw
 
 BOOTSTRAP = 2000
 
 
 def draws_disjoint(base: Scenario, n_links: int) -> bool:
     """Whether no held-out draw equals a tuning draw (every drawn parameter compared)."""
-    from ..campaign.sampling import draw_trial
+    from pin_dem.sim.campaign.sampling import draw_trial
 
     cfg, mc, nq = base.tune, base.montecarlo, len(base.initial.q)
     tune = {tuple(draw_trial(mc, cfg.seed, t, n_links, nq).columns().items())

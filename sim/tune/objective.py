@@ -33,8 +33,8 @@ from typing import Any
 
 import numpy as np
 
-from ..scenario import Scenario
-from .config import GAINS, TuneConfig
+from pin_dem.sim.setup.scenario import Scenario
+from pin_dem.sim.setup.tune_config import GAINS, TuneConfig
 
 #: the per-run terms of the cost, the metric each reads and the weight of the term
 TERMS = {"tracking": ("rms_tracking_error_m", "w_tracking"),
@@ -117,7 +117,7 @@ def candidate_value(rows: Sequence[Mapping[str, Any]], cfg: TuneConfig,
 def draw_scenario(base: Scenario, seed: int, trial: int, n_links: int) -> Scenario:
     """The scenario of campaign draw ``trial`` of ``seed`` (as ``pin-dem montecarlo`` draws
     it) with ``base``'s own controller (kind and gains)."""
-    from ..campaign.sampling import draw_trial, trial_scenario
+    from pin_dem.sim.campaign.sampling import draw_trial, trial_scenario
 
     draw = draw_trial(base.montecarlo, seed, trial, n_links, len(base.initial.q))
     sc, _ = trial_scenario(base, draw, "paper")  # the draw; the controller is restored below
@@ -134,8 +134,8 @@ def evaluate_draw(base: Scenario, gains: Mapping[str, float], seed: int, trial: 
                   backend: str, n_links: int) -> dict[str, Any]:
     """One run of a candidate (the dask task): the draw's scenario with ``gains``, simulated;
     its metrics, status and cost terms. A run that raises is a row with status ``failed``."""
-    from ..metrics import compute_metrics
-    from ..run import simulate
+    from pin_dem.sim.evaluation.metrics import compute_metrics
+    from pin_dem.sim.loop.run import simulate
 
     t0 = time.perf_counter()
     row: dict[str, Any] = {"trial": trial, "seed": seed, "backend_note": ""}

@@ -9,12 +9,12 @@ import shlex
 from pathlib import Path
 from typing import Any
 
-from ..io import atomic_write_json, atomic_write_text
-from ..scenario import Scenario, scenario_to_toml
-from .figures import history_figure, holdout_figure, pareto_figure
-from .holdout import draws_disjoint, holdout
-from .objective import TERMS, apply_gains, gains_of
-from .study import (
+from pin_dem.sim.reporting.io import atomic_write_json, atomic_write_text
+from pin_dem.sim.setup.scenario import Scenario, scenario_to_toml
+from pin_dem.sim.tune.figures import history_figure, holdout_figure, pareto_figure
+from pin_dem.sim.tune.holdout import draws_disjoint, holdout
+from pin_dem.sim.tune.objective import TERMS, apply_gains, gains_of
+from pin_dem.sim.tune.study import (
     STUDY_PREFIX,
     TuneError,
     base_in_ranges,
@@ -52,9 +52,9 @@ def run_tune(base: Scenario, out: Path, trials: int, storage: str | None = None,
              command: str = "") -> dict[str, Any]:
     """Bring the study to ``trials`` finished candidates, then write the outputs (see the
     module doc). Returns a summary (also in ``best.json``)."""
-    from ..campaign.cluster import check_workers
-    from ..campaign.lock import DirLock, check_unlocked
-    from ..campaign.trial import chain_sizes
+    from pin_dem.sim.campaign.cluster import check_workers
+    from pin_dem.sim.campaign.lock import DirLock, check_unlocked
+    from pin_dem.sim.campaign.trial import chain_sizes
 
     names = check_request(base, trials, backend)
     check_workers(workers)

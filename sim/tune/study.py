@@ -25,10 +25,9 @@ from typing import Any
 import numpy as np
 
 from pin_dem.errors import PinDemError
-
-from ..scenario import Scenario
-from .config import TuneConfig, log_scale
-from .objective import candidate_value, evaluate_draw, gains_of
+from pin_dem.sim.setup.scenario import Scenario
+from pin_dem.sim.setup.tune_config import TuneConfig, log_scale
+from pin_dem.sim.tune.objective import candidate_value, evaluate_draw, gains_of
 
 STUDY_PREFIX = "pin-dem-tune"
 
@@ -160,7 +159,7 @@ def evaluator(workers: int | None, scheduler: str | None, timeout: float = 30.0
     except ImportError:
         raise TuneError("more than one worker needs the [dist] extra (dask.distributed): "
                         "pip install 'pin-dem[dist]', or give --workers 1") from None
-    from ..campaign.cluster import connect
+    from pin_dem.sim.campaign.cluster import connect
 
     with connect(scheduler, None, workers, timeout) as client:
         yield Evaluator(client)

@@ -12,12 +12,12 @@ in a source checkout). Modules:
 - :mod:`sim.viz.server`: the meshcat server bound to one address (127.0.0.1 by default),
   run as a child process that dies with its parent;
 - :mod:`sim.viz.chromium`: headless Chromium driven over a DevTools pipe (tests, screenshots);
-- :mod:`sim.viz.cli`: ``pin-dem viz``.
+- :mod:`sim.cli.viz`: ``pin-dem viz``.
 """
 
 from __future__ import annotations
 
-from .replay import Replay, load_replay
+from pin_dem.sim.viz.replay import Replay, load_replay
 
 __all__ = ["Replay", "export_html", "load_replay"]
 
@@ -25,8 +25,8 @@ __all__ = ["Replay", "export_html", "load_replay"]
 def export_html(run_dir: str, fps: float = 30.0, urdf: str | None = None) -> str:
     """Return the self-contained HTML animation of a run directory (see :mod:`sim.viz.scene`;
     the SM drawn with the visuals of ``urdf`` or of the shipped arm, :mod:`sim.viz.meshes`)."""
-    from .meshes import find_visuals
-    from .scene import export_html as _export
+    from pin_dem.sim.viz.meshes import find_visuals
+    from pin_dem.sim.viz.scene import export_html as _export
 
     replay = load_replay(run_dir, fps=fps)
     return _export(replay, find_visuals(replay, urdf)[0])

@@ -24,9 +24,8 @@ from lxml import etree
 
 from pin_dem.errors import PinDemError
 from pin_dem.mount import _origin_matrix, _resolve_mesh
+from pin_dem.sim.viz.replay import Array, Replay
 from pin_dem.urdf_io import _is_xml, read_xml
-
-from .replay import Array, Replay
 
 #: mesh formats meshcat's viewer loads
 MESH_FORMATS = (".dae", ".stl", ".obj")

@@ -23,10 +23,9 @@ from numpy.typing import NDArray
 from pin_dem import DEMModel, SMModel, chain_from_urdf, dem_to_sm, sm_to_dem
 from pin_dem.description import Chain
 from pin_dem.errors import PinDemError
+from pin_dem.sim.setup.build import make_constraint
+from pin_dem.sim.setup.scenario import Scenario, scenario_from_dict
 from pin_dem.task_coords import TaskCoordinates
-
-from ..build import make_constraint
-from ..scenario import Scenario, scenario_from_dict
 
 Array = NDArray[np.float64]
 

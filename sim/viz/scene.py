@@ -31,10 +31,9 @@ import numpy as np
 from meshcat.animation import Animation
 
 from pin_dem.description import Chain
-
-from .meshes import Visual
-from .recording import RecordingWindow
-from .replay import Array, Replay
+from pin_dem.sim.viz.meshes import Visual
+from pin_dem.sim.viz.recording import RecordingWindow
+from pin_dem.sim.viz.replay import Array, Replay
 
 ROOT = "pin_dem"
 COLORS = {"dem": 0x2f6db5, "sm": 0xd9822b, "base": 0x8a8f98, "joint": 0x30343a,

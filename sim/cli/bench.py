@@ -1,0 +1,40 @@
+"""``pin-dem bench``: the command line of :mod:`pin_dem.sim.bench`."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from pin_dem.sim.bench import DEFAULT_DIR, plot_scaling, run, tables
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    """``pin-dem bench``."""
+    p = sub.add_parser("bench", help="benchmark queries and the closed loop (against "
+                                     "Pinocchio, MuJoCo, roboticstoolbox)")
+    p.add_argument("--json", metavar="FILE", help="write the whole report as JSON")
+    p.add_argument("--quick", action="store_true", help="short runs (a smoke test, ~1 min)")
+    p.add_argument("--only", nargs="+", metavar="SECTION",
+                   choices=("queries", "closed_loop", "floor", "external", "scaling", "trials"),
+                   help="run only these sections")
+    p.add_argument("--out", default=str(DEFAULT_DIR), help="folder of the scaling figure")
+    p.set_defaults(func=_cmd_bench)
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    if args.json:
+        from pin_dem.sim.reporting.io import check_output_file
+
+        check_output_file(args.json)  # before minutes of timing
+    report = run(args.quick, tuple(args.only) if args.only else None)
+    if "scaling" in report:
+        paths = plot_scaling(report["scaling"], Path(args.out))
+        report["figures"] = [str(p) for p in paths]
+    print(tables(report))
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(report, indent=2) + "\n")
+        print(f"wrote {args.json}", file=sys.stderr)
+    return 0

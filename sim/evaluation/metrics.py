@@ -1,0 +1,222 @@
+"""Scalar metrics of a run (``metrics.json``), in the quantities a reviewer quotes.
+
+Tracking (see :mod:`sim.evaluation.tracking`): ``*_tracking_error_m`` is the error *along* the
+constraint, the arc length between the end-effector and its reference point (on the paper's
+line ``sqrt(2) |x1 - x1^d|``); ``*_x1_error_m`` is the coordinate error ``x1 - x1^d`` the
+controller's s~1 uses. ``max_distance_across_m`` is the distance to the constraint
+``|phi| / |J_c|``: the plants enforce phi = 0 (Baumgarte), so it measures the simulator, not the
+controller (``max_constraint_violation_m`` is the same number, older name).
+
+Force: ``*_force_error`` is ``|lambda - lambda^d|`` in multiplier units (those of the
+``[tolerances] max_force_error`` key and of ``lambda_d``); the contact force in N is
+``lambda |J_c|`` (signed: positive pushes), reported as ``min_/max_contact_force_n``. With
+``lambda_d = 0`` the force error is the whole contact force. ``pull_fraction`` is the fraction
+of samples with lambda < 0 (a surface cannot pull), ``longest_pull_s`` the longest such
+interval.
+
+Passive coordinates (left free by the controller): ``base_attitude_drift_rad`` (largest
+|q_b(t) - q_b(0)|) and ``ee_orientation_drift_rad`` (largest |phi_ef(t) - phi_ef(0)|).
+``max_orientation_error_rad``: the largest rotation angle of the end-effector from its start
+orientation (the rotation's angle, not per Euler angle); with more than three joints the
+orientation is held by the controller and this is its error (only the controlled angles when
+``[task] controlled`` names some of them).
+The measures the ``[tolerances]`` judge (:mod:`sim.evaluation.outcome`):
+``base_attitude_excursion_rad``
+(the base's largest rotation from its start: the angle of ``R(0)^T R(t)``; planar the
+unwrapped angle), ``final_max_tracking_error_m`` and ``final_max_force_error`` (largest over the
+final window: the last seconds after the reference stops moving; NaN if the run ends before),
+``final_tracking_trend_m_per_s`` and ``final_force_trend_per_s`` (slope of a least-squares line
+through the error's size there), ``separations_after_touch`` and
+``separation_time_after_touch_s`` (one-sided contacts only, else NaN: intervals with
+lambda <= 0 after the first sample with lambda > 0).
+Disturbance: ``peak_disturbance_nm`` (largest |tau_d,i|) and ``peak_disturbance_t_s`` (where).
+
+Free floating (:func:`com_and_reach`): ``com_drift_m`` is the largest distance [m] of the
+system's centre of mass c(t) from c(0), inertial frame (the contact impulse moves it:
+``m c'' = J_c^T lambda``); ``reach_margin_m`` the smallest remaining reach [m],
+``sum_i |W_i| - |p_a(t) - c(t)|`` (the DEM's link lengths from the passive joint to the
+end-effector, minus the end-effector's distance from the CoM): at 0 the arm is stretched out
+and cannot follow the surface any further.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from pin_dem.euler import zyx_to_rotation
+from pin_dem.sim.evaluation.outcome import measures_of
+from pin_dem.sim.evaluation.tracking import (
+    along_across,
+    contact_force_n,
+    distance_across,
+    pulling_stats,
+    tracking_constraint,
+)
+from pin_dem.sim.loop.runlog import RunResult
+
+
+def _rms(x: np.ndarray) -> float:
+    x = x.reshape(x.shape[0], -1) if x.size else x
+    return float(np.sqrt(np.nanmean(np.sum(x * x, axis=1)))) if x.size else float("nan")
+
+
+def _max(x: np.ndarray) -> float:
+    x = x.reshape(x.shape[0], -1) if x.size else x
+    return float(np.nanmax(np.linalg.norm(x, axis=1))) if x.size else float("nan")
+
+
+def _nan_if_empty(f: Any, a: np.ndarray) -> float:
+    return float(f(a)) if a.size else float("nan")
+
+
+def passive_drift(res: RunResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(t, q_b(t) - q_b(0), p_u(t) - p_u(0)) [rad]: the coordinates the controller leaves
+    free (base attitude in DEM coordinates, end-effector orientation; with more than three
+    joints p_u is q_b)."""
+    L = res.log.trimmed()
+    nb, n_u = res.setup.nominal.n_base, res.setup.nominal.n_u
+    qb, pu = L["q_dem"][:, :nb], L["p"][:, :n_u]
+    return L["t"][:, 0], qb - qb[:1], pu - pu[:1]
+
+
+def position_rows(res: RunResult) -> slice:
+    """Columns of the logged p holding the end-effector position."""
+    dem = res.setup.nominal
+    return slice(dem.n_u, dem.n_u + 3) if dem.base_rooted else slice(dem.n_u, None)
+
+
+def orientation_error(res: RunResult) -> np.ndarray:
+    """The end-effector's rotation from its start [rad] per sample: the angle of
+    ``R(0)^T R(t)`` from the logged ZYX angles (planar: |phi_ef(t) - phi_ef(0)|); the held
+    angles' largest error when only some are controlled."""
+    L = res.log.trimmed()
+    dem, P = res.setup.nominal, L["p"]
+    if not P.shape[0]:
+        return np.zeros(0)
+    if dem.planar:
+        return np.abs(P[:, 0] - P[0, 0])
+    if dem.base_rooted:
+        lay = dem.layout
+        assert lay is not None
+        k, no = 3 + dem.n_u, int(lay.orientation.size)
+        ang = P[:, k:k + no]
+        if no < 3:
+            return np.abs(ang - ang[:1]).max(axis=1) if ang.shape[1] else np.zeros(len(P))
+    else:
+        ang = P[:, :3]
+    R0 = zyx_to_rotation(ang[0])
+    out = np.empty(len(P))
+    for i, a in enumerate(ang):
+        c = (np.trace(R0.T @ zyx_to_rotation(a)) - 1.0) / 2.0
+        out[i] = math.acos(min(1.0, max(-1.0, c)))
+    return out
+
+
+def reach_length(res: RunResult) -> float:
+    """sum_i |W_i| [m]: the plant's DEM link vectors (joint origins, then the end-effector
+    origin) from the passive joint to the end-effector (uncertainty applied)."""
+    chain = res.setup.plant_chain
+    return float(sum(np.linalg.norm(j.translation) for j in chain.joints)
+                 + np.linalg.norm(chain.ee_translation))
+
+
+def com_and_reach(res: RunResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(t, |c(t) - c(0)|, sum_i |W_i| - |p_a(t) - c(t)|) [s, m, m] along the run: the CoM
+    from the logged plant states (:meth:`ConstrainedPlant.com_positions`: the SM state through
+    ``pinocchio.centerOfMass`` on the SM and MuJoCo plants, the c states of the DEM plant with
+    ``com_translation``, zero on the pinned DEM plant), p_a the logged inertial end-effector."""
+    L = res.log.trimmed()
+    t = L["t"][:, 0]
+    if not t.size:
+        return t, np.zeros(0), np.zeros(0)
+    c = res.setup.plant.com_positions(L["q"])
+    drift = np.linalg.norm(c - c[:1], axis=1)
+    reach = reach_length(res) - np.linalg.norm(L["p"][:, position_rows(res)] - c, axis=1)
+    return t, drift, reach
+
+
+def compute_metrics(res: RunResult, criterion: dict[str, float | bool | str] | None = None
+                    ) -> dict[str, Any]:
+    """Metrics of a run; ``criterion`` adds the wiring check (21) (see sim.evaluation.criterion)."""
+    L = res.log.trimmed()
+    con, n_u = res.setup.constraint, res.setup.nominal.n_u
+    p_a = L["p"][:, n_u:]
+    tracked = tracking_constraint(res.setup)
+    along, _ = along_across(tracked, p_a, L["x1d"])
+    # along the controller's surface: differs from `along` only on a plant surface it does
+    # not know (there it counts the surfaces' geometry, see sim.evaluation.tracking)
+    along_nominal = along if tracked is con else along_across(con, p_a, L["x1d"])[0]
+    across = distance_across(con, p_a, L["phi"])  # from the plant's phi (the true surface)
+    e1 = L["x1"] - L["x1d"]
+    if res.setup.nominal.base_rooted:  # the in-plane rows (the held angles: below)
+        e1 = e1[:, : con.r - (con.n - 3)]
+    orient = orientation_error(res)
+    fc = contact_force_n(con, p_a, L["lam"])
+    t = L["t"][:, 0]
+    pull_frac, pull_long = pulling_stats(t, L["lam"])
+    _, dqb, dpu = passive_drift(res)
+    taud = np.abs(L["taud"])
+    k_peak = int(np.nanargmax(taud.max(axis=1))) if t.size else 0
+    sim_time = float(t[-1] - t[0]) if t.size else 0.0
+    _, com_drift, reach = com_and_reach(res)
+    out: dict[str, Any] = {
+        "scenario": res.scenario.name,
+        "controller": res.scenario.controller.kind,
+        "variant": res.scenario.controller.variant,
+        "plant": res.scenario.plant_kind,
+        "status": res.status,
+        "reason": res.reason,
+        "error": res.reason,
+        "samples": int(res.log.count),
+        "unilateral_contact": bool(res.scenario.contact.unilateral),
+        "rms_tracking_error_m": _rms(along),
+        "rms_tracking_error_nominal_m": _rms(along_nominal),
+        "max_tracking_error_m": _nan_if_empty(lambda a: np.nanmax(np.abs(a)), along),
+        "final_tracking_error_m": float(abs(along[-1])) if along.size else float("nan"),
+        "rms_x1_error_m": _rms(e1),
+        "max_x1_error_m": _max(e1),
+        "max_distance_across_m": _nan_if_empty(np.nanmax, across),
+        "max_constraint_violation_m": _nan_if_empty(np.nanmax, across),
+        "rms_force_error": _rms(L["lam"] - L["lamd"]),
+        "max_force_error": _max(L["lam"] - L["lamd"]),
+        "min_lambda": _nan_if_empty(np.nanmin, L["lam"]),
+        "min_contact_force_n": _nan_if_empty(np.nanmin, fc),
+        "max_contact_force_n": _nan_if_empty(np.nanmax, fc),
+        "pull_fraction": pull_frac,
+        "longest_pull_s": pull_long,
+        "max_torque_nm": _nan_if_empty(lambda a: np.abs(a).max(), L["tau"]),
+        "base_attitude_drift_rad": _nan_if_empty(lambda a: np.nanmax(np.abs(a)), dqb),
+        "ee_orientation_drift_rad": _nan_if_empty(lambda a: np.nanmax(np.abs(a)), dpu),
+        "max_orientation_error_rad": _nan_if_empty(np.nanmax, orient),
+        "com_drift_m": _nan_if_empty(np.nanmax, com_drift),
+        "reach_margin_m": _nan_if_empty(np.nanmin, reach),
+        "peak_disturbance_nm": _nan_if_empty(np.nanmax, taud),
+        "peak_disturbance_t_s": float(t[k_peak]) if t.size else float("nan"),
+        "min_abs_det_j": _nan_if_empty(lambda a: np.abs(a).min(), L["det_j"]),
+        "final_theta_norm": float(L["theta_norm"][-1, 0]) if t.size else float("nan"),
+        "sim_time_s": sim_time,
+        "wall_time_s": float(res.wall_time),
+        "real_time_factor": sim_time / res.wall_time if res.wall_time > 0 else float("nan"),
+        "us_per_control_period": 1e6 * res.wall_time / max(res.log.count, 1),
+        "hinf_criterion_lhs": float("nan"),
+        "hinf_criterion_rhs": float("nan"),
+    }
+    v = measures_of(res.setup, L) if t.size else {}
+    out.update({  # the measures the [tolerances] judge (sim.evaluation.outcome), by their own names
+        "base_attitude_excursion_rad": v.get("base_attitude", float("nan")),
+        "final_max_tracking_error_m": v.get("final_tracking", float("nan")),
+        "final_tracking_trend_m_per_s": v.get("final_tracking_trend", float("nan")),
+        "final_max_force_error": v.get("final_force", float("nan")),
+        "final_force_trend_per_s": v.get("final_force_trend", float("nan")),
+        "separations_after_touch": v.get("separations", float("nan")),
+        "separation_time_after_touch_s": v.get("separation_time", float("nan")),
+    })
+    contact = getattr(res.setup.plant, "contact_summary", None)
+    if contact is not None:  # a one-sided surface (MuJoCo plant): its contact events
+        out.update(contact())
+    if criterion:
+        out.update(criterion)
+    return out

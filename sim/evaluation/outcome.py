@@ -1,0 +1,263 @@
+"""The outcome of a run: one status string and the reason for it.
+
+``RunResult.status`` is one of :data:`STATUSES`:
+
+- ``ok``: finished, within every tolerance of the scenario's ``[tolerances]``
+  (:class:`~sim.setup.tolerances.TolerancesConfig`): the tracking error along the constraint (RMS
+  over the run; largest and trend over the final window), the multiplier error relative to
+  lambda^d with an absolute floor (over the run and the final window; trend there), the base
+  attitude's excursion, the separations of a one-sided contact after the first touch (count
+  and time), the largest torque;
+- ``degraded``: finished, but beyond one of those tolerances (``reason`` names each one, the
+  measured value and the limit);
+- ``contact_lost``: :class:`~pin_dem.errors.ContactLost` (a unilateral contact would have had
+  to pull, see ``[contact]``; or a compliant plant separated);
+- ``diverged``: :class:`~pin_dem.errors.SimulationDiverged` (non-finite state, constraint
+  drift, near-singular J), the reason kept;
+- ``interrupted``: Ctrl-C;
+- ``failed``: any other error (a pin-dem error or a backend exception).
+
+``RunResult.reason`` is ``None`` for ``ok`` and a one-line text otherwise.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from pin_dem.control import Constraint
+from pin_dem.errors import ContactLost, SimulationDiverged, SingularConfigurationError
+from pin_dem.sim.evaluation.tracking import along_across, tracking_constraint
+from pin_dem.sim.setup.scenario import TolerancesConfig
+
+Array = NDArray[np.float64]
+
+STATUSES = ("ok", "degraded", "contact_lost", "diverged", "interrupted", "failed")
+#: statuses of a run that reached its end
+FINISHED = ("ok", "degraded")
+
+
+def status_of_exception(exc: BaseException) -> tuple[str, str]:
+    """(status, reason) of a run stopped by ``exc``."""
+    if isinstance(exc, KeyboardInterrupt):
+        return "interrupted", "KeyboardInterrupt"
+    if isinstance(exc, ContactLost):
+        return "contact_lost", str(exc)
+    if isinstance(exc, SimulationDiverged):
+        return "diverged", str(exc)
+    if isinstance(exc, SingularConfigurationError) and not np.isfinite(exc.q).all():
+        # a NaN state is not a singular configuration: the step before it blew up
+        return "diverged", (f"simulation diverged: non-finite state q = "
+                            f"{np.array2string(exc.q, precision=4)} within a plant step "
+                            "(a torque, disturbance or gain too large for the model)")
+    return "failed", f"{type(exc).__name__}: {exc}"
+
+
+def attitude_excursion(q_b: Array, planar: bool) -> Array:
+    """The base's rotation from its start [rad] per sample, from the DEM's passive
+    coordinates q_b (the base attitude on every plant: the passive joint angle(s) of the DEM
+    plant, the free-flyer orientation of the SM and MuJoCo plants mapped to them): planar
+    ``|q_b(t) - q_b(0)|`` (unwrapped: a full turn counts 2 pi), spatial the angle of
+    ``R(q_b(0))^T R(q_b(t))`` (q_b the ZYX angles)."""
+    if not q_b.shape[0]:
+        return np.zeros(0)
+    if planar:
+        return np.abs(q_b[:, 0] - q_b[0, 0])
+    from pin_dem.euler import zyx_to_rotation
+
+    R0 = zyx_to_rotation(q_b[0])
+    out = np.empty(q_b.shape[0])
+    for k, a in enumerate(q_b):
+        c = (np.trace(R0.T @ zyx_to_rotation(a)) - 1.0) / 2.0
+        out[k] = math.acos(min(1.0, max(-1.0, float(c)))) if np.isfinite(c) else np.nan
+    return out
+
+
+def slope(t: Array, y: Array) -> float:
+    """Slope of the least-squares line through (t, y) [unit of y per s] (0 below 2 points)."""
+    ok = np.isfinite(t) & np.isfinite(y)
+    t, y = t[ok], y[ok]
+    if t.size < 2 or float(np.ptp(t)) == 0.0:
+        return 0.0
+    tc = t - t.mean()
+    return float(tc @ (y - y.mean()) / (tc @ tc))
+
+
+def separations(t: Array, lam: Array) -> tuple[int, float]:
+    """(count, total time [s]) of the intervals out of contact after the first sample in
+    contact: in contact where every multiplier is positive (the surface pushes; MuJoCo's
+    normal force is positive), out of it elsewhere (:mod:`sim.evaluation.contact_events` counts the
+    same on MuJoCo's own contact log). The time of a sample is the median sample period."""
+    if not t.size:
+        return 0, 0.0
+    touching = lam.min(axis=1) > 0.0
+    if not touching.any():  # never touched: one separation, the whole run
+        dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
+        return 1, float(t.size * dt)
+    apart = ~touching[int(np.argmax(touching)):]
+    if not apart.any():
+        return 0, 0.0
+    dt = float(np.median(np.diff(t)))
+    starts = int(np.count_nonzero(np.diff(apart.astype(np.int8)) == 1)) + int(apart[0])
+    return starts, round(float(np.count_nonzero(apart)) * dt, 9)
+
+
+def outcome_measures(tol: TolerancesConfig, con: Constraint, t: Array, p_a: Array,
+                     x1d: Array, lam: Array, lamd: Array, tau: Array, q_b: Array,
+                     planar: bool, one_sided: bool, t_hold: float = 0.0) -> dict[str, float]:
+    """The measures the tolerances judge, by name (see :func:`classify_finished`); the
+    ``final_*`` ones only when the run has samples after ``t_hold``."""
+    along, _ = along_across(con, p_a, x1d)
+    e = np.abs(along)
+    f = np.linalg.norm(lam - lamd, axis=1) if lam.size else np.zeros(0)
+    N = t.size
+    final = (t >= max(t[-1] - tol.final_window - 1e-9, t_hold)) if N else \
+        np.zeros(0, dtype=bool)
+    att = attitude_excursion(q_b, planar)
+    out = {
+        "rms_tracking_m": float(np.sqrt(np.nanmean(e**2))) if N else 0.0,
+        "force_error": float(np.nanmax(f)) if N else 0.0,
+        "lambda_d_max": float(np.nanmax(np.linalg.norm(lamd, axis=1))) if N else 0.0,
+        "base_attitude": float(np.nanmax(att)) if N else 0.0,
+        "max_torque_nm": float(np.max(np.abs(tau))) if tau.size else 0.0,
+    }
+    if np.count_nonzero(final) >= 2:  # the hold after the motion: the end of the run
+        out.update(final_tracking=float(np.nanmax(e[final])),
+                   final_tracking_trend=slope(t[final], e[final]),
+                   final_force=float(np.nanmax(f[final])),
+                   final_force_trend=slope(t[final], f[final]),
+                   final_window=float(t[final][-1] - t[final][0]))
+    if one_sided:
+        n_sep, t_sep = separations(t, lam)
+        out.update(separations=float(n_sep), separation_time=t_sep,
+                   touched=float(bool(N) and bool((lam.min(axis=1) > 0.0).any())))
+    return out
+
+
+def classify_finished(tol: TolerancesConfig, con: Constraint, t: Array, p_a: Array,
+                      x1d: Array, lam: Array, lamd: Array, tau: Array, q_b: Array,
+                      planar: bool = True, one_sided: bool = False, t_hold: float = 0.0
+                      ) -> tuple[str, str | None]:
+    """``ok`` or ``degraded`` (with the reason) for a run that reached its end.
+
+    Each tolerance of ``tol`` is checked (:class:`~sim.setup.tolerances.TolerancesConfig`); the
+    reason names every one exceeded, with the measured value and the limit.
+
+    Args:
+        tol: the scenario's tolerances.
+        con: the constraint the tracking error is measured along
+            (:func:`~.tracking.tracking_constraint`: the plant's surface when it is not the
+            controller's).
+        t: sample times (N,) [s].
+        p_a: controlled end-effector coordinates per sample (N, n) [m].
+        x1d: reference x1^d per sample (N, r) [m].
+        lam: multiplier per sample (N, m) (positive: the surface pushes).
+        lamd: its reference lambda^d per sample (N, m).
+        tau: applied joint torques per sample (N, n) [N m].
+        q_b: the base attitude in DEM coordinates per sample (N, 1 or 3) [rad].
+        planar: whether q_b is one angle (else ZYX angles).
+        one_sided: whether the contact can separate (unilateral or the MuJoCo plant): the
+            separation tolerances apply.
+        t_hold: when the reference stops moving [s] (``reference.t_f``, or the end of the
+            lambda^d ramp if later): the final window is the last ``final_window`` seconds
+            of the run after it (shorter if the run holds for less; none if the run ends
+            before it: a run cut short in its motion has no end to judge).
+    """
+    m = outcome_measures(tol, con, t, p_a, x1d, lam, lamd, tau, q_b, planar, one_sided,
+                         t_hold)
+    ld = m["lambda_d_max"]
+    checks: list[tuple[str, str, float, float, str]] = [
+        ("rms_tracking_m", "RMS tracking error", m["rms_tracking_m"], tol.rms_tracking_m,
+         " m"),
+        ("force_relative", "max |lambda - lambda_d|", m["force_error"],
+         tol.force_allowed(ld), ""),
+        ("base_attitude", "base attitude excursion", m["base_attitude"], tol.base_attitude,
+         " rad"),
+    ]
+    if "final_window" in m:
+        w = f"over the last {m['final_window']:.3g} s"
+        checks += [
+            ("final_tracking", f"tracking error {w}", m["final_tracking"], tol.final_tracking,
+             " m"),
+            ("final_tracking_trend", f"tracking error growth {w}", m["final_tracking_trend"],
+             tol.final_tracking_trend, " m/s"),
+            ("final_force", f"max |lambda - lambda_d| {w}", m["final_force"],
+             tol.force_allowed(ld, final=True), ""),
+            ("final_force_trend", f"force error growth {w}", m["final_force_trend"],
+             tol.final_force_trend, " /s"),
+        ]
+    checks.append(("max_torque_nm", "max |tau|", m["max_torque_nm"], tol.max_torque_nm,
+                   " N m"))
+    if one_sided:
+        checks += [
+            ("separations", "separations after the first touch", m["separations"],
+             float(tol.separations), ""),
+            ("separation_time", "time out of contact after the first touch",
+             m["separation_time"], tol.separation_time, " s"),
+        ]
+    why = []
+    for key, what, value, limit, unit in checks:
+        if not value <= limit:
+            if key in ("force_relative", "final_force"):
+                bound = (f"max(tolerances.force_floor = {tol.force_floor:g}, "
+                         f"tolerances.force_relative = {tol.force_relative:g} x max "
+                         f"|lambda_d| {ld:.3g})")
+                if key == "final_force":
+                    bound = f"tolerances.final_force = {tol.final_force:g} x {bound}"
+                bound += f" = {limit:.3g}"
+            elif key == "separations":
+                what = what if m["touched"] else "no sample in contact (lambda > 0): " \
+                    "separations"
+                why.append(f"{what} {int(value)} > tolerances.separations = "
+                           f"{tol.separations}")
+                continue
+            else:
+                bound = f"tolerances.{key} = {limit:g}{unit}"
+            why.append(f"{what} {value:.3e}{unit} > {bound}")
+    return ("degraded", "; ".join(why)) if why else ("ok", None)
+
+
+def _log_args(setup: Any, L: dict[str, Array], one_sided: bool | None
+              ) -> tuple[tuple[Any, ...], dict[str, Any]]:
+    sc, nominal = setup.scenario, setup.nominal
+    n_u, nb = nominal.n_u, nominal.n_base
+    if one_sided is None:
+        one_sided = bool(sc.contact.unilateral or sc.plant_kind == "mujoco")
+    return ((sc.tolerances, tracking_constraint(setup), L["t"][:, 0], L["p"][:, n_u:], L["x1d"],
+             L["lam"], L["lamd"], L["tau"], L["q_dem"][:, :nb]),
+            {"planar": nb == 1, "one_sided": one_sided,
+             "t_hold": max(sc.reference.t_f, sc.reference.lambda_ramp)})
+
+
+def classify_log(setup: Any, L: dict[str, Array], one_sided: bool | None = None
+                 ) -> tuple[str, str | None]:
+    """:func:`classify_finished` of a run's trimmed logs ``L`` (the Python and the compiled
+    loop both call this: one verdict). ``one_sided``: whether the contact can separate
+    (default: ``contact.unilateral`` or the MuJoCo plant)."""
+    args, kw = _log_args(setup, L, one_sided)
+    return classify_finished(*args, **kw)
+
+
+def measures_of(setup: Any, L: dict[str, Array], one_sided: bool | None = None
+                ) -> dict[str, float]:
+    """:func:`outcome_measures` of a run's trimmed logs (what :func:`classify_log` judges)."""
+    args, kw = _log_args(setup, L, one_sided)
+    return outcome_measures(*args, **kw)
+
+
+def with_outcome(res: Any) -> Any:
+    """A run that stopped with a bare ``failed`` / ``ok`` (the compiled loop) given the
+    statuses above: a ``SimulationDiverged`` failure becomes ``diverged`` and a
+    ``ContactLost`` one ``contact_lost`` (reason kept), a finished run ``ok`` or ``degraded``
+    by the scenario's tolerances."""
+    for prefix, status in (("SimulationDiverged: ", "diverged"),
+                           ("ContactLost: ", "contact_lost")):
+        if res.status == "failed" and res.reason and res.reason.startswith(prefix):
+            res.status, res.reason = status, res.reason[len(prefix):]
+            return res
+    if res.status == "ok":
+        res.status, res.reason = classify_log(res.setup, res.log.trimmed())
+    return res

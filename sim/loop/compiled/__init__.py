@@ -1,0 +1,83 @@
+"""The compiled batch path (``pip install 'pin-dem[fast]'``): the whole closed loop of a DEM
+scenario as one CasADi function per control period, built on Pinocchio's own algorithms
+(:mod:`pin_dem.casadi_terms`), run over whole trajectories in chunks (CasADi VM or generated
+C) and over many trials at once. The function takes the setup's numbers (masses, lengths,
+gains, disturbance, surface: :mod:`sim.loop.compiled.numbers`) as an input, so it is built once per
+robot structure and controller kind and cached in memory and on disk
+(:mod:`sim.loop.compiled.cache`).
+:func:`sim.loop.run.simulate` dispatches here with ``backend="auto"`` (the default),
+``"compiled"`` or ``"compiled-c"``."""
+
+from __future__ import annotations
+
+import sys
+from typing import Any
+
+from pin_dem.casadi_terms import CompiledPathUnavailable
+
+__all__ = ["CompiledPathUnavailable", "auto_backend", "available", "try_compiled"]
+
+
+def available() -> str | None:
+    """None when the extra is installed, else why not (one line)."""
+    try:
+        import casadi  # noqa: F401
+    except ImportError:
+        from pin_dem.install import install_hint
+
+        return f"casadi is not installed ({install_hint('fast')})"
+    return None
+
+
+def auto_backend(setup: Any) -> tuple[str, str]:
+    """(the backend ``simulate(backend="auto")`` runs, why not generated C): ``compiled-c``
+    with the extra, a C compiler and a compiled scenario; ``compiled`` (CasADi's VM) without
+    the compiler; ``python`` otherwise. Says on stderr why a scenario is not compiled (the
+    extra missing is silent: the Python loop is then the installed choice)."""
+    why = available()
+    if why is not None:
+        return "python", why
+    from pin_dem.sim.loop.compiled.period import unsupported
+
+    why = unsupported(setup)
+    if why is not None:
+        why = f"not compiled: {why}"
+        print(f"pin-dem: compiled backend unavailable ({why}); running the Python loop",
+              file=sys.stderr)
+        return "python", why
+    import os
+    import shutil
+
+    wanted = os.environ.get("CC")
+    if (shutil.which(wanted) if wanted else shutil.which("gcc") or shutil.which("cc")):
+        return "compiled-c", ""
+    return "compiled", "no C compiler for the generated C: CasADi's virtual machine"
+
+
+def try_compiled(setup: Any, progress: bool = False, codegen: bool = False,
+                 noted: bool = False) -> Any:
+    """The run on the compiled path, or None after one stderr line saying why not (the
+    caller then runs the Python loop). ``noted``: ``(run or None, note)``, the note saying
+    why the run is not on the path asked for ("" when it is)."""
+    note = ""
+    why = available()
+    if why is None:
+        from pin_dem.sim.loop.compiled.loop import CompiledLoop
+        try:
+            loop = CompiledLoop.build(setup, codegen=codegen)
+            if codegen:
+                try:
+                    loop.prepare()
+                except CompiledPathUnavailable as exc:
+                    loop = CompiledLoop.build(setup, codegen=False)
+                    note = f"generated C unavailable ({exc}); CasADi's virtual machine"
+                    print(f"pin-dem: generated C unavailable ({exc}); running the compiled "
+                          "period in CasADi's virtual machine", file=sys.stderr)
+            res = loop.run(progress)
+            res.backend = "compiled-c" if loop.codegen else "compiled"
+            return (res, note) if noted else res
+        except CompiledPathUnavailable as exc:
+            why = str(exc)
+    print(f"pin-dem: compiled backend unavailable ({why}); running the Python loop",
+          file=sys.stderr)
+    return (None, why) if noted else None

@@ -1,0 +1,117 @@
+"""The compiled period of a structure, built once: kept in memory per process and saved on
+disk (``$PIN_DEM_CACHE/periods``), keyed by what shapes its graph (:func:`period_key`)."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from pin_dem.casadi_terms import CompiledPathUnavailable, cache_dir, model_key
+from pin_dem.sim.loop.compiled.law import CONSTRAINT_NUMERIC
+from pin_dem.sim.loop.compiled.numbers import fixed_numbers, law_constants, period_numbers
+from pin_dem.sim.loop.compiled.period import Layout, build_graph, layout_of, unsupported
+from pin_dem.sim.setup.build import Setup
+
+#: bump when the period's graph changes in a way its key does not see
+_VERSION = "period-3"
+
+
+def period_key(setup: Setup, disturbance_input: bool = False) -> str:
+    """What shapes the period's graph (module doc), hashed with the source of the compiled
+    path and the casadi version: the key of its caches in memory and on disk. Raises
+    CompiledPathUnavailable for a setup it does not compile."""
+    why = unsupported(setup)
+    if why is not None:
+        raise CompiledPathUnavailable(f"not compiled: {why}")
+    sc = setup.scenario
+    plant, nominal, pdem, con = setup.plant, setup.nominal, setup.plant_dem, setup.constraint
+    K, Kp = law_constants(setup)
+    parts = (
+        _VERSION, ca.CasadiMeta.version(), _SOURCE_HASH, model_key(plant.model, plant.ee),
+        model_key(nominal._vmodel, nominal._vee), K.structure(),
+        None if Kp is None else Kp.structure(CONSTRAINT_NUMERIC),
+        plant.rigid.nq, plant.rigid.nv, nominal.nq, nominal.n_active, con.m, con.n, con.r,
+        pdem.planar, pdem.task_dim, nominal.planar,
+        tuple(pdem._phi_signs) if pdem.planar else (),
+        tuple(nominal._phi_signs) if nominal.planar else (),
+        float(sc.sim.dt_control), int(sc.sim.substeps), sc.disturbance.kind,
+        sc.disturbance.time_origin, len(sc.sensor.torque_limit or ()), bool(disturbance_input))
+    fixed, nums = fixed_numbers(setup)
+    h = hashlib.sha256(repr(parts).encode())
+    h.update(np.packbits(fixed).tobytes())
+    h.update(nums[fixed].tobytes())
+    return h.hexdigest()[:24]
+
+
+def _source_hash() -> str:
+    h = hashlib.sha256()
+    here = Path(__file__).parent
+    # the graph (period, law, numbers), the chunk around it (loop) and this key
+    for name in ("period.py", "law.py", "numbers.py", "loop.py", "cache.py"):
+        h.update((here / name).read_bytes())
+    return h.hexdigest()[:16]
+
+
+_SOURCE_HASH = _source_hash()
+
+
+@dataclass(frozen=True)
+class Parametric:
+    """A structure's period ``F(x, s, w, theta[, d])`` (module doc), its layout and key."""
+
+    F: Any
+    layout: Layout
+    key: str
+
+
+#: parametric periods built or loaded in this process, by :func:`period_key`
+_PERIODS: dict[str, Parametric] = {}
+
+
+def parametric_period(setup: Setup, verbose: bool = True,
+                      disturbance_input: bool = False) -> Parametric:
+    """The period of ``setup``'s structure with its numbers as the input ``theta``
+    (:func:`period_numbers`): from memory, from the disk cache (``periods/``) or built now
+    (and saved). Raises CompiledPathUnavailable."""
+    key = period_key(setup, disturbance_input)
+    got = _PERIODS.get(key)
+    if got is not None:
+        return got
+    path = cache_dir() / "periods" / f"period_{key}.casadi"
+    layout = layout_of(setup, disturbance_input)
+    F = None
+    if path.is_file():
+        try:
+            F = ca.Function.load(str(path))
+        except RuntimeError:  # a truncated or foreign file: rebuild it
+            F = None
+    if F is None:
+        F, layout = build_graph(setup, verbose, disturbance_input)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        F.save(str(tmp))
+        tmp.replace(path)
+    got = Parametric(F, layout, key)
+    _PERIODS[key] = got
+    return got
+
+
+def build_period(setup: Setup, verbose: bool = True,
+                 disturbance_input: bool = False) -> tuple[Any, Layout]:
+    """The period of ``setup`` with its own numbers, ``F(x, s, w[, d]) -> (x_next, y)``
+    (the structure's :func:`parametric_period` at :func:`period_numbers`), and its layout.
+    Raises CompiledPathUnavailable."""
+    par = parametric_period(setup, verbose, disturbance_input)
+    theta = ca.DM(period_numbers(setup))
+    ins = [ca.SX.sym(par.F.name_in(i), par.F.sparsity_in(i))
+           for i in range(par.F.n_in()) if par.F.name_in(i) != "theta"]
+    args = dict(zip([n for n in par.F.name_in() if n != "theta"], ins, strict=True))
+    out = par.F(**args, theta=theta)
+    return ca.Function("period", ins, [out["x_next"], out["y"]], list(args),
+                       ["x_next", "y"]), par.layout

@@ -1,0 +1,64 @@
+"""The numbers of a built setup that the compiled period takes as its input ``theta``
+(:mod:`sim.loop.compiled.period`), and those of them its structure fixes."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from pin_dem.casadi_terms import model_params, rotation_entries
+from pin_dem.sim.loop.compiled.law import CONSTRAINT_NUMERIC, LawConstants
+from pin_dem.sim.setup.build import Setup
+
+
+def _plant_constraint(setup: Setup) -> Any:
+    """The plant's surface when it differs from the controller's (``Setup.plant_constraint``),
+    else None."""
+    pc = getattr(setup, "plant_constraint", None)
+    return None if pc is None or pc is setup.constraint else pc
+
+
+def law_constants(setup: Setup) -> tuple[LawConstants, LawConstants | None]:
+    """(the law's constants, those of the plant's own surface when it differs)."""
+    K = LawConstants.from_setup(setup)
+    pc = _plant_constraint(setup)
+    return K, (None if pc is None else K.with_constraint(pc))
+
+
+def period_numbers(setup: Setup) -> np.ndarray:
+    """``theta`` of the period (module doc) for ``setup``: the plant's and the nominal
+    model's :func:`pin_dem.casadi_terms.model_params`, the law's numbers
+    (:meth:`LawConstants.values`), the plant's surface, the Baumgarte gain alpha [1/s], the
+    disturbance's [t_on, decay, omega, phase], the torque limits [N m] and the planar angle
+    offsets [rad]."""
+    plant, nominal, pdem = setup.plant, setup.nominal, setup.plant_dem
+    K, Kp = law_constants(setup)
+    lim = setup.scenario.sensor.torque_limit
+    return np.concatenate([
+        model_params(plant.model, plant.ee), model_params(nominal._vmodel, nominal._vee),
+        K.values(), (Kp if Kp is not None else K).values(CONSTRAINT_NUMERIC),
+        [float(plant.alpha)], disturbance_numbers(setup),
+        np.asarray(lim or (), dtype=float),
+        [float(pdem._phi0) if pdem.planar else 0.0,
+         float(nominal._phi0) if nominal.planar else 0.0]])
+
+
+def disturbance_numbers(setup: Setup) -> list[float]:
+    """[t_on [s], decay [1/s], omega [rad/s], phase [rad]] of the scenario's disturbance."""
+    cfg = setup.scenario.disturbance
+    return [float(cfg.t_on), float(cfg.decay), 2.0 * np.pi * float(cfg.frequency),
+            float(cfg.phase)]
+
+
+def fixed_numbers(setup: Setup) -> tuple[np.ndarray, np.ndarray]:
+    """(mask, numbers): the entries of :func:`period_numbers` the structure fixes: the
+    models' rotations (joint and frame placements) and every exact zero."""
+    nums = period_numbers(setup)
+    fixed = nums == 0.0
+    o = 0
+    for model, frame in ((setup.plant.model, setup.plant.ee),
+                         (setup.nominal._vmodel, setup.nominal._vee)):
+        fixed[o + rotation_entries(model.njoints - 1)] = True
+        o += len(model_params(model, frame))
+    return fixed, nums

@@ -1,0 +1,419 @@
+r"""One closed-loop control period of a built :class:`~sim.setup.build.Setup` as a CasADi SX
+function, on the dynamics terms Pinocchio generates for the plant's and the nominal DEM
+(:mod:`pin_dem.casadi_terms`).
+
+``period(x, s, w, theta) -> (x_next, y)`` with the state ``x = [q, v, tau_prev, Theta,
+P]``, the number of plant substeps ``s`` taken so far (the sample time is ``t = s h``, as the
+plant counts it), the sample's sensor noise ``w = [on q, on qdot_m, on lambda]``
+(``[sensor]`` noise, drawn by :func:`sim.setup.sensors.noise_sequence`; zeros without), the
+per-trial parameters ``P = [tau_d amplitude (n)]`` (carried unchanged), the setup's numbers
+``theta`` (:func:`sim.loop.compiled.numbers.period_numbers`: the plant's and the nominal model's
+masses, inertias, centres of mass and link placements, the controller's gains, network and
+reference, the surfaces, the disturbance's onset, decay, frequency and phase, the Baumgarte
+gain, the torque limits) and the log row ``y`` (the same quantities :func:`sim.loop.run.simulate`
+logs). Only the structure (:func:`sim.loop.compiled.cache.period_key`: the robots' joint trees,
+the controller's kind, the constraint's kind, the time step...) shapes the graph, so one
+function, built once per process and saved on disk, serves every trial and every gain of
+that structure. One period is exactly the Python loop's:
+
+1. sensors at (t, q, v): task vector p, pdot = J v (plant's terms), phi, and lambda from the
+   constrained accelerations under the torque held over the previous period (tau_prev, zero
+   at t = 0), as the plant's :meth:`~sim.plants.base.ConstrainedPlant.step` leaves it;
+2. the controller on the nominal model (:mod:`sim.loop.compiled.law`, the CasADi twin of
+   :class:`control.AdaptiveNNHinfController`): tau and Theta advanced by dt;
+3. the plant: classical RK4 on [q; v] with tau held (zero-order hold) and tau_d(t)
+   evaluated at every stage, the constraint row solved in closed form (Schur complement)
+
+.. math::
+    \ddot q = \ddot q_0 + M^{-1} A^T \lambda, \quad \ddot q_0 = M^{-1}(B_\tau(\tau + \tau_d)
+      - C\dot q), \quad \lambda = -(A M^{-1} A^T)^{-1} (\gamma + A \ddot q_0)
+
+with ``A = J_c J_a`` and ``gamma = J_c a_drift + 2 alpha phidot + alpha^2 phi`` (Baumgarte,
+the plant's KKT system of :mod:`sim.plants.base`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+
+from pin_dem.casadi_terms import CompiledPathUnavailable, model_terms, structure_terms
+from pin_dem.control import CircleConstraint, LineConstraint, PlaneConstraint
+from pin_dem.dem import DEMModel
+from pin_dem.sim.loop.compiled import law
+from pin_dem.sim.loop.compiled.law import CONSTRAINT_NUMERIC, LawConstants
+from pin_dem.sim.loop.compiled.numbers import disturbance_numbers, fixed_numbers, law_constants
+from pin_dem.sim.setup.build import Setup
+
+
+def unsupported(setup: Setup) -> str | None:
+    """Why the compiled period cannot run ``setup`` (None when it can)."""
+    sc = setup.scenario
+    if setup.nominal.base_rooted:
+        return "task coordinates with the base attitude (more than three joints)"
+    if sc.plant_kind != "dem":
+        return f"plant '{sc.plant_kind}' (only the DEM plant is compiled)"
+    if sc.plant.com_translation:
+        return "[plant] com_translation (only the pinned-CoM DEM plant is compiled)"
+    if not isinstance(setup.constraint, (LineConstraint, PlaneConstraint, CircleConstraint)):
+        return f"constraint {type(setup.constraint).__name__}"
+    if sc.controller.kind not in ("adaptive_hinf", "hinf_no_nn", "pd_force", "model_based"):
+        return f"controller '{sc.controller.kind}' (not compiled)"
+    if sc.disturbance.kind not in ("none", "paper"):
+        return f"disturbance '{sc.disturbance.kind}'"
+    if sc.sensor.delay_periods:
+        return "a measurement delay ([sensor] delay_periods) runs in the Python loop"
+    for role, obj in (("controller", setup.controller), ("plant", setup.plant)):
+        why = _changed_in_python(role, obj)
+        if why is not None:
+            return why
+    ctrl = setup.controller
+    lw = getattr(ctrl, "law", None)
+    if lw is not None and not lw._scalar:
+        return "a matrix adaptation weight Z"
+    return None
+
+
+def _changed_in_python(role: str, obj: Any) -> str | None:
+    """Why the compiled period would not be ``obj``'s behaviour: a class of the user's own
+    (a subclass may change any step), or a method replaced on the instance (the compiled
+    period re-expresses the package's classes, it never calls them)."""
+    cls = type(obj)
+    if not cls.__module__.startswith("pin_dem."):
+        return f"a {role} of class {cls.__name__} from {cls.__module__} (compiled: the " \
+               "package's own classes only)"
+    patched = sorted(k for k, v in vars(obj).items()
+                     if callable(v) and callable(getattr(cls, k, None)))
+    if patched:
+        return f"the {role}'s {patched[0]} replaced on the instance"
+    return None
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Sizes of the state and of the log row."""
+
+    nq: int
+    nv: int
+    n: int
+    m: int
+    n_theta: int
+    sizes: dict[str, int]
+
+    @property
+    def nx(self) -> int:
+        return self.nq + self.nv + 2 * self.n + self.n_theta
+
+    @property
+    def ny(self) -> int:
+        return sum(self.sizes.values())
+
+    def slices(self) -> dict[str, slice]:
+        out, o = {}, 0
+        for name, s in self.sizes.items():
+            out[name] = slice(o, o + s)
+            o += s
+        return out
+
+
+def _zyx(R: Any) -> Any:
+    """ZYX angles of a rotation matrix (:func:`pin_dem.euler.rotation_to_zyx`)."""
+    return ca.vertcat(ca.atan2(R[1, 0], R[0, 0]),
+                      ca.atan2(-R[2, 0], ca.sqrt(R[2, 1] ** 2 + R[2, 2] ** 2)),
+                      ca.atan2(R[2, 1], R[2, 2]))
+
+
+def _rate_matrix(a: Any) -> Any:
+    """E(angles), omega = E d(angles)/dt (:func:`pin_dem.euler.rate_matrix`)."""
+    cy, sy, cp, sp = ca.cos(a[0]), ca.sin(a[0]), ca.cos(a[1]), ca.sin(a[1])
+    return ca.vertcat(ca.horzcat(0.0, -sy, cy * cp), ca.horzcat(0.0, cy, sy * cp),
+                      ca.horzcat(1.0, 0.0, -sp))
+
+
+def _task(dem: DEMModel, q: Any, pos: Any, rot: Any, J6: Any,
+          phi0: Any = None) -> tuple[Any, Any]:
+    """(p, J = dp/dq) of the DEM from the generated terms, as :class:`pin_dem.DEMModel`:
+    planar [phi_ef, x, y] with the continuous angle sum and J6[[5, 0, 1]]; spatial
+    [yaw, pitch, roll, x, y, z] and [E^{-1} J6_angular; J6_linear]."""
+    if dem.planar:
+        signs = dem._phi_signs
+        phi = ca.dot(ca.DM(signs), q) + (dem._phi0 if phi0 is None else phi0)
+        return ca.vertcat(phi, pos[0], pos[1]), J6[[5, 0, 1], :]
+    ang = _zyx(rot)
+    return ca.vertcat(ang, pos), ca.vertcat(ca.solve(_rate_matrix(ang), J6[3:, :]), J6[:3, :])
+
+
+def _task_dot(dem: DEMModel, p: Any, J: Any, dJ6: Any, v: Any) -> Any:
+    """dJ/dt along v from the frame Jacobian's time variation, as
+    ``DEMModel._Jdot_from_data``: planar rows [5, 0, 1]; spatial
+    [E^{-1} (dJ6_angular - Edot E^{-1} J6_angular); dJ6_linear]."""
+    if dem.planar:
+        return dJ6[[5, 0, 1], :]
+    a = p[:3]
+    rates = ca.mtimes(J[:3, :], v)
+    cy, sy, cp, sp = ca.cos(a[0]), ca.sin(a[0]), ca.cos(a[1]), ca.sin(a[1])
+    dy, dp = rates[0], rates[1]
+    Edot = ca.vertcat(ca.horzcat(0.0, -cy * dy, -sy * cp * dy - cy * sp * dp),
+                      ca.horzcat(0.0, -sy * dy, cy * cp * dy - sy * sp * dp),
+                      ca.horzcat(0.0, 0.0, -cp * dp))
+    top = ca.solve(_rate_matrix(a), dJ6[3:, :] - ca.mtimes(Edot, J[:3, :]))
+    return ca.vertcat(top, dJ6[:3, :])
+
+
+def _hadamard(J: Any) -> tuple[Any, Any]:
+    """(det J, |det J| / prod of row norms), as pin_dem.task_space.hadamard_ratio."""
+    det = ca.det(J)
+    norms = 1
+    for i in range(J.shape[0]):
+        norms = norms * ca.norm_2(J[i, :])
+    return det, ca.if_else(norms > 0, ca.fabs(det) / norms, 0.0)
+
+
+def _chol_solve(M: Any, B: Any) -> Any:
+    """M^{-1} B for a symmetric positive definite M (an SX Cholesky, unrolled)."""
+    n = M.shape[0]
+    L: list[list[Any]] = [[None] * n for _ in range(n)]
+    for j in range(n):
+        s = M[j, j]
+        for k in range(j):
+            s = s - L[j][k] * L[j][k]
+        L[j][j] = ca.sqrt(s)
+        for i in range(j + 1, n):
+            s = M[i, j]
+            for k in range(j):
+                s = s - L[i][k] * L[j][k]
+            L[i][j] = s / L[j][j]
+    cols = []
+    for c in range(B.shape[1]):
+        y: list[Any] = [None] * n
+        for i in range(n):
+            s = B[i, c]
+            for k in range(i):
+                s = s - L[i][k] * y[k]
+            y[i] = s / L[i][i]
+        x: list[Any] = [None] * n
+        for i in reversed(range(n)):
+            s = y[i]
+            for k in range(i + 1, n):
+                s = s - L[k][i] * x[k]
+            x[i] = s / L[i][i]
+        cols.append(ca.vertcat(*x))
+    return ca.horzcat(*cols)
+
+
+def _disturbance(setup: Setup, t: Any, amp: Any, num: Any = None) -> Any:
+    """tau_d(t) of :func:`sim.setup.disturbance.make_disturbance` (amplitude a trial parameter;
+    ``num`` = [t_on [s], decay [1/s], omega [rad/s], phase [rad]], the scenario's when
+    None)."""
+    cfg = setup.scenario.disturbance
+    n = setup.nominal.n_active
+    if cfg.kind == "none":
+        return ca.SX.zeros(n)
+    t_on, decay, omega, phase = disturbance_numbers(setup) if num is None else \
+        (num[0], num[1], num[2], num[3])
+    shift = t_on if cfg.time_origin == "onset" else 0.0
+    s = t - shift
+    val = amp * (ca.exp(-decay * s) * ca.sin(omega * s + phase))
+    return ca.if_else(t < t_on, ca.SX.zeros(n), val)
+
+
+def _entering(K: LawConstants, T0: Any, p_nom: Any, J_nom: Any, taud: Any) -> tuple[Any, Any]:
+    """(L^T G tau_d, L^T J_bar_aa tau_d): the disturbance entering the reduced error
+    dynamics (10), ``G = J_bar_aa - M_efau M_efuu^{-1} J_bar_ua`` (passive rows eliminated),
+    and the paper's literal map (eq. 7-8), on the nominal model's terms ``T0`` at q."""
+    nu_ = K.n_u
+    J_inv_T = ca.inv(J_nom).T
+    J_bar_aa = J_inv_T[nu_:, K.nb:]
+    L_T = law.constraint_L(K, p_nom[nu_:]).T
+    M_ef = ca.mtimes([J_inv_T, T0["M"], J_inv_T.T])
+    M_ef = 0.5 * (M_ef + M_ef.T)
+    G = J_bar_aa - ca.mtimes(M_ef[nu_:, :nu_], ca.solve(M_ef[:nu_, :nu_], J_inv_T[:nu_, K.nb:]))
+    return ca.mtimes(L_T, ca.mtimes(G, taud)), ca.mtimes(L_T, ca.mtimes(J_bar_aa, taud))
+
+
+def entering_function(setup: Setup) -> Any:
+    """``entering(q, tau_d) -> (w, w_literal, ratio)`` on the nominal model (see
+    :func:`_entering`; ``ratio`` the Hadamard ratio of its task Jacobian), to be mapped over
+    a run's samples."""
+    nominal = setup.nominal
+    K = LawConstants.from_setup(setup)
+    f_nom = model_terms(nominal._vmodel, nominal._vee, verbose=False)
+    q = ca.SX.sym("q", nominal.nq)
+    taud = ca.SX.sym("taud", nominal.n_active)
+    T0 = f_nom(q=q, v=ca.SX.zeros(nominal._vmodel.nv))
+    p_nom, J_nom = _task(nominal, q, T0["pos"], T0["rot"], T0["J"])
+    w_c, w_l = _entering(K, T0, p_nom, J_nom, taud)
+    return ca.Function("entering", [q, taud], [w_c, w_l, _hadamard(J_nom)[1]])
+
+
+def layout_of(setup: Setup, disturbance_input: bool) -> Layout:
+    """The state and log sizes of ``setup``'s period (as :func:`_build_parametric` logs)."""
+    plant, nominal, pdem, con = setup.plant, setup.nominal, setup.plant_dem, setup.constraint
+    n = nominal.n_active
+    nth = LawConstants.from_setup(setup).n_theta
+    sizes = _sizes(plant.rigid.nq, plant.rigid.nv, n, con, pdem.task_dim, nominal.nq, nth)
+    if disturbance_input:
+        sizes["w_in"] = sizes["w_coupled"] = con.r
+    return Layout(plant.rigid.nq, plant.rigid.nv, n, con.m, nth, sizes)
+
+
+def _sizes(nq: int, nv: int, n: int, con: Any, task_dim: int, nq_dem: int,
+           nth: int) -> dict[str, int]:
+    m = con.m
+    return {"t": 1, "q": nq, "v": nv, "tau": n, "taud": n, "lam": m, "lamd": m,
+            "x1": con.r, "x1d": con.r, "phi": m, "p": task_dim, "pdot": task_dim,
+            "s_tilde": 2 * con.r, "theta_norm": 1, "det_j": 1, "q_dem": nq_dem,
+            "Xi": n * nth if nth else 0, "ratio": 1, "ratio_nominal": 1, "det_nominal": 1}
+
+
+def build_graph(setup: Setup, verbose: bool = True,
+                      disturbance_input: bool = False) -> tuple[Any, Layout]:
+    """The period function (module doc) and its layout, every number of the setup a part of
+    the input ``theta`` (:func:`sim.loop.compiled.numbers.period_numbers` order). Raises
+    CompiledPathUnavailable.
+
+    ``disturbance_input``: the function takes a fourth input ``d`` (n) [N m], a joint
+    disturbance held over the period and added to the scenario's tau_d at every RK4 stage,
+    and logs one more row, ``w_in`` (r): the disturbance entering the reduced error dynamics
+    (10) at the sample, ``L^T J_bar_aa tau_d`` on the nominal model (eq. 7-8), as
+    :func:`sim.studies.attenuation.entering_disturbance` computes it from a log. The
+    worst-case search (:mod:`sim.studies.worst_case`) differentiates a run through it."""
+    why = unsupported(setup)
+    if why is not None:
+        raise CompiledPathUnavailable(f"not compiled: {why}")
+    sc = setup.scenario
+    plant, nominal = setup.plant, setup.nominal
+    con: Any = setup.constraint
+    pdem = setup.plant_dem
+    f_plant_p = structure_terms(plant.model, plant.ee, verbose=verbose)
+    # the nominal DEM's velocity-dependent terms on its exact revolute twin (pin_dem.dem)
+    f_nom_p = structure_terms(nominal._vmodel, nominal._vee, verbose=verbose)
+    th_plant = ca.SX.sym("theta_plant", f_plant_p.size1_in(2))
+    th_nom = ca.SX.sym("theta_nominal", f_nom_p.size1_in(2))
+
+    def f_plant(q: Any, v: Any) -> Any:
+        return f_plant_p(q=q, v=v, theta=th_plant)
+
+    def f_nom(q: Any, v: Any) -> Any:
+        return f_nom_p(q=q, v=v, theta=th_nom)
+
+    K0, Kp0 = law_constants(setup)
+    K, th_law = K0.symbolic("K_")
+    # the plant's constraint: the real surface (tilted / offset from the controller's, the
+    # plant of sim.setup.build) or the nominal one: its own numbers either way
+    Kp, th_surf = (Kp0 if Kp0 is not None else K0).symbolic("Kp_", CONSTRAINT_NUMERIC)
+    Kp = dataclasses.replace(K, **{k: getattr(Kp, k) for k in CONSTRAINT_NUMERIC})
+    nq, nv, n, m = plant.rigid.nq, plant.rigid.nv, nominal.n_active, con.m
+    nb, nc = nv - n, con.n
+    nth = K.n_theta
+    dt, substeps = sc.sim.dt_control, sc.sim.substeps
+    alpha = ca.SX.sym("alpha")
+    th_dist = ca.SX.sym("disturbance", 4)
+    n_lim = len(sc.sensor.torque_limit or ())
+    th_lim = ca.SX.sym("torque_limit", n_lim)
+    th_phi0 = ca.SX.sym("phi0", 2)
+    theta = ca.vertcat(th_plant, th_nom, th_law, th_surf, alpha, th_dist, th_lim, th_phi0)
+
+    x = ca.SX.sym("x", nq + nv + n + nth + n)
+    s_k = ca.SX.sym("s")  # substeps taken so far: t = s h exactly as the plant counts time
+    w = ca.SX.sym("w", nq + n + m)  # sensor noise of this sample on q, qdot_m, lambda
+    d_in = ca.SX.sym("d", n) if disturbance_input else ca.SX.zeros(n)  # [N m], held
+    h = dt / substeps
+    t = s_k * h
+    q, v = x[:nq], x[nq:nq + nv]
+    tau_prev, Theta = x[nq + nv:nq + nv + n], x[nq + nv + n:nq + nv + n + nth]
+    P = x[nq + nv + n + nth:]
+
+    def accel(tt: Any, qq: Any, vv: Any, tau: Any) -> tuple[Any, Any, Any]:
+        """Constrained qddot, lambda and the terms (module doc)."""
+        T_ = f_plant(q=qq, v=vv)
+        M, nle, pos, rot, J6, acc = (T_[k] for k in ("M", "nle", "pos", "rot", "J", "acc"))
+        J_a, drift, p_a = J6[:nc, :], acc[:nc], pos[:nc]
+        Jc = law.constraint_jacobian(Kp, p_a)
+        A = ca.mtimes(Jc, J_a)
+        phi = law.constraint_phi(Kp, p_a)
+        gamma = ca.mtimes(Jc, drift) + law.constraint_curvature(Kp, ca.mtimes(J_a, vv))
+        gamma = gamma + (2.0 * alpha) * ca.mtimes(A, vv) + alpha**2 * phi
+        tau_full = ca.vertcat(ca.SX.zeros(nb), tau + _disturbance(setup, tt, P, th_dist)
+                              + d_in)
+        Y = _chol_solve(M, ca.horzcat(tau_full - nle, A.T))
+        qdd0, Z = Y[:, 0], Y[:, 1:]
+        S = ca.mtimes(A, Z)
+        rhs = -(gamma + ca.mtimes(A, qdd0))
+        lam = rhs / S if m == 1 else ca.solve(S, rhs)
+        return qdd0 + ca.mtimes(Z, lam), lam, (pos, rot, J6, phi)
+
+    # 1. sensors (lambda from the torque held over the last period)
+    _, lam, (pos, rot, J6, phi) = accel(t, q, v, tau_prev)
+    p, J = _task(pdem, q, pos, rot, J6, th_phi0[0])
+    pdot = ca.mtimes(J, v)
+    det_j, ratio = _hadamard(J)
+    # 2. controller on the nominal model, from what it measures: q, qdot_m and lambda plus
+    # this sample's sensor noise w (sim.setup.sensors: drawn outside, the same stream as the
+    # Python loop's; zeros without [sensor] noise), p and pdot as the plant gives them
+    qm, qdm, lamm = q + w[:nq], v[nb:] + w[nq:nq + n], lam + w[nq + n:]
+    T0 = f_nom(q=qm, v=ca.SX.zeros(nv))
+    p_nom, J_nom = _task(nominal, qm, T0["pos"], T0["rot"], T0["J"], th_phi0[1])
+
+    def rates(v_est: Any) -> tuple[Any, Any]:
+        """Nominal C(q, v_est) and Jdot(q, v_est) (the model-based baseline)."""
+        Tv = f_nom(q=qm, v=v_est)
+        return Tv["C"], _task_dot(nominal, p_nom, J_nom, Tv["dJ"], v_est)
+
+    out = law.step(K, t, qm, qdm, p, pdot, lamm, Theta, J_nom, T0["M"], rates)
+    tau = out.tau
+    if n_lim:  # what the joints apply: clip(tau, -limit, limit), as Sensors.saturate
+        lim = th_lim
+        # a non-finite torque stays non-finite (the check stops the run there, as the
+        # controller's own check does in the Python loop)
+        tau = ca.if_else(ca.fabs(tau) <= 1e308, ca.fmin(ca.fmax(tau, -lim), lim), tau)
+    # 3. plant: RK4 with tau held
+    qk, vk = q, v
+    for j in range(substeps):
+        tk = t if j == 0 else (s_k + j) * h
+        k1v, k1a = vk, accel(tk, qk, vk, tau)[0]
+        q2, v2 = qk + (0.5 * h) * k1v, vk + (0.5 * h) * k1a
+        k2a = accel(tk + 0.5 * h, q2, v2, tau)[0]
+        q3, v3 = qk + (0.5 * h) * v2, vk + (0.5 * h) * k2a
+        k3a = accel(tk + 0.5 * h, q3, v3, tau)[0]
+        q4, v4 = qk + h * v3, vk + h * k3a
+        k4a = accel(tk + h, q4, v4, tau)[0]
+        qk = qk + (h / 6.0) * (k1v + 2.0 * v2 + 2.0 * v3 + v4)
+        vk = vk + (h / 6.0) * (k1a + 2.0 * k2a + 2.0 * k3a + k4a)
+    x_next = ca.vertcat(qk, vk, tau, out.Theta_next, P)
+    taud = _disturbance(setup, t, P, th_dist) + d_in
+
+    sizes = _sizes(nq, nv, n, con, pdem.task_dim, nominal.nq, nth)
+    rows = {"t": t, "q": q, "v": v, "tau": tau, "taud": taud, "lam": lam,
+            "lamd": out.lam_d, "x1": out.x1, "x1d": out.x1d, "phi": phi, "p": p,
+            "pdot": pdot, "s_tilde": out.s_tilde,
+            "theta_norm": ca.sqrt(ca.dot(out.Theta_next, out.Theta_next)) if nth
+            else ca.SX(0.0),
+            "det_j": det_j, "q_dem": q, "Xi": ca.vec(out.Xi.T) if nth else ca.SX(0, 1),
+            "ratio": ratio, "ratio_nominal": out.ratio_nominal, "det_nominal": out.det_nominal}
+    if disturbance_input:  # w = L^T G tau_d on the nominal model at the sample
+        w_c, w_l = _entering(K, T0, p_nom, J_nom, taud)
+        sizes["w_in"] = sizes["w_coupled"] = con.r
+        rows["w_in"], rows["w_coupled"] = w_l, w_c
+    y = ca.vertcat(*[rows[k] for k in sizes])
+    # merge identical subexpressions (e.g. the plant's and the nominal model's sin/cos of q,
+    # the network's repeated hidden rows): about 30 % fewer instructions, same values
+    ins, names = [x, s_k, w, theta], ["x", "s", "w", "theta"]
+    if disturbance_input:
+        ins, names = [*ins, d_in], [*names, "d"]
+    raw = ca.Function("period_raw", ins, [x_next, y], names, ["x_next", "y"])
+    # the structure's fixed numbers (rotations, exact zeros: period_key) as constants, folded
+    # out of the graph (a zero inertia product or a zero of a normal costs nothing)
+    theta_in = ca.SX.sym("theta", theta.numel())
+    fixed, values = fixed_numbers(setup)
+    used = [ca.SX(float(values[i])) if fixed[i] else theta_in[i] for i in range(len(fixed))]
+    x_next, y = raw(ins[0], ins[1], ins[2], ca.vertcat(*used), *ins[4:])
+    # merge identical subexpressions (e.g. the plant's and the nominal model's sin/cos of q,
+    # the network's repeated hidden rows): about 30 % fewer instructions, same values
+    x_next, y = ca.cse([x_next, y])
+    ins[3] = theta_in
+    F = ca.Function("period", ins, [x_next, y], names, ["x_next", "y"])
+    return F, Layout(nq, nv, n, m, nth, sizes)
