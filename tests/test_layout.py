@@ -78,3 +78,20 @@ def test_the_check_sees_a_back_edge(tmp_path: Path) -> None:
     f = tmp_path / "m.py"
     f.write_text("def f():\n    from pin_dem.sim.cli.main import main\n    return main\n")
     assert _imports(f) == ["pin_dem.sim.cli.main"]
+
+
+def test_the_package_exports_load_lazily() -> None:
+    """``from pin_dem.sim import simulate, ...`` works, each name is the defining module's own,
+    and importing the package alone imports no backend (checked in a fresh interpreter)."""
+    import subprocess
+    import sys
+
+    import pin_dem.sim as sim
+
+    assert sorted(sim.__all__) == sorted(sim._EXPORTS)
+    for name, module in sim._EXPORTS.items():
+        assert getattr(sim, name) is getattr(__import__(module, fromlist=[name]), name)
+    code = ("import sys, pin_dem.sim\n"
+            "assert not [m for m in sys.modules if m.startswith('pin_dem.sim.')], "
+            "[m for m in sys.modules if m.startswith('pin_dem.sim.')]\n")
+    subprocess.run([sys.executable, "-c", code], check=True)
