@@ -1,4 +1,5 @@
-"""The scenario reference, generated from the dataclasses of :mod:`sim.setup.scenario`.
+"""The scenario reference, generated from the dataclasses of :mod:`sim.setup.scenario` (its
+sections live in :mod:`sim.setup.sections`, :mod:`sim.setup.controller_config` and beside them).
 
 Every TOML key with its type, unit, default and meaning. Type and default come from the
 dataclass fields; unit and meaning from the field's trailing comment in the source
