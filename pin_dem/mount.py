@@ -26,7 +26,8 @@ from numpy.typing import ArrayLike
 from .description import check_inertia
 from .errors import EndEffectorError, InvalidModelError, PinDemWarning
 from .lock import lock_joints
-from .urdf_io import MARKER, _is_xml, chain_from_urdf, read_xml, xml_comment_text
+from .urdf_io import MARKER, chain_from_urdf, read_xml, xml_comment_text
+from .urdf_xml import is_xml
 
 
 def _vector(name: str, value: ArrayLike, positive: bool = False) -> np.ndarray:
@@ -132,7 +133,7 @@ def mount_arm(arm: str | os.PathLike[str], base_mass: float, base_inertia: Array
         LockError: a bad lock.
     """
     text = str(arm)
-    urdf_dir = None if _is_xml(text) else Path(text).resolve().parent
+    urdf_dir = None if is_xml(text) else Path(text).resolve().parent
     tree = lock_joints(read_xml(arm), lock)  # a copy
     robot = tree.getroot()
     mass = float(base_mass)

@@ -25,7 +25,7 @@ from lxml import etree
 from pin_dem.errors import PinDemError
 from pin_dem.mount import _origin_matrix, _resolve_mesh
 from pin_dem.sim.viz.replay import Array, Replay
-from pin_dem.urdf_io import _is_xml, read_xml
+from pin_dem.urdf_xml import is_xml, read_xml
 
 #: mesh formats meshcat's viewer loads
 MESH_FORMATS = (".dae", ".stl", ".obj")
@@ -70,7 +70,7 @@ def visuals_from_urdf(source: str | Path, bodies: list[str]) -> tuple[list[Visua
     """The visuals of ``source`` (URDF path or text) on the chain ``bodies``; also the mesh
     files that are missing or in a format meshcat cannot load (their visuals left out)."""
     text = str(source)
-    urdf_dir = None if _is_xml(text) else Path(text).resolve().parent
+    urdf_dir = None if is_xml(text) else Path(text).resolve().parent
     robot = read_xml(source).getroot()
     parent_joint = {j.find("child").get("link"): j for j in robot.findall("joint")
                     if j.find("child") is not None}
@@ -139,7 +139,7 @@ def find_visuals(replay: Replay, urdf: str | None = None) -> tuple[list[Visual],
     """
     bodies = [b.name for b in replay.sm_chain.bodies]
     if urdf is not None:
-        if not _is_xml(urdf) and not Path(urdf).is_file():
+        if not is_xml(urdf) and not Path(urdf).is_file():
             raise PinDemError(f"--urdf {urdf}: no such file")
         source: str | None = urdf
     else:
