@@ -218,14 +218,7 @@ class ConstrainedPlant(ABC):
         else:
             p_a = oMf.translation[:nc]
             J_a = J6[:nc]
-            drift = drift[:nc]
-            if self._Jc_const is not None:  # affine: constant J_c, zero Hessian
-                Jc = self._Jc_const
-                gamma = Jc @ drift
-            else:
-                Jc = c._jacobian(p_a)
-                pdot_a = J_a @ v
-                gamma = Jc @ drift + np.einsum("ijk,j,k->i", c._hessian(p_a), pdot_a, pdot_a)
+            Jc, gamma = self._velocity_terms(p_a, J_a @ v, drift[:nc])
             np.dot(Jc, J_a, out=A)
             gamma += (2.0 * alpha) * (A @ v)  # phidot = J_c J_a v
             phi_v = c._phi(p_a)
@@ -234,6 +227,17 @@ class ConstrainedPlant(ABC):
             if own:
                 self._phi_val = phi_v
         self._keep(t, q, v, own, J6, oMf)
+
+    def _velocity_terms(self, p_a: Array, pdot_a: Array, drift: Array) -> tuple[Array, Array]:
+        """``(J_c, J_c a_drift + H[pdot_a, pdot_a])`` at ``p_a``: the constraint row and the
+        part of gamma that does not depend on the Baumgarte terms (phi differentiated twice
+        along the motion, ``a_drift`` the end-effector acceleration at qddot = 0); an affine
+        constraint has its constant J_c and no Hessian term."""
+        if self._Jc_const is not None:
+            return self._Jc_const, self._Jc_const @ drift
+        c = self.constraint
+        Jc = c._jacobian(p_a)
+        return Jc, Jc @ drift + np.einsum("ijk,j,k->i", c._hessian(p_a), pdot_a, pdot_a)
 
     def _keep(self, t: float, q: Array, v: Array, own: bool, J6: Array, oMf: pin.SE3) -> None:
         """The end of a prepare: tau_d at t, and at the plant's own state the frame for the

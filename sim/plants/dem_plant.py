@@ -83,12 +83,7 @@ class DEMPlant(ConstrainedPlant):
         p_a = oMf.translation[:nc] + q[nq:]  # inertial end-effector c + p_DEM
         pdot_a = J_a @ vr + v[nvr:]
         c = self.constraint
-        if self._Jc_const is not None:  # affine: constant J_c, zero Hessian
-            Jc = self._Jc_const
-            gamma = Jc @ drift
-        else:
-            Jc = c._jacobian(p_a)
-            gamma = Jc @ drift + np.einsum("ijk,j,k->i", c._hessian(p_a), pdot_a, pdot_a)
+        Jc, gamma = self._velocity_terms(p_a, pdot_a, drift)
         A = self._Acom
         A[:, :nvr] = Jc @ J_a
         A[:, nvr:] = Jc
