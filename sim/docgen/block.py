@@ -3,6 +3,9 @@ scenario-key references are written this way, and tests compare the block with t
 
 from __future__ import annotations
 
+import argparse
+import sys
+from collections.abc import Callable
 from pathlib import Path
 
 
@@ -22,3 +25,18 @@ def write_block(path: Path, begin: str, end: str, content: str, hint: str) -> No
     head, rest = text.split(begin, 1)
     tail = rest.split(end, 1)[1]
     path.write_text(f"{head}{begin}\n{content}{end}{tail}")
+
+
+def page_main(argv: list[str] | None, module: str, what: str, page: str,
+              content: Callable[[], str], write_page: Callable[[Path], None]) -> int:
+    """The ``python -m <module> [--write PAGE]`` of a generator: print ``content()`` (the
+    ``what``), or rewrite its block in PAGE (``page``: the page that holds it)."""
+    parser = argparse.ArgumentParser(prog=f"python -m {module}",
+                                     description=f"print (or write into a page) the {what}")
+    parser.add_argument("--write", metavar="PAGE", help=f"rewrite the block in this file ({page})")
+    args = parser.parse_args(argv)
+    if args.write:
+        write_page(Path(args.write))
+    else:
+        sys.stdout.write(content())
+    return 0

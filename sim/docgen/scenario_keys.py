@@ -14,7 +14,6 @@ compares them); after adding keys, regenerate::
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import inspect
 import re
@@ -23,7 +22,7 @@ import typing
 from pathlib import Path
 from typing import Any
 
-from pin_dem.sim.docgen.block import read_block, write_block
+from pin_dem.sim.docgen.block import page_main, read_block, write_block
 from pin_dem.sim.setup import scenario as _scenario
 
 #: the page that holds the generated table
@@ -174,16 +173,8 @@ def write_page(path: Path) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m pin_dem.sim.docgen.scenario_keys [--write docs/reference/scenario-keys.md]``."""
-    parser = argparse.ArgumentParser(prog="python -m pin_dem.sim.docgen.scenario_keys",
-                                     description="print (or write into a page) the "
-                                     "scenario key reference")
-    parser.add_argument("--write", metavar="PAGE", help=f"rewrite the block in this file ({PAGE})")
-    args = parser.parse_args(argv)
-    if args.write:
-        write_page(Path(args.write))
-    else:
-        sys.stdout.write(scenario_reference())
-    return 0
+    return page_main(argv, "pin_dem.sim.docgen.scenario_keys", "scenario key reference", PAGE,
+                     scenario_reference, write_page)
 
 
 if __name__ == "__main__":
