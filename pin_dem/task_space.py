@@ -78,25 +78,31 @@ class TaskSpaceMass:
         return self.M_ef[self.n_u:, self.n_u:]
 
     @property
+    def _n_b(self) -> int:
+        """Columns of the passive (base) joints in J: all columns less the active ones (as many
+        as the rows of p_a)."""
+        return self.J.shape[1] - (self.J.shape[0] - self.n_u)
+
+    @property
     def J_bar_ua(self) -> Array:
         """Block (u rows, active-joint columns) of J^{-T}: maps tau into the u rows of eq. (3)."""
-        nb = self.J.shape[1] - (self.J.shape[0] - self.n_u)
+        nb = self._n_b
         return self.J_inv_T[: self.n_u, nb:]
 
     @property
     def J_bar_aa(self) -> Array:
         """Block (a rows, active-joint columns) of J^{-T}: the input map of eq. (7)."""
-        nb = self.J.shape[1] - (self.J.shape[0] - self.n_u)
+        nb = self._n_b
         return self.J_inv_T[self.n_u:, nb:]
 
     @property
     def J_bar_uu(self) -> Array:
-        nb = self.J.shape[1] - (self.J.shape[0] - self.n_u)
+        nb = self._n_b
         return self.J_inv_T[: self.n_u, :nb]
 
     @property
     def J_bar_au(self) -> Array:
-        nb = self.J.shape[1] - (self.J.shape[0] - self.n_u)
+        nb = self._n_b
         return self.J_inv_T[self.n_u:, :nb]
 
 
