@@ -63,6 +63,10 @@ def test_draws_stay_in_their_ranges_and_fixed_ranges_fix():
     ({"noise_q": [-1.0, 0.0]}, "montecarlo.noise_q"),
     ({"start_q": [0.1]}, "montecarlo.start_q"),
     ({"wobble": [0, 1]}, "montecarlo.wobble"),
+    ({"reverse": 1.5}, "montecarlo.reverse"),
+    ({"friction": [-0.1, 0.5]}, "montecarlo.friction"),
+    ({"friction": [0.5]}, "montecarlo.friction"),
+    ({"travel": [0.0, 1.0]}, "montecarlo.travel[0]"),
 ])
 def test_bad_montecarlo_table_names_its_key(patch, key):
     with pytest.raises(ScenarioError) as err:
@@ -234,16 +238,3 @@ def test_trial_scenario_applies_travel_direction_and_friction():
         path_toml = scenario_to_toml(sc)
         assert "friction" in path_toml
     assert seen == {True, False}
-
-
-@pytest.mark.parametrize("patch, key", [
-    ({"reverse": 1.5}, "montecarlo.reverse"),
-    ({"friction": [-0.1, 0.5]}, "montecarlo.friction"),
-    ({"friction": [0.5]}, "montecarlo.friction"),
-    ({"travel": [0.0, 1.0]}, "montecarlo.travel[0]"),
-])
-def test_bad_later_montecarlo_keys_name_themselves(patch, key):
-    with pytest.raises(ScenarioError) as err:
-        scenario_from_dict({"name": "t", "initial": {"q": [0.785, 1.6, 1.2]},
-                            "montecarlo": patch})
-    assert err.value.key == key
