@@ -44,10 +44,9 @@ import numpy as np
 from pin_dem.control import design_gains, weights_from_gains
 from pin_dem.sim.loop.compiled.period import entering_function
 from pin_dem.sim.loop.runlog import RunResult
-from pin_dem.sim.reporting.figures import plt, save
-from pin_dem.sim.reporting.io import atomic_write_json
+from pin_dem.sim.reporting.figures import plt
 from pin_dem.sim.setup.scenario import Scenario, load_scenario
-from pin_dem.sim.studies.common import STUDY_ROOT, progress, simulate
+from pin_dem.sim.studies.common import STUDY_ROOT, progress, simulate, write_study
 from pin_dem.sim.studies.worst_case import (
     WorstCaseProblem,
     frozen_hinf,
@@ -299,8 +298,8 @@ def run_study(out: Path = STUDY_ROOT / "attenuation",
                                   for v, w in summary["worst_case"].items()}
     summary["hinf_norm_at_start"] = {v: w["hinf_norm_at_start"]
                                      for v, w in summary["worst_case"].items()}
-    atomic_write_json(out / "summary.json", summary)
-    save(_figure(rows, gamma, variants, amplitudes, summary), out / "attenuation")
+    write_study(out, "attenuation", summary,
+                lambda: _figure(rows, gamma, variants, amplitudes, summary))
     return summary
 
 

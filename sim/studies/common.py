@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from pin_dem.sim.evaluation.metrics import compute_metrics
 from pin_dem.sim.loop.run import simulate as _simulate
 from pin_dem.sim.loop.runlog import RunResult
+from pin_dem.sim.reporting.figures import plt, save
+from pin_dem.sim.reporting.io import atomic_write_json, atomic_write_text
 from pin_dem.sim.setup.scenario import Scenario
 
 #: default output root of ``pin-dem study``
@@ -39,3 +42,15 @@ def run_row(res: RunResult) -> dict[str, Any]:
             "pull_fraction", "longest_pull_s", "max_torque_nm", "base_attitude_drift_rad",
             "com_drift_m", "reach_margin_m", "max_distance_across_m", "samples", "sim_time_s")
     return {k: m[k] for k in keys}
+
+
+def write_study(out: Path, name: str, data: dict[str, Any], figure: Callable[[], plt.Figure],
+                table: str | None = None, data_name: str = "summary") -> None:
+    """A study's files in ``out`` (made if missing): ``<data_name>.json`` (``data``), the
+    Markdown table ``<name>.md`` when given, then the figure ``<name>.png`` and ``.svg``,
+    drawn once the data are on disk (a figure that fails loses no run)."""
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(out / f"{data_name}.json", data)
+    if table is not None:
+        atomic_write_text(out / f"{name}.md", table)
+    save(figure(), out / name)

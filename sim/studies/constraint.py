@@ -18,10 +18,9 @@ from typing import Any
 
 import numpy as np
 
-from pin_dem.sim.reporting.figures import plt, save
-from pin_dem.sim.reporting.io import atomic_write_json
+from pin_dem.sim.reporting.figures import plt
 from pin_dem.sim.setup.scenario import load_scenario
-from pin_dem.sim.studies.common import STUDY_ROOT, progress, run_row, simulate
+from pin_dem.sim.studies.common import STUDY_ROOT, progress, run_row, simulate, write_study
 
 TILTS = (-0.2, -0.05, 0.0, 0.05, 0.2)  # [rad]
 OFFSETS = (-0.02, -0.005, 0.0, 0.005, 0.02)  # [m]
@@ -48,10 +47,7 @@ def run_study(out: Path = STUDY_ROOT / "constraint", tilts: tuple[float, ...] = 
     summary = {"scenario": "paper_disturbed", "rows": rows, "status_counts": counts,
                "ok": [(r["plant_tilt_rad"], r["plant_offset_m"]) for r in rows
                       if r["status"] == "ok"]}
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(out / "summary.json", summary)
-    save(_figure(rows, tilts, offsets), out / "constraint")
+    write_study(Path(out), "constraint", summary, lambda: _figure(rows, tilts, offsets))
     return summary
 
 

@@ -28,10 +28,9 @@ from typing import Any
 import numpy as np
 
 from pin_dem.sim.loop.run import simulate
-from pin_dem.sim.reporting.figures import plt, save
-from pin_dem.sim.reporting.io import atomic_write_json, atomic_write_text
+from pin_dem.sim.reporting.figures import plt
 from pin_dem.sim.setup.scenario import Scenario, load_scenario
-from pin_dem.sim.studies.common import STUDY_ROOT, progress, run_row
+from pin_dem.sim.studies.common import STUDY_ROOT, progress, run_row, write_study
 
 FRICTIONS = (0.0, 0.25, 0.5, 1.0)
 CONES = ("pyramidal", "elliptic")
@@ -140,11 +139,9 @@ def run_study(out: Path = STUDY_ROOT / "contact", frictions: tuple[float, ...] =
         "ok": {c: sum(r["status"] == "ok" for r in rows if r["controller"] == c)
                for c in controllers},
         "cases": len(grid)}
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(out / "summary.json", summary)
-    atomic_write_text(out / "contact.md", tables(summary))
-    save(_figure(rows, list(controllers), [lab for lab, _ in grid], traces), out / "contact")
+    write_study(Path(out), "contact", summary,
+                lambda: _figure(rows, list(controllers), [lab for lab, _ in grid], traces),
+                tables(summary))
     return summary
 
 

@@ -22,11 +22,10 @@ from typing import Any
 import numpy as np
 
 from pin_dem.sim.loop.runlog import RunResult
-from pin_dem.sim.reporting.figures import plt, save
-from pin_dem.sim.reporting.io import atomic_write_json, atomic_write_text
+from pin_dem.sim.reporting.figures import plt
 from pin_dem.sim.reporting.outputs import write_run
 from pin_dem.sim.setup.scenario import Scenario, load_scenario
-from pin_dem.sim.studies.common import simulate
+from pin_dem.sim.studies.common import simulate, write_study
 
 PLANTS = ("dem", "sm", "mujoco")
 #: the sweep: Coulomb coefficients and contact time constants [s] (stiffer: smaller)
@@ -136,9 +135,8 @@ def run_comparison(out: Path, duration: float | None = None, progress: bool = Tr
             results.setdefault(case, {})[kind] = m
             runs.setdefault(case, {})[kind] = res
     table = comparison_table(results)
-    atomic_write_text(out / "comparison.md", table)
-    atomic_write_json(out / "comparison.json", results)
-    save(comparison_figure(runs), out / "comparison")
+    write_study(out, "comparison", results, lambda: comparison_figure(runs), table,
+                data_name="comparison")
     return {"table": table, "results": results}
 
 
@@ -199,9 +197,8 @@ def run_sweep(out: Path, duration: float | None = None, progress: bool = True
                  f"{1e3 * ref_m['rms_tracking_error_m']:.4f} | "
                  f"{ref_m['rms_force_error']:.2e} | - | - | - | - | - |")
     table = "\n".join(lines) + "\n"
-    atomic_write_text(out / "sweep.md", table)
-    atomic_write_json(out / "sweep.json", {"rows": rows, "dem_reference": ref_m})
-    save(sweep_figure(rows, ref_m), out / "sweep")
+    write_study(out, "sweep", {"rows": rows, "dem_reference": ref_m},
+                lambda: sweep_figure(rows, ref_m), table, data_name="sweep")
     return {"table": table, "rows": rows}
 
 

@@ -21,10 +21,9 @@ from typing import Any
 import numpy as np
 
 from pin_dem.sim.evaluation.outcome import FINISHED, classify_log
-from pin_dem.sim.reporting.figures import plt, save
-from pin_dem.sim.reporting.io import atomic_write_json
+from pin_dem.sim.reporting.figures import plt
 from pin_dem.sim.setup.scenario import load_scenario
-from pin_dem.sim.studies.common import STUDY_ROOT, progress, run_row, simulate
+from pin_dem.sim.studies.common import STUDY_ROOT, progress, run_row, simulate, write_study
 
 LAMBDA_D = (0.01, 0.02, 0.03, 0.05, 0.07, 0.08, 0.1, 0.12)
 RAMPS = (0.1, 0.5)
@@ -90,10 +89,8 @@ def run_study(out: Path = STUDY_ROOT / "pressing", lambda_d: tuple[float, ...] =
                 "within_tolerance_ok": [r["lambda_d"] for r in sel
                                         if r["unilateral_tol"] == "ok"],
             }
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(out / "summary.json", summary)
-    save(_figure(rows, variants, ramps, pull_tolerance), out / "pressing")
+    write_study(Path(out), "pressing", summary,
+                lambda: _figure(rows, variants, ramps, pull_tolerance))
     return summary
 
 

@@ -16,11 +16,10 @@ from typing import Any
 
 import numpy as np
 
-from pin_dem.sim.reporting.figures import plt, save
-from pin_dem.sim.reporting.io import atomic_write_json, atomic_write_text
+from pin_dem.sim.reporting.figures import plt
 from pin_dem.sim.setup.build import build
 from pin_dem.sim.setup.scenario import load_scenario
-from pin_dem.sim.studies.common import STUDY_ROOT, progress, run_row, simulate
+from pin_dem.sim.studies.common import STUDY_ROOT, progress, run_row, simulate, write_study
 from pin_dem.sim.studies.workspace import gains_at
 
 CONFIGS = {"A": ((0.0, 1.6, 1.2), 0.1), "B": ((0.0, -1.2, -1.6), -0.1)}
@@ -54,11 +53,7 @@ def run_study(out: Path = STUDY_ROOT / "variants", duration: float | None = 3.0,
                                "literal_position_gain_q0": gains[k][0],
                                "literal_k_lambda_force_gain_q0": 0.5 * gains[k][1]}
                            for k, v in CONFIGS.items()}, "rows": rows}
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(out / "summary.json", summary)
-    atomic_write_text(out / "variants.md", table(rows))
-    save(_figure(rows), out / "variants")
+    write_study(Path(out), "variants", summary, lambda: _figure(rows), table(rows))
     return summary
 
 

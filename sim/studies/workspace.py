@@ -26,11 +26,10 @@ from pin_dem.control import LineConstraint
 from pin_dem.control.hinf_controller import literal_loop_gains
 from pin_dem.errors import PinDemError
 from pin_dem.sim.loop.runlog import RunResult
-from pin_dem.sim.reporting.figures import plt, save
-from pin_dem.sim.reporting.io import atomic_write_json
+from pin_dem.sim.reporting.figures import plt
 from pin_dem.sim.setup.build import resolve_urdf
 from pin_dem.sim.setup.scenario import load_scenario
-from pin_dem.sim.studies.common import STUDY_ROOT, progress, simulate
+from pin_dem.sim.studies.common import STUDY_ROOT, progress, simulate, write_study
 from pin_dem.task_space import hadamard_ratio
 
 K_LAMBDA = 0.5
@@ -165,10 +164,7 @@ def run_study(out: Path = STUDY_ROOT / "workspace", points: int = 41, run_points
                 row.update(status="rejected", reason=f"{type(exc).__name__}: {exc}")
             runs.append(row)
     summary = summarize(grid, GP, GF, runs, qb, k_lambda)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(out / "summary.json", summary)
-    save(_figure(grid, GP, GF, runs, k_lambda), out / "workspace")
+    write_study(Path(out), "workspace", summary, lambda: _figure(grid, GP, GF, runs, k_lambda))
     return summary
 
 
