@@ -77,7 +77,7 @@ def resolve_urdf(name: str) -> Path:
 def make_constraint(sc: Scenario, p_a0: np.ndarray, real: bool = False) -> Constraint:
     """The nominal constraint through the initial end-effector position ``p_a0`` [m], offset by
     ``-plant_offset_m`` along its unit normal; ``real=True``: the plant's surface (through
-    ``p_a0``, turned by ``plant_tilt_rad``), see :class:`sim.setup.scenario.ConstraintConfig`."""
+    ``p_a0``, turned by ``plant_tilt_rad``), see :class:`sim.setup.sections.ConstraintConfig`."""
     cfg = sc.constraint
     normal = np.asarray(cfg.normal, dtype=float)
     if cfg.plant_offset_m != 0.0 or cfg.plant_tilt_rad != 0.0:

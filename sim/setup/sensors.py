@@ -1,7 +1,7 @@
 """Sensor and actuator realism between the plant and the controller (``[sensor]`` keys).
 
 A small object the closed loop applies to every sample when the scenario asks for it
-(:class:`sim.setup.scenario.SensorConfig`): Gaussian noise on q, qdot_m and lambda (seeded by the
+(:class:`sim.setup.sections.SensorConfig`): Gaussian noise on q, qdot_m and lambda (seeded by the
 scenario's ``seed``), a measurement delay of whole control periods (the first sample is
 repeated until the delay has passed) and a saturation of the applied torque per joint. The
 log records the true state and the *applied* (saturated) torque.

@@ -4,7 +4,7 @@
 The paper folds Delta phi and Delta J_c into Delta f (section 2.2) and never varies them. Here
 the disturbed case (delta, tau_d, paper gains) is run with the plant's line turned by
 ``plant_tilt_rad`` about the start point and shifted by ``plant_offset_m`` along its normal
-(:class:`sim.setup.scenario.ConstraintConfig`), over a grid of both. The controller keeps the
+(:class:`sim.setup.sections.ConstraintConfig`), over a grid of both. The controller keeps the
 nominal
 J_c, L and sigma. Reported per run: status and reason, RMS tracking error along the line
 (measured from the nominal reference point's projection onto the real line), the multiplier
