@@ -3,20 +3,9 @@
 The other two plants hold the end-effector on the constraint as an ideal bilateral constraint
 (phi = 0 exactly, the multiplier free to pull). Here the contact is MuJoCo's: one-sided,
 frictional (Coulomb, pyramidal or elliptic cone) and compliant (``solref``/``solimp``).
-
-Model. The SM URDF (the DEM of the scenario mapped by :func:`pin_dem.dem_to_sm`) is read by
-MuJoCo's own URDF import (``mujoco.MjSpec.from_string``, ``fusestatic`` off so that the
-end-effector link survives as a body). Through the spec: a free joint on the spacecraft base,
-gravity zero, the plant's (perturbed) masses, centres of mass, inertias and joint origins,
-joint damping/armature, the collision sphere on the end-effector and the surface.
-
-Surface. A fixed body of the world where the DEM's constraint is: the constraint restricts
-the end-effector point, which is the centre of the collision sphere of radius r, so the surface
-is the constraint's set moved by r towards the side where phi < 0 (line or plane: a plane geom
-whose normal is J_c / |J_c|; circle: a solid cylinder of radius rho - r). The sphere centre on
-phi = 0 just touches; phi > 0 is free space; the force on the end-effector is
-``f = J_c^T lambda`` with ``lambda = f_n / |J_c| >= 0`` (``f_n`` the normal contact force from
-``mj_contactForce``), the paper's sign (eq. 5).
+The model and the surface (the MJCF spec) are built by :mod:`sim.plants.mujoco_model`; the
+contact force, the multiplier lambda and the contact log by :mod:`sim.plants.mujoco_contact`;
+this module steps the plant and reads its sensors.
 
 Coordinates. MuJoCo's free joint: ``qpos = [x, y, z, qw, qx, qy, qz, theta]``,
 ``qvel = [v (world axes), omega (base axes), thetadot]``. Pinocchio's free-flyer has both base
@@ -30,186 +19,44 @@ Integration. ``mj_step`` with MuJoCo's RK4 (or implicitfast) at ``timestep``; th
 held over each control period, the disturbance tau_d evaluated at the midpoint of each MuJoCo
 step (held over the step: MuJoCo's RK4 stages do not call back). After the period one
 ``mj_forward`` at the new state (same held torque) gives the contact force at the sampling
-instant, as the other plants evaluate lambda there.
+instant, as the other plants evaluate lambda there. :meth:`MuJoCoPlant.step` loops over the
+MuJoCo steps in Python; :meth:`MuJoCoPlant.step_native` leaves them to MuJoCo (one
+``mj_step(nstep)`` or one ``mujoco.rollout``), the same steps bit for bit.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from pin_dem import chain_to_urdf
 from pin_dem.description import Chain
-from pin_dem.errors import ContactLost, ScenarioError
+from pin_dem.errors import ScenarioError
 from pin_dem.sim.plants.base import Disturbance
+from pin_dem.sim.plants.mujoco_contact import MuJoCoContact
+from pin_dem.sim.plants.mujoco_model import (
+    ContactSettings,
+    build_spec,
+    compile_model,
+    mujoco,
+    sm_urdf_for_mujoco,
+    surface_of,
+)
 from pin_dem.sim.plants.sm_plant import SMPlant
 from pin_dem.sm import SMModel
 
-try:
-    import mujoco
-except ImportError as exc:  # pragma: no cover - exercised by the no-extra test
-    from pin_dem.install import install_hint
-
-    raise ScenarioError("plant.kind", "the MuJoCo plant needs the mujoco extra: "
-                        f"{install_hint('mujoco')}") from exc
+__all__ = ["ContactSettings", "MuJoCoPlant", "build_spec", "compile_model",
+           "sm_urdf_for_mujoco", "surface_of"]
 
 Array = NDArray[np.float64]
 
-_INTEGRATORS = {"RK4": mujoco.mjtIntegrator.mjINT_RK4,
-                "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}
-_CONES = {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL,
-          "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC}
+_FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
+_QFRC = int(mujoco.mjtState.mjSTATE_QFRC_APPLIED)
 
 
-@dataclass(frozen=True)
-class ContactSettings:
-    """Contact and integration settings of the MuJoCo plant (see
-    :class:`sim.setup.scenario.MuJoCoConfig` for the meaning and defaults)."""
 
-    timestep: float = 1e-3
-    integrator: str = "RK4"
-    ee_radius: float = 0.005
-    friction: float = 0.0
-    solref: tuple[float, ...] = (0.02, 1.0)
-    solimp: tuple[float, ...] = (0.9, 0.95, 0.001, 0.5, 2.0)
-    cone: str = "pyramidal"
-    damping: float = 0.0
-    armature: float = 0.0
-    separation_tolerance: float = 2e-4
-    slip_tolerance: float = 1e-4
-    arm_contacts: bool = False
-
-
-def sm_urdf_for_mujoco(chain: Chain) -> str:
-    """URDF text of an SM chain with MuJoCo's URDF extension: keep fixed-joint links as bodies
-    (``fusestatic="false"``: the end-effector link carries the collision sphere)."""
-    text = chain_to_urdf(chain)
-    end = text.index(">", text.index("<robot")) + 1  # end of the <robot ...> tag
-    return (text[:end] + '\n  <mujoco><compiler fusestatic="false" discardvisual="true"/>'
-            '</mujoco>' + text[end:])
-
-
-def build_spec(nominal_sm: Chain, plant_sm: Chain, settings: ContactSettings,
-               surface: dict[str, object] | None) -> mujoco.MjSpec:
-    """The MuJoCo spec: ``nominal_sm``'s URDF through MuJoCo's importer, then ``plant_sm``'s
-    (perturbed) inertial parameters and joint origins, free joint, the end-effector sphere and
-    the surface (``None``: free flight) applied to the spec (options: :func:`compile_model`)."""
-    spec = mujoco.MjSpec.from_string(sm_urdf_for_mujoco(nominal_sm))
-    # the perturbed plant: body i carries plant_sm.bodies[i], its frame at joint i-1's origin
-    for i, body in enumerate(plant_sm.bodies):
-        b = _body(spec, body.name)
-        b.mass = body.mass
-        b.ipos = np.asarray(body.com)
-        I = np.asarray(body.inertia)
-        b.fullinertia = [I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]]
-        b.explicitinertial = True
-        if i > 0:
-            jt = plant_sm.joints[i - 1]
-            b.pos = np.asarray(jt.translation)
-            b.quat = _quat_wxyz(np.asarray(jt.rotation))
-    ee = _body(spec, plant_sm.ee_name)
-    ee.pos = np.asarray(plant_sm.ee_translation)
-    ee.quat = _quat_wxyz(np.asarray(plant_sm.ee_rotation))
-    for j in spec.joints:
-        j.limited = mujoco.mjtLimited.mjLIMITED_FALSE
-        j.actfrclimited = mujoco.mjtLimited.mjLIMITED_FALSE
-        _set_scalar(j, "damping", settings.damping)
-        _set_scalar(j, "armature", settings.armature)
-    if not settings.arm_contacts:  # the links' own collision geometry (if any) stays clear
-        for g in spec.geoms:
-            g.contype, g.conaffinity = 0, 0
-    _body(spec, plant_sm.bodies[0].name).add_freejoint()
-    friction = [settings.friction, 0.0, 0.0]
-    condim = 3 if settings.friction > 0 else 1
-    sphere = ee.add_geom()
-    sphere.name = "ee_sphere"
-    sphere.type = mujoco.mjtGeom.mjGEOM_SPHERE
-    sphere.size = [settings.ee_radius, 0.0, 0.0]
-    sphere.density = 0.0  # the sphere adds no mass: the chain's inertials are the truth
-    sphere.contype, sphere.conaffinity = 2, 2
-    sphere.condim = condim
-    sphere.friction = friction
-    sphere.solref = list(settings.solref)
-    sphere.solimp = list(settings.solimp)
-    if surface is not None:
-        body = spec.worldbody.add_body()
-        body.name = "surface"
-        g = body.add_geom()
-        g.name = "surface"
-        g.contype, g.conaffinity = 2, 2
-        g.condim = condim
-        g.friction = friction
-        g.solref = list(settings.solref)
-        g.solimp = list(settings.solimp)
-        g.rgba = [0.6, 0.6, 0.7, 0.5]
-        r = settings.ee_radius
-        if surface["kind"] == "circle":
-            centre = np.asarray(surface["center"], dtype=float)
-            g.type = mujoco.mjtGeom.mjGEOM_CYLINDER
-            g.size = [float(surface["radius"]) - r, 1.0, 0.0]  # type: ignore[arg-type]
-            body.pos = centre
-        else:
-            normal = np.asarray(surface["normal"], dtype=float)
-            normal = normal / np.linalg.norm(normal)
-            g.type = mujoco.mjtGeom.mjGEOM_PLANE
-            g.size = [0.0, 0.0, 1.0]  # infinite plane (its +z side is free space)
-            body.pos = np.asarray(surface["point"], dtype=float) - r * normal
-            quat = np.zeros(4)
-            mujoco.mju_quatZ2Vec(quat, normal)
-            body.quat = quat
-    return spec
-
-
-def compile_model(spec: mujoco.MjSpec, settings: ContactSettings) -> mujoco.MjModel:
-    """The compiled model with the simulation options: gravity zero, ``timestep``, integrator,
-    friction cone (set on ``MjModel.opt``, MuJoCo's run-time options)."""
-    m = spec.compile()
-    m.opt.gravity[:] = 0.0
-    m.opt.timestep = settings.timestep
-    m.opt.integrator = int(_INTEGRATORS[settings.integrator])
-    m.opt.cone = int(_CONES[settings.cone])
-    return m
-
-
-def _body(spec: mujoco.MjSpec, name: str):  # noqa: ANN202 - an MjsBody
-    """The spec's body ``name`` (``spec.body`` in recent MuJoCo, ``find_body`` in 3.2.7)."""
-    find = getattr(spec, "body", None) or spec.find_body
-    b = find(name)
-    if b is None:
-        raise ScenarioError("robot.dem", f"MuJoCo's URDF import has no body {name!r}")
-    return b
-
-
-def _set_scalar(obj, name: str, value: float) -> None:
-    """Set a scalar spec attribute (MuJoCo 4 made joint damping a 3-vector: (linear, 0, 0))."""
-    try:
-        setattr(obj, name, value)
-    except TypeError:
-        setattr(obj, name, [value, 0.0, 0.0])
-
-
-def _quat_wxyz(R: Array) -> Array:
-    q = np.zeros(4)
-    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R).ravel())
-    return q
-
-
-def surface_of(constraint) -> dict[str, object]:
-    """Where the surface goes, from the constraint in the inertial frame (3-vectors)."""
-    def pad(x) -> Array:
-        x = np.asarray(x, dtype=float).ravel()
-        return np.pad(x, (0, 3 - x.size))
-
-    if hasattr(constraint, "radius") and hasattr(constraint, "center"):
-        return {"kind": "circle", "center": pad(constraint.center),
-                "radius": float(constraint.radius)}
-    return {"kind": "plane", "point": pad(constraint.point), "normal": pad(constraint.normal)}
-
-
-class MuJoCoPlant(SMPlant):
+class MuJoCoPlant(MuJoCoContact, SMPlant):
     """The free-floating SM simulated by MuJoCo against a one-sided compliant surface.
 
     Same interface as :class:`~sim.plants.dem_plant.DEMPlant` and
@@ -252,6 +99,7 @@ class MuJoCoPlant(SMPlant):
                          else None)
         self.contact_log: list[tuple[float, float, float, float, float]] = []
         self._contact = (0.0, 0.0, float("nan"))  # f_n, |f_t|, slip at the last evaluation
+        self._rollout_buf: tuple[Array, ...] | None = None
         if self.free_flight:
             self.m = 0
             self.lam = np.zeros(0)
@@ -371,81 +219,88 @@ class MuJoCoPlant(SMPlant):
         """Advance by ``dt`` [s] with ``tau`` [N m] held (MuJoCo steps of ``timestep``)."""
         tau = np.asarray(tau, dtype=float)
         m, d, h = self.mj_model, self.mj_data, self.settings.timestep
-        n_sub = int(round(dt / h))
-        if n_sub < 1 or abs(n_sub * h - dt) > 1e-9 * dt:
-            raise ScenarioError("plant.mujoco.timestep", f"{h:g} s must divide the control "
-                                f"period {dt:g} s")
+        n_sub = self._n_sub(dt)
         t0 = self.t
         d.qpos[:], d.qvel[:] = self.to_mujoco(self.q, self.v)
         for k in range(n_sub):
             self._set_force(t0 + (k + 0.5) * h, tau)  # tau_d at the step's midpoint
             mujoco.mj_step(m, d)
+        self._end_period(tau, dt)
+
+    def step_native(self, tau: Array, dt: float, taud: Array | None = None) -> None:
+        """:meth:`step` with the MuJoCo steps of the period run by MuJoCo itself, no Python
+        per step: one ``mj_step`` (one step per period), ``mj_step(nstep)`` with the force
+        held, or one ``mujoco.rollout`` whose applied force changes per step. The same steps
+        as :meth:`step`, bit for bit (``tests/test_mujoco_compiled.py``).
+
+        ``taud`` (n_steps, n) [N m]: the disturbance at each MuJoCo step's midpoint
+        ``t + (k + 1/2) timestep`` (the values :meth:`step` evaluates; computed by the
+        caller, e.g. compiled); None: the plant evaluates it at the first midpoint and holds
+        it, which is :meth:`step` for one MuJoCo step per period or a zero disturbance."""
+        tau = np.asarray(tau, dtype=float)
+        m, d, h = self.mj_model, self.mj_data, self.settings.timestep
+        n_sub = self._n_sub(dt)
+        d.qpos[:], d.qvel[:] = self.to_mujoco(self.q, self.v)
+        if taud is None or n_sub == 1:
+            if taud is None:
+                self._set_force(self.t + 0.5 * h, tau)
+            else:
+                d.qfrc_applied[6:] = tau + taud[0]
+            mujoco.mj_step(m, d, n_sub)
+        else:
+            self._rollout(tau, taud, n_sub)
+        self._end_period(tau, dt)
+
+    def _rollout(self, tau: Array, taud: Array, n_sub: int) -> None:
+        """``n_sub`` MuJoCo steps in one ``mujoco.rollout`` call, the applied force of step k
+        ``[0 (base); tau + taud[k]]``; ``mj_data`` left at the last step's state and solver
+        warm start (as after ``n_sub`` calls of ``mj_step``)."""
+        from mujoco import rollout
+
+        m, d = self.mj_model, self.mj_data
+        buf = self._rollout_buffers(n_sub)
+        x0, ctrl, states, warm, sens = buf
+        mujoco.mj_getState(m, d, x0[0], _FULL)
+        warm[0] = d.qacc_warmstart
+        np.add(tau, taud, out=ctrl[0, :, 6:])
+        # skip_checks: the buffers are the wrapper's own shapes, model and data as lists
+        rollout.rollout([m], [d], x0, ctrl, control_spec=_QFRC, skip_checks=True,
+                        nstep=n_sub, initial_warmstart=warm, state=states, sensordata=sens)
+        mujoco.mj_setState(m, d, states[0, -1], _FULL)
+        d.qfrc_applied[6:] = ctrl[0, -1, 6:]
+
+    def _rollout_buffers(self, n_sub: int) -> tuple[Array, ...]:
+        buf = self._rollout_buf
+        if buf is None or buf[1].shape[1] != n_sub:
+            m = self.mj_model
+            ns = mujoco.mj_stateSize(m, _FULL)
+            buf = (np.zeros((1, ns)), np.zeros((1, n_sub, m.nv)), np.zeros((1, n_sub, ns)),
+                   np.zeros((1, m.nv)), np.zeros((1, n_sub, m.nsensordata)))
+            self._rollout_buf = buf
+        return buf
+
+    def _n_sub(self, dt: float) -> int:
+        """MuJoCo steps per control period ``dt`` [s]."""
+        h = self.settings.timestep
+        n_sub = int(round(dt / h))
+        if n_sub < 1 or abs(n_sub * h - dt) > 1e-9 * dt:
+            raise ScenarioError("plant.mujoco.timestep", f"{h:g} s must divide the control "
+                                f"period {dt:g} s")
+        return n_sub
+
+    def _end_period(self, tau: Array, dt: float) -> None:
+        """The state back in SM coordinates, the clock advanced by ``dt``, the contact force
+        at the sampling instant (``mj_forward`` at the new state, the torque held)."""
+        d = self.mj_data
         q, v = self.from_mujoco(d.qpos, d.qvel)
         self.q, self.v = _ro(q), _ro(v)
         self._advance_time(dt)
         self._set_force(self.t, tau)
-        mujoco.mj_forward(m, d)  # the contact force at the sampling instant
+        mujoco.mj_forward(self.mj_model, d)  # the contact force at the sampling instant
         self._read_contact()
         self._check_contact()
 
     step_reference = step
-
-    # ---------------------------------------------------------------- contact
-    def _read_contact(self) -> None:
-        """Normal force f_n [N], friction |f_t| [N] and slip speed [m/s] of the sphere on the
-        surface (``mj_contactForce`` in the contact frame: row 0 of ``frame`` is the normal);
-        sets ``lam = f_n / |J_c|`` (zero when not touching)."""
-        if self.free_flight:
-            return
-        m, d, f6 = self.mj_model, self.mj_data, self._f6
-        f_n = f_t = 0.0
-        slip = float("nan")
-        pair = {self._ee_geom, self._surf_geom}
-        for i in range(d.ncon):
-            c = d.contact[i]
-            if {int(c.geom1), int(c.geom2)} != pair:
-                continue
-            mujoco.mj_contactForce(m, d, i, f6)
-            f_n += float(f6[0])
-            f_t += float(np.hypot(f6[1], f6[2]))
-            # the sphere's contact-point velocity, tangential part (the surface is fixed)
-            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_GEOM, self._ee_geom,
-                                     self._vel6, 0)
-            wx, wy, wz, vx, vy, vz = self._vel6.tolist()
-            nx, ny, nz = c.frame[:3].tolist()
-            if int(c.geom1) == self._ee_geom:  # the normal points from geom1 to geom2
-                nx, ny, nz = -nx, -ny, -nz
-            r = -self.settings.ee_radius  # contact point = centre - r n: v + w x (-r n)
-            ux = vx + r * (wy * nz - wz * ny)
-            uy = vy + r * (wz * nx - wx * nz)
-            uz = vz + r * (wx * ny - wy * nx)
-            un = ux * nx + uy * ny + uz * nz
-            slip = float(np.sqrt((ux - un * nx) ** 2 + (uy - un * ny) ** 2
-                                 + (uz - un * nz) ** 2))
-        Jc_norm = self._Jc_norm if self._Jc_norm is not None else float(
-            np.linalg.norm(self.constraint._jacobian(self._p_a())))
-        self.lam = np.array([f_n / Jc_norm])
-        self._contact = (f_n, f_t, slip)
-
-    def _p_a(self) -> Array:
-        pos = self.mj_data.geom_xpos[self._ee_geom]
-        return np.asarray(pos[: self.constraint.n], dtype=float)
-
-    def gap(self) -> float:
-        """Distance [m] of the end-effector point to the constraint, phi / |J_c| (first order;
-        negative: pressed into the surface)."""
-        p_a = self._p_a()
-        phi = float(self.constraint._phi(p_a)[0])
-        return phi / float(np.linalg.norm(self.constraint._jacobian(p_a)))
-
-    def _check_contact(self) -> None:
-        if self.free_flight:
-            return
-        gap = self.gap()
-        if gap > self.settings.separation_tolerance:
-            raise ContactLost(self.t, f"end-effector {gap * 1e3:.3f} mm off the surface "
-                              f"(tolerance {self.settings.separation_tolerance * 1e3:g} mm)",
-                              self.lam)
 
     def output(self):  # type: ignore[override]
         """The SM plant's sensors, with the end-effector position and velocity read from
@@ -468,28 +323,6 @@ class MuJoCoPlant(SMPlant):
             f_n, f_t, slip = self._contact
             self.contact_log.append((self.t, self.gap(), f_n, f_t, slip))
         return out
-
-    def contact_arrays(self) -> dict[str, Array]:
-        """The contact log as arrays: t, gap, f_n, f_t, slip."""
-        a = np.array(self.contact_log, dtype=float).reshape(-1, 5)
-        return {k: a[:, i] for i, k in enumerate(("t", "gap", "f_n", "f_t", "slip"))}
-
-    def contact_events(self) -> list[dict[str, object]]:
-        """Separation, sliding, sticking and stick-slip events (see
-        :mod:`sim.evaluation.contact_events`)."""
-        from pin_dem.sim.evaluation.contact_events import contact_events
-
-        a = self.contact_arrays()
-        return contact_events(a["t"], a["f_n"], a["f_t"], a["slip"], self.settings.friction,
-                              self.settings.slip_tolerance)
-
-    def contact_summary(self) -> dict[str, object]:
-        """Counts and times of the contact events, normal-force range, deepest penetration."""
-        from pin_dem.sim.evaluation.contact_events import contact_summary
-
-        a = self.contact_arrays()
-        return contact_summary(a["t"], a["gap"], a["f_n"], a["f_t"], a["slip"],
-                               self.settings.friction, self.settings.slip_tolerance)
 
     def mass_matrix_mujoco(self, qpos: Array) -> Array:
         """MuJoCo's joint-space inertia matrix at ``qpos`` (nv x nv, MuJoCo velocities)."""

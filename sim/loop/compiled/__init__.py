@@ -37,9 +37,7 @@ def auto_backend(setup: Any) -> tuple[str, str]:
     why = available()
     if why is not None:
         return "python", why
-    from pin_dem.sim.loop.compiled.period import unsupported
-
-    why = unsupported(setup)
+    why = _unsupported(setup)
     if why is not None:
         why = f"not compiled: {why}"
         print(f"pin-dem: compiled backend unavailable ({why}); running the Python loop",
@@ -54,6 +52,32 @@ def auto_backend(setup: Any) -> tuple[str, str]:
     return "compiled", "no C compiler for the generated C: CasADi's virtual machine"
 
 
+def _unsupported(setup: Any) -> str | None:
+    """Why ``setup`` does not run compiled: the MuJoCo plant with the compiled controller
+    (:mod:`sim.loop.compiled.mujoco_loop`), every other plant as the compiled period."""
+    if setup.scenario.plant_kind == "mujoco":
+        from pin_dem.sim.loop.compiled.mujoco_loop import mujoco_unsupported
+
+        return mujoco_unsupported(setup)
+    from pin_dem.sim.loop.compiled.period import unsupported
+
+    return unsupported(setup)
+
+
+def _build_loop(setup: Any, codegen: bool) -> Any:
+    """The compiled loop of ``setup``: the MuJoCo loop or the compiled period's."""
+    if setup.scenario.plant_kind == "mujoco":
+        from pin_dem.sim.loop.compiled.mujoco_loop import MuJoCoLoop
+
+        return MuJoCoLoop.build(setup, codegen=codegen)
+    from pin_dem.sim.loop.compiled.loop import CompiledLoop
+
+    loop = CompiledLoop.build(setup, codegen=codegen)
+    if codegen:
+        loop.prepare()
+    return loop
+
+
 def try_compiled(setup: Any, progress: bool = False, codegen: bool = False,
                  noted: bool = False) -> Any:
     """The run on the compiled path, or None after one stderr line saying why not (the
@@ -62,17 +86,19 @@ def try_compiled(setup: Any, progress: bool = False, codegen: bool = False,
     note = ""
     why = available()
     if why is None:
-        from pin_dem.sim.loop.compiled.loop import CompiledLoop
         try:
-            loop = CompiledLoop.build(setup, codegen=codegen)
             if codegen:
                 try:
-                    loop.prepare()
+                    loop = _build_loop(setup, True)
                 except CompiledPathUnavailable as exc:
-                    loop = CompiledLoop.build(setup, codegen=False)
+                    if str(exc).startswith("not compiled"):
+                        raise
+                    loop = _build_loop(setup, False)
                     note = f"generated C unavailable ({exc}); CasADi's virtual machine"
                     print(f"pin-dem: generated C unavailable ({exc}); running the compiled "
                           "period in CasADi's virtual machine", file=sys.stderr)
+            else:
+                loop = _build_loop(setup, False)
             res = loop.run(progress)
             res.backend = "compiled-c" if loop.codegen else "compiled"
             return (res, note) if noted else res

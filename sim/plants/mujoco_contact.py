@@ -1,0 +1,117 @@
+"""Contact sensing and logging of the MuJoCo plant (:mod:`sim.plants.mujoco_plant`).
+
+The force on the end-effector is ``f = J_c^T lambda`` with ``lambda = f_n / |J_c| >= 0``
+(``f_n`` the normal contact force from ``mj_contactForce``), the paper's sign (eq. 5). Each
+sample logs (t [s], gap [m], f_n [N], |f_t| [N], slip speed [m/s]); the events (separation,
+sliding, sticking, stick-slip) come from :mod:`sim.evaluation.contact_events`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from pin_dem.errors import ContactLost
+from pin_dem.sim.plants.mujoco_model import ContactSettings, mujoco
+
+Array = NDArray[np.float64]
+
+
+class MuJoCoContact:
+    """The contact half of :class:`~sim.plants.mujoco_plant.MuJoCoPlant` (a mixin: the plant
+    sets the attributes below)."""
+
+    free_flight: bool
+    mj_model: Any
+    mj_data: Any
+    settings: ContactSettings
+    constraint: Any
+    lam: Array
+    t: float
+    contact_log: list[tuple[float, float, float, float, float]]
+    _ee_geom: int
+    _surf_geom: int
+    _f6: Array
+    _vel6: Array
+    _Jc_norm: float | None
+    _contact: tuple[float, float, float]
+
+    def _read_contact(self) -> None:
+        """Normal force f_n [N], friction |f_t| [N] and slip speed [m/s] of the sphere on the
+        surface (``mj_contactForce`` in the contact frame: row 0 of ``frame`` is the normal);
+        sets ``lam = f_n / |J_c|`` (zero when not touching)."""
+        if self.free_flight:
+            return
+        m, d, f6 = self.mj_model, self.mj_data, self._f6
+        f_n = f_t = 0.0
+        slip = float("nan")
+        pair = {self._ee_geom, self._surf_geom}
+        for i in range(d.ncon):
+            c = d.contact[i]
+            if {int(c.geom1), int(c.geom2)} != pair:
+                continue
+            mujoco.mj_contactForce(m, d, i, f6)
+            f_n += float(f6[0])
+            f_t += float(np.hypot(f6[1], f6[2]))
+            # the sphere's contact-point velocity, tangential part (the surface is fixed)
+            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_GEOM, self._ee_geom,
+                                     self._vel6, 0)
+            wx, wy, wz, vx, vy, vz = self._vel6.tolist()
+            nx, ny, nz = c.frame[:3].tolist()
+            if int(c.geom1) == self._ee_geom:  # the normal points from geom1 to geom2
+                nx, ny, nz = -nx, -ny, -nz
+            r = -self.settings.ee_radius  # contact point = centre - r n: v + w x (-r n)
+            ux = vx + r * (wy * nz - wz * ny)
+            uy = vy + r * (wz * nx - wx * nz)
+            uz = vz + r * (wx * ny - wy * nx)
+            un = ux * nx + uy * ny + uz * nz
+            slip = float(np.sqrt((ux - un * nx) ** 2 + (uy - un * ny) ** 2
+                                 + (uz - un * nz) ** 2))
+        Jc_norm = self._Jc_norm if self._Jc_norm is not None else float(
+            np.linalg.norm(self.constraint._jacobian(self._p_a())))
+        self.lam = np.array([f_n / Jc_norm])
+        self._contact = (f_n, f_t, slip)
+
+    def _p_a(self) -> Array:
+        pos = self.mj_data.geom_xpos[self._ee_geom]
+        return np.asarray(pos[: self.constraint.n], dtype=float)
+
+    def gap(self) -> float:
+        """Distance [m] of the end-effector point to the constraint, phi / |J_c| (first order;
+        negative: pressed into the surface)."""
+        p_a = self._p_a()
+        phi = float(self.constraint._phi(p_a)[0])
+        return phi / float(np.linalg.norm(self.constraint._jacobian(p_a)))
+
+    def _check_contact(self) -> None:
+        if self.free_flight:
+            return
+        gap = self.gap()
+        if gap > self.settings.separation_tolerance:
+            raise ContactLost(self.t, f"end-effector {gap * 1e3:.3f} mm off the surface "
+                              f"(tolerance {self.settings.separation_tolerance * 1e3:g} mm)",
+                              self.lam)
+
+    def contact_arrays(self) -> dict[str, Array]:
+        """The contact log as arrays: t, gap, f_n, f_t, slip."""
+        a = np.array(self.contact_log, dtype=float).reshape(-1, 5)
+        return {k: a[:, i] for i, k in enumerate(("t", "gap", "f_n", "f_t", "slip"))}
+
+    def contact_events(self) -> list[dict[str, object]]:
+        """Separation, sliding, sticking and stick-slip events (see
+        :mod:`sim.evaluation.contact_events`)."""
+        from pin_dem.sim.evaluation.contact_events import contact_events
+
+        a = self.contact_arrays()
+        return contact_events(a["t"], a["f_n"], a["f_t"], a["slip"], self.settings.friction,
+                              self.settings.slip_tolerance)
+
+    def contact_summary(self) -> dict[str, object]:
+        """Counts and times of the contact events, normal-force range, deepest penetration."""
+        from pin_dem.sim.evaluation.contact_events import contact_summary
+
+        a = self.contact_arrays()
+        return contact_summary(a["t"], a["gap"], a["f_n"], a["f_t"], a["slip"],
+                               self.settings.friction, self.settings.slip_tolerance)
