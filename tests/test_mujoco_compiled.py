@@ -1,0 +1,140 @@
+"""The MuJoCo plant with the compiled controller (sim/loop/compiled/mujoco_loop.py): the
+controller function equals the Python controllers on the same measurements, MuJoCo's own
+stepping (mj_step(nstep), rollout) is the Python loop's per-step stepping bit for bit, and
+whole runs equal the Python loop's."""
+
+from __future__ import annotations
+
+import dataclasses as dc
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("casadi")
+pytest.importorskip("mujoco")
+
+from pin_dem.control import Measurement  # noqa: E402
+from pin_dem.sim.loop.compiled import auto_backend  # noqa: E402
+from pin_dem.sim.loop.compiled.controller_fn import CompiledController  # noqa: E402
+from pin_dem.sim.loop.run import simulate  # noqa: E402
+from pin_dem.sim.setup.build import build  # noqa: E402
+from pin_dem.sim.setup.scenario import Scenario, load_scenario  # noqa: E402
+
+SCENARIOS = Path(__file__).resolve().parent.parent / "sim" / "scenarios"
+
+
+def _scenario(name: str, duration: float | None = None, **mj: float) -> Scenario:
+    sc = load_scenario(SCENARIOS / f"{name}.toml")
+    if duration is not None:
+        sc = dc.replace(sc, sim=dc.replace(sc.sim, duration=duration))
+    if mj:
+        sc = dc.replace(sc, plant=dc.replace(sc.plant, mujoco=dc.replace(sc.plant.mujoco, **mj)))
+    return sc
+
+
+def _disturbed(sc: Scenario, t_on: float) -> Scenario:
+    """``sc`` with the paper's tau_d switched on at ``t_on`` [s], at half the paper's amplitude."""
+    return dc.replace(sc, disturbance=dc.replace(sc.disturbance, kind="paper", t_on=t_on,
+                                                 amplitude=(0.01, 0.005)))
+
+
+def _assert_same_run(a, b, tol: float) -> None:
+    assert (a.status, a.error, a.log.count) == (b.status, b.error, b.log.count)
+    A, B = a.log.trimmed(), b.log.trimmed()
+    assert A.keys() == B.keys()
+    for k in A:
+        assert A[k].shape == B[k].shape, k
+        np.testing.assert_allclose(B[k], A[k], rtol=0, atol=tol, err_msg=k)
+    ca, cb = a.setup.plant.contact_arrays(), b.setup.plant.contact_arrays()
+    for k in ca:
+        np.testing.assert_allclose(cb[k], ca[k], rtol=0, atol=tol, err_msg=f"contact {k}")
+
+
+@pytest.mark.parametrize("kind", ["adaptive_hinf", "hinf_no_nn", "pd_force", "model_based"])
+def test_controller_function_equals_python_controller(kind: str) -> None:
+    """Along the Python loop's run, the compiled controller and the Python controller fed the
+    same measurement give the same torque and weights to 1e-10 (eq. 22-23)."""
+    sc = _scenario("paper_force_mujoco", duration=0.5)
+    sc = dc.replace(sc, controller=dc.replace(sc.controller, kind=kind))
+    res = simulate(build(sc), backend="python")
+    assert res.log.count > 400
+    L = res.log.trimmed()
+    setup = build(sc)
+    ctrl, ref = setup.controller, setup.reference
+    cc = CompiledController(setup, verbose=False)
+    n = setup.nominal.n_active
+    worst = 0.0
+    for k in range(res.log.count):
+        meas = Measurement(float(L["t"][k, 0]), L["q_dem"][k], L["v"][k, -n:], L["p"][k],
+                           L["pdot"][k], L["lam"][k])
+        if k == 0:
+            ctrl.reset(meas, ref)
+            cc.reset()
+        tau_py = ctrl.step(meas, ref)
+        tau_c = cc.step(meas.t, meas.q, meas.qdot_m, meas.p, meas.pdot, meas.lam)
+        worst = max(worst, float(np.abs(tau_c - tau_py).max()))
+        np.testing.assert_allclose(tau_c, tau_py, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(cc.state, ctrl.Theta, rtol=0, atol=1e-10)
+    assert worst > 0.0 or kind == "pd_force"  # two implementations, not one called twice
+
+
+def test_native_stepping_is_the_python_steps_bit_for_bit() -> None:
+    """Four MuJoCo steps per period with a disturbance changing per step: one rollout call
+    (forces per step) gives the state, multiplier and warm start of four mj_step calls
+    exactly; with no disturbance one mj_step(nstep=4) does."""
+    base = _scenario("paper_force_mujoco", timestep=0.00025, separation_tolerance=1.0)
+    h = 0.00025
+    rng = np.random.default_rng(0)
+    for sc, with_taud in ((_disturbed(base, 0.0), True), (base, False)):
+        pa, pb = build(sc).plant, build(sc).plant
+        pressed = 0
+        for _ in range(40):
+            tau = rng.normal(size=2) * 0.001
+            pa.step(tau, 1e-3)
+            taud = (np.array([pb.disturbance(pb.t + (j + 0.5) * h) for j in range(4)])
+                    if with_taud else None)
+            pb.step_native(tau, 1e-3, taud)
+            assert np.array_equal(pa.q, pb.q) and np.array_equal(pa.v, pb.v)
+            assert np.array_equal(pa.lam, pb.lam)
+            assert np.array_equal(pa.mj_data.qacc_warmstart, pb.mj_data.qacc_warmstart)
+            pressed += int(pa.lam[0] > 0)
+        assert pressed >= 10, pressed  # the contact (and its solver) was active
+
+
+@pytest.mark.parametrize("name,duration", [("paper_nominal_mujoco", None),
+                                           ("paper_disturbed_mujoco", None),
+                                           ("paper_force_mujoco", 1.5)])
+def test_mujoco_compiled_run_equals_python_loop(name: str, duration: float | None) -> None:
+    """The paper's MuJoCo scenarios: every log row and the contact log equal the Python
+    loop's to 1e-9, the same status and number of samples."""
+    sc = _scenario(name, duration)
+    a = simulate(build(sc), backend="python")
+    b = simulate(build(sc), backend="compiled")
+    assert b.backend == "compiled" and a.backend == "python"
+    _assert_same_run(a, b, 1e-9)
+
+
+def test_mujoco_compiled_disturbed_substeps_equal_python_loop() -> None:
+    """Four MuJoCo steps per period under the paper's disturbance (the compiled midpoint
+    values, one rollout per period), sensor noise and a torque limit (the Python sensors)."""
+    sc = _disturbed(_scenario("paper_force_mujoco", 0.6, timestep=0.00025), t_on=0.1)
+    sc = dc.replace(sc, sensor=dc.replace(sc.sensor, noise_q=1e-5, noise_qdot=1e-4,
+                                          noise_lambda=1e-4, torque_limit=(0.5, 0.5)))
+    a = simulate(build(sc), backend="python")
+    b = simulate(build(sc), backend="compiled")
+    assert b.backend == "compiled" and a.status == b.status
+    assert np.abs(a.log.trimmed()["taud"]).max() > 1e-3  # the disturbance acted
+    _assert_same_run(a, b, 1e-9)
+
+
+def test_auto_picks_the_compiled_controller_and_names_the_contact_controller(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """``auto``: the compiled MuJoCo loop for a compiled controller kind; the contact
+    controller stays on the Python loop, saying why on stderr."""
+    backend, _ = auto_backend(build(_scenario("paper_force_mujoco", 0.1)))
+    assert backend in ("compiled", "compiled-c")
+    backend, note = auto_backend(build(_scenario("contact_mujoco", 0.1)))
+    assert backend == "python" and "controller 'contact'" in note
+    assert "controller 'contact' (not compiled)); running the Python loop" in \
+        capsys.readouterr().err
