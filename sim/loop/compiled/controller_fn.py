@@ -231,9 +231,7 @@ class CompiledController:
     def __init__(self, setup: Setup, codegen: bool = False, verbose: bool = True) -> None:
         F, key = controller_function(setup, verbose)
         if codegen:
-            from pin_dem.sim.loop.compiled.loop import _compile_c
-
-            F = _C_FUNCTIONS.get(key) or _compile_c(F, verbose, key)
+            F = _C_FUNCTIONS.get(key) or _controller_c(F, key, verbose)
             _C_FUNCTIONS[key] = F
         self.codegen = codegen
         self.key = key
@@ -272,4 +270,23 @@ class CompiledController:
 
 #: generated-C controller functions of this process, by key
 _C_FUNCTIONS: dict[str, Any] = {}
+
+
+def _controller_c(F: Any, key: str, verbose: bool) -> Any:
+    """``F`` as generated C (``cc -O3``), compiled once per structure and cached on disk
+    beside the periods (:func:`sim.loop.compiled.loop._compile_c`)."""
+    import time
+
+    from pin_dem.sim.loop.compiled.loop import _compile_c
+
+    new = not (cache_dir() / "periods" / f"{F.name()}_{key}.so").is_file()
+    t0 = time.perf_counter()
+    out = _compile_c(F, False, key)
+    if new and verbose:
+        import sys
+
+        print(f"pin-dem: compiled the controller to C in {time.perf_counter() - t0:.1f} s "
+              f"(once per robot structure and controller kind, cached in "
+              f"{cache_dir() / 'periods'})", file=sys.stderr)
+    return out
 
