@@ -138,3 +138,23 @@ def test_auto_picks_the_compiled_controller_and_names_the_contact_controller(
     assert backend == "python" and "controller 'contact'" in note
     assert "controller 'contact' (not compiled)); running the Python loop" in \
         capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_bench_mujoco_compiled_quick(tmp_path: Path) -> None:
+    """The benchmark script runs (``--quick``) and writes the JSON it promises."""
+    import json
+    import subprocess
+    import sys
+
+    out = tmp_path / "mujoco_compiled.json"
+    bench = Path(__file__).resolve().parent.parent / "benchmarks" / "bench_mujoco_compiled.py"
+    proc = subprocess.run([sys.executable, str(bench), "--quick", "-o", str(out)],
+                          capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    cases = json.loads(out.read_text())["cases"]
+    assert set(cases) == {"paper_disturbed_mujoco", "paper_force_mujoco"}
+    for c in cases.values():
+        assert set(c["us_per_period"]) == set(c["controller_us"]) == \
+            {"python", "compiled", "compiled-c"}
+        assert all(v > 0 for v in c["us_per_period"].values())
