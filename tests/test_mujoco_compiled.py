@@ -158,3 +158,32 @@ def test_bench_mujoco_compiled_quick(tmp_path: Path) -> None:
         assert set(c["us_per_period"]) == set(c["controller_us"]) == \
             {"python", "compiled", "compiled-c"}
         assert all(v > 0 for v in c["us_per_period"].values())
+
+
+def test_mujoco_compiled_stops_where_the_python_controller_does() -> None:
+    """A singularity tolerance the nominal Jacobian crosses mid-run: the compiled controller
+    stops at the same sample with the Python controller's error (the sample not logged); a
+    measurement delay (the Python sensors) runs the same trajectory."""
+    from pin_dem.task_space import hadamard_ratio
+
+    # the reverse travel: the nominal Jacobian's Hadamard ratio falls along the run
+    sc = _scenario("paper_force_mujoco", 0.5).replace(reference={"distance": [-0.1]})
+    ref = simulate(build(sc), backend="python")
+    setup = build(sc)
+    ratios = np.array([hadamard_ratio(setup.nominal.task_jacobian(q))[1]
+                       for q in ref.log.trimmed()["q_dem"]])
+    k_stop = 300
+    assert ratios[k_stop] < ratios[:100].min()
+    tol = float(ratios[k_stop])  # first crossed after sample 100, at or before k_stop
+    runs = []
+    for backend in ("python", "compiled"):
+        s = build(sc)
+        s.nominal.singular_tol = tol
+        runs.append(simulate(s, backend=backend))
+    a, b = runs
+    assert a.error is not None and a.error.startswith("SingularConfigurationError")
+    assert 100 < a.log.count <= k_stop
+    _assert_same_run(a, b, 1e-9)
+    sc = dc.replace(sc, sensor=dc.replace(sc.sensor, delay_periods=3, noise_qdot=1e-4))
+    _assert_same_run(simulate(build(sc), backend="python"),
+                     simulate(build(sc), backend="compiled"), 1e-9)
