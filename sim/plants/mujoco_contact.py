@@ -37,11 +37,14 @@ class MuJoCoContact:
     _vel6: Array
     _Jc_norm: float | None
     _contact: tuple[float, float, float]
+    #: gap() of the current MuJoCo evaluation (None: not read since the last ``mj_forward``)
+    _gap_now: float | None = None
 
     def _read_contact(self) -> None:
         """Normal force f_n [N], friction |f_t| [N] and slip speed [m/s] of the sphere on the
         surface (``mj_contactForce`` in the contact frame: row 0 of ``frame`` is the normal);
         sets ``lam = f_n / |J_c|`` (zero when not touching)."""
+        self._gap_now = None  # a new MuJoCo evaluation: the gap is read again
         if self.free_flight:
             return
         m, d, f6 = self.mj_model, self.mj_data, self._f6
@@ -80,10 +83,13 @@ class MuJoCoContact:
 
     def gap(self) -> float:
         """Distance [m] of the end-effector point to the constraint, phi / |J_c| (first order;
-        negative: pressed into the surface)."""
-        p_a = self._p_a()
-        phi = float(self.constraint._phi(p_a)[0])
-        return phi / float(np.linalg.norm(self.constraint._jacobian(p_a)))
+        negative: pressed into the surface), at the plant's last MuJoCo evaluation (reset,
+        accel, step)."""
+        if self._gap_now is None:  # once per MuJoCo evaluation (the check and the log)
+            p_a = self._p_a()
+            phi = float(self.constraint._phi(p_a)[0])
+            self._gap_now = phi / float(np.linalg.norm(self.constraint._jacobian(p_a)))
+        return self._gap_now
 
     def _check_contact(self) -> None:
         if self.free_flight:
