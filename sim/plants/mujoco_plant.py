@@ -55,13 +55,13 @@ _FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
 _QFRC = int(mujoco.mjtState.mjSTATE_QFRC_APPLIED)
 
 
-
 class MuJoCoPlant(MuJoCoContact, SMPlant):
     """The free-floating SM simulated by MuJoCo against a one-sided compliant surface.
 
     Same interface as :class:`~sim.plants.dem_plant.DEMPlant` and
-    :class:`~sim.plants.sm_plant.SMPlant`: ``reset``, ``step``, ``output``, ``accel``;
-    ``q, v`` in Pinocchio SM coordinates. ``constraint = None`` simulates free flight (no
+    :class:`~sim.plants.sm_plant.SMPlant`: ``reset``, ``step``, ``output``, ``accel``
+    (and ``step_native``: the period's MuJoCo steps run by MuJoCo itself); ``q, v`` in
+    Pinocchio SM coordinates. ``constraint = None`` simulates free flight (no
     surface; ``lam`` stays empty).
 
     Attributes:
