@@ -7,19 +7,24 @@ import json
 import sys
 from pathlib import Path
 
-from pin_dem.sim.bench import DEFAULT_DIR, plot_scaling, run, tables
+from pin_dem.sim.bench import DEFAULT_DIR, DEFAULT_SECTIONS, SECTIONS, run, tables
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
     """``pin-dem bench``."""
-    p = sub.add_parser("bench", help="benchmark queries and the closed loop (against "
-                                     "Pinocchio, MuJoCo, roboticstoolbox)")
+    p = sub.add_parser("bench", help="benchmark queries, the closed loop, campaigns and the "
+                                     "speed targets (against Pinocchio, MuJoCo, "
+                                     "roboticstoolbox and the frozen baseline loop)")
     p.add_argument("--json", metavar="FILE", help="write the whole report as JSON")
     p.add_argument("--quick", action="store_true", help="short runs (a smoke test, ~1 min)")
-    p.add_argument("--only", nargs="+", metavar="SECTION",
-                   choices=("queries", "closed_loop", "floor", "external", "scaling", "trials"),
-                   help="run only these sections")
-    p.add_argument("--out", default=str(DEFAULT_DIR), help="folder of the scaling figure")
+    p.add_argument("--only", nargs="+", metavar="SECTION", choices=tuple(SECTIONS),
+                   help=f"run only these sections (default: {', '.join(DEFAULT_SECTIONS)}; "
+                        f"on request: "
+                        f"{', '.join(k for k in SECTIONS if k not in DEFAULT_SECTIONS)}; "
+                        f"'speed' reports the project's speed targets)")
+    p.add_argument("--out", default=str(DEFAULT_DIR),
+                   help="folder of the scaling figure (PNG + SVG) and its scaling.json, which "
+                        "the speed section refers to")
     p.set_defaults(func=_cmd_bench)
 
 
@@ -28,10 +33,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         from pin_dem.sim.reporting.io import check_output_file
 
         check_output_file(args.json)  # before minutes of timing
-    report = run(args.quick, tuple(args.only) if args.only else None)
-    if "scaling" in report:
-        paths = plot_scaling(report["scaling"], Path(args.out))
-        report["figures"] = [str(p) for p in paths]
+    report = run(args.quick, tuple(args.only) if args.only else None, Path(args.out))
     print(tables(report))
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
