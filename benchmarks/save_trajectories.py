@@ -1,4 +1,5 @@
-"""Save (or check) the fast-path trajectories of every shipped scenario.
+"""Save (or check) the trajectories of every shipped scenario (the Python fast path unless
+``--backend`` names another).
 
     python benchmarks/save_trajectories.py                 # write results/baseline/<name>.npz
     python benchmarks/save_trajectories.py --check DIR     # compare today's runs against DIR
@@ -26,8 +27,9 @@ DEFAULT_DIR = REPO / "results" / "baseline"
 SCENARIOS = sorted(p.stem for p in (REPO / "sim" / "scenarios").glob("*.toml"))
 
 
-def trajectories(name: str, reference: bool = False) -> tuple[dict[str, np.ndarray], str]:
-    res = simulate(load_scenario(name), reference=reference)
+def trajectories(name: str, reference: bool = False,
+                 backend: str = "python") -> tuple[dict[str, np.ndarray], str]:
+    res = simulate(load_scenario(name), reference=reference, backend=backend)
     return res.log.trimmed(), res.status
 
 
@@ -36,11 +38,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--dir", type=Path, default=DEFAULT_DIR)
     ap.add_argument("--check", action="store_true", help="compare against the saved files")
     ap.add_argument("--reference", action="store_true", help="run simulate(reference=True)")
+    ap.add_argument("--backend", default="python",
+                    help="simulate's backend (default: the Python fast path)")
     args = ap.parse_args(argv)
     args.dir.mkdir(parents=True, exist_ok=True)
     worst = 0.0
     for name in SCENARIOS:
-        logs, status = trajectories(name, args.reference)
+        logs, status = trajectories(name, args.reference, args.backend)
         path = args.dir / f"{name}.npz"
         if not args.check:
             np.savez(path, status=np.array(status), **logs)
