@@ -13,6 +13,9 @@ import numpy as np
 import pytest
 
 from pin_dem.sim import bench
+from pin_dem.sim.bench import closed_loop, queries
+from pin_dem.sim.loop.run import simulate
+from pin_dem.sim.setup.scenario import load_scenario
 
 
 def test_bench_quick_writes_every_section(tmp_path: Path) -> None:
@@ -36,6 +39,8 @@ def test_bench_quick_writes_every_section(tmp_path: Path) -> None:
     assert [r["processes"] for r in report["trials"]] == [1, 2]
     assert (tmp_path / "fig" / "scaling.png").is_file()
     assert (tmp_path / "fig" / "scaling.svg").is_file()
+    assert json.loads((tmp_path / "fig" / "scaling.json").read_text()) == report["scaling"]
+    assert "speed" not in report  # minutes: on request only (tests/test_bench_speed.py)
     assert "floor" in proc.stdout
 
 
@@ -45,7 +50,7 @@ def test_register_loop_adds_an_entry() -> None:
 
     def run(setup):  # noqa: ANN001, ANN202
         calls.append(setup.scenario.name)
-        return bench.simulate(setup)
+        return simulate(setup, backend="python")
 
     bench.register_loop("test_backend", run, "a test entry")
     try:
@@ -78,8 +83,8 @@ def test_closed_loop_times_a_run_whose_real_contact_separates() -> None:
     import pytest
 
     pytest.importorskip("mujoco")
-    sc = bench.load_scenario("paper_disturbed_mujoco").replace(sim={"duration": 0.35})
-    us = bench._per_period(bench.LOOPS["python"], sc)
+    sc = load_scenario("paper_disturbed_mujoco").replace(sim={"duration": 0.35})
+    us = closed_loop._per_period(bench.LOOPS["python"], sc)
     assert np.isfinite(us) and us > 0
 
 
@@ -91,7 +96,7 @@ def test_inline_comparators_compute_what_the_queries_return(urdf: str) -> None:
     from pin_dem.examples import urdf_path
 
     dem = DEMModel.from_urdf(urdf_path(urdf))
-    q, v, *_ = bench._state(dem)
+    q, v, *_ = queries._state(dem)
     inline = bench.inline_calls(dem)
 
     def close(a: np.ndarray, b: np.ndarray) -> None:
@@ -106,3 +111,14 @@ def test_inline_comparators_compute_what_the_queries_return(urdf: str) -> None:
     for a, b in zip(inline["task_dynamics"](), (td.p, td.J, td.J_inv, td.M_ef, td.Jdot, td.C_ef),
                     strict=True):
         close(a, b)
+
+
+def test_each_loop_entry_runs_the_loop_it_names() -> None:
+    """Defect: the 'python' entry called ``simulate(setup)``, whose default backend (auto)
+    runs generated C, so the closed-loop table timed the compiled path under the Python
+    loop's name."""
+    from pin_dem.sim.setup.build import build
+
+    sc = load_scenario("paper_disturbed").replace(sim={"duration": 0.01})
+    assert bench.LOOPS["python"].run(build(sc)).backend == "python"
+    assert bench.LOOPS["python_reference"].run(build(sc)).backend == "reference"

@@ -49,13 +49,14 @@ from pin_dem.sim.setup.scenario import load_scenario
 BACKENDS = ("compiled", "compiled-c", "auto", "python")
 #: (key, what, bound, sense, unit): the project's speed targets
 TARGETS = (
-    ("per_call_ratio", "per call, 4 s paper_disturbed run, default backend: ratio to the "
-                       "frozen baseline loop", 0.01, "<=", ""),
-    ("per_call_ms", "per call, 4 s paper_disturbed run, default backend", 20.0, "<=", "ms"),
+    ("per_call_ratio", "per call / frozen baseline loop, 4 s paper run, auto", 0.01, "<=", ""),
+    ("per_call_ms", "per call, 4 s paper run, auto", 20.0, "<=", "ms"),
     ("campaign_dem", "campaign, DEM plant, generated C, 2 workers", 200.0, ">=", "runs/s"),
-    ("campaign_sm", "campaign, SM plant, default backend, 2 workers", 50.0, ">=", "runs/s"),
-    ("paper_wall", "pin-dem paper wall time after the one-time build", 30.0, "<=", "s"),
+    ("campaign_sm", "campaign, SM plant, auto, 2 workers", 50.0, ">=", "runs/s"),
+    ("paper_wall", "pin-dem paper wall, after the one-time build", 30.0, "<=", "s"),
 )
+#: the width of the target column of :func:`table`
+_WHAT = max(len(t[1]) for t in TARGETS)
 
 _FIRST = """
 import time, sys
@@ -232,10 +233,11 @@ def _fmt(value: Any, unit: str) -> str:
 def table(data: dict[str, Any]) -> str:
     """The targets beside their measured values, then the measurements behind them."""
     head = "speed targets" + (" (--quick: a smoke run, not judged)" if data["quick"] else "")
-    out = [head, f"{'target':<70} {'bound':>14} {'measured':>14} {'baseline loop':>14}  verdict"]
+    out = [head, f"{'target':<{_WHAT}} {'bound':>14} {'measured':>14} {'baseline loop':>14}"
+                 "  verdict"]
     for t in data["targets"]:
         verdict = {True: "met", False: "not met", None: "not judged"}[t["met"]]
-        out.append(f"{t['what']:<70} {t['sense'] + ' ' + _fmt(t['bound'], t['unit']):>14} "
+        out.append(f"{t['what']:<{_WHAT}} {t['sense'] + ' ' + _fmt(t['bound'], t['unit']):>14} "
                    f"{_fmt(t['measured'], t['unit']):>14} {_fmt(t['baseline'], t['unit']):>14}"
                    f"  {verdict}")
     calls = data["per_call"]
@@ -255,7 +257,8 @@ def table(data: dict[str, Any]) -> str:
     out.append("campaigns (every trial a new model draw; steady runs/s after each worker's "
                "first row):")
     for r in data["campaign"]:
-        note = "; fell back: " + r["backend_notes"][0] if r["backend_notes"] else ""
+        note = ("; " + r["backend_notes"][0].removeprefix("pin-dem: ")
+                if r["backend_notes"] else "")
         out.append(f"  {r['scenario']:<20} {r['backend']:<10} {r['workers']} worker(s) "
                    f"{r['runs']:>3} runs {r['runs_per_s']:8.1f} runs/s, "
                    f"{1e3 * r['per_run_s']:.0f} ms per run on a worker, statuses "
