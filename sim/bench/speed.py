@@ -28,6 +28,7 @@ verdicts are not judged, the targets speak of 4 s runs and the full command.
 
 from __future__ import annotations
 
+import os
 import platform
 import statistics
 import subprocess
@@ -200,6 +201,7 @@ def bench_speed(quick: bool = False, out: Path | None = None, trials: int = 60,
     baseline = baseline_loop()
     if baseline is None:
         print(f"  {BASELINE_ABSENT}", file=sys.stderr)
+    load0 = os.getloadavg() if hasattr(os, "getloadavg") else None
     data: dict[str, Any] = {"quick": quick, "scenario": "paper_disturbed",
                             "duration_s": duration, "calls": reps,
                             "baseline": "benchmarks/baseline_loop.py" if baseline else None}
@@ -220,7 +222,9 @@ def bench_speed(quick: bool = False, out: Path | None = None, trials: int = 60,
     data["scaling"] = scaling.figure_reference(out if out is not None else Path("results")
                                                / "bench")
     data["targets"] = targets(data)
-    data["machine"] = {"python": sys.version.split()[0], "platform": platform.platform()}
+    data["machine"] = {"python": sys.version.split()[0], "platform": platform.platform(),
+                       "cpus": os.cpu_count(), "loadavg_start": load0,
+                       "loadavg_end": os.getloadavg() if hasattr(os, "getloadavg") else None}
     return data
 
 
@@ -266,6 +270,11 @@ def table(data: dict[str, Any]) -> str:
     for scenario, rate in (data.get("baseline_runs_per_s") or {}).items():
         out.append(f"  {scenario:<20} frozen baseline loop, serial in one process: "
                    f"{rate:.2f} runs/s")
+    machine = data.get("machine", {})
+    load = machine.get("loadavg_start"), machine.get("loadavg_end")
+    if None not in load:
+        out.append(f"load average (1 min) {load[0][0]:.1f} at the start, {load[1][0]:.1f} at "
+                   f"the end, {machine['cpus']} CPUs")
     out.append("pin-dem paper wall: " + ", ".join(
         f"{k} {v:.1f} s" for k, v in data["paper_wall_s"].items())
         + " (auto_first builds what the disk cache lacks)")
