@@ -23,6 +23,8 @@ from pathlib import Path
 from pin_dem.sim.bench.campaign import campaign_rate
 from pin_dem.sim.loop.compiled import available
 
+#: the measurement under its former name here (scripts beside this one import it)
+measure = campaign_rate
 REPO = Path(__file__).resolve().parent.parent
 DEFAULT_OUTPUT = REPO / "results" / "bench" / "campaign.json"
 

@@ -5,6 +5,7 @@ measurements are described) that keeps this script's options and its JSON file.
     python benchmarks/bench_speed.py                 # minutes, writes results/bench/speed.json
     python benchmarks/bench_speed.py --quick         # a smoke run
     python benchmarks/bench_speed.py --only-paper-split   # adds paper_split (~3 min)
+    python benchmarks/bench_speed.py --sections per_call,campaign --campaign-backends compiled-c
 
 ``paper_split`` (``--only-paper-split``, added to the same JSON): ``pin-dem paper``'s jobs in
 one process, the time of ``simulate`` (auto, and the Python loop, interleaved job by job)
@@ -33,6 +34,10 @@ def main(argv: list[str] | None = None) -> int:
                     help="skip timing pin-dem paper with --backend python (minutes)")
     ap.add_argument("--only-paper-split", action="store_true",
                     help="only the split of pin-dem paper's time (simulate vs outputs)")
+    ap.add_argument("--sections", default=",".join(speed.PARTS),
+                    help="comma-separated parts to run (default: all)")
+    ap.add_argument("--campaign-backends", default=",".join(speed.CAMPAIGN_BACKENDS),
+                    help="comma-separated backends of the campaign part (auto: the SM plant)")
     args = ap.parse_args(argv)
     path = Path(args.output)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -44,7 +49,9 @@ def main(argv: list[str] | None = None) -> int:
         data["paper_split"] = split
     else:
         data = speed.bench_speed(args.quick, REPO / "results" / "bench", args.trials,
-                                 False if args.no_paper_python else None)
+                                 False if args.no_paper_python else None,
+                                 tuple(args.sections.split(",")),
+                                 tuple(args.campaign_backends.split(",")))
         print(speed.table(data))
     path.write_text(json.dumps(data, indent=2) + "\n")
     print(f"wrote {path}")

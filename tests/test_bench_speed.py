@@ -99,3 +99,19 @@ def test_bench_only_speed_quick_reports_every_target(tmp_path: Path) -> None:
                                                                    "scaling.svg")]
     assert all(Path(f).is_file() for f in figures)
     assert "speed targets" in proc.stdout and figures[0] in proc.stdout
+
+
+def test_a_part_left_out_leaves_its_targets_unjudged() -> None:
+    """``bench_speed(parts=...)`` (``benchmarks/bench_speed.py --sections``) runs a subset:
+    the targets of the parts not run are not judged, and the table still prints."""
+    data = {"quick": False, "duration_s": 4.0, "calls": 7,
+            "paper_wall_s": {"auto_first": 40.0, "auto": 31.0},
+            "scaling": {"figures": None, "missing": "CMD"}}
+    data["targets"] = speed.targets(data)
+    assert {t["target"]: t["met"] for t in data["targets"]} == {
+        "per_call_ratio": None, "per_call_ms": None, "campaign_dem": None,
+        "campaign_sm": None, "paper_wall": False}
+    text = speed.table(data)
+    assert text.count("not judged") == 4 and "not met" in text and "auto 31.0 s" in text
+    with pytest.raises(ValueError, match="unknown speed part 'percall'"):
+        speed.bench_speed(parts=("percall",))

@@ -48,6 +48,10 @@ from pin_dem.sim.setup.build import build
 from pin_dem.sim.setup.scenario import load_scenario
 
 BACKENDS = ("compiled", "compiled-c", "auto", "python")
+#: the parts of the section (``parts=`` of :func:`bench_speed` runs a subset)
+PARTS = ("per_call", "first_call", "campaign", "paper")
+#: the campaign rows' backends: the DEM plant's three, ``auto`` for the SM plant's rows
+CAMPAIGN_BACKENDS = ("compiled-c", "compiled", "python", "auto")
 #: (key, what, bound, sense, unit): the project's speed targets
 TARGETS = (
     ("per_call_ratio", "per call / frozen baseline loop, 4 s paper run, auto", 0.01, "<=", ""),
@@ -127,12 +131,15 @@ def _auto_is_python(scenario: str) -> bool:
     return auto_backend(build(load_scenario(scenario)))[0] not in ("compiled", "compiled-c")
 
 
-def campaigns(trials: int, duration: float, quick: bool) -> list[dict[str, Any]]:
-    """The campaign rows (module doc); ``--quick`` measures only the targets' 2-worker rows."""
+def campaigns(trials: int, duration: float, quick: bool,
+              backends: tuple[str, ...] = CAMPAIGN_BACKENDS) -> list[dict[str, Any]]:
+    """The campaign rows (module doc) of ``backends`` (``auto``: the SM plant's rows);
+    ``--quick`` measures only the targets' 2-worker rows."""
     configs = [("paper_disturbed", b, w) for b in ("compiled-c", "compiled", "python")
                for w in (1, 2)] + [("paper_disturbed_sm", "auto", w) for w in (1, 2)]
     if quick:
         configs = [("paper_disturbed", "compiled-c", 2), ("paper_disturbed_sm", "auto", 2)]
+    configs = [c for c in configs if c[1] in backends]
     rows = []
     for scenario, backend, workers in configs:
         slow = backend == "python" or (backend == "auto" and _auto_is_python(scenario))
@@ -163,17 +170,17 @@ def targets(data: dict[str, Any]) -> list[dict[str, Any]]:
     """Each target of :data:`TARGETS` with its measured value, the frozen baseline loop's
     value where one exists, and ``met`` (None when not judged: a ``--quick`` run or a value
     not measured)."""
-    calls = data["per_call"]
-    camp = data["campaign"]
+    calls = data.get("per_call") or {"per_call_s": {}}
+    camp = data.get("campaign") or []
     base_rates = data.get("baseline_runs_per_s") or {}
-    auto_s = calls["per_call_s"]["auto"]
+    auto_s = calls["per_call_s"].get("auto")
     base_s = calls["per_call_s"].get("baseline")
     measured = {
         "per_call_ratio": calls.get("ratio_to_baseline", {}).get("auto"),
-        "per_call_ms": 1e3 * auto_s,
+        "per_call_ms": 1e3 * auto_s if auto_s is not None else None,
         "campaign_dem": _rate(camp, "paper_disturbed", "compiled-c", 2),
         "campaign_sm": _rate(camp, "paper_disturbed_sm", "auto", 2),
-        "paper_wall": data.get("paper_wall_s", {}).get("auto"),
+        "paper_wall": (data.get("paper_wall_s") or {}).get("auto"),
     }
     baseline = {
         "per_call_ratio": 1.0 if base_s is not None else None,
@@ -194,8 +201,14 @@ def targets(data: dict[str, Any]) -> list[dict[str, Any]]:
 
 
 def bench_speed(quick: bool = False, out: Path | None = None, trials: int = 60,
-                paper_python: bool | None = None) -> dict[str, Any]:
-    """The section (module doc); ``out`` is the folder of the scaling figure it refers to."""
+                paper_python: bool | None = None, parts: tuple[str, ...] = PARTS,
+                campaign_backends: tuple[str, ...] = CAMPAIGN_BACKENDS) -> dict[str, Any]:
+    """The section (module doc); ``out`` is the folder of the scaling figure it refers to;
+    ``parts`` of :data:`PARTS` and ``campaign_backends`` run a part of it (a target whose
+    part is left out is not judged)."""
+    unknown = sorted(set(parts) - set(PARTS))
+    if unknown:
+        raise ValueError(f"unknown speed part {unknown[0]!r} (choose from {', '.join(PARTS)})")
     duration = 0.5 if quick else 4.0
     reps = 2 if quick else 7
     baseline = baseline_loop()
@@ -207,18 +220,25 @@ def bench_speed(quick: bool = False, out: Path | None = None, trials: int = 60,
                             "baseline": "benchmarks/baseline_loop.py" if baseline else None}
     if baseline is None:
         data["baseline_note"] = BASELINE_ABSENT
-    print("  per call ...", file=sys.stderr, flush=True)
-    data["per_call"] = per_call(duration, reps, baseline)
-    data["first_call"] = {b: first_call(duration, b) for b in ("compiled", "compiled-c")}
-    data["campaign"] = campaigns(4 if quick else trials, duration, quick)
-    if baseline is not None:
-        data["baseline_runs_per_s"] = baseline_rates(duration, 1 if quick else 3, baseline)
-    print("  pin-dem paper ...", file=sys.stderr, flush=True)
-    # the first run builds what the disk cache lacks (once per structure); the second is timed
-    walls = {"auto_first": paper_wall("auto", quick), "auto": paper_wall("auto", quick)}
-    if paper_python if paper_python is not None else not quick:
-        walls["python"] = paper_wall("python", quick)
-    data["paper_wall_s"] = walls
+    if "per_call" in parts:
+        print("  per call ...", file=sys.stderr, flush=True)
+        data["per_call"] = per_call(duration, reps, baseline)
+    if "first_call" in parts:
+        data["first_call"] = {b: first_call(duration, b) for b in ("compiled", "compiled-c")}
+    if "campaign" in parts:
+        data["campaign"] = campaigns(4 if quick else trials, duration, quick,
+                                     campaign_backends)
+        if baseline is not None:
+            data["baseline_runs_per_s"] = baseline_rates(duration, 1 if quick else 3,
+                                                         baseline)
+    if "paper" in parts:
+        print("  pin-dem paper ...", file=sys.stderr, flush=True)
+        # the first run builds what the disk cache lacks (once per structure); the second
+        # is the one judged
+        walls = {"auto_first": paper_wall("auto", quick), "auto": paper_wall("auto", quick)}
+        if paper_python if paper_python is not None else not quick:
+            walls["python"] = paper_wall("python", quick)
+        data["paper_wall_s"] = walls
     data["scaling"] = scaling.figure_reference(out if out is not None else Path("results")
                                                / "bench")
     data["targets"] = targets(data)
@@ -244,23 +264,25 @@ def table(data: dict[str, Any]) -> str:
         out.append(f"{t['what']:<{_WHAT}} {t['sense'] + ' ' + _fmt(t['bound'], t['unit']):>14} "
                    f"{_fmt(t['measured'], t['unit']):>14} {_fmt(t['baseline'], t['unit']):>14}"
                    f"  {verdict}")
-    calls = data["per_call"]
-    out.append(f"\nper call ({data['duration_s']:g} s paper_disturbed run, a new gain each call, "
-               f"median of {data['calls']}):")
-    for b, v in calls["per_call_s"].items():
-        ratio = calls.get("ratio_to_baseline", {}).get(b)
-        used = calls["backend_used"].get(b, b)
-        out.append(f"  {b:<11} {1e3 * v:9.1f} ms" + (f"  ratio to baseline {ratio:.4f}"
-                                                     if ratio is not None else "")
-                   + (f"  (ran on {used})" if used != b else ""))
+    calls = data.get("per_call")
+    if calls:
+        out.append(f"\nper call ({data['duration_s']:g} s paper_disturbed run, a new gain each "
+                   f"call, median of {data['calls']}):")
+        for b, v in calls["per_call_s"].items():
+            ratio = calls.get("ratio_to_baseline", {}).get(b)
+            used = calls["backend_used"].get(b, b)
+            out.append(f"  {b:<11} {1e3 * v:9.1f} ms" + (f"  ratio to baseline {ratio:.4f}"
+                                                         if ratio is not None else "")
+                       + (f"  (ran on {used})" if used != b else ""))
     if data.get("baseline_note"):
         out.append(f"  {data['baseline_note']}")
-    for b, v in data["first_call"].items():
+    for b, v in (data.get("first_call") or {}).items():
         out.append(f"  first call in a fresh process, {b}: {1e3 * v['first_call_s']:.0f} ms "
                    f"(import {1e3 * v['import_s']:.0f} ms)")
-    out.append("campaigns (every trial a new model draw; steady runs/s after each worker's "
-               "first row):")
-    for r in data["campaign"]:
+    if data.get("campaign"):
+        out.append("campaigns (every trial a new model draw; steady runs/s after each "
+                   "worker's first task):")
+    for r in data.get("campaign") or []:
         note = ("; " + r["backend_notes"][0].removeprefix("pin-dem: ")
                 if r["backend_notes"] else "")
         out.append(f"  {r['scenario']:<20} {r['backend']:<10} {r['workers']} worker(s) "
@@ -270,14 +292,15 @@ def table(data: dict[str, Any]) -> str:
     for scenario, rate in (data.get("baseline_runs_per_s") or {}).items():
         out.append(f"  {scenario:<20} frozen baseline loop, serial in one process: "
                    f"{rate:.2f} runs/s")
+    if data.get("paper_wall_s"):
+        out.append("pin-dem paper wall: " + ", ".join(
+            f"{k} {v:.1f} s" for k, v in data["paper_wall_s"].items())
+            + " (auto_first builds what the disk cache lacks)")
     machine = data.get("machine", {})
     load = machine.get("loadavg_start"), machine.get("loadavg_end")
     if None not in load:
         out.append(f"load average (1 min) {load[0][0]:.1f} at the start, {load[1][0]:.1f} at "
                    f"the end, {machine['cpus']} CPUs")
-    out.append("pin-dem paper wall: " + ", ".join(
-        f"{k} {v:.1f} s" for k, v in data["paper_wall_s"].items())
-        + " (auto_first builds what the disk cache lacks)")
     sc = data["scaling"]
     if sc["figures"]:
         out.append(f"cost per plant period, {sc['n_from']} -> {sc['n_to']} joints: "
