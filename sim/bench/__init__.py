@@ -29,6 +29,8 @@ Run only when asked for (``--only``), being longer or narrower:
   measured values and the frozen baseline loop, "met" or "not met" (minutes).
 - ``compiled`` (:mod:`~pin_dem.sim.bench.compiled`): the compiled path's period, bare chunk
   calls and batched trials.
+- ``mujoco_compiled`` (:mod:`~pin_dem.sim.bench.mujoco_compiled`): the MuJoCo plant's loop,
+  the Python controller against the compiled one.
 - ``breakdown`` (:mod:`~pin_dem.sim.bench.breakdown`): where a period of the Python loop
   goes, beside its clear twin.
 - ``plants`` (:mod:`~pin_dem.sim.bench.plants`): the pressing case on the DEM, SM and MuJoCo

@@ -20,6 +20,7 @@ from pin_dem.sim.bench import (
     compiled,
     external,
     floor,
+    mujoco_compiled,
     plants,
     queries,
     scaling,
@@ -76,6 +77,9 @@ SECTIONS: dict[str, Section] = {
                       "the pressing case on the DEM, SM and MuJoCo plants"),
     "compiled": Section(lambda r: compiled.bench_compiled(r.quick), compiled.table, False,
                         "the compiled path"),
+    "mujoco_compiled": Section(lambda r: mujoco_compiled.bench_mujoco_compiled(r.quick),
+                               mujoco_compiled.table, False,
+                               "the MuJoCo loop with the compiled controller"),
     "speed": Section(lambda r: speed.bench_speed(r.quick, r.out), speed.table, False,
                      "the speed targets (minutes: campaigns and pin-dem paper)"),
 }
