@@ -50,7 +50,62 @@ Array = NDArray[np.float64]
 
 def identify_unknown_term(res: RunResult) -> tuple[Array, Array, Array, Array]:
     """(t, L^T H_bar, L^T Xi, M_bar(0)) along a DEM-plant run, from the nominal model at the
-    logged true state: ``L^T H_bar = L^T J_bar_aa tau - M_bar s~2dot - C_bar s~2``."""
+    logged true state: ``L^T H_bar = L^T J_bar_aa tau - M_bar s~2dot - C_bar s~2``.
+
+    One Pinocchio pass (:meth:`~pin_dem.DEM.task_dynamics`) per sample; the reduced model
+    (8) is then formed for all samples at once (on an affine constraint L is constant and
+    Ldot = 0). :func:`identify_unknown_term_per_sample` is the same one sample at a time (the
+    tests hold the two together to 1e-12)."""
+    L = _finite_prefix(res)
+    N = L["t"].shape[0]
+    nominal, con = res.setup.nominal, res.setup.constraint
+    r, n_u = con.r, nominal.n_u
+    t = L["t"][:, 0]
+    s2 = L["s_tilde"][:, r:]
+    s2dot = np.gradient(s2, t, axis=0)
+    P = L["Xi"].shape[1] // nominal.n_active if "Xi" in L else 0
+    n = nominal.n_active
+    Maa = np.zeros((N, n, n))
+    Caa = np.zeros((N, n, n))
+    Jtau = np.zeros((N, n))
+    x1i = list(con.x1_index)
+    Lk = np.zeros((N, n, r))
+    Ldk = np.zeros((N, n, r))
+    affine = bool(con.is_affine)
+    for k in range(N):
+        try:
+            td = nominal.task_dynamics(L["q"][k, :nominal.nq], L["v"][k, :nominal.nv])
+            if not affine or k == 0:
+                p_a = L["p"][k, n_u:]
+                Lk[k] = con.L(p_a[x1i], p_a)
+                Ldk[k] = con.Ldot(p_a[x1i], L["pdot"][k, n_u:][x1i], p_a)
+        except PinDemError:  # the nominal model is singular where the run failed: stop there
+            N = k
+            break
+        Maa[k] = td.M_efaa
+        Caa[k] = td.C_efaa
+        Jtau[k] = td.J_bar_aa @ L["tau"][k]
+    t, s2, s2dot = t[:N], s2[:N], s2dot[:N]
+    Maa, Caa, Jtau, Lk, Ldk = Maa[:N], Caa[:N], Jtau[:N], Lk[:N], Ldk[:N]
+    if N == 0:
+        return t, np.zeros((0, r)), np.zeros((0, r, P)), np.zeros((r, r))
+    if affine:  # eq. (6): constant L, Ldot = 0 (as the constraint's own Ldot returns)
+        Lk[:] = Lk[0]
+        Ldk[:] = 0.0
+    LT = Lk.transpose(0, 2, 1)
+    M_bar = LT @ Maa @ Lk  # eq. (8): L^T M_efaa L
+    M_bar = 0.5 * (M_bar + M_bar.transpose(0, 2, 1))
+    C_bar = LT @ (Caa @ Lk + Maa @ Ldk)  # eq. (8): L^T C_efaa^L
+    LtH = (np.einsum("kni,kn->ki", Lk, Jtau) - np.einsum("kij,kj->ki", M_bar, s2dot)
+           - np.einsum("kij,kj->ki", C_bar, s2))
+    LtXi = LT @ L["Xi"][:N].reshape(N, n, P) if P else np.zeros((N, r, 0))
+    return t, LtH, LtXi, M_bar[0]
+
+
+def identify_unknown_term_per_sample(res: RunResult) -> tuple[Array, Array, Array, Array]:
+    """:func:`identify_unknown_term` one sample at a time through
+    :func:`control.reduced_model.reduced_order_model` (the clear reference of the batched
+    one)."""
     L = _finite_prefix(res)
     N = L["t"].shape[0]
     nominal, con = res.setup.nominal, res.setup.constraint
