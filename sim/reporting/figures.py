@@ -9,6 +9,7 @@ import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -19,17 +20,21 @@ if not os.environ.get("MPLBACKEND") and "matplotlib.pyplot" not in sys.modules:
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from pin_dem.sim.evaluation.tracking import _hyperplane  # noqa: E402
 from pin_dem.sim.loop.runlog import RunResult  # noqa: E402
 
 
-def save(fig: plt.Figure, path: Path) -> list[Path]:
-    """Save ``fig`` as ``path``.png and ``path``.svg, then close it."""
+def save(fig: plt.Figure, path: Path, tight: bool = True) -> list[Path]:
+    """Save ``fig`` as ``path``.png and ``path``.svg, then close it.
+
+    ``tight`` crops the files to the drawn area (``bbox_inches="tight"``: one more draw per
+    file); the per-run figures have a fixed layout and are saved without it."""
     path.parent.mkdir(parents=True, exist_ok=True)
     out = []
     for ext in ("png", "svg"):
         p = path.with_suffix(f".{ext}")
         tmp = p.with_name(f".{p.name}.tmp.{ext}")
-        fig.savefig(tmp, dpi=130, bbox_inches="tight")
+        fig.savefig(tmp, dpi=130, bbox_inches="tight" if tight else None)
         tmp.replace(p)
         out.append(p)
     plt.close(fig)
@@ -42,12 +47,35 @@ def _onset(ax: plt.Axes, res: RunResult) -> None:
         ax.axvline(d.t_on, color="tab:green", lw=1.2, ls="--", label="disturbance on")
 
 
+#: fixed margins of the per-run figures (the envelope of what ``tight_layout`` chose on the
+#: paper's runs, diverged and short ones included): a tight layout costs a draw per figure
+#: and a tight bounding box one more per file
+PAPER_LAYOUT = {"left": 0.085, "right": 0.985, "bottom": 0.08, "top": 0.905, "wspace": 0.23,
+                "hspace": 0.3}
+FORCE_LAYOUT = {"left": 0.06, "right": 0.99, "bottom": 0.165, "top": 0.765, "wspace": 0.3}
+
+
+def lift_all(con: Any, x1: np.ndarray, x2_guess: np.ndarray) -> np.ndarray:
+    """The points p_a = [x1; sigma(x1)] on the constraint for every row of ``x1`` (N, r):
+    affine in x1 on a line or plane (built from r + 1 lifts, as
+    :func:`sim.evaluation.tracking.along_across`), else one Newton lift per row with row k of
+    ``x2_guess`` as its start."""
+    if _hyperplane(con) and x1.shape[0] and np.isfinite(x1).all():
+        r = x1.shape[1]
+        p0 = np.asarray(con.lift(np.zeros(r), x2_guess[0]), dtype=float)
+        G = np.stack([np.asarray(con.lift(np.eye(r)[j], x2_guess[0]), dtype=float) - p0
+                      for j in range(r)], axis=1)
+        return x1 @ G.T + p0
+    return np.array([con.lift(x, x2_guess[k]) for k, x in enumerate(x1)]).reshape(
+        x1.shape[0], con.n)
+
+
 def _xy(res: RunResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     L = res.log.trimmed()
     n_u = res.setup.nominal.n_u
     pa = L["p"][:, n_u:]
     con = res.setup.constraint
-    pad = np.array([con.lift(x, pa[k, list(con.x2_index)]) for k, x in enumerate(L["x1d"])])
+    pad = lift_all(con, L["x1d"], pa[:, list(con.x2_index)])
     return L["t"][:, 0], pa, pad
 
 
@@ -102,7 +130,7 @@ def paper_figure(res: RunResult, title: str) -> plt.Figure:
             [(f"tau_{i + 2}", L["tau"][:, i]) for i in range(L["tau"].shape[1])],
             "torque [N m]", "applied torques")
     fig.suptitle(title)
-    fig.tight_layout()
+    fig.subplots_adjust(**PAPER_LAYOUT)
     return fig
 
 
@@ -149,7 +177,7 @@ def force_figure(res: RunResult, title: str) -> plt.Figure:
         _onset(ax, res)
     axes[0].legend(fontsize=7)
     fig.suptitle(f"{title} [{res.status}]")
-    fig.tight_layout()
+    fig.subplots_adjust(**FORCE_LAYOUT)
     return fig
 
 

@@ -8,7 +8,7 @@ rerun leaves the earlier run as it was, and a rerun leaves no file of the earlie
 
 from __future__ import annotations
 
-import io
+import functools
 import json
 import os
 import platform
@@ -40,6 +40,11 @@ CSV_LOGS = ("q", "v", "tau", "taud", "lam", "lamd", "x1", "x1d", "phi", "theta_n
 
 def versions() -> dict[str, str]:
     """Versions of the packages a result depends on."""
+    return dict(_versions())
+
+
+@functools.lru_cache(maxsize=1)
+def _versions() -> dict[str, str]:
     out = {"python": platform.python_version()}
     for pkg in ("pin-dem", "pin", "numpy", "scipy", "yourdfpy", "matplotlib"):
         try:
@@ -55,10 +60,13 @@ def trajectory_csv(res: RunResult) -> str:
     cols = [c for c in res.log.columns() if c[1] == "t" or c[1] in CSV_LOGS]
     table = np.column_stack([L[name][:, i] for _, name, i in cols]) if L["t"].size else \
         np.zeros((0, len(cols)))
-    buf = io.StringIO()
-    buf.write(",".join(c[0] for c in cols) + "\n")
-    np.savetxt(buf, table, delimiter=",", fmt="%.12g")
-    return buf.getvalue()
+    head = ",".join(c[0] for c in cols) + "\n"
+    if not table.shape[0]:
+        return head
+    # what np.savetxt(fmt="%.12g", delimiter=",") writes, one format over all rows at once
+    # (tests/test_outputs_run_dir.py holds the two equal)
+    row = ",".join(["%.12g"] * table.shape[1]) + "\n"
+    return head + "".join([row % tuple(r) for r in table.tolist()])
 
 
 def write_run(res: RunResult, out: Path, title: str | None = None,
@@ -118,8 +126,8 @@ def _write_files(res: RunResult, out: Path, title: str | None,
     if contact is not None:  # one-sided surface: the event list next to the metrics
         atomic_write_json(out / "contact_events.json", {"events": contact()})
     label = title or res.scenario.name
-    save(paper_figure(res, label), out / "trajectory")
-    save(force_figure(res, label), out / "force")
+    save(paper_figure(res, label), out / "trajectory", tight=False)  # fixed layouts
+    save(force_figure(res, label), out / "force", tight=False)
     files = sorted(p.name for p in out.iterdir() if not p.name.startswith("."))
     atomic_write_json(out / RUN_MARK, {"files": files, "status": metrics["status"],
                                        "scenario": res.scenario.name})

@@ -26,7 +26,7 @@ from pin_dem.sim.evaluation.outcome import FINISHED
 from pin_dem.sim.loop.run import RunResult, simulate
 from pin_dem.sim.reporting.figures import comparison_figure, save
 from pin_dem.sim.reporting.io import atomic_write_json, atomic_write_text
-from pin_dem.sim.reporting.outputs import write_run
+from pin_dem.sim.reporting.parallel import write_runs
 from pin_dem.sim.setup.scenario import Scenario, load_scenario
 
 #: adaptation rates Z^{-1} of the sweep (disturbed case, both variants)
@@ -174,38 +174,9 @@ def _ratio(results: dict[str, dict[str, Any]], a: str, b: str) -> float | None:
     return None
 
 
-def run_paper(case: str = "all", plant: str = "dem", out: Path = Path("results/paper"),
-              duration: float | None = None, sweep: bool = True,
-              progress: bool = True, backend: str = "auto") -> dict[str, Any]:
-    """Run the paper job, write every run directory, the comparison figures and a summary
-    (``backend`` as in :func:`sim.loop.run.simulate`)."""
-    out = Path(out)
-    todo = jobs(case, plant, duration) + (sweep_jobs(plant, duration)
-                                          if case == "all" and sweep else [])
-    out.mkdir(parents=True, exist_ok=True)  # after the scenarios are validated
-    results: dict[str, dict[str, Any]] = {}
-    runs: dict[str, RunResult] = {}
-    interrupted = False
-    for i, job in enumerate(todo):
-        if progress:
-            print(f"[{i + 1}/{len(todo)}] {job.label}", file=sys.stderr)
-        # failures come back as a status
-        res = simulate(job.scenario, progress=progress, backend=backend)
-        try:
-            results[job.label] = write_run(res, out / job.label, job.title)
-        except Exception as exc:  # outputs of one run must not cost the others
-            results[job.label] = {"status": "failed", "error": f"writing outputs: "
-                                  f"{type(exc).__name__}: {exc}"}
-        runs[job.label] = res
-        if res.status != "ok" and progress:
-            print(f"  {res.status}: {res.reason}", file=sys.stderr)
-        if res.status == "interrupted":
-            interrupted = True
-            break
-    if interrupted:  # keep what was done, then stop as the user asked
-        atomic_write_text(out / "metrics_table.md", metrics_table(list(results.items())))
-        atomic_write_json(out / "summary.json", {"runs": results, "interrupted": True})
-        raise KeyboardInterrupt
+def _comparisons(case: str, runs: dict[str, RunResult], out: Path) -> dict[str, Any]:
+    """The comparison figures (``--case all``) and the DEM-vs-SM differences of the summary
+    (run in this process while the workers write the run directories)."""
     if case == "all":
         save(comparison_figure([(c, runs[c]) for c in CASES],
                                "causes separated: nominal, uncertain only, disturbance only, "
@@ -217,6 +188,58 @@ def run_paper(case: str = "all", plant: str = "dem", out: Path = Path("results/p
                 if lbl in runs]
         save(comparison_figure(base, "disturbed case: controller vs baselines"),
              out / "controller_vs_baselines")
+    extra: dict[str, Any] = {}
+    for c in ("nominal", "disturbed", "pressing"):
+        if c in runs and f"sm_{c}" in runs:
+            extra.setdefault("dem_vs_sm_max_ee_difference_m", {})[c] = plant_difference(
+                runs[c], runs[f"sm_{c}"])
+            extra.setdefault("dem_vs_sm_open_loop_max_ee_difference_m", {})[c] = \
+                open_loop_plant_difference(runs[c])
+    return extra
+
+
+def run_paper(case: str = "all", plant: str = "dem", out: Path = Path("results/paper"),
+              duration: float | None = None, sweep: bool = True,
+              progress: bool = True, backend: str = "auto",
+              workers: int | None = None) -> dict[str, Any]:
+    """Run the paper job, write every run directory, the comparison figures and a summary
+    (``backend`` as in :func:`sim.loop.run.simulate`). Every closed loop runs first, alone,
+    then the run directories are written over ``workers`` processes
+    (:func:`sim.reporting.parallel.write_runs`; default: the CPUs available, 1 writes them
+    one after the other here)."""
+    out = Path(out)
+    todo = jobs(case, plant, duration) + (sweep_jobs(plant, duration)
+                                          if case == "all" and sweep else [])
+    out.mkdir(parents=True, exist_ok=True)  # after the scenarios are validated
+    runs: dict[str, RunResult] = {}
+    interrupted = False
+    for i, job in enumerate(todo):
+        if progress:
+            print(f"[{i + 1}/{len(todo)}] {job.label}", file=sys.stderr)
+        # failures come back as a status
+        res = simulate(job.scenario, progress=progress, backend=backend)
+        runs[job.label] = res
+        if res.status != "ok" and progress:
+            print(f"  {res.status}: {res.reason}", file=sys.stderr)
+        if res.status == "interrupted":
+            interrupted = True
+            break
+    items = [(job.label, runs[job.label], out / job.label, job.title) for job in todo
+             if job.label in runs]
+    extra: dict[str, Any] = {}
+    if progress:
+        print(f"writing {len(items)} run directories", file=sys.stderr)
+    try:
+        results = write_runs(items, workers,
+                             meanwhile=None if interrupted else
+                             (lambda: extra.update(_comparisons(case, runs, out))))
+    except KeyboardInterrupt as exc:
+        results = getattr(exc, "done", {})
+        interrupted = True
+    if interrupted:  # keep what was done, then stop as the user asked
+        atomic_write_text(out / "metrics_table.md", metrics_table(list(results.items())))
+        atomic_write_json(out / "summary.json", {"runs": results, "interrupted": True})
+        raise KeyboardInterrupt
     summary: dict[str, Any] = {"runs": results, "ratios": {}, "pull_fraction": {
         k: m.get("pull_fraction") for k, m in results.items() if not k.startswith("sweep/")}}
     if "sm_pressing" in results:  # the pressing verdict: the free-floating SM plant's
@@ -226,12 +249,7 @@ def run_paper(case: str = "all", plant: str = "dem", out: Path = Path("results/p
                          "reason": results["sm_pressing"].get("reason")},
             "not_contact_verdicts": {"force": "DEM plant (CoM pinned)",
                                      "pressing": "DEM plant (CoM pinned)"}}
-    for c in ("nominal", "disturbed", "pressing"):
-        if c in runs and f"sm_{c}" in runs:
-            summary.setdefault("dem_vs_sm_max_ee_difference_m", {})[c] = plant_difference(
-                runs[c], runs[f"sm_{c}"])
-            summary.setdefault("dem_vs_sm_open_loop_max_ee_difference_m", {})[c] = \
-                open_loop_plant_difference(runs[c])
+    summary.update(extra)
     for variant, tag in (("paper", ""), ("coupled", "_coupled")):
         for c in ("nominal", "disturbed"):
             for speed, suffix in (("Z=I", ""), (f"Z^-1={FAST:g}", "_fast")):
