@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from pin_dem.control.reduced_model import reduced_order_model
 from pin_dem.sim.evaluation.criterion import hinf_criterion, identify_unknown_term
@@ -80,3 +81,43 @@ def test_wiring_check_21_holds_on_the_law_and_fails_on_a_miswired_one():
     assert bad_run.log.count == 2001
     assert not bad["hinf_criterion_holds"]
     assert bad["hinf_criterion_lhs"] > bad["hinf_criterion_rhs"]
+
+
+def _worst_relative(a, b) -> float:
+    """Largest |a - b| over the largest |b| (0 for empty arrays)."""
+    if b.size == 0:
+        return 0.0
+    return float(np.abs(a - b).max() / max(np.abs(b).max(), 1e-300))
+
+
+@pytest.mark.parametrize("controller", [{}, {"kind": "hinf_no_nn"}, {"variant": "coupled"},
+                                        {"Z_inv": 1e7, "M_theta": 1e9}])
+def test_batched_identification_equals_the_per_sample_one(controller):
+    """The reduced model (8) formed for all samples at once equals the clear per-sample
+    construction through reduced_order_model to 1e-12 (with the network, without it, the
+    coupled variant, and a run that diverges: the same truncation)."""
+    from pin_dem.sim.evaluation.criterion import identify_unknown_term_per_sample
+
+    sc = load_scenario("paper_disturbed").replace(sim={"duration": 0.3}, controller=controller)
+    res = simulate(sc)
+    fast, slow = identify_unknown_term(res), identify_unknown_term_per_sample(res)
+    assert fast[0].shape[0] > 5
+    for a, b in zip(fast, slow, strict=True):
+        assert a.shape == b.shape
+        assert _worst_relative(a, b) < 1e-12
+
+
+def test_batched_identification_on_a_curved_constraint():
+    """Circle: L varies and Ldot is not zero, so the per-sample constraint path is used; it
+    equals the per-sample construction to 1e-12, and the C_bar term is not trivially zero."""
+    from pin_dem.sim.evaluation.criterion import identify_unknown_term_per_sample
+
+    sc = load_scenario("paper_nominal").replace(
+        constraint={"kind": "circle", "normal": (-1.0, -1.0), "radius": 0.3},
+        sim={"duration": 0.3})
+    res = simulate(sc, backend="python")
+    assert not res.setup.constraint.is_affine
+    fast, slow = identify_unknown_term(res), identify_unknown_term_per_sample(res)
+    assert fast[0].shape[0] == res.log.count
+    for a, b in zip(fast, slow, strict=True):
+        assert _worst_relative(a, b) < 1e-12

@@ -1,0 +1,111 @@
+"""The paper job's output writing: the run directories written over worker processes are the
+ones written one after the other; the CSV writer is numpy's savetxt; the vectorised lift of
+the trajectory figure is the per-sample one."""
+
+from __future__ import annotations
+
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pin_dem.sim.loop.run import simulate
+from pin_dem.sim.reporting import parallel
+from pin_dem.sim.reporting.figures import lift_all
+from pin_dem.sim.reporting.outputs import CSV_LOGS, trajectory_csv
+from pin_dem.sim.setup.scenario import load_scenario
+
+#: files whose bytes do not depend on when they were written (the figures carry a date)
+SAME = ("trajectory.csv", "plant.urdf", "model.urdf", "config.json")
+
+
+@pytest.fixture(scope="module")
+def runs():
+    out = {}
+    for name in ("paper_nominal", "paper_disturbed", "paper_nominal_sm"):
+        out[name] = simulate(load_scenario(name).replace(sim={"duration": 0.15}))
+    return out
+
+
+def _metrics_without_timing(m: dict) -> dict:
+    return {k: v for k, v in m.items() if k not in ("wall_time_s", "real_time_factor",
+                                                     "us_per_control_period")}
+
+
+@pytest.mark.skipif(not parallel.can_fork(), reason="writes over forked processes")
+def test_workers_write_what_one_process_writes(runs, tmp_path: Path) -> None:
+    items = {w: [(nm, r, tmp_path / str(w) / nm, f"title {nm}") for nm, r in runs.items()]
+             for w in (1, 2)}
+    seq = parallel.write_runs(items[1], workers=1)
+    par = parallel.write_runs(items[2], workers=2)
+    assert list(par) == list(seq) == list(runs)  # the order given
+    for nm in runs:
+        assert par[nm]["status"] == seq[nm]["status"] == runs[nm].status
+        assert json.dumps(par[nm], sort_keys=True, default=str) == json.dumps(
+            seq[nm], sort_keys=True, default=str)
+        a, b = tmp_path / "1" / nm, tmp_path / "2" / nm
+        assert sorted(p.name for p in a.iterdir()) == sorted(p.name for p in b.iterdir())
+        for f in SAME:
+            assert (a / f).read_bytes() == (b / f).read_bytes(), (nm, f)
+        for f in ("trajectory.png", "trajectory.svg", "force.png", "force.svg"):
+            assert (b / f).stat().st_size > 10_000
+        ma, mb = (json.loads((d / "metrics.json").read_text()) for d in (a, b))
+        assert _metrics_without_timing(ma) == _metrics_without_timing(mb)
+    assert not any(p.name.startswith(".") for p in (tmp_path / "2").iterdir())
+
+
+@pytest.mark.skipif(not parallel.can_fork(), reason="writes over forked processes")
+def test_a_run_that_cannot_be_written_fails_alone(runs, tmp_path: Path) -> None:
+    """A run directory under a file cannot be written: that run is ``failed`` with the
+    reason, the others are written (in a worker as in this process)."""
+    (tmp_path / "blocker").write_text("a file, not a folder")
+    items = [("a", runs["paper_nominal"], tmp_path / "a", None),
+             ("bad", runs["paper_disturbed"], tmp_path / "blocker" / "bad", None),
+             ("c", runs["paper_nominal_sm"], tmp_path / "c", None)]
+    for workers in (1, 2):
+        done = parallel.write_runs(items, workers=workers)
+        assert done["bad"]["status"] == "failed"
+        assert "writing outputs" in done["bad"]["error"] and "blocker" in done["bad"]["error"]
+        assert done["a"]["status"] == "ok" and (tmp_path / "a" / "run.json").is_file()
+        assert done["c"]["status"] == "ok" and (tmp_path / "c" / "run.json").is_file()
+
+
+def test_csv_is_what_savetxt_writes(runs) -> None:
+    """Same bytes as np.savetxt(fmt="%.12g", delimiter=","), also with NaN and infinities
+    (a diverged run's last rows)."""
+    res = runs["paper_disturbed"]
+    L = res.log.trimmed()
+    cols = [c for c in res.log.columns() if c[1] == "t" or c[1] in CSV_LOGS]
+
+    def reference() -> str:
+        table = np.column_stack([L[name][:, i] for _, name, i in cols])
+        buf = io.StringIO()
+        buf.write(",".join(c[0] for c in cols) + "\n")
+        np.savetxt(buf, table, delimiter=",", fmt="%.12g")
+        return buf.getvalue()
+
+    assert trajectory_csv(res) == reference()
+    res.log.data["q"][3, 0] = np.nan  # the log's storage, as a failed run leaves it
+    res.log.data["v"][4, 1] = -np.inf
+    res.log.data["tau"][5, 0] = 1e300
+    try:
+        L = res.log.trimmed()
+        text = trajectory_csv(res)
+        assert text == reference() and ",nan," in text and "-inf" in text
+    finally:
+        runs.pop("paper_disturbed")  # changed: no later test may use it
+
+
+@pytest.mark.parametrize("constraint", [{}, {"kind": "circle", "normal": (-1.0, -1.0),
+                                             "radius": 0.3}])
+def test_lift_of_the_figure_is_the_per_sample_lift(constraint) -> None:
+    setup = simulate(load_scenario("paper_nominal").replace(
+        constraint=constraint, sim={"duration": 0.05}), backend="python").setup
+    con = setup.constraint
+    rng = np.random.default_rng(3)
+    x1 = -0.19 + 0.02 * rng.standard_normal((40, con.r))
+    guess = np.tile(con.lift(x1[0])[list(con.x2_index)], (40, 1))
+    want = np.array([con.lift(x, guess[k]) for k, x in enumerate(x1)])
+    np.testing.assert_allclose(lift_all(con, x1, guess), want, rtol=0, atol=1e-14)
