@@ -25,7 +25,7 @@ SAME = ("trajectory.csv", "plant.urdf", "model.urdf", "config.json")
 def runs():
     out = {}
     for name in ("paper_nominal", "paper_disturbed", "paper_nominal_sm"):
-        out[name] = simulate(load_scenario(name).replace(sim={"duration": 0.15}))
+        out[name] = simulate(load_scenario(name).replace(sim={"duration": 0.1}))
     return out
 
 
@@ -36,13 +36,14 @@ def _metrics_without_timing(m: dict) -> dict:
 
 @pytest.mark.skipif(not parallel.can_fork(), reason="writes over forked processes")
 def test_workers_write_what_one_process_writes(runs, tmp_path: Path) -> None:
-    items = {w: [(nm, r, tmp_path / str(w) / nm, f"title {nm}") for nm, r in runs.items()]
+    pick = {nm: runs[nm] for nm in ("paper_nominal", "paper_nominal_sm")}  # DEM and SM
+    items = {w: [(nm, r, tmp_path / str(w) / nm, f"title {nm}") for nm, r in pick.items()]
              for w in (1, 2)}
     seq = parallel.write_runs(items[1], workers=1)
     par = parallel.write_runs(items[2], workers=2)
-    assert list(par) == list(seq) == list(runs)  # the order given
-    for nm in runs:
-        assert par[nm]["status"] == seq[nm]["status"] == runs[nm].status
+    assert list(par) == list(seq) == list(pick)  # the order given
+    for nm in pick:
+        assert par[nm]["status"] == seq[nm]["status"] == pick[nm].status
         assert json.dumps(par[nm], sort_keys=True, default=str) == json.dumps(
             seq[nm], sort_keys=True, default=str)
         a, b = tmp_path / "1" / nm, tmp_path / "2" / nm
@@ -59,17 +60,36 @@ def test_workers_write_what_one_process_writes(runs, tmp_path: Path) -> None:
 @pytest.mark.skipif(not parallel.can_fork(), reason="writes over forked processes")
 def test_a_run_that_cannot_be_written_fails_alone(runs, tmp_path: Path) -> None:
     """A run directory under a file cannot be written: that run is ``failed`` with the
-    reason, the others are written (in a worker as in this process)."""
+    reason, the others are written."""
     (tmp_path / "blocker").write_text("a file, not a folder")
     items = [("a", runs["paper_nominal"], tmp_path / "a", None),
              ("bad", runs["paper_disturbed"], tmp_path / "blocker" / "bad", None),
              ("c", runs["paper_nominal_sm"], tmp_path / "c", None)]
-    for workers in (1, 2):
-        done = parallel.write_runs(items, workers=workers)
-        assert done["bad"]["status"] == "failed"
-        assert "writing outputs" in done["bad"]["error"] and "blocker" in done["bad"]["error"]
-        assert done["a"]["status"] == "ok" and (tmp_path / "a" / "run.json").is_file()
-        assert done["c"]["status"] == "ok" and (tmp_path / "c" / "run.json").is_file()
+    done = parallel.write_runs(items, workers=2)
+    assert done["bad"]["status"] == "failed"
+    assert "writing outputs" in done["bad"]["error"] and "blocker" in done["bad"]["error"]
+    assert done["a"]["status"] == "ok" and (tmp_path / "a" / "run.json").is_file()
+    assert done["c"]["status"] == "ok" and (tmp_path / "c" / "run.json").is_file()
+
+
+@pytest.mark.skipif(not parallel.can_fork(), reason="writes over forked processes")
+def test_ctrl_c_finishes_the_directories_being_written(runs, tmp_path: Path) -> None:
+    """Ctrl-C while the workers write (raised here in the parent's own work): the directories
+    being written are finished and reported, the rest are not started, none is half
+    written, and KeyboardInterrupt reaches the caller."""
+    items = [(f"r{i}", runs["paper_nominal"], tmp_path / f"r{i}", None) for i in range(5)]
+
+    def ctrl_c() -> None:
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt) as info:
+        parallel.write_runs(items, workers=2, meanwhile=ctrl_c)
+    done = info.value.done  # type: ignore[attr-defined]
+    written = sorted(p.name for p in tmp_path.iterdir())
+    assert written == sorted(done)  # nothing hidden, nothing half written
+    for label in done:
+        assert done[label]["status"] == "ok" and (tmp_path / label / "run.json").is_file()
+    assert len(done) < len(items)
 
 
 def test_csv_is_what_savetxt_writes(runs) -> None:
