@@ -42,8 +42,10 @@ def default_workers() -> int:
 
 
 def can_fork() -> bool:
-    """Whether worker processes can be forked safely here (Linux and the BSDs)."""
-    return "fork" in multiprocessing.get_all_start_methods() and sys.platform != "darwin"
+    """Whether worker processes can be forked safely here: Linux and the BSDs, and not from
+    a daemonic process (a campaign's or a pool's worker may not have children)."""
+    return ("fork" in multiprocessing.get_all_start_methods() and sys.platform != "darwin"
+            and not multiprocessing.current_process().daemon)
 
 
 def _write_one(label: str) -> dict[str, Any]:
