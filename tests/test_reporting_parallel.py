@@ -118,14 +118,18 @@ def test_csv_is_what_savetxt_writes(runs) -> None:
         runs.pop("paper_disturbed")  # changed: no later test may use it
 
 
-@pytest.mark.parametrize("constraint", [{}, {"kind": "circle", "normal": (-1.0, -1.0),
-                                             "radius": 0.3}])
-def test_lift_of_the_figure_is_the_per_sample_lift(constraint) -> None:
-    setup = simulate(load_scenario("paper_nominal").replace(
-        constraint=constraint, sim={"duration": 0.05}), backend="python").setup
-    con = setup.constraint
+@pytest.mark.parametrize("name, constraint", [
+    ("paper_nominal", {}),  # line
+    ("paper_nominal", {"kind": "circle", "normal": (-1.0, -1.0), "radius": 0.3}),
+    ("ur5_press", {}),  # a plane inside a task vector with orientation rows
+])
+def test_lift_of_the_figure_is_the_per_sample_lift(name, constraint) -> None:
+    sc = load_scenario(name).replace(sim={"duration": 0.02})
+    res = simulate(sc.replace(constraint=constraint) if constraint else sc, backend="python")
+    con, n_u = res.setup.constraint, res.setup.nominal.n_u
+    L = res.log.trimmed()
     rng = np.random.default_rng(3)
-    x1 = -0.19 + 0.02 * rng.standard_normal((40, con.r))
-    guess = np.tile(con.lift(x1[0])[list(con.x2_index)], (40, 1))
+    x1 = L["x1"][0] + 0.01 * rng.standard_normal((40, con.r))  # about the run's start
+    guess = np.tile(L["p"][0, n_u:][list(con.x2_index)], (40, 1))
     want = np.array([con.lift(x, guess[k]) for k, x in enumerate(x1)])
     np.testing.assert_allclose(lift_all(con, x1, guess), want, rtol=0, atol=1e-14)

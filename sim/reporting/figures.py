@@ -20,7 +20,6 @@ if not os.environ.get("MPLBACKEND") and "matplotlib.pyplot" not in sys.modules:
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from pin_dem.sim.evaluation.tracking import _hyperplane  # noqa: E402
 from pin_dem.sim.loop.runlog import RunResult  # noqa: E402
 
 
@@ -57,10 +56,10 @@ FORCE_LAYOUT = {"left": 0.06, "right": 0.99, "bottom": 0.165, "top": 0.765, "wsp
 
 def lift_all(con: Any, x1: np.ndarray, x2_guess: np.ndarray) -> np.ndarray:
     """The points p_a = [x1; sigma(x1)] on the constraint for every row of ``x1`` (N, r):
-    affine in x1 on a line or plane (built from r + 1 lifts, as
-    :func:`sim.evaluation.tracking.along_across`), else one Newton lift per row with row k of
-    ``x2_guess`` as its start."""
-    if _hyperplane(con) and x1.shape[0] and np.isfinite(x1).all():
+    affine in x1 on an affine constraint (phi linear in p_a, so sigma is: built from r + 1
+    lifts, as :func:`sim.evaluation.tracking.along_across`), else one lift per row with row k
+    of ``x2_guess`` as its start."""
+    if con.is_affine and x1.shape[0] and np.isfinite(x1).all():
         r = x1.shape[1]
         p0 = np.asarray(con.lift(np.zeros(r), x2_guess[0]), dtype=float)
         G = np.stack([np.asarray(con.lift(np.eye(r)[j], x2_guess[0]), dtype=float) - p0

@@ -64,7 +64,7 @@ def trajectory_csv(res: RunResult) -> str:
     if not table.shape[0]:
         return head
     # what np.savetxt(fmt="%.12g", delimiter=",") writes, one format over all rows at once
-    # (tests/test_outputs_run_dir.py holds the two equal)
+    # (tests/test_reporting_parallel.py holds the two equal)
     row = ",".join(["%.12g"] * table.shape[1]) + "\n"
     return head + "".join([row % tuple(r) for r in table.tolist()])
 
