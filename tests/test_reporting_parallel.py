@@ -133,3 +133,36 @@ def test_lift_of_the_figure_is_the_per_sample_lift(name, constraint) -> None:
     guess = np.tile(L["p"][0, n_u:][list(con.x2_index)], (40, 1))
     want = np.array([con.lift(x, guess[k]) for k, x in enumerate(x1)])
     np.testing.assert_allclose(lift_all(con, x1, guess), want, rtol=0, atol=1e-14)
+
+
+@pytest.mark.skipif(not parallel.can_fork(), reason="writes over forked processes")
+def test_paper_job_stopped_while_writing_keeps_what_was_written(tmp_path: Path,
+                                                                monkeypatch) -> None:
+    """Ctrl-C in the paper job while its run directories are written (here: in the work
+    the parent does meanwhile): the summary and the table list the directories written, the
+    summary says interrupted, and the interruption reaches the caller."""
+    from pin_dem.sim.reporting import paper
+
+    short = [j for j in paper.jobs("all", duration=0.05)
+             if j.label in ("nominal", "disturbed", "sm_nominal")]
+    monkeypatch.setattr(paper, "jobs", lambda *a, **k: short)
+
+    def ctrl_c(*_: object) -> dict:
+        import time
+
+        t0 = time.monotonic()  # once a worker has written one directory
+        while not any(tmp_path.glob("*/run.json")) and time.monotonic() - t0 < 120:
+            time.sleep(0.05)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(paper, "_comparisons", ctrl_c)
+    with pytest.raises(KeyboardInterrupt):
+        paper.run_paper("all", out=tmp_path, sweep=False, progress=False, workers=2)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["interrupted"] is True
+    written = sorted(p.name for p in tmp_path.iterdir() if p.is_dir())
+    assert written and sorted(summary["runs"]) == written
+    assert set(written) <= {j.label for j in short}
+    assert all((tmp_path / label / "run.json").is_file() for label in written)
+    table = (tmp_path / "metrics_table.md").read_text()
+    assert all(f"| {label} |" in table for label in written)
