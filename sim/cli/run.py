@@ -28,7 +28,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
 
     summary = run_paper(args.case, args.plant, Path(args.out), duration=args.duration,
                         sweep=not args.no_sweep, progress=not args.quiet,
-                        backend=args.backend)
+                        backend=args.backend, workers=args.workers)
     print(summary["table"])
     for key, value in summary.get("ratios", {}).items():
         print(f"rms tracking error, adaptive / network-off ({key}): {value:.3f}")
@@ -133,6 +133,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-sweep", action="store_true", help="skip the adaptation-rate sweep")
     p.add_argument("--backend", choices=BACKENDS, default="auto",
                    help="closed loop of every run (see pin-dem run --backend)")
+    p.add_argument("--workers", type=_positive_int, default=None, metavar="N",
+                   help="processes writing the run directories after the runs (default: the "
+                        "CPUs available; 1: one after the other)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=_cmd_paper)
 
