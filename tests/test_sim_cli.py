@@ -45,10 +45,12 @@ def test_paper_command_writes_every_file(tmp_path, capsys):
 
 
 def test_same_command_same_trajectory(tmp_path):
+    """The same command gives the same bytes, whether the directories are written over the
+    default worker processes or one after the other (``--workers 1``)."""
     texts = []
-    for i in range(2):
+    for i, workers in enumerate(([], ["--workers", "1"])):
         rc = main(["paper", "--case", "nominal", "--duration", "0.2", "--out",
-                   str(tmp_path / str(i)), "--quiet"])
+                   str(tmp_path / str(i)), "--quiet", *workers])
         assert rc == 0
         texts.append((tmp_path / str(i) / "nominal" / "trajectory.csv").read_bytes())
     assert texts[0] == texts[1]
