@@ -47,6 +47,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from pin_dem.control import hinf_law
+from pin_dem.control.xp import NUMPY
 from pin_dem.errors import DimensionError, PinDemError
 
 Array = NDArray[np.float64]
@@ -71,8 +73,6 @@ class AdaptiveLaw:
     M_theta: float = 100.0
     Z_inv: Array | float = field(init=False, repr=False)
     _scalar: bool = field(init=False, repr=False)
-    #: ||Theta||^2 below which the flow is never projected (the boundary test of ``rate``)
-    _inner2: float = field(init=False, repr=False)
     _z_eig: Array = field(init=False, repr=False)    # eigenvalues of Z (ascending)
     _z_vec: Array = field(init=False, repr=False)    # its orthonormal eigenvectors
 
@@ -83,7 +83,6 @@ class AdaptiveLaw:
             raise AdaptiveLawError(f"n_params must be >= 1, got {self.n_params}")
         if not (np.isfinite(self.M_theta) and self.M_theta > 0):
             raise AdaptiveLawError(f"M_theta must be positive, got {self.M_theta}")
-        object.__setattr__(self, "_inner2", (1.0 - 1e-12) ** 2 * self.M_theta**2)
         Z = np.asarray(self.Z, dtype=float)
         if Z.ndim == 0:
             if not (np.isfinite(Z) and Z > 0):
@@ -112,36 +111,30 @@ class AdaptiveLaw:
         object.__setattr__(self, "_z_eig", w)
         object.__setattr__(self, "_z_vec", V)
 
-    def _zinv(self, x: Array) -> Array:
-        return self.Z_inv * x if self._scalar else self.Z_inv @ x
-
     def rate(self, Theta: Array, y: Array) -> tuple[Array, bool]:
-        """(Thetadot, projected?) for the gradient y = Xi^T L s~2, eq. (22)."""
-        d0 = -self._zinv(y)
-        nrm2 = float(Theta @ Theta)
-        if nrm2 >= (1.0 - 1e-12) ** 2 * self.M_theta**2:
-            out = float(Theta @ d0)
-            if out > 0.0:
-                ZiT = self._zinv(Theta)
-                return d0 - (out / float(Theta @ ZiT)) * ZiT, True
-        return d0, False
+        """(Thetadot, projected?) for the gradient y = Xi^T L s~2, eq. (22)
+        (:func:`control.hinf_law.adaptive_rate`)."""
+        d, proj = hinf_law.adaptive_rate(NUMPY, Theta, y, self.Z_inv, self.M_theta,
+                                         not self._scalar)
+        return d, bool(proj)
 
     def step(self, Theta: Array, Xi: Array, L: Array, s2: Array, dt: float) -> bool:
         """Advance ``Theta`` in place by one controller period ``dt`` [s].
 
-        Explicit Euler of the projected flow, then radial re-projection onto the ball.
-        Returns True when the projection (either one) acted.
+        Explicit Euler of the projected flow, then the projection onto the ball
+        (:func:`control.hinf_law.adaptive_step`). Returns True when the projection (either
+        one) acted.
         """
-        y = Xi.T @ (L @ s2)
-        if self._scalar and float(Theta @ Theta) < self._inner2:
-            # inside the ball: Thetadot = -Z^{-1} y, no projection of the flow
-            np.multiply(y, -dt * self.Z_inv, out=y)
-            Theta += y
-            return float(Theta @ Theta) > self.M_theta**2 and self.project(Theta)
-        d, proj = self.rate(Theta, y)
-        d *= dt
-        Theta += d
-        return self.project(Theta) or proj
+        Th, proj = hinf_law.adaptive_step(
+            NUMPY, Theta, Xi, L, s2, dt, self.Z_inv, self.M_theta, not self._scalar,
+            None if self._scalar else self.projected_copy)
+        Theta[:] = Th
+        return bool(proj)
+
+    def projected_copy(self, Theta: Array) -> tuple[Array, bool]:
+        """(:meth:`project` applied to a copy of ``Theta``, moved?)."""
+        th = Theta.copy()
+        return th, self.project(th)
 
     def project(self, Theta: Array) -> bool:
         """Project ``Theta`` in place onto ||Theta|| <= M_theta in the Z metric (module doc).

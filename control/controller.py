@@ -26,9 +26,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from pin_dem.control import hinf_law
 from pin_dem.control.constraints import Constraint
 from pin_dem.control.measurement import Measurement, check_measurement, is_trusted
 from pin_dem.control.reference import Reference
+from pin_dem.control.xp import NUMPY
 from pin_dem.errors import ControllerError, DimensionError, PinDemError
 
 Array = NDArray[np.float64]
@@ -171,13 +173,12 @@ class ConstrainedController(Controller):
         if self._affine:
             self._L_const = _ro_view(constraint.L(np.zeros(r), np.zeros(n)))
             self._Jc_const = _ro_view(constraint.J_c(np.zeros(n)))
-            self._JcT_const = self._Jc_const.T.copy()
         #: x1 and x1dot read from p and pdot in one index each
         self._x1p = self.n_u + self._x1i
         #: k0 per x1 row (k0_held on the held orientation rows)
         self._k0: Array = gains.k0_rows(constraint)
-        #: -k0 [0 T] acting on s~ = [s~1; s~2]: the feedback term of eq. (23) in one product
-        self._k0T = np.hstack([np.zeros((n, r)), -self._T * self._k0])
+        #: k0 T (n, r): the position gain of eq. (19) on s~2
+        self._k0T = hinf_law.gain_matrix(self._T, self._k0)
 
     # ---- accessors ---------------------------------------------------------------------
     @property
@@ -265,32 +266,43 @@ class ConstrainedController(Controller):
             self._check_reference(ref)
 
     def _sense(self, meas: Measurement, ref: Reference) -> None:
-        """x1, x1dot, references, s~ (eq. 9), L, J_c and lambda_c (eq. 20) from ``meas``.
-
-        For an affine constraint L and J_c are the constants of ``__init__`` and p_on comes
-        from the closed-form lift; otherwise this is :meth:`_sense_reference`.
-        """
-        if not (self._affine and self._ready):
-            self._sense_reference(meas, ref)
-            return
-        if not (self._ready and is_trusted(meas) and ref is self._ref_ok):
-            self._check_inputs(meas, ref)
-        x1 = self.x1 = meas.p[self._x1p]
-        x1dot = self.x1dot = meas.pdot[self._x1p]
-        ref.fill(meas.t, self._x1d, self._x1d_dot, self._x1d_ddot, self._lam_d)
-        s1, s2 = self._s1, self._s2
-        np.subtract(x1, self._x1d, out=s1)
-        np.subtract(x1dot, self._x1d_dot, out=s2)
-        s2 += self.gains.p * s1  # eq. (9)
-        self._p_on = None
-        self.L = self._L_const
-        self.J_c = self._Jc_const
-        np.subtract(meas.lam, self._lam_d, out=self._lam_c)
-        self._lam_c *= -self.gains.k_lambda
-        self._lam_c += self._lam_d
+        """x1, x1dot, references, L, J_c (:meth:`_read`), then s~ (eq. 9) and lambda_c
+        (eq. 20) from :mod:`control.hinf_law`."""
+        self._read(meas, ref)
+        self._errors(meas.lam)
 
     def _sense_reference(self, meas: Measurement, ref: Reference) -> None:
         """The clear twin of :meth:`_sense` (checked constraint calls at every step)."""
+        self._read_reference(meas, ref)
+        self._errors(meas.lam)
+
+    def _errors(self, lam: Array) -> None:
+        """s~ (eq. 9) and lambda_c (eq. 20) into their buffers."""
+        g = self.gains
+        self._s1[:], self._s2[:] = hinf_law.sliding_error(self.x1, self.x1dot, self._x1d,
+                                                     self._x1d_dot, g.p)       # eq. (9)
+        self._lam_c[:] = hinf_law.commanded_multiplier(lam, self._lam_d, g.k_lambda)  # eq. (20)
+
+    def _read(self, meas: Measurement, ref: Reference) -> None:
+        """x1, x1dot, the reference sample, L and J_c from ``meas`` and ``ref``.
+
+        For an affine constraint L and J_c are the constants of ``__init__`` and p_on comes
+        from the closed-form lift; otherwise this is :meth:`_read_reference`.
+        """
+        if not (self._affine and self._ready):
+            self._read_reference(meas, ref)
+            return
+        if not (is_trusted(meas) and ref is self._ref_ok):
+            self._check_inputs(meas, ref)
+        self.x1 = meas.p[self._x1p]
+        self.x1dot = meas.pdot[self._x1p]
+        ref.fill(meas.t, self._x1d, self._x1d_dot, self._x1d_ddot, self._lam_d)
+        self._p_on = None
+        self.L = self._L_const
+        self.J_c = self._Jc_const
+
+    def _read_reference(self, meas: Measurement, ref: Reference) -> None:
+        """The clear twin of :meth:`_read` (checked constraint calls at every step)."""
         self._check_inputs(meas, ref)
         p, pdot = meas.p, meas.pdot
         nu = self.n_u
@@ -298,28 +310,24 @@ class ConstrainedController(Controller):
         self.x1 = p_a[self._x1i]
         self.x1dot = pdot[nu:][self._x1i]
         ref.fill(meas.t, self._x1d, self._x1d_dot, self._x1d_ddot, self._lam_d)
-        g = self.gains
-        s1 = self._s[: self.r]
-        np.subtract(self.x1, self._x1d, out=s1)
-        s2 = self._s[self.r:]
-        np.subtract(self.x1dot, self._x1d_dot, out=s2)
-        s2 += g.p * s1
         c = self.constraint
         self.p_on = c.lift(self.x1, p_a[self._x2i])
         self.L = c.L(self.x1, self.p_on)
         self.J_c = c.J_c(self.p_on)
-        lam = meas.lam
-        np.subtract(lam, self._lam_d, out=self._lam_c)
-        self._lam_c *= -g.k_lambda
-        self._lam_c += self._lam_d
 
     def _hinf_bracket(self, h: Array) -> Array:
-        """H - k0 T s~2 - J_c^T lambda_c (n,), the bracket of eq. (23)."""
+        """H - k0 T s~2 - J_c^T lambda_c (n,), the bracket of eq. (23)
+        (:func:`control.hinf_law.hinf_bracket`)."""
         b = self._bracket
-        np.dot(self._k0T, self._s, out=b)  # -k0 T s~2
-        b += h
-        b -= (self._JcT_const if self._affine else self.J_c.T) @ self._lam_c
+        b[:] = hinf_law.hinf_bracket(NUMPY, h, self._k0T, self.s2, self.J_c, self._lam_c)
         return b
+
+    def _store(self, sample: hinf_law.LawSample) -> Array:
+        """Keep a law sample's s~ and lambda_c; its checked torque (:meth:`_finish`)."""
+        self._s1[:] = sample.s1
+        self._s2[:] = sample.s2
+        self._lam_c[:] = sample.lam_c
+        return self._finish(sample.tau)
 
     def step_reference(self, meas: Measurement, ref: Reference) -> Array:
         """The slow, clear twin of :meth:`step` where a law has a fast path (regression tests,

@@ -49,14 +49,15 @@ from typing import Any, Literal, cast
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from pin_dem import linalg
+from pin_dem.control import hinf_law
 from pin_dem.control.adaptive_law import AdaptiveLaw
 from pin_dem.control.constraints import Constraint
 from pin_dem.control.controller import ConstrainedController, LawGains, _ro_view
 from pin_dem.control.measurement import Measurement
-from pin_dem.control.network import NeuralNetwork, network_input_into
+from pin_dem.control.network import NeuralNetwork
 from pin_dem.control.reduced_model import eliminate_passive
 from pin_dem.control.reference import Reference
+from pin_dem.control.xp import NUMPY, NUMPY_REFERENCE, ArrayNamespace
 from pin_dem.errors import ControllerError, DimensionError
 
 Array = NDArray[np.float64]
@@ -65,11 +66,13 @@ VARIANTS = ("paper", "coupled")
 
 
 def input_map(tm: Any, variant: str) -> Array:
-    """G of eq. (23): J_bar_aa ("paper") or J_bar_aa - M_au M_uu^{-1} J_bar_ua ("coupled")."""
+    """G of eq. (23) on a task-space mass ``tm``: J_bar_aa ("paper") or J_bar_aa - M_au
+    M_uu^{-1} J_bar_ua ("coupled"), :func:`control.hinf_law.input_map`."""
     if variant == "paper":
         return np.asarray(tm.J_bar_aa)
     if variant == "coupled":
-        return eliminate_passive(tm).J_tilde
+        return cast(Array, hinf_law.input_map(NUMPY_REFERENCE, np.asarray(tm.J_bar_aa),
+                                         tm.J_bar_ua, tm.M_efau, tm.M_efuu))
     raise ControllerError(f"unknown variant '{variant}', expected one of {VARIANTS}")
 
 
@@ -113,14 +116,24 @@ class AdaptiveNNHinfController(ConstrainedController):
         self._Theta_ro = _ro_view(self._Theta)
         self._Xi_ro = _ro_view(self._Xi)  # Xi is written in place: one view serves
         self._x_e = np.zeros(5 * n)
-        #: x_e[2n:] as the (3, n) rows p_a^d, pdot_a^d, pddot_a^d (written by one product)
-        self._x_e_ref = self._x_e[2 * n:].reshape(3, n)
         if self._affine:
             self._LT = np.ascontiguousarray(self._L_const.T)
             self._lift_c = constraint._lift(np.zeros(self.r))  # p_a^d at x1^d = 0
         self._h = np.zeros(n)
         self._nb = int(model.nq) - n
         self.projected = False
+        #: the numbers of :func:`control.hinf_law.step`
+        lw = self.law
+        self._num = hinf_law.HinfNumbers(
+            p=self.gains.p, k0T=self._k0T, k_lambda=self.gains.k_lambda, dt=self.dt,
+            W=network._W if network is not None else None,
+            b=network._b if network is not None else None,
+            offsets=network.offsets if network is not None else (),
+            Z_inv=lw.Z_inv if lw is not None else 0.0,
+            M_theta=lw.M_theta if lw is not None else 0.0,
+            Z_matrix=lw is not None and not lw._scalar)
+        #: the Z-metric projection of a matrix Z (a scalar Z: the law's radial map)
+        self._project = lw.projected_copy if lw is not None and not lw._scalar else None
 
     @property
     def Theta(self) -> Array:
@@ -143,67 +156,68 @@ class AdaptiveNNHinfController(ConstrainedController):
         self._Theta[:] = self._Theta0
         self.projected = False
 
+    def _network_input(self, meas: Measurement, reference: bool = False) -> tuple[Array, ...]:
+        """(q_m, qdot_m, p_a^d, pdot_a^d, pddot_a^d), the parts of x_e (eq. 14): the
+        reference lifted onto the nominal constraint, p_a^d = [x1^d; sigma(x1^d)],
+        pdot_a^d = L x1dot^d, pddot_a^d = L x1ddot^d + Ldot x1dot^d (eqs. 5-6)."""
+        c = self.constraint
+        x1d, x1dd, x1ddd = self._x1d, self._x1d_dot, self._x1d_ddot
+        q_m = meas.q[self._nb:]
+        if self._affine and not reference:
+            # constant L, Ldot = 0: [p_a^d - c; pdot_a^d; pddot_a^d] = [x1d; ..] L^T in one
+            # product, with the lift p_a^d = L x1^d + c
+            ref_a = self._x1ref @ self._LT
+            return q_m, meas.qdot_m, ref_a[0] + self._lift_c, ref_a[1], ref_a[2]
+        pad = c.lift(x1d, self.p_on[self._x2i])
+        Ld = c.L(x1d, pad)
+        return (q_m, meas.qdot_m, pad, Ld @ x1dd,
+                Ld @ x1ddd + c.Ldot(x1d, x1dd, pad) @ x1dd)
+
     def _network_term(self, meas: Measurement, reference: bool = False) -> Array:
-        """Xi(x_e) Theta with x_e = [q_m, qdot_m, p_a^d, pdot_a^d, pddot_a^d] (eq. 14)."""
+        """H = Xi(x_e) Theta with x_e = [q_m, qdot_m, p_a^d, pdot_a^d, pddot_a^d]
+        (eqs. 11-14, :func:`control.hinf_law.network_term`); Xi and x_e kept."""
         if self.network is None:
             self._h[:] = 0.0
             return self._h
-        c = self.constraint
-        x1d, x1dd, x1ddd = self._x1d, self._x1d_dot, self._x1d_ddot
-        if self._affine and not reference:
-            # constant L, Ldot = 0: [p_a^d; pdot_a^d; pddot_a^d] = (I_3 kron L)[x1d; ..] + [c; 0; 0]
-            # with the lift p_a^d = L x1^d + c, one product into x_e (eq. 14)
-            n, x_e = self.n, self._x_e
-            np.dot(self._x1ref, self._LT, out=self._x_e_ref)
-            x_e[2 * n:3 * n] += self._lift_c
-            x_e[:n] = meas.q[self._nb:]
-            x_e[n:2 * n] = meas.qdot_m
-            return self._xi_theta()
-        else:
-            pad = c.lift(x1d, self.p_on[self._x2i])
-            Ld = c.L(x1d, pad)
-            pdd = Ld @ x1dd
-            pddd = Ld @ x1ddd + c.Ldot(x1d, x1dd, pad) @ x1dd
-        if reference:
-            network_input_into(self._x_e, meas.q[self._nb:], meas.qdot_m, pad, pdd, pddd)
-        else:
-            np.concatenate((meas.q[self._nb:], meas.qdot_m, pad, pdd, pddd), out=self._x_e)
-        return self._xi_theta()
-
-    def _xi_theta(self) -> Array:
-        """Xi(x_e) Theta at the current x_e (eq. 12)."""
-        assert self.network is not None
-        self.network.xi_into(self._x_e, self._Xi, self._work)
-        np.dot(self._Xi, self._Theta, out=self._h)
+        self._x_e, Xi, self._h = hinf_law.network_term(
+            NUMPY, self._num, self._network_input(meas, reference), self._Theta)
+        self._Xi[:] = Xi  # the Xi property is a view of this buffer
         return self._h
+
+    def _input_map(self, meas: Measurement) -> Array:
+        """G of eq. (23) at the measured q from the fewest model terms: "paper" J_bar_aa =
+        (J^{-T})[a, active] = (J^{-1})[active, a]^T; "coupled" from the task-space mass."""
+        nu, nb = self.n_u, self._nb
+        if self.variant == "paper":
+            _, J_inv = self.model._task_jacobian_inverse(meas.q)  # trusted q (a measurement)
+            return hinf_law.input_map(NUMPY, J_inv[nb:, nu:].T)
+        tm = self.model.task_mass(meas.q)
+        return hinf_law.input_map(NUMPY, tm.J_bar_aa, tm.J_bar_ua, tm.M_efau, tm.M_efuu)
+
+    def _law(self, xp: ArrayNamespace, lam: Array, G: Array, h: Array) -> Array:
+        """Eqs. (9), (20), (22), (23) of :func:`control.hinf_law.step` on the sensed
+        quantities; weights advanced by dt, s~ and lambda_c kept."""
+        out = hinf_law.step(xp, self._num, self.x1, self.x1dot, self._x1d, self._x1d_dot,
+                           lam, self._lam_d, self.L, self.J_c, G, self._Theta,
+                           self._Xi, h, self._project)
+        if self.law is not None:
+            self._Theta[:] = out.Theta_next
+            self.projected = bool(out.projected)
+        return self._store(out)
 
     def step(self, meas: Measurement, ref: Reference) -> Array:
         """Tau of eq. (23) for this sample, then Theta advanced by dt with eq. (22)."""
-        self._sense(meas, ref)
-        b = self._hinf_bracket(self._network_term(meas))
-        nu, nb = self.n_u, self._nb
-        if self.variant == "paper":  # G = J_bar_aa = (J^{-T})[a, active] = (J^{-1})[active, a]^T
-            _, J_inv = self.model._task_jacobian_inverse(meas.q)  # trusted q (a measurement)
-            G = J_inv[nb:, nu:].T
-        else:  # G = J~ = J_bar_aa - M_au M_uu^{-1} J_bar_ua
-            tm = self.model.task_mass(meas.q)
-            G = tm.J_bar_aa - tm.M_efau @ linalg.solve(tm.M_efuu, tm.J_bar_ua)
-        tau = linalg.solve(G, b)
-        if self.law is not None:
-            self.projected = self.law.step(self._Theta, self._Xi, self.L, self.s2, self.dt)
-        return self._finish(tau)
+        self._read(meas, ref)
+        h = self._network_term(meas)
+        return self._law(NUMPY, meas.lam, self._input_map(meas), h)
 
     def step_reference(self, meas: Measurement, ref: Reference) -> Array:
-        """The clear twin of :meth:`step`: checked constraint calls, :func:`input_map`,
-        ``numpy.linalg.solve``."""
-        self._sense_reference(meas, ref)
+        """The clear twin of :meth:`step`: checked constraint calls, :func:`input_map` on
+        the task-space mass, ``numpy.linalg.solve``; the same law."""
+        self._read_reference(meas, ref)
         tm = self.model.task_mass(meas.q)
         h = self._network_term(meas, reference=True)
-        b = self._hinf_bracket(h)
-        tau = cast(Array, np.linalg.solve(input_map(tm, self.variant), b))  # float64
-        if self.law is not None:
-            self.projected = self.law.step(self._Theta, self._Xi, self.L, self.s2, self.dt)
-        return self._finish(tau)
+        return self._law(NUMPY_REFERENCE, meas.lam, input_map(tm, self.variant), h)
 
 
 class HinfController(AdaptiveNNHinfController):

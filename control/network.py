@@ -14,7 +14,9 @@ with the input of eq. (14), ``x_e = [q_m, qdot_m, p_a^d, pdot_a^d, pddot_a^d]`` 
 q = 5 n for n active joints): no base or passive-variable data. The hidden weights ``W_k``
 (p_k x q) and biases ``b_k`` (p_k) are fixed by the designer; only Theta is adapted.
 
-``Xi`` is evaluated into a preallocated buffer (``xi_into``) for the controller's hot loop.
+The equations are evaluated by :mod:`control.hinf_law` (:func:`~control.hinf_law.regressor`,
+:func:`~control.hinf_law.network_input`), the law's one source; this module holds the
+designer's hidden layer.
 """
 
 from __future__ import annotations
@@ -25,6 +27,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from pin_dem.control import hinf_law
+from pin_dem.control.xp import NUMPY
 from pin_dem.errors import DimensionError, PinDemError
 
 Array = NDArray[np.float64]
@@ -54,8 +58,6 @@ class NeuralNetwork:
     offsets: tuple[int, ...] = field(init=False)
     _W: Array = field(init=False, repr=False)
     _b: Array = field(init=False, repr=False)
-    #: flat indices of the diagonal blocks of Xi (n, sum p_k), row k holding xi_k^T
-    _diag: NDArray[np.intp] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         if len(self.weights) == 0 or len(self.weights) != len(self.biases):
@@ -94,9 +96,6 @@ class NeuralNetwork:
         b_all.setflags(write=False)
         object.__setattr__(self, "_W", W_all)
         object.__setattr__(self, "_b", b_all)
-        total = int(sum(sizes))
-        rows = np.repeat(np.arange(len(sizes)), sizes)
-        object.__setattr__(self, "_diag", rows * total + np.arange(total))
 
     # ---- constructors ------------------------------------------------------------------
     @classmethod
@@ -151,15 +150,9 @@ class NeuralNetwork:
         return np.zeros((self.n, self.n_params))
 
     def xi_into(self, x_e: Array, Xi: Array, work: Array | None = None) -> Array:
-        """Fill ``Xi`` (n, sum p_k) with blockdiag(xi_1^T, ..., xi_n^T), eq. (12).
-
-        Off-diagonal blocks of ``Xi`` are never written (keep them zero). ``work`` is an
-        optional (sum p_k,) buffer for the hidden activations.
-        """
-        h = np.dot(self._W, x_e, out=work) if work is not None else self._W @ x_e
-        h += self._b
-        np.tanh(h, out=h)
-        Xi.put(self._diag, h)  # the diagonal blocks, in one write
+        """Fill ``Xi`` (n, sum p_k) with blockdiag(xi_1^T, ..., xi_n^T), eq. (12)
+        (:func:`control.hinf_law.regressor`); ``work`` is accepted for compatibility."""
+        Xi[:] = hinf_law.regressor(NUMPY, self._W, self._b, self.offsets, x_e)
         return Xi
 
     def Xi(self, x_e: ArrayLike) -> Array:
@@ -180,10 +173,5 @@ class NeuralNetwork:
 def network_input_into(x_e: Array, q_m: Array, qdot_m: Array, p_ad: Array, pdot_ad: Array,
                        pddot_ad: Array) -> Array:
     """Write x_e = [q_m, qdot_m, p_a^d, pdot_a^d, pddot_a^d] (eq. 14) into ``x_e``."""
-    n = q_m.shape[0]
-    x_e[:n] = q_m
-    x_e[n:2 * n] = qdot_m
-    x_e[2 * n:3 * n] = p_ad
-    x_e[3 * n:4 * n] = pdot_ad
-    x_e[4 * n:5 * n] = pddot_ad
+    x_e[:] = hinf_law.network_input(NUMPY, q_m, qdot_m, p_ad, pdot_ad, pddot_ad)
     return x_e

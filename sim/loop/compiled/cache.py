@@ -13,7 +13,7 @@ import casadi as ca
 import numpy as np
 
 from pin_dem.casadi_terms import CompiledPathUnavailable, cache_dir, model_key
-from pin_dem.sim.loop.compiled.law import CONSTRAINT_NUMERIC
+from pin_dem.sim.loop.compiled.law import CONSTRAINT_NUMERIC, SOURCES
 from pin_dem.sim.loop.compiled.numbers import fixed_numbers, law_constants, period_numbers
 from pin_dem.sim.loop.compiled.period import Layout, build_graph, layout_of, unsupported
 from pin_dem.sim.setup.build import Setup
@@ -55,6 +55,8 @@ def _source_hash() -> str:
     # the graph (period, law, numbers), the chunk around it (loop) and this key
     for name in ("period.py", "law.py", "numbers.py", "loop.py", "cache.py"):
         h.update((here / name).read_bytes())
+    for path in SOURCES:  # the law's one source in control/, which law.py evaluates
+        h.update(path.read_bytes())
     return h.hexdigest()[:16]
 
 

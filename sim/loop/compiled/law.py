@@ -1,35 +1,38 @@
-r"""The CasADi twin of the controllers of :mod:`control` (:class:`AdaptiveNNHinfController`
-in both variants, with or without network, scalar adaptation weight; the baselines
-:class:`ModelBasedHinfController` and :class:`PDForceController`), of the constraints (line,
-plane, circle) and of :class:`control.QuinticReference`, for the compiled period.
+r"""The controllers of :mod:`control` on CasADi symbols, for the compiled period.
 
-The equations' readable home is :mod:`control` (:mod:`control.hinf_controller`,
-:mod:`control.adaptive_law`, :mod:`control.network`, :mod:`control.reference`,
-:mod:`control.baselines`, :mod:`control.constraints`); this module
-re-expresses them on CasADi symbols, with every constant read from the built controller, and
-``tests/test_compiled.py`` holds it to ``simulate(reference=True)`` to 1e-10:
-
-- s~1 = x1 - x1^d, s~2 = x1dot - x1dot^d + p s~1 (eq. 9); lambda_c = lambda^d - k_lambda
-  (lambda - lambda^d) (eq. 20);
-- x_e = [q_m, qdot_m, p_a^d, pdot_a^d, pddot_a^d] (eq. 14), Xi = blockdiag(tanh(W_k x_e +
-  b_k)^T) (eqs. 11-12);
-- tau = G^{-1} [Xi Theta - k0 T s~2 - J_c^T lambda_c] (eq. 23) with G = J_bar_aa ("paper")
-  or J_bar_aa - M_efau M_efuu^{-1} J_bar_ua ("coupled"), from the nominal model at q;
-- Theta <- Theta + dt Thetadot, Thetadot = -Z^{-1} Xi^T L s~2 projected on ||Theta|| =
-  M_theta when pointing outward, then the radial map onto the ball (eq. 22, scalar Z).
+The adaptive neural-network H-infinity law (:class:`AdaptiveNNHinfController` in both
+variants, with or without network, scalar adaptation weight) is not re-expressed here: its
+one source, :mod:`control.hinf_law`, is evaluated on the CasADi namespace
+(:mod:`control.xp_casadi`) by :func:`step`, the same functions the controller's ``step`` and
+``step_reference`` evaluate on numpy: s~ (eq. 9), lambda_c (eq. 20), x_e, Xi and H = Xi
+Theta (eqs. 11-14), the input map G (J_bar_aa, or the passive rows eliminated: "coupled"),
+tau (eq. 23) and Theta after one period (eq. 22). This module supplies what that law reads:
+the numbers of a built controller (:class:`LawConstants`), the nominal model's J^{-1} and
+M_ef at the measured q, and the CasADi twins of the constraints (line, plane, circle) and of
+:class:`control.QuinticReference`; and the baselines :class:`ModelBasedHinfController` and
+:class:`PDForceController` (their model and PD terms here, their s~, lambda_c and bracket
+from :mod:`control.hinf_law`). ``tests/test_compiled.py`` holds the period to
+``simulate(reference=True)`` to 1e-10.
 """
 
 from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
+from pin_dem.control import hinf_law, xp, xp_casadi
+from pin_dem.control.hinf_law import HinfNumbers
+from pin_dem.control.xp_casadi import CASADI
 from pin_dem.dem import SINGULAR_TOL
 from pin_dem.sim.setup.build import Setup
+
+#: the files of :mod:`control` this module evaluates (the compiled cache's key hashes them)
+SOURCES = tuple(Path(m.__file__) for m in (hinf_law, xp, xp_casadi) if m.__file__)
 
 
 @dataclass(frozen=True)
@@ -290,35 +293,37 @@ def _eliminate_passive(K: LawConstants, M_ef: Any, J_inv_T: Any,
     return Jt, 0.5 * (Mt + Mt.T), Ca, Cu
 
 
+def numbers(K: LawConstants) -> HinfNumbers:
+    """The numbers of :func:`control.hinf_law.step` from ``K`` (symbols or floats)."""
+    net = K.n_theta > 0
+    return HinfNumbers(p=K.p, k0T=hinf_law.gain_matrix(_c(K.T), K.k0), k_lambda=K.k_lambda,
+                       dt=K.dt, W=K.W if net else None, b=K.b if net else None,
+                       offsets=K.offsets, Z_inv=K.Z_inv, M_theta=K.M_theta)
+
+
 def step(K: LawConstants, t: Any, q: Any, qdot_m: Any, p: Any, pdot: Any, lam: Any,
          Theta: Any, J_nom: Any, M_nom: Any, rates: Any = None) -> LawOutput:
-    """tau (eq. 23) and Theta after one period (eq. 22) from one measurement (module doc);
-    or the PD + force baseline's tau = J_am^T [-L (k_p s~1 + k_d s~1dot) - J_c^T lambda_c]."""
-    nu_, nb, n = K.n_u, K.nb, K.n
+    """tau (eq. 23) and Theta after one period (eq. 22) from one measurement: the law of
+    :func:`control.hinf_law.step` on CasADi symbols, with the constraint and the reference
+    above; or a baseline (:mod:`control.baselines`)."""
+    nu_, nb = K.n_u, K.nb
     i1 = list(K.i1)
     x1 = p[nu_:][i1]
     x1dot = pdot[nu_:][i1]
     x1d, x1d_dot, x1d_ddot, lam_d = reference(K, t)
-    s1 = x1 - x1d
-    s2 = (x1dot - x1d_dot) + K.p * s1                                   # eq. (9)
-    lam_c = lam_d - K.k_lambda * (lam - lam_d)                          # eq. (20)
+    num = numbers(K)
+    s1, s2 = hinf_law.sliding_error(x1, x1dot, x1d, x1d_dot, K.p)          # eq. (9)
+    lam_c = hinf_law.commanded_multiplier(lam, lam_d, K.k_lambda)           # eq. (20)
     p_on = lift(K, x1)
     L = constraint_L(K, p_on)
     Jc = constraint_jacobian(K, p_on)
-    nth = K.n_theta
-    if nth:
+    network_in = None
+    if K.n_theta:  # the reference on the constraint, for x_e (eq. 14)
         pad = lift(K, x1d)
         Ld = constraint_L(K, pad)
         pddd = ca.mtimes(Ld, x1d_ddot) + ca.mtimes(constraint_Ldot(K, x1d_dot, pad), x1d_dot)
-        x_e = ca.vertcat(q[nb:], qdot_m, pad, ca.mtimes(Ld, x1d_dot), pddd)  # eq. (14)
-        hid = ca.tanh(ca.mtimes(_c(K.W), x_e) + _c(K.b))          # eq. (11)
-        o = K.offsets
-        Xi = ca.SX.zeros(n, nth)
-        for k in range(n):
-            Xi[k, o[k]:o[k + 1]] = hid[o[k]:o[k + 1]].T                 # eq. (12)
-        h = ca.mtimes(Xi, Theta)
-    else:
-        Xi, h = ca.SX.zeros(n, 0), ca.SX.zeros(n)
+        network_in = (q[nb:], qdot_m, pad, ca.mtimes(Ld, x1d_dot), pddd)
+    _, Xi, h = hinf_law.network_term(CASADI, num, network_in, Theta)       # eqs. (11)-(14)
     J_inv = ca.inv(J_nom)
     det = ca.det(J_nom)
     norms = 1
@@ -339,7 +344,7 @@ def step(K: LawConstants, t: Any, q: Any, qdot_m: Any, p: Any, pdot: Any, lam: A
         pr_dot = ca.mtimes(L, xr_dot)
         pr_ddot = ca.mtimes(L, xr_ddot) + ca.mtimes(constraint_Ldot(K, x1dot, p_on), xr_dot)
         h = ca.mtimes(Mt, pr_ddot) + ca.mtimes(Ca, pr_dot) + ca.mtimes(Cu, pdot[:nu_])
-        bracket = h - K.k0 * ca.mtimes(_c(K.T), s2) - ca.mtimes(Jc.T, lam_c)
+        bracket = hinf_law.hinf_bracket(CASADI, h, num.k0T, s2, Jc, lam_c)
         return LawOutput(ca.solve(Jt, bracket), Theta, Xi, ca.vertcat(s1, s2), x1, x1d,
                          lam_d, ratio_nominal, det)
     if K.law == "pd_force":  # control.baselines.PDForceController
@@ -349,29 +354,16 @@ def step(K: LawConstants, t: Any, q: Any, qdot_m: Any, p: Any, pdot: Any, lam: A
         # the baseline inverts nothing: no singularity stop of its own (ratio 1)
         return LawOutput(tau, Theta, Xi, ca.vertcat(s1, s2), x1, x1d, lam_d, ca.SX(1.0),
                          det)
-    bracket = h - K.k0 * ca.mtimes(_c(K.T), s2) - ca.mtimes(Jc.T, lam_c)
     J_inv_T = J_inv.T
     J_bar_aa = J_inv_T[nu_:, nb:]
     if K.variant == "paper":
-        G = J_bar_aa
-    else:  # coupled: G = J_bar_aa - M_efau M_efuu^{-1} J_bar_ua
+        G = hinf_law.input_map(CASADI, J_bar_aa)
+    else:  # coupled: the passive rows eliminated with the nominal M_ef = J^{-T} M J^{-1}
         M_ef = ca.mtimes([J_inv_T, M_nom, J_inv])
         M_ef = 0.5 * (M_ef + M_ef.T)
-        G = J_bar_aa - ca.mtimes(M_ef[nu_:, :nu_],
-                                 ca.solve(M_ef[:nu_, :nu_], J_inv_T[:nu_, nb:]))
-    tau = ca.solve(G, bracket)                                          # eq. (23)
-    if nth:                                                             # eq. (22)
-        y = ca.mtimes(Xi.T, ca.mtimes(L, s2))
-        d0 = -K.Z_inv * y
-        nrm2 = ca.dot(Theta, Theta)
-        out = ca.dot(Theta, d0)
-        ZiT = K.Z_inv * Theta
-        on_ball = ca.logic_and(nrm2 >= (1.0 - 1e-12) ** 2 * K.M_theta**2, out > 0.0)
-        d = ca.if_else(on_ball, d0 - (out / ca.dot(Theta, ZiT)) * ZiT, d0)
-        Th = Theta + K.dt * d
-        nrm = ca.sqrt(ca.dot(Th, Th))
-        Theta_next = ca.if_else(nrm > K.M_theta, Th * (K.M_theta / nrm), Th)
-    else:
-        Theta_next = Theta
-    return LawOutput(tau, Theta_next, Xi, ca.vertcat(s1, s2), x1, x1d, lam_d, ratio_nominal,
-                     det)
+        G = hinf_law.input_map(CASADI, J_bar_aa, J_inv_T[:nu_, nb:], M_ef[nu_:, :nu_],
+                               M_ef[:nu_, :nu_])
+    out = hinf_law.step(CASADI, num, x1, x1dot, x1d, x1d_dot, lam, lam_d, L, Jc, G, Theta,
+                        Xi, h)                                          # eqs. (9)-(23)
+    return LawOutput(out.tau, out.Theta_next, Xi, ca.vertcat(out.s1, out.s2), x1, x1d, lam_d,
+                     ratio_nominal, det)
