@@ -95,7 +95,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from pin_dem import linalg
+from pin_dem.control import contact_law
 from pin_dem.control.constraints import Constraint
 from pin_dem.control.controller import LawGains, _ro_view
 from pin_dem.control.hinf_controller import AdaptiveNNHinfController
@@ -103,6 +103,7 @@ from pin_dem.control.measurement import Measurement
 from pin_dem.control.network import NeuralNetwork
 from pin_dem.control.reduced_model import eliminate_passive
 from pin_dem.control.reference import Reference
+from pin_dem.control.xp import NUMPY
 from pin_dem.errors import ControllerError, PinDemError
 
 Array = NDArray[np.float64]
@@ -193,6 +194,14 @@ class ContactController(AdaptiveNNHinfController):
         self._slides[: 3 if getattr(model, "base_rooted", False) else n] = 1.0
         self._cdot_ro = _ro_view(self._cdot)
         self._xi_ro = _ro_view(self._xi)
+        #: the numbers of :func:`control.contact_law.step`
+        self._cnum = contact_law.ContactNumbers(
+            hinf=self._num, k0=self._k0, k_i=cg.k_i, integral_max=cg.integral_max,
+            lambda_min=cg.lambda_min, k_n=cg.k_n, d_n=cg.d_n, gamma_mu=cg.gamma_mu,
+            mu_max=cg.mu_max, slip_speed=cg.slip_speed,
+            total_mass=total_mass if total_mass is not None else 1.0, slides=self._slides,
+            coupled=cg.coupled, consistent=cg.consistent,
+            com=cg.com and total_mass is not None)
 
     @property
     def com_velocity(self) -> Array:
@@ -212,78 +221,45 @@ class ContactController(AdaptiveNNHinfController):
         self._cddot[:] = 0.0
         self.mu_hat = float(self.contact.mu0)
 
+    def _reduced(self, q: Array) -> contact_law.Reduced:
+        """The nominal model's reduced terms at the measured q (:data:`contact_law.Reduced`):
+        J~, M~, C~_a, C~_u at the velocity estimate qdot = J^{-1} pdot_rel, or J_bar_aa and
+        M~ without velocities."""
+        def reduced(pdot_rel: Array | None) -> tuple[Any, Any, Any, Any]:
+            if pdot_rel is None:
+                tm = self.model.task_mass(q)
+                return np.asarray(tm.J_bar_aa), eliminate_passive(tm).M_tilde, None, None
+            _, J_inv = self.model._task_jacobian_inverse(q)  # trusted q (a measurement)
+            el = eliminate_passive(self.model.task_dynamics(q, J_inv @ pdot_rel))
+            return el.J_tilde, el.M_tilde, el.C_a, el.C_u
+        return reduced
+
     def step(self, meas: Measurement, ref: Reference) -> Array:
         """Tau for this sample (module doc, items 1-5), then Theta (eq. 22), xi, mu_hat and
-        c' advanced by dt."""
-        self._sense(meas, ref)
-        h_nn = self._network_term(meas)
-        cg, g, c, dt = self.contact, self.gains, self.constraint, self.dt
-        nu, n = self.n_u, self.n
-        q, lam = meas.q, meas.lam
-        JcT = self.J_c.T
-        L = self.L
-        p_a, pdot_a = meas.p[nu:], meas.pdot[nu:]
-        # 5. the CoM: m c'' = J_c^T lambda (position rows), predicted from the measured lambda
-        if cg.com and self.total_mass is not None:
-            np.dot(JcT, lam, out=self._cddot)
-            self._cddot /= self.total_mass
-        cdot, cddot = self._cdot, self._cddot
-        # 1. the model term on the Schur-reduced nominal model, relative to the CoM
-        s1, s2 = self.s1, self.s2
-        s1dot = self.x1dot - self._x1d_dot
-        xr_dot = self._x1d_dot - g.p * s1
-        xr_ddot = self._x1d_ddot - g.p * s1dot
-        if cg.coupled:
-            pdot_rel = meas.pdot.copy()
-            pdot_rel[nu:] -= cdot
-            _, J_inv = self.model._task_jacobian_inverse(q)  # trusted q (a measurement)
-            td = self.model.task_dynamics(q, J_inv @ pdot_rel)  # qdot = J^-1 pdot_rel
-            el = eliminate_passive(td)
-            assert el.C_a is not None and el.C_u is not None
-            G, Mt = el.J_tilde, el.M_tilde
-            Ld = c.Ldot(self.x1, self.x1dot, self.p_on)
-            pr_dot = L @ xr_dot - cdot
-            pr_ddot = L @ xr_ddot + Ld @ xr_dot - cddot
-            b = Mt @ pr_ddot + el.C_a @ pr_dot + el.C_u @ meas.pdot[:nu]
-        else:
-            tm = self.model.task_mass(q)
-            G, Mt = np.asarray(tm.J_bar_aa), eliminate_passive(tm).M_tilde
-            b = np.zeros(n)
-        # 2. network and position feedback along the surface (eqs. 19, 22)
-        if cg.consistent:
-            ML = Mt @ L
-            b += ML @ linalg.solve(L.T @ ML, L.T @ h_nn - self._k0 * s2)
-        else:
-            b += h_nn - self._T @ (self._k0 * s2)
-        # 4. friction compensation (adapted mu_hat)
-        lam_r = self._lam_r
-        np.maximum(self._lam_d, cg.lambda_min, out=lam_r)
-        vt = (L @ xr_dot) * self._slides  # the sliding velocity: position rows only
-        f_n = float(np.linalg.norm(JcT @ lam))  # the measured normal force (item 4)
-        phi_f = (f_n / math.sqrt(float(vt @ vt) + cg.slip_speed**2)) * vt
-        b += self.mu_hat * phi_f
-        # 3. force loop: floor, P + I, normal impedance (eq. 20 extended)
+        c' advanced by dt: :func:`control.contact_law.step` on numpy."""
+        self._read(meas, ref)
+        h = self._network_term(meas)
+        c = self.constraint
+        p_a = meas.p[self.n_u:]
+        Ldot = c.Ldot(self.x1, self.x1dot, self.p_on) if self.contact.coupled else None
         phi = c._phi(p_a) if self._affine else c.phi(p_a)
-        phidot = self.J_c @ pdot_a
-        err = lam_r - lam
-        lam_c = lam_r + g.k_lambda * err + self._xi + cg.k_n * np.maximum(phi, 0.0) \
-            + cg.d_n * phidot
-        clamped = lam_c < 0.0
-        np.maximum(lam_c, 0.0, out=lam_c)
-        self._lam_c[:] = lam_c
-        b -= JcT @ lam_c
-        tau = linalg.solve(G, b)
-        # state updates: integral (anti-windup), friction estimate, CoM rate, weights
-        grow = np.where(clamped & (err < 0.0), 0.0, err)
-        self._xi += (dt * cg.k_i) * grow
-        np.clip(self._xi, -cg.integral_max, cg.integral_max, out=self._xi)
-        if cg.gamma_mu > 0.0:
-            mu = self.mu_hat - dt * cg.gamma_mu * float(phi_f @ (L @ s2))
-            self.mu_hat = min(max(mu, 0.0), cg.mu_max)
-        cdot += dt * cddot
+        state = contact_law.ContactState(self._Theta, self._xi, self.mu_hat, self._cdot)
+        out = contact_law.step(NUMPY, self._cnum, self.x1, self.x1dot, self._x1d,
+                               self._x1d_dot, self._x1d_ddot, meas.lam, self._lam_d, self.L,
+                               Ldot, self.J_c, phi, meas.pdot, state, self._Xi, h,
+                               self._reduced(meas.q), self._project)
+        nxt = out.state
+        self._s1[:], self._s2[:] = out.s1, out.s2
+        self._lam_c[:] = out.lam_c
+        self._lam_r[:] = out.lam_r
+        self._cddot[:] = out.cddot
+        self._xi[:] = nxt.xi
+        self.mu_hat = float(nxt.mu_hat)
+        self._cdot[:] = nxt.cdot
         if self.law is not None:
-            self.projected = self.law.step(self._Theta, self._Xi, L, s2, dt)
-        return self._finish(tau)
+            self._Theta[:] = nxt.Theta
+            self.projected = bool(out.projected)
+        return self._finish(out.tau)
 
     def step_reference(self, meas: Measurement, ref: Reference) -> Array:
         """The law has one path (no fast copy): :meth:`step`."""

@@ -5,19 +5,17 @@ the way Pinocchio templates its algorithms on the scalar type. Arithmetic, ``@``
 slicing are the arrays' own (numpy arrays and ``casadi.SX``/``MX`` both support them, and mix
 with each other: ``ndarray @ SX`` is an ``SX``); the namespace supplies what differs:
 
-========================  ===========================  ====================================
-operation                 numpy                        CasADi (:mod:`control.xp_casadi`)
-========================  ===========================  ====================================
-``asarray(a)``            ``a`` itself                 a numpy constant as ``DM``
-``solve(A, b)``           LAPACK ``dgesv``             ``casadi.solve``
-``tanh``, ``sqrt``        ``numpy.tanh``, ``math``     ``casadi.tanh``, ``casadi.sqrt``
-``dot(a, b)``             ``a @ b`` (a float)          ``casadi.dot`` (1 x 1)
-``concat(parts)``         ``numpy.concatenate``        ``casadi.vertcat``
-``zeros(rows, cols)``     ``numpy.zeros``              ``SX.zeros``
-``maximum(a, b)``         ``numpy.maximum``            ``casadi.fmax``
-``cond(c, f, g)``         ``f() if c else g()``        ``if_else(c, f(), g())``
-``blockdiag_rows(h, o)``  rows h[o_k:o_k+1]^T          the same rows, on symbols
-========================  ===========================  ====================================
+- ``asarray(a)``: numpy: ``a`` itself; CasADi: a numpy constant as ``DM``;
+- ``solve(A, b)``: LAPACK ``dgesv`` (or ``numpy.linalg.solve``); ``casadi.solve``;
+- ``tanh``, ``sqrt``: ``numpy.tanh``, ``math.sqrt``; ``casadi.tanh``, ``casadi.sqrt``;
+- ``dot(a, b)``: ``numpy.dot`` (a float); ``casadi.dot`` (1 x 1);
+- ``concat(parts)``: ``numpy.concatenate``; ``casadi.vertcat``;
+- ``zeros(rows, cols)``: ``numpy.zeros``; ``SX.zeros``;
+- ``maximum``, ``minimum``: ``numpy.maximum``, ``numpy.minimum``; ``casadi.fmax``, ``fmin``;
+- ``where(c, a, b)``, ``logical_and``: item by item, ``numpy.where``, ``numpy.logical_and``;
+  ``casadi.if_else``, ``casadi.logic_and``;
+- ``cond(c, f, g)``: ``f() if c else g()``; ``if_else(c, f(), g())``;
+- ``blockdiag_rows(h, offsets)``: the rows h[o_k:o_k+1]^T on the block diagonal (Xi, eq. 12).
 
 ``cond`` takes its branches as callables: numpy evaluates only the branch taken (no 0 / 0 in
 the branch not taken, no time spent on it), CasADi builds both and selects, the way
@@ -52,6 +50,9 @@ class ArrayNamespace(Protocol):
     def concat(self, parts: Sequence[Any]) -> Any: ...
     def zeros(self, rows: int, cols: int | None = None) -> Any: ...
     def maximum(self, a: Any, b: Any) -> Any: ...
+    def minimum(self, a: Any, b: Any) -> Any: ...
+    def where(self, c: Any, a: Any, b: Any) -> Any: ...
+    def logical_and(self, a: Any, b: Any) -> Any: ...
     def cond(self, c: Any, if_true: Callable[[], Any], if_false: Callable[[], Any]) -> Any: ...
     def blockdiag_rows(self, h: Any, offsets: Sequence[int]) -> Any: ...
 
@@ -100,6 +101,9 @@ class NumpyNamespace:
         self.concat: F = np.concatenate
         self.zeros: F = _zeros
         self.maximum: F = np.maximum
+        self.minimum: F = np.minimum
+        self.where: F = np.where
+        self.logical_and: F = np.logical_and
         self.cond: F = _cond
         self.blockdiag_rows: F = _blockdiag_rows
 

@@ -56,6 +56,19 @@ class CasadiNamespace:
         return ca.fmax(a, b)
 
     @staticmethod
+    def minimum(a: Any, b: Any) -> Any:
+        return ca.fmin(a, b)
+
+    @staticmethod
+    def where(c: Any, a: Any, b: Any) -> Any:
+        """Item by item: a where c, else b."""
+        return ca.if_else(c, a, b)
+
+    @staticmethod
+    def logical_and(a: Any, b: Any) -> Any:
+        return ca.logic_and(a, b)
+
+    @staticmethod
     def cond(c: Any, if_true: Callable[[], Any], if_false: Callable[[], Any]) -> Any:
         """Both branches built, one selected: ``if_else`` (item by item for tuples; a bool
         becomes 0 or 1)."""

@@ -1,0 +1,181 @@
+r"""The contact controller (:class:`control.ContactController`) as a CasADi function, for the
+compiled plants: :func:`control.contact_law.step`, the source the numpy controller runs,
+traced on SX symbols with the nominal model's terms generated from Pinocchio.
+
+``F(t, q, qdot_m, p, pdot, lam, z, theta) -> (tau, z_next, s_tilde, lam_c, x1d, lam_d)``:
+
+- the measurement: t [s], q (nq of the nominal DEM) [rad], qdot_m (n) [rad/s], p and pdot
+  (task_dim) [m, rad, /s], lam (m) [multiplier units], as :class:`control.Measurement`;
+- the controller state ``z = [Theta (P), xi (m), mu_hat (1), cdot (n)]``
+  (:func:`controller_state` reads it off a controller, :func:`set_controller_state` writes
+  it back);
+- ``theta``: the numbers (:func:`contact_numbers`): the nominal model's
+  :func:`pin_dem.casadi_terms.model_params`, the law's (:meth:`LawConstants.values`) and the
+  contact gains [k_i, integral_max, lambda_min, k_n, d_n, gamma_mu, mu_max, slip_speed, m],
+  then the planar angle offset phi0 [rad] of the nominal DEM's task vector (0 if spatial);
+- out: tau (n) [N m], the state after one period, s~ = [s~1; s~2] (2 r), lambda_c (m),
+  x1^d (r) [m] and lambda^d (m) of the sample.
+
+Only the structure (the nominal model's joints, the constraint's kind, the network's sizes,
+the switches coupled, consistent, com) shapes the graph. Supported: what the compiled period
+supports (no base attitude in the task, line, plane or circle) and a scalar Z.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from pin_dem.casadi_terms import CompiledPathUnavailable, model_params, structure_terms
+from pin_dem.control import (
+                          CircleConstraint,
+                          ContactController,
+                          LineConstraint,
+                          PlaneConstraint,
+                          contact_law,
+                          hinf_law,
+)
+from pin_dem.control.xp_casadi import CASADI
+from pin_dem.sim.loop.compiled import law
+from pin_dem.sim.loop.compiled.law import LawConstants
+from pin_dem.sim.loop.compiled.period import _task, _task_dot
+from pin_dem.sim.setup.build import Setup
+
+#: the files this function's graph is traced from (for a cache key: hash them, as the
+#: compiled period's key hashes :data:`sim.loop.compiled.law.SOURCES`)
+SOURCES = (*law.SOURCES, Path(contact_law.__file__ or ""), Path(__file__))
+
+#: the contact gains in ``theta``, in order (``m``: the SM's total mass [kg])
+GAINS = ("k_i", "integral_max", "lambda_min", "k_n", "d_n", "gamma_mu", "mu_max",
+         "slip_speed", "m")
+
+
+@dataclass(frozen=True)
+class ContactFunction:
+    """The traced contact law (module doc) and its sizes."""
+
+    F: Any
+    n_theta: int    # P, the number of network weights
+    m: int
+    n: int
+
+    @property
+    def nz(self) -> int:
+        return self.n_theta + self.m + 1 + self.n
+
+
+def _check(setup: Setup) -> ContactController:
+    ctrl = setup.controller
+    if not isinstance(ctrl, ContactController):
+        raise CompiledPathUnavailable(f"not the contact controller: {type(ctrl).__name__}")
+    if setup.nominal.base_rooted:
+        raise CompiledPathUnavailable("task coordinates with the base attitude (more than "
+                                      "three joints)")
+    if ctrl.law is not None and not ctrl.law._scalar:
+        raise CompiledPathUnavailable("a matrix adaptation weight Z")
+    if not isinstance(setup.constraint, (LineConstraint, PlaneConstraint, CircleConstraint)):
+        raise CompiledPathUnavailable(f"constraint {type(setup.constraint).__name__}")
+    return ctrl
+
+
+def contact_numbers(setup: Setup) -> np.ndarray:
+    """``theta`` of :func:`contact_function` for ``setup`` (module doc)."""
+    ctrl = _check(setup)
+    cg, nom = ctrl.contact, setup.nominal
+    gains = [getattr(cg, g) for g in GAINS[:-1]] + [ctrl.total_mass or 1.0]
+    return np.concatenate([model_params(nom._vmodel, nom._vee),
+                           LawConstants.from_setup(setup).values(), np.asarray(gains, float),
+                           [float(nom._phi0) if nom.planar else 0.0]])
+
+
+def controller_state(ctrl: ContactController) -> np.ndarray:
+    """z = [Theta, xi, mu_hat, cdot] of a contact controller now."""
+    return np.concatenate([ctrl.Theta, ctrl.force_integral, [ctrl.mu_hat],
+                           ctrl.com_velocity])
+
+
+def set_controller_state(ctrl: ContactController, z: np.ndarray) -> None:
+    """Write z = [Theta, xi, mu_hat, cdot] into a contact controller."""
+    P, m = ctrl.Theta.size, ctrl.m
+    ctrl._Theta[:] = z[:P]
+    ctrl._xi[:] = z[P:P + m]
+    ctrl.mu_hat = float(z[P + m])
+    ctrl._cdot[:] = z[P + m + 1:]
+
+
+def contact_function(setup: Setup, verbose: bool = False) -> ContactFunction:
+    """The contact law of ``setup``'s controller as ``F`` (module doc). Raises
+    :class:`~pin_dem.casadi_terms.CompiledPathUnavailable` where it cannot be traced."""
+    ctrl = _check(setup)
+    cg, nom = ctrl.contact, setup.nominal
+    n, m, nu_, nb = ctrl.n, ctrl.m, ctrl.n_u, int(nom.nv) - ctrl.n
+    f_nom_p = structure_terms(nom._vmodel, nom._vee, verbose=verbose)
+    th_nom = ca.SX.sym("theta_nominal", f_nom_p.size1_in(2))
+    K, th_law = LawConstants.from_setup(setup).symbolic("K_")
+    th_gain = ca.SX.sym("contact", len(GAINS))
+    th_phi0 = ca.SX.sym("phi0")
+    g = dict(zip(GAINS, ca.vertsplit(th_gain), strict=True))
+    P = K.n_theta
+    t = ca.SX.sym("t")
+    q, qdot_m = ca.SX.sym("q", nom.nq), ca.SX.sym("qdot_m", n)
+    p, pdot = ca.SX.sym("p", nom.task_dim), ca.SX.sym("pdot", nom.task_dim)
+    lam = ca.SX.sym("lam", m)
+    z = ca.SX.sym("z", P + m + 1 + n)
+    state = contact_law.ContactState(z[:P], z[P:P + m], z[P + m], z[P + m + 1:])
+
+    T0 = f_nom_p(q=q, v=ca.SX.zeros(nom.nv), theta=th_nom)
+    p_nom, J_nom = _task(nom, q, T0["pos"], T0["rot"], T0["J"], th_phi0)
+    J_inv = ca.inv(J_nom)
+    J_inv_T = J_inv.T
+    M_ef = ca.mtimes([J_inv_T, T0["M"], J_inv])
+    M_ef = 0.5 * (M_ef + M_ef.T)
+
+    def reduced(pdot_rel: Any) -> tuple[Any, Any, Any, Any]:
+        """control.contact_controller's terms of the nominal model (contact_law.Reduced)."""
+        if pdot_rel is None:
+            _, Mt, _, _ = law._eliminate_passive(K, M_ef, J_inv_T)
+            return J_inv_T[nu_:, nb:], Mt, None, None
+        v_est = ca.mtimes(J_inv, pdot_rel)                               # J^{-1} pdot_rel
+        Tv = f_nom_p(q=q, v=v_est, theta=th_nom)
+        Jdot = _task_dot(nom, p_nom, J_nom, Tv["dJ"], v_est)
+        C_ef = ca.mtimes([J_inv_T, Tv["C"] - ca.mtimes([T0["M"], J_inv, Jdot]), J_inv])
+        Jt, Mt, Ca, Cu = law._eliminate_passive(K, M_ef, J_inv_T, C_ef)   # eq. (3)
+        return Jt, Mt, Ca, Cu
+
+    x1 = p[nu_:][list(K.i1)]
+    x1dot = pdot[nu_:][list(K.i1)]
+    x1d, x1d_dot, x1d_ddot, lam_d = law.reference(K, t)
+    p_on = law.lift(K, x1)
+    L, Jc = law.constraint_L(K, p_on), law.constraint_jacobian(K, p_on)
+    network_in = None
+    if P:  # the reference on the constraint, for x_e (eq. 14)
+        pad = law.lift(K, x1d)
+        Ld = law.constraint_L(K, pad)
+        network_in = (q[nb:], qdot_m, pad, ca.mtimes(Ld, x1d_dot),
+                      ca.mtimes(Ld, x1d_ddot)
+                      + ca.mtimes(law.constraint_Ldot(K, x1d_dot, pad), x1d_dot))
+    hnum = law.numbers(K)
+    _, Xi, h = hinf_law.network_term(CASADI, hnum, network_in, state.Theta)
+    slides = np.zeros(n)
+    slides[: 3 if nom.base_rooted else n] = 1.0
+    num = contact_law.ContactNumbers(
+        hinf=hnum, k0=K.k0, k_i=g["k_i"], integral_max=g["integral_max"],
+        lambda_min=g["lambda_min"], k_n=g["k_n"], d_n=g["d_n"], gamma_mu=g["gamma_mu"],
+        mu_max=g["mu_max"], slip_speed=g["slip_speed"], total_mass=g["m"], slides=slides,
+        coupled=cg.coupled, consistent=cg.consistent,
+        com=cg.com and ctrl.total_mass is not None)
+    out = contact_law.step(CASADI, num, x1, x1dot, x1d, x1d_dot, x1d_ddot, lam, lam_d, L,
+                           law.constraint_Ldot(K, x1dot, p_on), Jc,
+                           law.constraint_phi(K, p[nu_:]), pdot, state, Xi, h, reduced)
+    nxt = out.state
+    z_next = ca.vertcat(nxt.Theta, nxt.xi, nxt.mu_hat, nxt.cdot)
+    theta = ca.vertcat(th_nom, th_law, th_gain, th_phi0)
+    F = ca.Function("contact", [t, q, qdot_m, p, pdot, lam, z, theta],
+                    [out.tau, z_next, ca.vertcat(out.s1, out.s2), out.lam_c, x1d, lam_d],
+                    ["t", "q", "qdot_m", "p", "pdot", "lam", "z", "theta"],
+                    ["tau", "z_next", "s_tilde", "lam_c", "x1d", "lam_d"])
+    return ContactFunction(F, P, m, n)
