@@ -19,20 +19,25 @@ r"""Baselines with the controller interface of :class:`~control.controller.Contr
 * :class:`PDForceController`: plain task-space PD along the constraint plus the force term,
   mapped by the nominal Jacobian transpose of the arm:
   tau = J_am^T [-L (k_p s~1 + k_d s~1dot) - J_c^T lambda_c], J_am = d p_a / d q_m.
+
+Both laws are written once in :mod:`control.baseline_law` (over the array namespace of
+:mod:`control.xp`), which the compiled period evaluates too.
 """
 
 from __future__ import annotations
 
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from pin_dem.control import baseline_law, hinf_law
 from pin_dem.control.constraints import Constraint
 from pin_dem.control.controller import ConstrainedController, LawGains
 from pin_dem.control.measurement import Measurement
 from pin_dem.control.reduced_model import eliminate_passive
 from pin_dem.control.reference import Reference
+from pin_dem.control.xp import NUMPY, NUMPY_REFERENCE
 from pin_dem.errors import PinDemError
 
 Array = NDArray[np.float64]
@@ -46,23 +51,18 @@ class ModelBasedHinfController(ConstrainedController):
         super().__init__(model, constraint, gains or LawGains(), dt)
 
     def step(self, meas: Measurement, ref: Reference) -> Array:
-        """Computed-torque term on the Schur-reduced nominal model + H-infinity terms."""
-        self._sense(meas, ref)
-        c, g = self.constraint, self.gains
+        """Computed-torque term on the Schur-reduced nominal model + H-infinity terms
+        (:func:`control.baseline_law.model_based`)."""
+        self._read(meas, ref)
         v_est = self.model.joint_velocity_from_task(meas.q, meas.pdot)     # J^{-1} pdot
-        td = self.model.task_dynamics(meas.q, v_est)
-        el = eliminate_passive(td)
+        el = eliminate_passive(self.model.task_dynamics(meas.q, v_est))
         assert el.C_a is not None and el.C_u is not None  # td carries velocities
-        s1 = self.s1
-        s1dot = self.x1dot - self._x1d_dot
-        xr_dot = self._x1d_dot - g.p * s1
-        xr_ddot = self._x1d_ddot - g.p * s1dot
-        Ld = c.Ldot(self.x1, self.x1dot, self.p_on)
-        pr_dot = self.L @ xr_dot
-        pr_ddot = self.L @ xr_ddot + Ld @ xr_dot
-        h = el.M_tilde @ pr_ddot + el.C_a @ pr_dot + el.C_u @ meas.pdot[: self.n_u]
-        tau = cast(Array, np.linalg.solve(el.J_tilde, self._hinf_bracket(h)))  # float64
-        return self._finish(tau)
+        Ld = self.constraint.Ldot(self.x1, self.x1dot, self.p_on)
+        tau, s1, s2, lam_c = baseline_law.model_based(
+            NUMPY_REFERENCE, self._num, self.x1, self.x1dot, self._x1d, self._x1d_dot,
+            self._x1d_ddot, meas.lam, self._lam_d, self.L, Ld, self.J_c,
+            meas.pdot[: self.n_u], (el.J_tilde, el.M_tilde, el.C_a, el.C_u))
+        return self._store(hinf_law.LawSample(tau, None, None, s1, s2, lam_c, False))
 
 
 class PDForceController(ConstrainedController):
@@ -84,10 +84,10 @@ class PDForceController(ConstrainedController):
         self._nb = int(model.nv) - self.n
 
     def step(self, meas: Measurement, ref: Reference) -> Array:
-        """Jacobian-transpose PD + force feedback."""
-        self._sense(meas, ref)
-        s1dot = self.x1dot - self._x1d_dot
-        f = -self.L @ (self.k_p * self.s1 + self.k_d * s1dot) - self.J_c.T @ self._lam_c
+        """Jacobian-transpose PD + force feedback (:func:`control.baseline_law.pd_force`)."""
+        self._read(meas, ref)
         J = self.model.task_jacobian(meas.q)
-        J_am = J[self.n_u:, self._nb:]
-        return self._finish(J_am.T @ f)
+        tau, s1, s2, lam_c = baseline_law.pd_force(
+            NUMPY, self._num, self.k_p, self.k_d, self.x1, self.x1dot, self._x1d,
+            self._x1d_dot, meas.lam, self._lam_d, self.L, self.J_c, J[self.n_u:, self._nb:])
+        return self._store(hinf_law.LawSample(tau, None, None, s1, s2, lam_c, False))

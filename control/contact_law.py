@@ -28,7 +28,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any, NamedTuple
 
-from pin_dem.control import hinf_law
+from pin_dem.control import baseline_law, hinf_law
 from pin_dem.control.hinf_law import HinfNumbers
 from pin_dem.control.xp import ArrayNamespace
 
@@ -118,15 +118,12 @@ def step(xp: ArrayNamespace, num: ContactNumbers, x1: Any, x1dot: Any, x1d: Any,
     cddot = (JcT @ lam) / num.total_mass if num.com else xp.zeros(n)
     cdot = state.cdot
     # 1. the model term on the Schur-reduced nominal model, relative to the CoM
-    s1dot = x1dot - x1d_dot
-    xr_dot = x1d_dot - hn.p * s1
-    xr_ddot = x1d_ddot - hn.p * s1dot
+    _, xr_dot, xr_ddot = baseline_law.reference_rates(x1dot, x1d_dot, x1d_ddot, s1, hn.p)
     if num.coupled:
         pdot_rel = xp.concat([pdot[:nu], pdot[nu:] - cdot])
         G, Mt, C_a, C_u = reduced(pdot_rel)
-        pr_dot = L @ xr_dot - cdot
-        pr_ddot = L @ xr_ddot + Ldot @ xr_dot - cddot
-        b = Mt @ pr_ddot + C_a @ pr_dot + C_u @ pdot[:nu]
+        b = baseline_law.model_term(Mt, C_a, C_u, L @ xr_dot - cdot,
+                                    L @ xr_ddot + Ldot @ xr_dot - cddot, pdot[:nu])
     else:
         G, Mt, _, _ = reduced(None)
         b = xp.zeros(n)

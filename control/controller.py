@@ -179,6 +179,10 @@ class ConstrainedController(Controller):
         self._k0: Array = gains.k0_rows(constraint)
         #: k0 T (n, r): the position gain of eq. (19) on s~2
         self._k0T = hinf_law.gain_matrix(self._T, self._k0)
+        #: the numbers of the laws of :mod:`control.hinf_law` (no network here)
+        self._num = hinf_law.HinfNumbers(p=gains.p, k0T=self._k0T, k_lambda=gains.k_lambda,
+                                         dt=self.dt, W=None, b=None, offsets=(), Z_inv=0.0,
+                                         M_theta=0.0)
 
     # ---- accessors ---------------------------------------------------------------------
     @property

@@ -31,12 +31,14 @@ with the blocks M_efaa, C_efaa, ... as attributes works).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from pin_dem.control import hinf_law
 from pin_dem.control.constraints import Constraint
+from pin_dem.control.xp import NUMPY_REFERENCE, ArrayNamespace
 
 Array = NDArray[np.float64]
 
@@ -79,9 +81,9 @@ def E_u(td: Any, pdot_u: ArrayLike, pddot_u: ArrayLike) -> Array:
 
 def tracking_errors(x1: Array, x1dot: Array, x1d: Array, x1d_dot: Array,
                     p: float) -> tuple[Array, Array]:
-    """(s~1, s~2) of eq. (9): s~1 = x1 - x1^d [m], s~2 = s~1dot + p s~1 [m/s]."""
-    s1 = x1 - x1d
-    return s1, (x1dot - x1d_dot) + p * s1
+    """(s~1, s~2) of eq. (9): s~1 = x1 - x1^d [m], s~2 = s~1dot + p s~1 [m/s]
+    (:func:`control.hinf_law.sliding_error`)."""
+    return cast(tuple[Array, Array], hinf_law.sliding_error(x1, x1dot, x1d, x1d_dot, p))
 
 
 def F_a(rom: ReducedOrderModel, M_efaa: ArrayLike, x1d_dot: Array, x1d_ddot: Array, s1: Array,
@@ -114,16 +116,31 @@ class PassiveElimination:
     C_u: Array | None
 
 
-def eliminate_passive(td: Any) -> PassiveElimination:
-    """Schur-complement reduction of eq. (3) onto the controlled rows (see class doc)."""
-    Muu, Mau = np.asarray(td.M_efuu), np.asarray(td.M_efau)
-    G = np.linalg.solve(Muu, np.column_stack([np.asarray(td.M_efua), np.asarray(td.J_bar_ua)]))
+def passive_elimination(xp: ArrayNamespace, M_ef: Any, J_bar: Any, n_u: int, nb: int,
+                        C_ef: Any = None) -> tuple[Any, Any, Any, Any]:
+    """(J~, M~, C~_a, C~_u) of :class:`PassiveElimination` from the full M_ef, J_bar = J^{-T}
+    (its active-joint columns from ``nb`` on) and C_ef (None: C~ not formed), over the array
+    namespace ``xp`` (:mod:`control.xp`): the one source of the numpy and CasADi paths."""
+    Muu, Mau = M_ef[:n_u, :n_u], M_ef[n_u:, :n_u]
+    G = xp.solve(Muu, xp.hstack([M_ef[:n_u, n_u:], J_bar[:n_u, nb:]]))
     na = Mau.shape[0]
-    Mt = np.asarray(td.M_efaa) - Mau @ G[:, :na]
-    Jt = np.asarray(td.J_bar_aa) - Mau @ G[:, na:]
+    Mt = M_ef[n_u:, n_u:] - Mau @ G[:, :na]
+    Jt = J_bar[n_u:, nb:] - Mau @ G[:, na:]
     Ca = Cu = None
-    if getattr(td, "C_ef", None) is not None:
-        H = np.linalg.solve(Muu, np.column_stack([np.asarray(td.C_efua), np.asarray(td.C_efuu)]))
-        Ca = np.asarray(td.C_efaa) - Mau @ H[:, :na]
-        Cu = np.asarray(td.C_efau) - Mau @ H[:, na:]
-    return PassiveElimination(J_tilde=Jt, M_tilde=0.5 * (Mt + Mt.T), C_a=Ca, C_u=Cu)
+    if C_ef is not None:
+        H = xp.solve(Muu, xp.hstack([C_ef[:n_u, n_u:], C_ef[:n_u, :n_u]]))
+        Ca = C_ef[n_u:, n_u:] - Mau @ H[:, :na]
+        Cu = C_ef[n_u:, :n_u] - Mau @ H[:, na:]
+    return Jt, 0.5 * (Mt + Mt.T), Ca, Cu
+
+
+def eliminate_passive(td: Any) -> PassiveElimination:
+    """Schur-complement reduction of eq. (3) onto the controlled rows (see class doc) of a
+    TaskSpaceMass or TaskSpaceDynamics (:func:`passive_elimination` on numpy)."""
+    J = np.asarray(td.J)
+    nb = J.shape[1] - (J.shape[0] - td.n_u)
+    C_ef = getattr(td, "C_ef", None)
+    Jt, Mt, Ca, Cu = passive_elimination(NUMPY_REFERENCE, np.asarray(td.M_ef),
+                                         np.asarray(td.J_inv_T), td.n_u, nb,
+                                         None if C_ef is None else np.asarray(C_ef))
+    return PassiveElimination(J_tilde=Jt, M_tilde=Mt, C_a=Ca, C_u=Cu)

@@ -9,7 +9,8 @@ with each other: ``ndarray @ SX`` is an ``SX``); the namespace supplies what dif
 - ``solve(A, b)``: LAPACK ``dgesv`` (or ``numpy.linalg.solve``); ``casadi.solve``;
 - ``tanh``, ``sqrt``: ``numpy.tanh``, ``math.sqrt``; ``casadi.tanh``, ``casadi.sqrt``;
 - ``dot(a, b)``: ``numpy.dot`` (a float); ``casadi.dot`` (1 x 1);
-- ``concat(parts)``: ``numpy.concatenate``; ``casadi.vertcat``;
+- ``concat(parts)``: ``numpy.concatenate``; ``casadi.vertcat``; ``hstack(parts)``:
+  ``numpy.column_stack``; ``casadi.horzcat`` (matrices side by side);
 - ``zeros(rows, cols)``: ``numpy.zeros``; ``SX.zeros``;
 - ``maximum``, ``minimum``: ``numpy.maximum``, ``numpy.minimum``; ``casadi.fmax``, ``fmin``;
 - ``where(c, a, b)``, ``logical_and``: item by item, ``numpy.where``, ``numpy.logical_and``;
@@ -48,6 +49,7 @@ class ArrayNamespace(Protocol):
     def sqrt(self, x: Any) -> Any: ...
     def dot(self, a: Any, b: Any) -> Any: ...
     def concat(self, parts: Sequence[Any]) -> Any: ...
+    def hstack(self, parts: Sequence[Any]) -> Any: ...
     def zeros(self, rows: int, cols: int | None = None) -> Any: ...
     def maximum(self, a: Any, b: Any) -> Any: ...
     def minimum(self, a: Any, b: Any) -> Any: ...
@@ -99,6 +101,7 @@ class NumpyNamespace:
         self.sqrt: F = math.sqrt
         self.dot: F = np.dot
         self.concat: F = np.concatenate
+        self.hstack: F = np.column_stack
         self.zeros: F = _zeros
         self.maximum: F = np.maximum
         self.minimum: F = np.minimum

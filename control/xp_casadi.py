@@ -48,6 +48,10 @@ class CasadiNamespace:
     def concat(parts: Sequence[Any]) -> Any:
         return ca.vertcat(*parts)
 
+    @staticmethod
+    def hstack(parts: Sequence[Any]) -> Any:
+        return ca.horzcat(*parts)
+
     def zeros(self, rows: int, cols: int | None = None) -> Any:
         return self._sym.zeros(rows, 1 if cols is None else cols)
 

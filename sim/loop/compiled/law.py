@@ -25,14 +25,16 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from pin_dem.control import hinf_law, xp, xp_casadi
+from pin_dem.control import baseline_law, hinf_law, reduced_model, xp, xp_casadi
 from pin_dem.control.hinf_law import HinfNumbers
+from pin_dem.control.reduced_model import passive_elimination
 from pin_dem.control.xp_casadi import CASADI
 from pin_dem.dem import SINGULAR_TOL
 from pin_dem.sim.setup.build import Setup
 
 #: the files of :mod:`control` this module evaluates (the compiled cache's key hashes them)
-SOURCES = tuple(Path(m.__file__) for m in (hinf_law, xp, xp_casadi) if m.__file__)
+SOURCES = tuple(Path(m.__file__) for m in (hinf_law, baseline_law, reduced_model, xp,
+                                           xp_casadi) if m.__file__)
 
 
 @dataclass(frozen=True)
@@ -278,19 +280,8 @@ def constraint_Ldot(K: LawConstants, x1dot: Any, p_a: Any) -> Any:
 
 def _eliminate_passive(K: LawConstants, M_ef: Any, J_inv_T: Any,
                        C_ef: Any | None = None) -> tuple[Any, Any, Any, Any]:
-    """(J~, M~, C~_a, C~_u) of :func:`control.reduced_model.eliminate_passive`."""
-    nu_, nb = K.n_u, K.nb
-    Muu, Mau = M_ef[:nu_, :nu_], M_ef[nu_:, :nu_]
-    G = ca.solve(Muu, ca.horzcat(M_ef[:nu_, nu_:], J_inv_T[:nu_, nb:]))
-    na = Mau.shape[0]
-    Mt = M_ef[nu_:, nu_:] - ca.mtimes(Mau, G[:, :na])
-    Jt = J_inv_T[nu_:, nb:] - ca.mtimes(Mau, G[:, na:])
-    if C_ef is None:
-        return Jt, 0.5 * (Mt + Mt.T), None, None
-    H = ca.solve(Muu, ca.horzcat(C_ef[:nu_, nu_:], C_ef[:nu_, :nu_]))
-    Ca = C_ef[nu_:, nu_:] - ca.mtimes(Mau, H[:, :na])
-    Cu = C_ef[nu_:, :nu_] - ca.mtimes(Mau, H[:, na:])
-    return Jt, 0.5 * (Mt + Mt.T), Ca, Cu
+    """(J~, M~, C~_a, C~_u): :func:`control.reduced_model.passive_elimination` on CasADi."""
+    return passive_elimination(CASADI, M_ef, J_inv_T, K.n_u, K.nb, C_ef)
 
 
 def numbers(K: LawConstants) -> HinfNumbers:
@@ -312,8 +303,6 @@ def step(K: LawConstants, t: Any, q: Any, qdot_m: Any, p: Any, pdot: Any, lam: A
     x1dot = pdot[nu_:][i1]
     x1d, x1d_dot, x1d_ddot, lam_d = reference(K, t)
     num = numbers(K)
-    s1, s2 = hinf_law.sliding_error(x1, x1dot, x1d, x1d_dot, K.p)          # eq. (9)
-    lam_c = hinf_law.commanded_multiplier(lam, lam_d, K.k_lambda)           # eq. (20)
     p_on = lift(K, x1)
     L = constraint_L(K, p_on)
     Jc = constraint_jacobian(K, p_on)
@@ -337,20 +326,15 @@ def step(K: LawConstants, t: Any, q: Any, qdot_m: Any, p: Any, pdot: Any, lam: A
         M_ef = ca.mtimes([J_inv_T, M_nom, J_inv])
         M_ef = 0.5 * (M_ef + M_ef.T)
         C_ef = ca.mtimes([J_inv_T, C_nom - ca.mtimes([M_nom, J_inv, Jdot]), J_inv])  # eq. (3)
-        Jt, Mt, Ca, Cu = _eliminate_passive(K, M_ef, J_inv_T, C_ef)
-        s1dot = x1dot - x1d_dot
-        xr_dot = x1d_dot - K.p * s1
-        xr_ddot = x1d_ddot - K.p * s1dot
-        pr_dot = ca.mtimes(L, xr_dot)
-        pr_ddot = ca.mtimes(L, xr_ddot) + ca.mtimes(constraint_Ldot(K, x1dot, p_on), xr_dot)
-        h = ca.mtimes(Mt, pr_ddot) + ca.mtimes(Ca, pr_dot) + ca.mtimes(Cu, pdot[:nu_])
-        bracket = hinf_law.hinf_bracket(CASADI, h, num.k0T, s2, Jc, lam_c)
-        return LawOutput(ca.solve(Jt, bracket), Theta, Xi, ca.vertcat(s1, s2), x1, x1d,
-                         lam_d, ratio_nominal, det)
+        tau, s1, s2, _ = baseline_law.model_based(
+            CASADI, num, x1, x1dot, x1d, x1d_dot, x1d_ddot, lam, lam_d, L,
+            constraint_Ldot(K, x1dot, p_on), Jc, pdot[:nu_],
+            _eliminate_passive(K, M_ef, J_inv_T, C_ef))
+        return LawOutput(tau, Theta, Xi, ca.vertcat(s1, s2), x1, x1d, lam_d, ratio_nominal,
+                         det)
     if K.law == "pd_force":  # control.baselines.PDForceController
-        s1dot = x1dot - x1d_dot
-        f = -ca.mtimes(L, K.k_p * s1 + K.k_d * s1dot) - ca.mtimes(Jc.T, lam_c)
-        tau = ca.mtimes(J_nom[nu_:, nb:].T, f)
+        tau, s1, s2, _ = baseline_law.pd_force(CASADI, num, K.k_p, K.k_d, x1, x1dot, x1d,
+                                               x1d_dot, lam, lam_d, L, Jc, J_nom[nu_:, nb:])
         # the baseline inverts nothing: no singularity stop of its own (ratio 1)
         return LawOutput(tau, Theta, Xi, ca.vertcat(s1, s2), x1, x1d, lam_d, ca.SX(1.0),
                          det)
