@@ -11,9 +11,10 @@ and link placements, the gains, the network, the reference, the constraint) and 
 :func:`sim.loop.run.simulate` logs of the controller, and the Hadamard ratio and determinant
 of the nominal task Jacobian for the controller's singularity stop).
 
-The law is :func:`sim.loop.compiled.law.step` (the CasADi twin of the controllers of
-:mod:`control`: eq. (9), (20), (22), (23)) on the nominal model's terms at the measured q,
-exactly as the compiled period's step 2 (:mod:`sim.loop.compiled.period`). Only the structure
+The law is :func:`sim.loop.compiled.law.step` (the controllers' one source,
+:mod:`control.hinf_law` and :mod:`control.baseline_law`, on CasADi: eq. (9), (20), (22),
+(23)) on the nominal model's terms at the measured q, exactly as the compiled period's
+step 2 (:mod:`sim.loop.compiled.period`). Only the structure
 (the nominal robot's joint tree, the controller's and the constraint's kind, the network's
 shape) shapes the graph, so one function serves every gain and every trial of a structure:
 built once, kept in memory and on disk (``$PIN_DEM_CACHE/controllers``).
@@ -189,6 +190,8 @@ def _source_hash() -> str:
     here = Path(__file__).parent
     for name in ("law.py", "period.py", "controller_fn.py"):
         h.update((here / name).read_bytes())
+    for path in law.SOURCES:  # the law's one source in control/, which law.py evaluates
+        h.update(path.read_bytes())
     return h.hexdigest()[:16]
 
 
