@@ -16,7 +16,7 @@ import sys
 import numpy as np
 import pytest
 
-from pin_dem.control import Measurement, hinf_law
+from pin_dem.control import Measurement, baseline_law, hinf_law
 from pin_dem.control.xp import NUMPY, NUMPY_REFERENCE
 
 TOL = 1e-12
@@ -134,19 +134,39 @@ def test_control_does_not_import_casadi() -> None:
 
 
 def _patched(name: str):
-    """An edit of the shared source: the function ``name`` of control.hinf_law, changed."""
-    orig = getattr(hinf_law, name)
+    """An edit of the shared source: the function ``name`` of control.hinf_law (or of
+    control.baseline_law), changed."""
+    mod = baseline_law if name in ("model_term", "pd_force") else hinf_law
+    orig = getattr(mod, name)
+    delta = np.array([0.3, -0.2])
     if name == "hinf_bracket":  # the bracket of eq. (23) plus a constant [N m]
-        return lambda xp, *a: orig(xp, *a) + xp.asarray(np.array([0.3, -0.2]))
+        return mod, lambda xp, *a: orig(xp, *a) + xp.asarray(delta)
     if name == "regressor":     # the hidden layer doubled (eqs. 11-12)
-        return lambda xp, W, b, o, x_e: 2.0 * orig(xp, W, b, o, x_e)
+        return mod, lambda xp, W, b, o, x_e: 2.0 * orig(xp, W, b, o, x_e)
+    if name == "model_term":    # the baselines' model term plus a constant [N m]
+        return mod, lambda *a: orig(*a) + _col(a[0], delta)
+    if name == "pd_force":      # the PD baseline's torque plus a constant [N m]
+        def pd(xp, *a):
+            tau, *rest = orig(xp, *a)
+            return (tau + xp.asarray(delta), *rest)
+        return mod, pd
     # the adaptive law's Euler step, doubled (eq. 22)
-    return lambda xp, Theta, y, *a: orig(xp, Theta, 2.0 * y, *a)
+    return mod, lambda xp, Theta, y, *a: orig(xp, Theta, 2.0 * y, *a)
+
+
+def _col(like, v: np.ndarray):
+    """``v`` shaped as ``like``'s vectors: 1-D for numpy, a column for CasADi."""
+    return v if isinstance(like, np.ndarray) else v.reshape(-1, 1)
 
 
 def _three_paths(sc) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """(tau, Theta after the period) of the first sample: fast step, clear twin, compiled."""
+    """(tau, Theta after the period) of the first sample: fast step, clear twin, compiled
+    period, and the compiled controller alone (sim.loop.compiled.controller_fn)."""
     pytest.importorskip("casadi")
+    from pin_dem.sim.loop.compiled.controller_fn import (
+        build_controller_graph,
+        controller_numbers,
+    )
     from pin_dem.sim.loop.compiled.numbers import period_numbers
     from pin_dem.sim.loop.compiled.period import build_graph
     from pin_dem.sim.setup.build import build
@@ -170,25 +190,40 @@ def _three_paths(sc) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     nq, nv, n, nth = lay.nq, lay.nv, lay.n, lay.n_theta
     out["compiled"] = (np.asarray(y).ravel()[lay.slices()["tau"]],
                        np.asarray(x_next).ravel()[nq + nv + n:nq + nv + n + nth])
+    # the compiled controller alone (the MuJoCo plant's): the same law.step
+    setup = build(sc)
+    plant = setup.plant
+    plant.accel(plant.t, plant.q, plant.v, np.zeros(plant.n))
+    o = plant.output()
+    G = build_controller_graph(setup, verbose=False)
+    tau, Th, _ = G(o.t, np.concatenate([o.q_dem, o.qdot_m, o.p, o.pdot, o.lam]),
+                   setup.controller.Theta, controller_numbers(setup))
+    out["compiled_controller"] = (np.asarray(tau).ravel(), np.asarray(Th).ravel())
     return out
 
 
-@pytest.mark.parametrize("name", ["hinf_bracket", "regressor", "adaptive_rate"])
-def test_an_edit_of_the_shared_law_changes_all_three_paths(name: str, monkeypatch) -> None:
-    """Patch one function of control.hinf_law: the fast step, the clear twin and the
-    compiled period (built afresh) all move, by the same amount (to 1e-10, the compiled
-    path's tolerance): there is no second copy of the law to forget."""
+@pytest.mark.parametrize(("kind", "name"), [
+    ("adaptive_hinf", "hinf_bracket"), ("adaptive_hinf", "regressor"),
+    ("adaptive_hinf", "adaptive_rate"), ("model_based", "model_term"),
+    ("model_based", "hinf_bracket"), ("pd_force", "pd_force")])
+def test_an_edit_of_the_shared_law_changes_all_three_paths(kind: str, name: str,
+                                                           monkeypatch) -> None:
+    """Patch one function of control.hinf_law: the fast step, the clear twin, the compiled
+    period and the compiled controller (built afresh) all move, by the same amount (to
+    1e-10, the compiled path's tolerance): there is no second copy of the law to forget."""
     from pin_dem.sim.setup.build import build
     from pin_dem.sim.setup.scenario import load_scenario
 
-    sc = load_scenario("paper_disturbed").replace(sim={"duration": 0.01})
+    sc = load_scenario("paper_disturbed").replace(sim={"duration": 0.01},
+                                                  controller={"kind": kind})
     # a start moving along the line (s~2 != 0 at the first sample: eq. 22 acts at once)
     pdem = build(sc).plant_dem
     q0 = np.asarray(sc.initial.q, float)
     v0 = np.linalg.solve(pdem.task_jacobian(q0), [0.0, 0.05, -0.05])
     sc = sc.replace(initial={"v": v0.tolist()})
     before = _three_paths(sc)
-    monkeypatch.setattr(hinf_law, name, _patched(name))
+    mod, edited = _patched(name)
+    monkeypatch.setattr(mod, name, edited)
     after = _three_paths(sc)
     deltas = {}
     for path in before:
@@ -196,9 +231,9 @@ def test_an_edit_of_the_shared_law_changes_all_three_paths(name: str, monkeypatc
             d = after[path][i] - before[path][i]
             deltas[path, what] = d
     moved = [what for what in ("tau", "Theta")
-             if np.abs(deltas["step", what]).max() > 1e-9]
+             if deltas["step", what].size and np.abs(deltas["step", what]).max() > 1e-9]
     assert moved, f"patching {name} changed nothing"
     for what in moved:
-        for path in ("step_reference", "compiled"):
+        for path in ("step_reference", "compiled", "compiled_controller"):
             np.testing.assert_allclose(deltas[path, what], deltas["step", what], rtol=0,
                                        atol=1e-10, err_msg=f"{path} {what}")
