@@ -124,22 +124,24 @@ def adaptive_rate(xp: ArrayNamespace, Theta: Any, y: Any, Z_inv: Any, M_theta: A
     """(dt Thetadot, projected?) of eq. (22) for the gradient y = Xi^T L s~2: -dt Z^{-1} y,
     made tangent to the sphere ||Theta|| = M_theta when it points outward there (the
     tangent map is linear: scaling by dt [s] before or after it is the same)."""
-    def zinv(x: Any) -> Any:
-        return Z_inv @ x if Z_matrix else Z_inv * x
-
     d0 = (-dt) * (Z_inv @ y) if Z_matrix else (-dt * Z_inv) * y            # eq. (22)
-
-    def on_boundary() -> tuple[Any, Any]:
-        out = xp.dot(Theta, d0)
-
-        def tangent() -> tuple[Any, Any]:
-            ZiT = zinv(Theta)
-            return d0 - (out / xp.dot(Theta, ZiT)) * ZiT, True
-
-        return xp.cond(out > 0.0, tangent, lambda: (d0, False))
-
     nrm2 = xp.dot(Theta, Theta)
-    return xp.cond(nrm2 >= BOUNDARY**2 * M_theta**2, on_boundary, lambda: (d0, False))
+    return xp.cond(nrm2 >= BOUNDARY**2 * M_theta**2,
+                   lambda: _tangent_if_outward(xp, Theta, d0, Z_inv, Z_matrix),
+                   lambda: (d0, False))
+
+
+def _tangent_if_outward(xp: ArrayNamespace, Theta: Any, d0: Any, Z_inv: Any,
+                        Z_matrix: bool) -> tuple[Any, Any]:
+    """On the sphere: d0 - (Theta^T d0 / Theta^T Z^{-1} Theta) Z^{-1} Theta when d0 points
+    outward (Theta^T d0 > 0), else d0 (eq. 22, :mod:`control.adaptive_law`)."""
+    out = xp.dot(Theta, d0)
+
+    def tangent() -> tuple[Any, Any]:
+        ZiT = Z_inv @ Theta if Z_matrix else Z_inv * Theta
+        return d0 - (out / xp.dot(Theta, ZiT)) * ZiT, True
+
+    return xp.cond(out > 0.0, tangent, lambda: (d0, False))
 
 
 def project_radial(xp: ArrayNamespace, Theta: Any, M_theta: Any) -> tuple[Any, Any]:
