@@ -81,6 +81,13 @@ def test_casadi_contact_law_equals_the_controller_along_a_run(name: str,
         got = np.asarray(out[k]).T
         diff = float(np.abs(got - want).max())
         assert diff <= TOL * _scaled(want), f"{name} {what}: {diff:.2e}"
+    # the nominal Jacobian's Hadamard ratio, as the controller's singularity check reads it
+    from pin_dem.task_space import hadamard_ratio
+
+    ratio = np.asarray(out[6]).ravel()
+    for i in (0, len(records) - 1):
+        J = setup.nominal.task_jacobian(meas[1][i])
+        assert ratio[i] == pytest.approx(hadamard_ratio(J)[1], rel=1e-12)
     # the run exercised the law: it pressed (lambda_c > 0), adapted and moved the CoM
     lam_c, z = np.array(cols[5]), np.array(cols[3])
     P, m = cf.n_theta, cf.m

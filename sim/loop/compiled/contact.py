@@ -2,7 +2,8 @@ r"""The contact controller (:class:`control.ContactController`) as a CasADi func
 compiled plants: :func:`control.contact_law.step`, the source the numpy controller runs,
 traced on SX symbols with the nominal model's terms generated from Pinocchio.
 
-``F(t, q, qdot_m, p, pdot, lam, z, theta) -> (tau, z_next, s_tilde, lam_c, x1d, lam_d)``:
+``F(t, q, qdot_m, p, pdot, lam, z, theta) -> (tau, z_next, s_tilde, lam_c, x1d, lam_d,
+ratio, det)``:
 
 - the measurement: t [s], q (nq of the nominal DEM) [rad], qdot_m (n) [rad/s], p and pdot
   (task_dim) [m, rad, /s], lam (m) [multiplier units], as :class:`control.Measurement`;
@@ -14,7 +15,10 @@ traced on SX symbols with the nominal model's terms generated from Pinocchio.
   contact gains [k_i, integral_max, lambda_min, k_n, d_n, gamma_mu, mu_max, slip_speed, m],
   then the planar angle offset phi0 [rad] of the nominal DEM's task vector (0 if spatial);
 - out: tau (n) [N m], the state after one period, s~ = [s~1; s~2] (2 r), lambda_c (m),
-  x1^d (r) [m] and lambda^d (m) of the sample.
+  x1^d (r) [m] and lambda^d (m) of the sample, and the Hadamard ratio and determinant of the
+  nominal task Jacobian at q (the numpy controller stops with
+  :class:`~pin_dem.errors.SingularConfigurationError` where the ratio falls below the nominal
+  model's ``singular_tol``: a caller of ``F`` checks ``ratio`` itself).
 
 Only the structure (the nominal model's joints, the constraint's kind, the network's sizes,
 the switches coupled, consistent, com) shapes the graph. Supported: what the compiled period
@@ -42,7 +46,7 @@ from pin_dem.control import (
 from pin_dem.control.xp_casadi import CASADI
 from pin_dem.sim.loop.compiled import law
 from pin_dem.sim.loop.compiled.law import LawConstants
-from pin_dem.sim.loop.compiled.period import _task, _task_dot
+from pin_dem.sim.loop.compiled.period import _hadamard, _task, _task_dot
 from pin_dem.sim.setup.build import Setup
 
 #: the files this function's graph is traced from (for a cache key: hash them, as the
@@ -174,8 +178,10 @@ def contact_function(setup: Setup, verbose: bool = False) -> ContactFunction:
     nxt = out.state
     z_next = ca.vertcat(nxt.Theta, nxt.xi, nxt.mu_hat, nxt.cdot)
     theta = ca.vertcat(th_nom, th_law, th_gain, th_phi0)
+    det, ratio = _hadamard(J_nom)
     F = ca.Function("contact", [t, q, qdot_m, p, pdot, lam, z, theta],
-                    [out.tau, z_next, ca.vertcat(out.s1, out.s2), out.lam_c, x1d, lam_d],
+                    [out.tau, z_next, ca.vertcat(out.s1, out.s2), out.lam_c, x1d, lam_d, ratio,
+                     det],
                     ["t", "q", "qdot_m", "p", "pdot", "lam", "z", "theta"],
-                    ["tau", "z_next", "s_tilde", "lam_c", "x1d", "lam_d"])
+                    ["tau", "z_next", "s_tilde", "lam_c", "x1d", "lam_d", "ratio", "det"])
     return ContactFunction(F, P, m, n)
