@@ -25,6 +25,12 @@ serves every model of a structure (joint types, parents, axes, the frame's joint
 Cache: ``$PIN_DEM_CACHE`` or ``~/.cache/pin-dem``. The generator binary is keyed by its source
 and the pin / casadi versions, a structure's terms by the hash of :func:`model_structure` and
 the generator key (on disk, and in memory per process).
+
+Beside the terms the generator writes the structure's configuration-space maps,
+``lie(q, omega) -> (integrate(q, omega), dIntegrate(q, omega, ARG1))`` (:func:`structure_lie`:
+Pinocchio's ``integrate`` on the free-flyer's quaternion and the planar root's (cos, sin), the
+right Jacobian w.r.t. the increment), which the compiled free-floating SM plant integrates
+with (:mod:`sim.loop.compiled.sm_period`).
 """
 
 from __future__ import annotations
@@ -52,7 +58,8 @@ _SOURCE = Path(__file__).with_name("casadi_gen") / "generator.cpp"
 _DEFINES = ["-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
             "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_FUSION_INVOKE_MAX_ARITY=12"]
 _JOINTS = {"JointModelRX": "RX", "JointModelRY": "RY", "JointModelRZ": "RZ",
-           "JointModelRevoluteUnaligned": "RU", "JointModelSphericalZYX": "SZYX"}
+           "JointModelRevoluteUnaligned": "RU", "JointModelSphericalZYX": "SZYX",
+           "JointModelPlanar": "PL", "JointModelFreeFlyer": "FF"}
 
 
 class CompiledPathUnavailable(PinDemError):
@@ -255,8 +262,39 @@ def model_key(model: pin.Model, frame: int) -> str:
     return h.hexdigest()[:24]
 
 
-#: terms functions loaded in this process, by :func:`model_key`
+#: terms and lie functions loaded in this process, by :func:`model_key` (and "lie")
 _LOADED: dict[str, Any] = {}
+
+
+def _generated(model: pin.Model, frame: int, verbose: bool) -> tuple[Path, Path]:
+    """(terms file, lie file) of the structure of ``model`` in the disk cache, generated now
+    when either is missing."""
+    key = model_key(model, frame)
+    d = cache_dir() / "terms"
+    d.mkdir(parents=True, exist_ok=True)
+    out, lie = d / f"{key}.casadi", d / f"{key}.lie.casadi"
+    if not (out.is_file() and lie.is_file()):
+        text = model_text(model, frame)
+        exe = generator_path(verbose=verbose)
+        with tempfile.TemporaryDirectory(dir=d) as tmp:
+            src, dst = Path(tmp) / "model.txt", Path(tmp) / "terms.casadi"
+            dst_lie = Path(tmp) / "lie.casadi"
+            src.write_text(text)
+            # this environment's libcasadi first (the binary's rpath names the venv that
+            # built it, which may be gone; the key pins the casadi version)
+            _, cas = _prefixes()
+            env = dict(os.environ)
+            env["LD_LIBRARY_PATH"] = os.pathsep.join(
+                [str(cas)] + ([env["LD_LIBRARY_PATH"]] if env.get("LD_LIBRARY_PATH") else []))
+            proc = subprocess.run([str(exe), str(src), str(dst), str(dst_lie)],
+                                  capture_output=True, text=True, env=env)
+            if proc.returncode != 0:
+                raise CompiledPathUnavailable(f"term generation failed: "
+                                              f"{proc.stderr.strip()[:200]}")
+            (d / f"{key}.txt").write_text(model_structure(model, frame))
+            dst_lie.replace(lie)
+            dst.replace(out)
+    return out, lie
 
 
 def structure_terms(model: pin.Model, frame: int, verbose: bool = True) -> Any:
@@ -267,29 +305,22 @@ def structure_terms(model: pin.Model, frame: int, verbose: bool = True) -> Any:
     key = model_key(model, frame)
     if key in _LOADED:
         return _LOADED[key]
-    d = cache_dir() / "terms"
-    d.mkdir(parents=True, exist_ok=True)
-    out = d / f"{key}.casadi"
-    if not out.is_file():
-        text = model_text(model, frame)
-        exe = generator_path(verbose=verbose)
-        with tempfile.TemporaryDirectory(dir=d) as tmp:
-            src, dst = Path(tmp) / "model.txt", Path(tmp) / "terms.casadi"
-            src.write_text(text)
-            # this environment's libcasadi first (the binary's rpath names the venv that
-            # built it, which may be gone; the key pins the casadi version)
-            _, cas = _prefixes()
-            env = dict(os.environ)
-            env["LD_LIBRARY_PATH"] = os.pathsep.join(
-                [str(cas)] + ([env["LD_LIBRARY_PATH"]] if env.get("LD_LIBRARY_PATH") else []))
-            proc = subprocess.run([str(exe), str(src), str(dst)], capture_output=True,
-                                  text=True, env=env)
-            if proc.returncode != 0:
-                raise CompiledPathUnavailable(f"term generation failed: "
-                                              f"{proc.stderr.strip()[:200]}")
-            (d / f"{key}.txt").write_text(model_structure(model, frame))
-            dst.replace(out)
+    out, _ = _generated(model, frame, verbose)
     f = casadi.Function.load(str(out))
+    _LOADED[key] = f
+    return f
+
+
+def structure_lie(model: pin.Model, frame: int, verbose: bool = True) -> Any:
+    """``lie(q, omega) -> (q_next, Jr)`` of the structure of ``model``: Pinocchio's
+    ``integrate(model, q, omega)`` and ``dIntegrate(model, q, omega, ARG1)`` on symbols (module
+    doc), from memory, the disk cache or generated now."""
+    casadi = _casadi()
+    key = model_key(model, frame) + ":lie"
+    if key in _LOADED:
+        return _LOADED[key]
+    _, lie = _generated(model, frame, verbose)
+    f = casadi.Function.load(str(lie))
     _LOADED[key] = f
     return f
 

@@ -20,7 +20,16 @@
 // (LOCAL_WORLD_ALIGNED; both assume constant joint motion subspaces: exact for revolute
 // joints, not for SphericalZYX, see pin_dem.dem.revolute_zyx_twin).
 //
-// usage: pin_dem_casadi_gen MODEL.txt OUT.casadi
+// With a third argument it also saves, for the configuration space of the same joint tree,
+//
+//   lie(q[nq], omega[nv]) -> (q_next[nq] = integrate(q, omega), Jr[nv x nv] =
+//         dIntegrate(q, omega, ARG1))
+//
+// (Pinocchio's integrate on the joints' Lie groups: the free-flyer's quaternion and the planar
+// root's (cos, sin); Jr the right Jacobian w.r.t. the increment, pin_dem.integrators' RKMK).
+// Joint types: RX RY RZ RU (revolute, unaligned axis), SZYX, PL (planar root), FF (free-flyer).
+//
+// usage: pin_dem_casadi_gen MODEL.txt OUT.casadi [LIE.casadi]
 #include <pinocchio/autodiff/casadi.hpp>
 #include <pinocchio/multibody.hpp>
 #include <pinocchio/algorithm/crba.hpp>
@@ -28,6 +37,7 @@
 #include <pinocchio/algorithm/kinematics.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
 #include <pinocchio/algorithm/frames.hpp>
+#include <pinocchio/algorithm/joint-configuration.hpp>
 
 #include <casadi/casadi.hpp>
 
@@ -91,6 +101,10 @@ static pin::Model read_model(std::istream & in)
     }
     else if (type == "SZYX")
       id = model.addJoint(parent, pin::JointModelSphericalZYX(), placement, name);
+    else if (type == "PL")
+      id = model.addJoint(parent, pin::JointModelPlanar(), placement, name);
+    else if (type == "FF")
+      id = model.addJoint(parent, pin::JointModelFreeFlyer(), placement, name);
     else
       throw std::runtime_error("unsupported joint type " + type);
     model.appendBodyToJoint(id, inertia, pin::SE3::Identity());
@@ -108,9 +122,9 @@ static pin::Model read_model(std::istream & in)
 
 int main(int argc, char ** argv)
 {
-  if (argc != 3)
+  if (argc != 3 && argc != 4)
   {
-    std::cerr << "usage: " << argv[0] << " MODEL.txt OUT.casadi\n";
+    std::cerr << "usage: " << argv[0] << " MODEL.txt OUT.casadi [LIE.casadi]\n";
     return 2;
   }
   try
@@ -194,6 +208,25 @@ int main(int argc, char ** argv)
                        {M_sx, nle_sx, pos_sx, rot_sx, J_sx, acc_sx, C_sx, dJ_sx}, {"q", "v", "theta"},
                        {"M", "nle", "pos", "rot", "J", "acc", "C", "dJ"});
     f.save(argv[2]);
+
+    if (argc == 4)
+    {
+      SX qi_sx = SX::sym("q", model.nq), om_sx = SX::sym("omega", model.nv);
+      ADModel::ConfigVectorType qi(model.nq), qn(model.nq);
+      ADModel::TangentVectorType om(model.nv);
+      pin::casadi::copy(qi_sx, qi);
+      pin::casadi::copy(om_sx, om);
+      pin::integrate(ad, qi, om, qn);
+      Eigen::Matrix<SX, Eigen::Dynamic, Eigen::Dynamic> Jr(model.nv, model.nv);
+      Jr.setZero();
+      pin::dIntegrate(ad, qi, om, Jr, pin::ARG1);
+      SX qn_sx, Jr_sx;
+      pin::casadi::copy(qn, qn_sx);
+      pin::casadi::copy(Jr, Jr_sx);
+      casadi::Function lie("lie", {qi_sx, om_sx}, {qn_sx, Jr_sx}, {"q", "omega"},
+                           {"q_next", "Jr"});
+      lie.save(argv[3]);
+    }
   }
   catch (const std::exception & e)
   {

@@ -32,7 +32,7 @@ from pin_dem.errors import (
 from pin_dem.sim.evaluation.outcome import status_of_exception
 from pin_dem.sim.loop.compiled.cache import parametric_period
 from pin_dem.sim.loop.compiled.numbers import period_numbers
-from pin_dem.sim.loop.compiled.period import Layout
+from pin_dem.sim.loop.compiled.period import Layout, extra_state
 from pin_dem.sim.loop.runlog import RunLog, RunResult, progress_line
 from pin_dem.sim.setup.build import Setup, build
 from pin_dem.sim.setup.scenario import Scenario
@@ -247,8 +247,9 @@ class CompiledLoop:
         return f.map(trials, "thread", threads) if threads > 1 else f.map(trials)
 
     def x0(self, amplitude: np.ndarray | None = None) -> np.ndarray:
-        """Initial state [q, v, tau_prev = 0, Theta0, P] of the setup's plant and controller,
-        P = the disturbance amplitude (the scenario's unless given)."""
+        """Initial state [q, v, tau_prev = 0, Theta0, P, extra] of the setup's plant and
+        controller, P = the disturbance amplitude (the scenario's unless given), extra the SM
+        plant's base attitude branch (:func:`~sim.loop.compiled.period.extra_state`)."""
         p, c = self.setup.plant, self.setup.controller
         th = np.asarray(getattr(c, "_Theta0", np.zeros(0)))
         dist = self.setup.scenario.disturbance
@@ -256,7 +257,8 @@ class CompiledLoop:
         if amplitude is None:
             amplitude = np.asarray(dist.amplitude, float) if dist.kind != "none" \
                 else np.zeros(n)
-        return np.concatenate([p.q, p.v, np.zeros(n), th, amplitude])
+        return np.concatenate([p.q, p.v, np.zeros(n), th, amplitude,
+                               extra_state(self.setup)])
 
     def evaluator(self, trials: int = 1, threads: int = 1,
                   length: int | None = None) -> _Evaluator:
@@ -274,7 +276,7 @@ class CompiledLoop:
         if not (cfg.noise_q or cfg.noise_qdot or cfg.noise_lambda):
             return None
         lay = self.layout
-        return noise_sequence(cfg, lay.nq, lay.n, lay.m, self.n_samples(),
+        return noise_sequence(cfg, lay.nq_noise, lay.n, lay.m, self.n_samples(),
                               sc.seed if seed is None else seed)
 
     def n_samples(self) -> int:

@@ -31,7 +31,11 @@ def period_numbers(setup: Setup) -> np.ndarray:
     model's :func:`pin_dem.casadi_terms.model_params`, the law's numbers
     (:meth:`LawConstants.values`), the plant's surface, the Baumgarte gain alpha [1/s], the
     disturbance's [t_on, decay, omega, phase], the torque limits [N m] and the planar angle
-    offsets [rad]."""
+    offsets [rad]. The SM plant's: :func:`sim.loop.compiled.sm_period.sm_numbers`."""
+    if setup.scenario.plant_kind == "sm":
+        from pin_dem.sim.loop.compiled.sm_period import sm_numbers
+
+        return sm_numbers(setup)
     plant, nominal, pdem = setup.plant, setup.nominal, setup.plant_dem
     K, Kp = law_constants(setup)
     lim = setup.scenario.sensor.torque_limit
@@ -54,6 +58,10 @@ def disturbance_numbers(setup: Setup) -> list[float]:
 def fixed_numbers(setup: Setup) -> tuple[np.ndarray, np.ndarray]:
     """(mask, numbers): the entries of :func:`period_numbers` the structure fixes: the
     models' rotations (joint and frame placements) and every exact zero."""
+    if setup.scenario.plant_kind == "sm":
+        from pin_dem.sim.loop.compiled.sm_period import sm_fixed_numbers
+
+        return sm_fixed_numbers(setup)
     nums = period_numbers(setup)
     fixed = nums == 0.0
     o = 0

@@ -54,8 +54,14 @@ def unsupported(setup: Setup) -> str | None:
     sc = setup.scenario
     if setup.nominal.base_rooted:
         return "task coordinates with the base attitude (more than three joints)"
-    if sc.plant_kind != "dem":
-        return f"plant '{sc.plant_kind}' (only the DEM plant is compiled)"
+    if sc.plant_kind == "sm":
+        from pin_dem.sim.loop.compiled.sm_period import unsupported_sm
+
+        why = unsupported_sm(setup)
+        if why is not None:
+            return why
+    elif sc.plant_kind != "dem":
+        return f"plant '{sc.plant_kind}' (compiled: the DEM and the free-floating SM plants)"
     if sc.plant.com_translation:
         return "[plant] com_translation (only the pinned-CoM DEM plant is compiled)"
     if not isinstance(setup.constraint, (LineConstraint, PlaneConstraint, CircleConstraint)):
@@ -94,7 +100,9 @@ def _changed_in_python(role: str, obj: Any) -> str | None:
 
 @dataclass(frozen=True)
 class Layout:
-    """Sizes of the state and of the log row."""
+    """Sizes of the state and of the log row. ``n_extra``: state entries after P (the SM
+    plant's previous base attitude, :mod:`sim.loop.compiled.sm_period`); ``nq_sensor``: the
+    coordinates the sensor noise acts on (the DEM's, nq when 0)."""
 
     nq: int
     nv: int
@@ -102,10 +110,17 @@ class Layout:
     m: int
     n_theta: int
     sizes: dict[str, int]
+    n_extra: int = 0
+    nq_sensor: int = 0
 
     @property
     def nx(self) -> int:
-        return self.nq + self.nv + 2 * self.n + self.n_theta
+        return self.nq + self.nv + 2 * self.n + self.n_theta + self.n_extra
+
+    @property
+    def nq_noise(self) -> int:
+        """Width of the noise on q in the sample's noise input w."""
+        return self.nq_sensor or self.nq
 
     @property
     def ny(self) -> int:
@@ -250,7 +265,11 @@ def entering_function(setup: Setup) -> Any:
 
 
 def layout_of(setup: Setup, disturbance_input: bool) -> Layout:
-    """The state and log sizes of ``setup``'s period (as :func:`_build_parametric` logs)."""
+    """The state and log sizes of ``setup``'s period (as :func:`build_graph` logs)."""
+    if setup.scenario.plant_kind == "sm":
+        from pin_dem.sim.loop.compiled.sm_period import sm_layout
+
+        return sm_layout(setup, disturbance_input)
     plant, nominal, pdem, con = setup.plant, setup.nominal, setup.plant_dem, setup.constraint
     n = nominal.n_active
     nth = LawConstants.from_setup(setup).n_theta
@@ -285,6 +304,10 @@ def build_graph(setup: Setup, verbose: bool = True,
     if why is not None:
         raise CompiledPathUnavailable(f"not compiled: {why}")
     sc = setup.scenario
+    if sc.plant_kind == "sm":  # the free-floating SM plant: its own module
+        from pin_dem.sim.loop.compiled.sm_period import build_sm_graph
+
+        return build_sm_graph(setup, verbose, disturbance_input)
     plant, nominal = setup.plant, setup.nominal
     con: Any = setup.constraint
     pdem = setup.plant_dem
@@ -399,21 +422,38 @@ def build_graph(setup: Setup, verbose: bool = True,
         sizes["w_in"] = sizes["w_coupled"] = con.r
         rows["w_in"], rows["w_coupled"] = w_l, w_c
     y = ca.vertcat(*[rows[k] for k in sizes])
-    # merge identical subexpressions (e.g. the plant's and the nominal model's sin/cos of q,
-    # the network's repeated hidden rows): about 30 % fewer instructions, same values
     ins, names = [x, s_k, w, theta], ["x", "s", "w", "theta"]
     if disturbance_input:
         ins, names = [*ins, d_in], [*names, "d"]
+    F = fold_fixed(ins, names, x_next, y, fixed_numbers(setup))
+    return F, Layout(nq, nv, n, m, nth, sizes)
+
+
+def fold_fixed(ins: list[Any], names: list[str], x_next: Any, y: Any,
+               fixed_values: tuple[Any, Any]) -> Any:
+    """``period(ins) -> (x_next, y)`` with the structure's fixed numbers (rotations, exact
+    zeros: :func:`sim.loop.compiled.cache.period_key`) of ``theta`` (``ins[3]``) as
+    constants, folded out of the graph (a zero inertia product or a zero of a normal costs
+    nothing), and identical subexpressions merged (e.g. the plant's and the nominal model's
+    sin/cos of q, the network's repeated hidden rows: about 30 % fewer instructions, same
+    values)."""
     raw = ca.Function("period_raw", ins, [x_next, y], names, ["x_next", "y"])
-    # the structure's fixed numbers (rotations, exact zeros: period_key) as constants, folded
-    # out of the graph (a zero inertia product or a zero of a normal costs nothing)
-    theta_in = ca.SX.sym("theta", theta.numel())
-    fixed, values = fixed_numbers(setup)
+    theta_in = ca.SX.sym("theta", ins[3].numel())
+    fixed, values = fixed_values
     used = [ca.SX(float(values[i])) if fixed[i] else theta_in[i] for i in range(len(fixed))]
     x_next, y = raw(ins[0], ins[1], ins[2], ca.vertcat(*used), *ins[4:])
-    # merge identical subexpressions (e.g. the plant's and the nominal model's sin/cos of q,
-    # the network's repeated hidden rows): about 30 % fewer instructions, same values
     x_next, y = ca.cse([x_next, y])
-    ins[3] = theta_in
-    F = ca.Function("period", ins, [x_next, y], names, ["x_next", "y"])
-    return F, Layout(nq, nv, n, m, nth, sizes)
+    ins = [*ins[:3], theta_in, *ins[4:]]
+    return ca.Function("period", ins, [x_next, y], names, ["x_next", "y"])
+
+
+def extra_state(setup: Setup) -> Any:
+    """The period's state after P for ``setup`` (empty on the DEM plant; the SM plant's
+    previous base attitude)."""
+    import numpy as np
+
+    if setup.scenario.plant_kind == "sm":
+        from pin_dem.sim.loop.compiled.sm_period import sm_extra_state
+
+        return sm_extra_state(setup)
+    return np.zeros(0)

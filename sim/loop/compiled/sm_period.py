@@ -1,0 +1,338 @@
+r"""One closed-loop control period on the free-floating SM plant (:class:`sim.plants.SMPlant`)
+as a CasADi SX function: the twin of :func:`sim.loop.compiled.period.build_graph` with the
+real space manipulator (planar or free-flyer root) as the plant.
+
+``period(x, s, w, theta) -> (x_next, y)`` as the DEM plant's, with the state
+``x = [q, v, tau_prev, Theta, P, q_b^prev]``: q, v in Pinocchio's SM coordinates (planar root
+``[x, y, cos, sin, q_m]``, free-flyer ``[x, y, z, quaternion (x, y, z, w), q_m]``, base
+velocity in the base frame) and ``q_b^prev`` the base attitude reported at the previous
+sample (the branch the sensors unwrap against, :meth:`SMPlant.output`). ``theta`` holds the
+SM's, the plant's DEM's and the nominal DEM's :func:`pin_dem.casadi_terms.model_params`, then
+the law's, the surface's and the rest as for the DEM plant (:func:`sm_numbers`). One period is
+exactly the Python loop on the SM plant:
+
+1. sensors at (t, q, v), as :meth:`SMPlant.output`: the DEM coordinates of the SM state
+   (base attitude from the (cos, sin) pair or the normalised quaternion, ZYX angles, unwrapped
+   against ``q_b^prev`` by whole turns), the joint rates, the end-effector pose and velocity
+   in the inertial frame from the SM's own kinematics (planar ``[phi_ef, x, y]`` with the
+   continuous angle sum; spatial ``[yaw, pitch, roll, x, y, z]``), and lambda from the
+   constrained accelerations under the torque held over the last period; det J and its
+   Hadamard ratio on the plant's DEM at those coordinates (the Python loop's check);
+2. the controller on the nominal DEM (:func:`sim.loop.compiled.law.step`, unchanged);
+3. the plant: the Runge-Kutta-Munthe-Kaas step of :func:`pin_dem.integrators.rk4_step` on
+   the SM's configuration Lie group, ``q(t) = q0 (+) Omega``, ``dOmega/dt = Jr(Omega)^{-1} v``
+   with Pinocchio's own ``integrate`` and ``dIntegrate`` on symbols
+   (:func:`pin_dem.casadi_terms.structure_lie`), the constrained accelerations of
+   :mod:`sim.plants.base` (KKT with Baumgarte, the constraint row in closed form as in
+   :mod:`sim.loop.compiled.period`) at every stage, tau held, tau_d at the stage times.
+
+A one-sided contact (``[contact] unilateral``) is the loop's check on lambda, as on the DEM
+plant (:mod:`sim.loop.compiled.loop`): the plant itself holds the constraint as an equality.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from pin_dem.casadi_terms import (
+    _JOINTS,
+    model_params,
+    rotation_entries,
+    structure_lie,
+    structure_terms,
+)
+from pin_dem.sim.loop.compiled import law
+from pin_dem.sim.loop.compiled.law import CONSTRAINT_NUMERIC
+from pin_dem.sim.loop.compiled.numbers import disturbance_numbers, law_constants
+from pin_dem.sim.loop.compiled.period import (
+    Layout,
+    _chol_solve,
+    _disturbance,
+    _entering,
+    _hadamard,
+    _rate_matrix,
+    _sizes,
+    _task,
+    _zyx,
+)
+from pin_dem.sim.setup.build import Setup
+
+_TWO_PI = 2.0 * math.pi
+
+
+def unsupported_sm(setup: Setup) -> str | None:
+    """Why the SM plant of ``setup`` is not compiled (None when it is): a joint the term
+    generator does not read (e.g. a URDF ``continuous`` joint, two coordinates in q)."""
+    model = setup.plant.model
+    for i in range(1, model.njoints):
+        name = model.joints[i].shortname()
+        if name not in _JOINTS:
+            return f"the SM plant's joint {model.names[i]} of type {name} (compiled: " \
+                   f"revolute joints on a planar or free-flyer root)"
+        if i > 1 and name in ("JointModelPlanar", "JointModelFreeFlyer"):
+            return f"the SM plant's joint {model.names[i]}: a {name} past the root"
+    return None
+
+
+def _models(setup: Setup) -> list[tuple[Any, int]]:
+    """(Pinocchio model, frame) of the SM, the plant's DEM (revolute twin) and the nominal
+    DEM: the models whose numbers are inputs, in ``theta`` order."""
+    plant, pdem, nominal = setup.plant, setup.plant_dem, setup.nominal
+    return [(plant.model, plant.ee), (pdem._vmodel, pdem._vee),
+            (nominal._vmodel, nominal._vee)]
+
+
+def sm_numbers(setup: Setup) -> np.ndarray:
+    """``theta`` of the SM period: the three models' :func:`model_params` (:func:`_models`),
+    the law's numbers, the plant's surface, the Baumgarte gain alpha [1/s], the disturbance's
+    [t_on, decay, omega, phase], the torque limits [N m] and the planar angle offsets [rad]
+    (the SM's end-effector angle at zero angles, the nominal DEM's)."""
+    plant, nominal = setup.plant, setup.nominal
+    K, Kp = law_constants(setup)
+    lim = setup.scenario.sensor.torque_limit
+    return np.concatenate([
+        *(model_params(m, f) for m, f in _models(setup)),
+        K.values(), (Kp if Kp is not None else K).values(CONSTRAINT_NUMERIC),
+        [float(plant.alpha)], disturbance_numbers(setup), np.asarray(lim or (), dtype=float),
+        [float(plant._phi0) if plant.sm.planar else 0.0,
+         float(nominal._phi0) if nominal.planar else 0.0]])
+
+
+def sm_fixed_numbers(setup: Setup) -> tuple[np.ndarray, np.ndarray]:
+    """(mask, numbers): the entries of :func:`sm_numbers` the structure fixes (the models'
+    rotations and every exact zero), as :func:`sim.loop.compiled.numbers.fixed_numbers`."""
+    nums = sm_numbers(setup)
+    fixed = nums == 0.0
+    o = 0
+    for model, frame in _models(setup):
+        fixed[o + rotation_entries(model.njoints - 1)] = True
+        o += len(model_params(model, frame))
+    return fixed, nums
+
+
+def sm_extra_state(setup: Setup) -> np.ndarray:
+    """The state after P: the base attitude the sensors unwrap the first sample against
+    (``SMPlant.reset(attitude=...)``, else the attitude of the plant's state itself)."""
+    plant = setup.plant
+    prev = plant._att_prev
+    if prev is None:
+        prev = plant.sm.dem_state(plant.q, plant.v)[0][: _n_att(setup)]
+    return np.array(prev, dtype=float)
+
+
+def _n_att(setup: Setup) -> int:
+    return 1 if setup.plant.sm.planar else 3
+
+
+def sm_layout(setup: Setup, disturbance_input: bool) -> Layout:
+    """The state and log sizes of the SM period (as :func:`build_sm_graph` logs)."""
+    plant, nominal, pdem, con = setup.plant, setup.nominal, setup.plant_dem, setup.constraint
+    n = nominal.n_active
+    nth = law.LawConstants.from_setup(setup).n_theta
+    sizes = _sizes(plant.rigid.nq, plant.rigid.nv, n, con, pdem.task_dim, nominal.nq, nth)
+    if disturbance_input:
+        sizes["w_in"] = sizes["w_coupled"] = con.r
+    return Layout(plant.rigid.nq, plant.rigid.nv, n, con.m, nth, sizes,
+                  n_extra=_n_att(setup), nq_sensor=nominal.nq)
+
+
+def _sensors(sm: Any, q: Any, prev: Any) -> Any:
+    """The DEM coordinates of the SM configuration ``q`` (:meth:`SMModel.dem_state`), the
+    base attitude unwrapped against ``prev`` by whole turns (:meth:`SMPlant.output`; numpy's
+    round differs from floor(x + 1/2) only at exact half turns)."""
+    if sm.planar:
+        att = ca.atan2(q[3], q[2])
+    else:  # Eigen's normalized().toRotationMatrix(), then ZYX angles
+        qx, qy, qz, qw = (q[3 + i] for i in range(4))
+        nrm = ca.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+        x, y, z, w = qx / nrm, qy / nrm, qz / nrm, qw / nrm
+        tx, ty, tz = 2.0 * x, 2.0 * y, 2.0 * z
+        twx, twy, twz = tx * w, ty * w, tz * w
+        txx, txy, txz = tx * x, ty * x, tz * x
+        tyy, tyz, tzz = ty * y, tz * y, tz * z
+        R = ca.vertcat(ca.horzcat(1.0 - (tyy + tzz), txy - twz, txz + twy),
+                       ca.horzcat(txy + twz, 1.0 - (txx + tzz), tyz - twx),
+                       ca.horzcat(txz - twy, tyz + twx, 1.0 - (txx + tyy)))
+        att = _zyx(R)
+    att = att - _TWO_PI * ca.floor((att - prev) / _TWO_PI + 0.5)
+    angles = []
+    for i, k in sm._joint_q:
+        if k != 1:  # refused by unsupported_sm
+            raise ValueError("a joint with two coordinates")
+        angles.append(q[i])
+    return ca.vertcat(att, *angles)
+
+
+def _rate_matrix_inverse(a: Any) -> Any:
+    """E(angles)^{-1} in closed form (:func:`pin_dem.euler.rate_matrix_inverse`)."""
+    cy, sy, cp, sp = ca.cos(a[0]), ca.sin(a[0]), ca.cos(a[1]), ca.sin(a[1])
+    return ca.vertcat(ca.horzcat(sp * cy / cp, sp * sy / cp, 1.0), ca.horzcat(-sy, cy, 0.0),
+                      ca.horzcat(cy / cp, sy / cp, 0.0))
+
+
+def _omega_dot(Jr: Any, vel: Any, nr: int) -> Any:
+    """Jr^{-1} vel for the right Jacobian of the increment, block diagonal: the root's
+    ``nr x nr`` block solved, the revolute joints' identity rows passed (checked on the
+    generated expression; the whole matrix solved otherwise)."""
+    Jr = ca.sparsify(Jr)
+    rest = Jr[nr:, nr:]
+    if (Jr[nr:, :nr].nnz() == 0 and Jr[:nr, nr:].nnz() == 0 and rest.is_constant()
+            and np.array_equal(np.array(ca.DM(rest)), np.eye(rest.shape[0]))):
+        return ca.vertcat(ca.solve(Jr[:nr, :nr], vel[:nr]), vel[nr:])
+    return ca.solve(Jr, vel)
+
+
+def build_sm_graph(setup: Setup, verbose: bool = True,
+                   disturbance_input: bool = False) -> tuple[Any, Layout]:
+    """The SM period function (module doc) and its layout, every number of the setup a part
+    of ``theta`` (:func:`sm_numbers` order); ``disturbance_input`` as for the DEM plant
+    (:func:`sim.loop.compiled.period.build_graph`)."""
+    from pin_dem.sim.loop.compiled.period import fold_fixed
+
+    sc = setup.scenario
+    plant, nominal, pdem = setup.plant, setup.nominal, setup.plant_dem
+    sm = plant.sm
+    con: Any = setup.constraint
+    f_sm_p = structure_terms(plant.model, plant.ee, verbose=verbose)
+    lie = structure_lie(plant.model, plant.ee, verbose=verbose)
+    f_pdem_p = structure_terms(pdem._vmodel, pdem._vee, verbose=verbose)
+    f_nom_p = structure_terms(nominal._vmodel, nominal._vee, verbose=verbose)
+    th_sm = ca.SX.sym("theta_sm", f_sm_p.size1_in(2))
+    th_pdem = ca.SX.sym("theta_plant_dem", f_pdem_p.size1_in(2))
+    th_nom = ca.SX.sym("theta_nominal", f_nom_p.size1_in(2))
+    K0, Kp0 = law_constants(setup)
+    K, th_law = K0.symbolic("K_")
+    Kp, th_surf = (Kp0 if Kp0 is not None else K0).symbolic("Kp_", CONSTRAINT_NUMERIC)
+    Kp = _with_constraint(K, Kp)
+    nq, nv, n, m = plant.rigid.nq, plant.rigid.nv, nominal.n_active, con.m
+    nb, nc, nqd = nv - n, con.n, nominal.nq
+    n_att = _n_att(setup)
+    nth = K.n_theta
+    dt, substeps = sc.sim.dt_control, sc.sim.substeps
+    alpha = ca.SX.sym("alpha")
+    th_dist = ca.SX.sym("disturbance", 4)
+    n_lim = len(sc.sensor.torque_limit or ())
+    th_lim = ca.SX.sym("torque_limit", n_lim)
+    th_phi0 = ca.SX.sym("phi0", 2)
+    theta = ca.vertcat(th_sm, th_pdem, th_nom, th_law, th_surf, alpha, th_dist, th_lim,
+                       th_phi0)
+
+    x = ca.SX.sym("x", nq + nv + n + nth + n + n_att)
+    s_k = ca.SX.sym("s")
+    w = ca.SX.sym("w", nqd + n + m)  # sensor noise on q_dem, qdot_m, lambda
+    d_in = ca.SX.sym("d", n) if disturbance_input else ca.SX.zeros(n)
+    h = dt / substeps
+    t = s_k * h
+    o = nq + nv
+    q, v = x[:nq], x[nq:o]
+    tau_prev, Theta = x[o:o + n], x[o + n:o + n + nth]
+    P, att_prev = x[o + n + nth:o + 2 * n + nth], x[o + 2 * n + nth:]
+
+    def accel(tt: Any, qq: Any, vv: Any, tau: Any) -> tuple[Any, Any, Any]:
+        """Constrained qddot and lambda of the SM (sim.plants.base: KKT, Baumgarte)."""
+        T_ = f_sm_p(q=qq, v=vv, theta=th_sm)
+        M, nle, pos, rot, J6, acc = (T_[k] for k in ("M", "nle", "pos", "rot", "J", "acc"))
+        J_a, drift, p_a = J6[:nc, :], acc[:nc], pos[:nc]
+        Jc = law.constraint_jacobian(Kp, p_a)
+        A = ca.mtimes(Jc, J_a)
+        phi = law.constraint_phi(Kp, p_a)
+        gamma = ca.mtimes(Jc, drift) + law.constraint_curvature(Kp, ca.mtimes(J_a, vv))
+        gamma = gamma + (2.0 * alpha) * ca.mtimes(A, vv) + alpha**2 * phi
+        tau_full = ca.vertcat(ca.SX.zeros(nb), tau + _disturbance(setup, tt, P, th_dist)
+                              + d_in)
+        Y = _chol_solve(M, ca.horzcat(tau_full - nle, A.T))
+        qdd0, Z = Y[:, 0], Y[:, 1:]
+        S = ca.mtimes(A, Z)
+        rhs = -(gamma + ca.mtimes(A, qdd0))
+        lam = rhs / S if m == 1 else ca.solve(S, rhs)
+        return qdd0 + ca.mtimes(Z, lam), lam, (pos, rot, J6, phi)
+
+    # 1. sensors (SMPlant.output), lambda under the torque held over the last period
+    _, lam, (pos, rot, J6, phi) = accel(t, q, v, tau_prev)
+    q_dem = _sensors(sm, q, att_prev)
+    qdot_m = v[nb:]
+    w_v = ca.mtimes(J6, v)
+    if sm.planar:
+        phi_ef = ca.dot(ca.DM(plant._phi_signs), q_dem) + th_phi0[0]
+        p = ca.vertcat(phi_ef, pos[0], pos[1])
+        pdot = ca.vertcat(w_v[5], w_v[0], w_v[1])
+    else:
+        ang = _zyx(rot)
+        p = ca.vertcat(ang, pos)
+        pdot = ca.vertcat(ca.mtimes(_rate_matrix_inverse(ang), w_v[3:]), w_v[:3])
+    # det J on the plant's DEM at the reported coordinates (the Python loop's check)
+    Tpd = f_pdem_p(q=q_dem, v=ca.SX.zeros(pdem._vmodel.nv), theta=th_pdem)
+    det_j, ratio = _hadamard(_task(pdem, q_dem, Tpd["pos"], Tpd["rot"], Tpd["J"])[1])
+    # 2. controller on the nominal DEM (as sim.loop.compiled.period)
+    qm, qdm, lamm = q_dem + w[:nqd], qdot_m + w[nqd:nqd + n], lam + w[nqd + n:]
+    T0 = f_nom_p(q=qm, v=ca.SX.zeros(nominal._vmodel.nv), theta=th_nom)
+    p_nom, J_nom = _task(nominal, qm, T0["pos"], T0["rot"], T0["J"], th_phi0[1])
+
+    def rates(v_est: Any) -> tuple[Any, Any]:
+        from pin_dem.sim.loop.compiled.period import _task_dot
+
+        Tv = f_nom_p(q=qm, v=v_est, theta=th_nom)
+        return Tv["C"], _task_dot(nominal, p_nom, J_nom, Tv["dJ"], v_est)
+
+    out = law.step(K, t, qm, qdm, p, pdot, lamm, Theta, J_nom, T0["M"], rates)
+    tau = out.tau
+    if n_lim:  # clip(tau, -limit, limit) as Sensors.saturate; non-finite stays non-finite
+        tau = ca.if_else(ca.fabs(tau) <= 1e308, ca.fmin(ca.fmax(tau, -th_lim), th_lim), tau)
+    # 3. plant: RKMK on the Lie group (pin_dem.integrators.rk4_step), tau held
+    nr = 3 if sm.planar else 6  # the root's tangent block
+
+    def integrate(qq: Any, om: Any) -> Any:
+        return lie(q=qq, omega=om)["q_next"]
+
+    def omega_dot(qq: Any, om: Any, vel: Any) -> Any:
+        return _omega_dot(lie(q=qq, omega=om)["Jr"], vel, nr)
+
+    qk, vk = q, v
+    for j in range(substeps):
+        tk = t if j == 0 else (s_k + j) * h
+        hh = 0.5 * h
+        a1 = accel(tk, qk, vk, tau)[0]
+        om2, v2 = hh * vk, vk + hh * a1
+        a2 = accel(tk + hh, integrate(qk, om2), v2, tau)[0]
+        k2 = omega_dot(qk, om2, v2)
+        om3, v3 = hh * k2, vk + hh * a2
+        a3 = accel(tk + hh, integrate(qk, om3), v3, tau)[0]
+        k3 = omega_dot(qk, om3, v3)
+        om4, v4 = h * k3, vk + h * a3
+        a4 = accel(tk + h, integrate(qk, om4), v4, tau)[0]
+        k4 = omega_dot(qk, om4, v4)
+        omega = (h / 6.0) * (vk + 2.0 * k2 + 2.0 * k3 + k4)
+        vk = vk + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        qk = integrate(qk, omega)
+    x_next = ca.vertcat(qk, vk, tau, out.Theta_next, P, q_dem[:n_att])
+    taud = _disturbance(setup, t, P, th_dist) + d_in
+
+    sizes = _sizes(nq, nv, n, con, pdem.task_dim, nqd, nth)
+    rows = {"t": t, "q": q, "v": v, "tau": tau, "taud": taud, "lam": lam,
+            "lamd": out.lam_d, "x1": out.x1, "x1d": out.x1d, "phi": phi, "p": p,
+            "pdot": pdot, "s_tilde": out.s_tilde,
+            "theta_norm": ca.sqrt(ca.dot(out.Theta_next, out.Theta_next)) if nth
+            else ca.SX(0.0),
+            "det_j": det_j, "q_dem": q_dem, "Xi": ca.vec(out.Xi.T) if nth else ca.SX(0, 1),
+            "ratio": ratio, "ratio_nominal": out.ratio_nominal, "det_nominal": out.det_nominal}
+    if disturbance_input:
+        w_c, w_l = _entering(K, T0, p_nom, J_nom, taud)
+        sizes["w_in"] = sizes["w_coupled"] = con.r
+        rows["w_in"], rows["w_coupled"] = w_l, w_c
+    y = ca.vertcat(*[rows[k] for k in sizes])
+    ins, names = [x, s_k, w, theta], ["x", "s", "w", "theta"]
+    if disturbance_input:
+        ins, names = [*ins, d_in], [*names, "d"]
+    F = fold_fixed(ins, names, x_next, y, sm_fixed_numbers(setup))
+    return F, Layout(nq, nv, n, m, nth, sizes, n_extra=n_att, nq_sensor=nqd)
+
+
+def _with_constraint(K: Any, Kp: Any) -> Any:
+    """The law's constants with the plant's surface numbers (as the DEM period)."""
+    import dataclasses
+
+    return dataclasses.replace(K, **{k: getattr(Kp, k) for k in CONSTRAINT_NUMERIC})

@@ -1,0 +1,220 @@
+"""The compiled free-floating SM plant (sim.loop.compiled.sm_period) against the Python loop.
+
+The SM's generated terms and its Lie-group maps (Pinocchio's integrate / dIntegrate on the
+planar root and the free-flyer, on symbols) are held to double-precision Pinocchio; the
+compiled closed loop on the SM plant to ``simulate(reference=True)`` (and the fast Python
+loop) to 1e-10 on every logged quantity: the shipped SM scenarios of the paper's law, the
+SM contact scenarios with the compiled law in place of the contact controller (which is not
+compiled), a free-flyer root, a start on another branch of the base attitude, and random
+perturbed draws that one compiled function serves without a rebuild.
+"""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+casadi = pytest.importorskip("casadi", reason="the [fast] extra (casadi) is not installed")
+if shutil.which("g++") is None:
+    pytest.skip("no g++ to build the CasADi term generator", allow_module_level=True)
+
+from pin_dem.casadi_terms import model_params, structure_lie, structure_terms  # noqa: E402
+from pin_dem.sim.loop.compiled.loop import CompiledLoop, run_trials  # noqa: E402
+from pin_dem.sim.loop.compiled.period import unsupported  # noqa: E402
+from pin_dem.sim.loop.run import simulate  # noqa: E402
+from pin_dem.sim.setup.build import build  # noqa: E402
+from pin_dem.sim.setup.scenario import load_scenario  # noqa: E402
+
+pytestmark = pytest.mark.slow
+TOL = 1e-10
+#: the compiled law in place of the contact controller (not compiled)
+COUPLED = {"kind": "adaptive_hinf", "variant": "coupled"}
+
+
+def _max_log_difference(a, b) -> tuple[str, float]:
+    """The worst difference over every logged quantity, in units of max(|x|, 1) of it."""
+    la, lb = a.log.trimmed(), b.log.trimmed()
+    worst = ("", 0.0)
+    for name, arr in lb.items():
+        scale = max(float(np.abs(arr).max()), 1.0) if arr.size else 1.0
+        d = float(np.abs(la[name] - arr).max()) / scale if arr.size else 0.0
+        if not d <= worst[1]:
+            worst = (name, d)
+    return worst
+
+
+def _assert_twins(sc, setup=None, count=None):
+    setup = build(sc) if setup is None else setup
+    assert unsupported(setup) is None
+    ref = simulate(sc, reference=True)
+    res = CompiledLoop.build(setup).run()
+    assert (res.status, res.log.count, res.reason) == (ref.status, ref.log.count, ref.reason)
+    if count is not None:
+        assert res.log.count == count
+    name, diff = _max_log_difference(res, ref)
+    assert diff < TOL, (name, diff)
+    return res, ref
+
+
+def _random_config(model: pin.Model, rng: np.random.Generator) -> np.ndarray:
+    """A random configuration: base position and joint angles in [-1.2, 1.2], the root's
+    rotation a random unit (cos, sin) pair or quaternion."""
+    q = rng.uniform(-1.2, 1.2, model.nq)
+    root = model.joints[1].shortname()
+    rot = slice(2, 4) if root == "JointModelPlanar" else slice(3, 7)
+    q[rot] /= np.linalg.norm(q[rot])
+    return q
+
+
+@pytest.mark.parametrize("name", ["paper_disturbed_sm", "contact_spatial"])
+def test_sm_terms_and_lie_maps_equal_double_pinocchio(name):
+    """The SM's M, nle, frame placement, LWA Jacobian and drift (planar root, free-flyer)
+    and its Lie-group maps at random states, at zero increment (the first Runge-Kutta
+    stage from rest) and at a tiny one, against Pinocchio in double to 1e-12."""
+    plant = build(load_scenario(name)).plant
+    model, fid = plant.model, plant.ee
+    f = structure_terms(model, fid)
+    lie = structure_lie(model, fid)
+    th = model_params(model, fid)
+    data = model.createData()
+    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    rng = np.random.default_rng(2)
+    arg1 = pin.ArgumentPosition.ARG1
+    for _ in range(3):
+        q = _random_config(model, rng)
+        v = rng.uniform(-2, 2, model.nv)
+        o = {k: np.array(a) for k, a in f(q=q, v=v, theta=th).items()}
+        pin.computeAllTerms(model, data, q, v)
+        Mr = np.triu(data.M) + np.triu(data.M, 1).T
+        pin.updateFramePlacement(model, data, fid)
+        Jr = pin.getFrameJacobian(model, data, fid, lwa)
+        acc = pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector
+        for got, want in ((o["M"], Mr), (o["nle"].ravel(), data.nle),
+                          (o["pos"].ravel(), data.oMf[fid].translation),
+                          (o["rot"], data.oMf[fid].rotation), (o["J"], Jr),
+                          (o["acc"].ravel(), acc)):
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+        for om in (v * 0.01, np.zeros(model.nv), 1e-15 * v):
+            g = lie(q=q, omega=om)
+            np.testing.assert_allclose(np.array(g["q_next"]).ravel(),
+                                       pin.integrate(model, q, om), rtol=0, atol=1e-12)
+            np.testing.assert_allclose(np.array(g["Jr"]), pin.dIntegrate(model, q, om, arg1),
+                                       rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["paper_nominal_sm", "paper_disturbed_sm"])
+def test_shipped_paper_sm_scenarios_match_reference_twin(name):
+    """The shipped SM scenarios of the paper's law, their whole 4 s, on the compiled SM
+    plant; also equal to the fast Python loop."""
+    sc = load_scenario(name)
+    res, _ = _assert_twins(sc, count=4001)
+    assert res.status == "ok"
+    py = simulate(sc, backend="python")
+    assert _max_log_difference(res, py)[1] < TOL
+
+
+@pytest.mark.parametrize("name", ["contact_sm_short", "contact_sm", "contact_spatial"])
+def test_sm_contact_scenarios_with_the_compiled_law_match_reference_twin(name):
+    """The SM contact scenarios (one-sided, strict) with the compiled law in place of the
+    contact controller: the same samples, the same stop (contact_lost where the law lets the
+    surface pull), the same trajectory; contact_spatial runs the free-flyer root."""
+    sc = load_scenario(name).replace(controller=COUPLED, sim={"duration": 1.2})
+    assert "controller 'contact'" in unsupported(build(load_scenario(name)))
+    _assert_twins(sc)
+    # and bilateral, the whole 1.2 s
+    _assert_twins(sc.replace(contact={"unilateral": False}), count=1201)
+
+
+def test_base_attitude_on_another_branch_and_free_flyer_bilateral():
+    """A start reported on the branch q_b + 2 pi (the sensors unwrap against it every
+    sample) and the free-flyer root with the paper's variant, both equal to their twins."""
+    sc = load_scenario("paper_disturbed_sm").replace(
+        initial={"q": (0.785 + 2 * np.pi, 1.6, 1.2)}, sim={"duration": 1.5})
+    res, _ = _assert_twins(sc, count=1501)
+    assert res.log.trimmed()["q_dem"][:, 0].min() > 6.0  # stayed on the branch
+    sp = load_scenario("contact_spatial").replace(controller=COUPLED, sim={"duration": 1.0},
+                                                  contact={"unilateral": False})
+    res, _ = _assert_twins(sp, count=1001)
+    assert res.setup.plant.model.joints[1].shortname() == "JointModelFreeFlyer"
+
+
+def _perturbed_draw(rng: np.random.Generator, base):
+    """A trial of one SM structure: per-link masses, inertias, lengths and centres of mass,
+    the base mass, gains, disturbance, surface tilt and offset, Baumgarte gain, start and
+    reference drawn."""
+    links = len(base.initial.q)
+    draw = {k: tuple(float(a) for a in rng.uniform(0.8, 1.2, links))
+            for k in ("link_mass", "link_inertia", "link_length", "link_com")}
+    return base.replace(
+        uncertainty={**draw, "mass": float(rng.uniform(0.8, 1.2))},
+        initial={"q": tuple(float(a) for a in np.asarray(base.initial.q)
+                            + rng.uniform(-0.05, 0.05, links))},
+        reference={"distance": (float(rng.uniform(0.03, 0.06)),),
+                   "t_f": float(rng.uniform(0.7, 1.0))},
+        controller={"k0": float(rng.uniform(40, 70)), "p": float(rng.uniform(1.0, 2.0)),
+                    "k_lambda": float(rng.uniform(0.1, 0.8)),
+                    "Z_inv": float(rng.uniform(0.5, 2.0))},
+        disturbance={"t_on": float(rng.uniform(0.2, 0.5)),
+                     "amplitude": tuple(float(a) for a in rng.uniform(0.01, 0.2, 2)),
+                     "frequency": float(rng.uniform(0.5, 3.0)),
+                     "phase": float(rng.uniform(-3, 3))},
+        constraint={"plant_tilt_rad": float(rng.uniform(0.01, 0.05)),
+                    "plant_offset_m": float(rng.uniform(0.0005, 0.003))},
+        sim={"duration": 1.0, "baumgarte": float(rng.uniform(30, 70))})
+
+
+def test_one_compiled_sm_function_serves_every_draw():
+    """Four draws of one SM structure run on the same period object (no rebuild), each
+    equal to its own twin to 1e-10, and they differ (the numbers are inputs)."""
+    from pin_dem.sim.loop.compiled.cache import parametric_period, period_key
+
+    base = load_scenario("paper_disturbed_sm")
+    rng = np.random.default_rng(5)
+    first, finals = None, []
+    for _ in range(4):
+        sc = _perturbed_draw(rng, base)
+        setup = build(sc)
+        par = parametric_period(setup)
+        first = par if first is None else first
+        assert par is first and period_key(setup) == first.key
+        loop = CompiledLoop.build(setup)
+        assert loop.period is first.F
+        res, _ = _assert_twins(sc, setup, count=1001)
+        finals.append(res.log.trimmed()["q"][-1])
+    assert min(np.abs(a - b).max() for i, a in enumerate(finals) for b in finals[:i]) > 1e-6
+    dem = build(base.replace(robot={"plant": "dem"}))
+    assert period_key(dem) != first.key
+
+
+def test_sm_trials_map_and_generated_c_equal_single_runs():
+    """run_trials over three SM draws (one mapped chunk, each its own numbers) equals their
+    single runs; the generated C equals the VM."""
+    from pin_dem.sim.loop.compiled.numbers import period_numbers
+
+    base = load_scenario("paper_disturbed_sm").replace(sim={"duration": 0.6})
+    rng = np.random.default_rng(3)
+    setups = [build(_perturbed_draw(rng, base).replace(sim={"duration": 0.6}))
+              for _ in range(3)]
+    loops = [CompiledLoop.build(s) for s in setups]
+    x0 = np.column_stack([lp.x0() for lp in loops])
+    theta = np.column_stack([period_numbers(s) for s in setups])
+    xf = run_trials(loops[0], x0, theta=theta)
+    nq = setups[0].plant.rigid.nq
+    for j, lp in enumerate(loops):
+        np.testing.assert_allclose(xf[:nq, j], lp.run().log.trimmed()["q"][-1], rtol=0,
+                                   atol=1e-12)
+    c = CompiledLoop.build(setups[0], codegen=True).run()
+    assert _max_log_difference(c, loops[0].run())[1] < 1e-12
+
+
+def test_auto_picks_the_compiled_sm_plant_and_says_what_is_not(capsys):
+    sc = load_scenario("paper_nominal_sm").replace(sim={"duration": 0.3})
+    res = simulate(sc)
+    assert (res.backend, res.backend_note, res.status) == ("compiled-c", "", "ok")
+    assert capsys.readouterr().err == ""
+    why = unsupported(build(load_scenario("contact_sm")))
+    assert why == "controller 'contact' (not compiled)"
+    assert "task coordinates" in unsupported(build(load_scenario("kinova_press")))
