@@ -100,13 +100,17 @@ def _compiled_scenario(name: str):
 
 
 def test_every_shipped_scenario_is_compared_or_names_why_not():
-    """Each shipped scenario is either held to the reference twin below (DEM plant) or gives
-    the reason it is not compiled (the SM and MuJoCo plants, the arms with more than three
-    joints), which the fallback prints."""
+    """Each shipped scenario is either held to the reference twin below (DEM plant) or in
+    tests/test_compiled_sm.py (the SM plant), or gives the reason it is not compiled (the
+    MuJoCo plant, the contact controller, the arms with more than three joints), which the
+    fallback prints."""
     assert len(SHIPPED) >= 6
     for name in sorted(set(ALL_SHIPPED) - set(SHIPPED)):
-        why = unsupported(build(load_scenario(name)))
-        assert why is not None and ("only the DEM plant is compiled" in why
+        sc = load_scenario(name)
+        why = unsupported(build(sc))
+        if why is None and sc.plant_kind == "sm":
+            continue  # the paper's law on the SM plant: test_compiled_sm.py
+        assert why is not None and ("compiled: the DEM and the free-floating SM plants" in why
                                     or why == "controller 'contact' (not compiled)"
                                     or why.startswith("task coordinates with the base")), \
             (name, why)
@@ -428,11 +432,11 @@ def test_backend_dispatch_and_fallback(capsys):
     assert (res.backend, py.backend) == ("compiled", "python")
     assert _max_log_difference(res, py)[1] < TOL
     assert capsys.readouterr().err == ""  # no fallback line
-    sm = simulate(load_scenario("paper_nominal_sm").replace(sim={"duration": 0.05}),
-                  backend="compiled")
-    assert sm.status == "ok"
+    delayed = simulate(sc.replace(sim={"duration": 0.05}, sensor={"delay_periods": 1}),
+                       backend="compiled")
+    assert delayed.status == "ok"
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "running the Python loop" in err and "plant 'sm'" in err
+    assert err.count("\n") == 1 and "running the Python loop" in err and "delay" in err
 
 
 def test_auto_backend_picks_the_compiled_path_and_records_it(capsys, tmp_path):
@@ -448,10 +452,10 @@ def test_auto_backend_picks_the_compiled_path_and_records_it(capsys, tmp_path):
     assert (res.backend_requested, res.backend, res.backend_note) == ("auto", "compiled-c", "")
     assert _max_log_difference(res, simulate(sc, backend="python"))[1] < TOL
     capsys.readouterr()
-    sm = simulate(load_scenario("paper_nominal_sm").replace(sim={"duration": 0.05}))
+    delayed = simulate(sc.replace(sim={"duration": 0.05}, sensor={"delay_periods": 1}))
     err = capsys.readouterr().err
-    assert (sm.backend, sm.status) == ("python", "ok")
-    assert err.count("\n") == 1 and "plant 'sm'" in err and "plant 'sm'" in sm.backend_note
+    assert (delayed.backend, delayed.status) == ("python", "ok")
+    assert err.count("\n") == 1 and "delay" in err and "delay" in delayed.backend_note
     ref = simulate(sc.replace(sim={"duration": 0.05}), backend="reference")
     assert ref.backend == "reference"
     out = tmp_path / "run"

@@ -141,6 +141,21 @@ def test_base_attitude_on_another_branch_and_free_flyer_bilateral():
     assert res.setup.plant.model.joints[1].shortname() == "JointModelFreeFlyer"
 
 
+def test_sm_sensor_noise_and_torque_limit_match_reference_twin():
+    """[sensor] noise on the reported DEM coordinates, joint rates and lambda (the Python
+    loop's random stream) and a torque limit that acts, on the compiled SM plant."""
+    sensor = {"noise_q": 1e-4, "noise_qdot": 1e-3, "noise_lambda": 1e-3,
+              "torque_limit": (0.01, 0.004)}
+    sc = load_scenario("paper_disturbed_sm").replace(sensor=sensor, sim={"duration": 1.2})
+    res, _ = _assert_twins(sc, count=1201)
+    tau = np.abs(res.log.trimmed()["tau"])
+    assert (tau <= np.asarray(sensor["torque_limit"])).all()
+    assert (tau == np.asarray(sensor["torque_limit"])).any()  # the limit acted
+    clean = CompiledLoop.build(build(sc.replace(sensor={
+        "noise_q": 0.0, "noise_qdot": 0.0, "noise_lambda": 0.0, "torque_limit": ()}))).run()
+    assert np.abs(clean.log.trimmed()["tau"] - res.log.trimmed()["tau"]).max() > 1e-5
+
+
 def _perturbed_draw(rng: np.random.Generator, base):
     """A trial of one SM structure: per-link masses, inertias, lengths and centres of mass,
     the base mass, gains, disturbance, surface tilt and offset, Baumgarte gain, start and
@@ -214,7 +229,7 @@ def test_auto_picks_the_compiled_sm_plant_and_says_what_is_not(capsys):
     sc = load_scenario("paper_nominal_sm").replace(sim={"duration": 0.3})
     res = simulate(sc)
     assert (res.backend, res.backend_note, res.status) == ("compiled-c", "", "ok")
-    assert capsys.readouterr().err == ""
+    assert "Python loop" not in capsys.readouterr().err  # (a first C build says so)
     why = unsupported(build(load_scenario("contact_sm")))
     assert why == "controller 'contact' (not compiled)"
     assert "task coordinates" in unsupported(build(load_scenario("kinova_press")))

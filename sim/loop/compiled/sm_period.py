@@ -54,14 +54,20 @@ from pin_dem.sim.loop.compiled.period import (
     _disturbance,
     _entering,
     _hadamard,
-    _rate_matrix,
     _sizes,
     _task,
     _zyx,
 )
+from pin_dem.sim.plants import SMPlant
 from pin_dem.sim.setup.build import Setup
 
 _TWO_PI = 2.0 * math.pi
+
+
+def _sm_plant(setup: Setup) -> SMPlant:
+    plant = setup.plant
+    assert isinstance(plant, SMPlant)
+    return plant
 
 
 def unsupported_sm(setup: Setup) -> str | None:
@@ -91,7 +97,7 @@ def sm_numbers(setup: Setup) -> np.ndarray:
     the law's numbers, the plant's surface, the Baumgarte gain alpha [1/s], the disturbance's
     [t_on, decay, omega, phase], the torque limits [N m] and the planar angle offsets [rad]
     (the SM's end-effector angle at zero angles, the nominal DEM's)."""
-    plant, nominal = setup.plant, setup.nominal
+    plant, nominal = _sm_plant(setup), setup.nominal
     K, Kp = law_constants(setup)
     lim = setup.scenario.sensor.torque_limit
     return np.concatenate([
@@ -117,7 +123,7 @@ def sm_fixed_numbers(setup: Setup) -> tuple[np.ndarray, np.ndarray]:
 def sm_extra_state(setup: Setup) -> np.ndarray:
     """The state after P: the base attitude the sensors unwrap the first sample against
     (``SMPlant.reset(attitude=...)``, else the attitude of the plant's state itself)."""
-    plant = setup.plant
+    plant = _sm_plant(setup)
     prev = plant._att_prev
     if prev is None:
         prev = plant.sm.dem_state(plant.q, plant.v)[0][: _n_att(setup)]
@@ -125,7 +131,7 @@ def sm_extra_state(setup: Setup) -> np.ndarray:
 
 
 def _n_att(setup: Setup) -> int:
-    return 1 if setup.plant.sm.planar else 3
+    return 1 if _sm_plant(setup).sm.planar else 3
 
 
 def sm_layout(setup: Setup, disturbance_input: bool) -> Layout:
@@ -194,7 +200,7 @@ def build_sm_graph(setup: Setup, verbose: bool = True,
     from pin_dem.sim.loop.compiled.period import fold_fixed
 
     sc = setup.scenario
-    plant, nominal, pdem = setup.plant, setup.nominal, setup.plant_dem
+    plant, nominal, pdem = _sm_plant(setup), setup.nominal, setup.plant_dem
     sm = plant.sm
     con: Any = setup.constraint
     f_sm_p = structure_terms(plant.model, plant.ee, verbose=verbose)
