@@ -525,8 +525,8 @@ def test_python_only_features_are_not_compiled():
     assert unsupported(build(load_scenario("paper_force"))) is None  # one-sided: below
     assert "delay" in unsupported(build(load_scenario("paper_nominal").replace(
         sensor={"delay_periods": 1})))
-    assert "com_translation" in unsupported(build(load_scenario("paper_pressing").replace(
-        plant={"com_translation": True})))
+    assert unsupported(build(load_scenario("paper_pressing").replace(
+        plant={"com_translation": True}))) is None  # compiled: tests/test_compiled_com.py
     assert unsupported(build(load_scenario("paper_nominal").replace(
         constraint={"plant_tilt_rad": 0.01}))) is None  # compiled: the test below
 

@@ -42,7 +42,8 @@ def period_key(setup: Setup, disturbance_input: bool = False) -> str:
         tuple(nominal._phi_signs) if nominal.planar else (),
         float(sc.sim.dt_control), int(sc.sim.substeps), sc.disturbance.kind,
         sc.disturbance.time_origin, len(sc.sensor.torque_limit or ()), bool(disturbance_input),
-        sc.plant_kind, model_key(pdem._vmodel, pdem._vee) if sc.plant_kind == "sm" else None)
+        sc.plant_kind, model_key(pdem._vmodel, pdem._vee) if sc.plant_kind == "sm" else None,
+        bool(sc.plant.com_translation))
     fixed, nums = fixed_numbers(setup)
     h = hashlib.sha256(repr(parts).encode())
     h.update(np.packbits(fixed).tobytes())
@@ -54,7 +55,8 @@ def _source_hash() -> str:
     h = hashlib.sha256()
     here = Path(__file__).parent
     # the graph (period, law, numbers), the chunk around it (loop) and this key
-    for name in ("period.py", "sm_period.py", "law.py", "numbers.py", "loop.py", "cache.py"):
+    for name in ("period.py", "sm_period.py", "com_period.py", "law.py", "numbers.py",
+                 "loop.py", "cache.py"):
         h.update((here / name).read_bytes())
     for path in SOURCES:  # the law's one source in control/, which law.py evaluates
         h.update(path.read_bytes())

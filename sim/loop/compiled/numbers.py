@@ -31,7 +31,9 @@ def period_numbers(setup: Setup) -> np.ndarray:
     model's :func:`pin_dem.casadi_terms.model_params`, the law's numbers
     (:meth:`LawConstants.values`), the plant's surface, the Baumgarte gain alpha [1/s], the
     disturbance's [t_on, decay, omega, phase], the torque limits [N m] and the planar angle
-    offsets [rad]. The SM plant's: :func:`sim.loop.compiled.sm_period.sm_numbers`."""
+    offsets [rad]; with ``[plant] com_translation`` the SM's total mass m [kg] last
+    (:mod:`sim.loop.compiled.com_period`). The SM plant's:
+    :func:`sim.loop.compiled.sm_period.sm_numbers`."""
     if setup.scenario.plant_kind == "sm":
         from pin_dem.sim.loop.compiled.sm_period import sm_numbers
 
@@ -39,13 +41,15 @@ def period_numbers(setup: Setup) -> np.ndarray:
     plant, nominal, pdem = setup.plant, setup.nominal, setup.plant_dem
     K, Kp = law_constants(setup)
     lim = setup.scenario.sensor.torque_limit
+    com_mass = getattr(plant, "com_mass", None)  # the CoM translation's m [kg], last
     return np.concatenate([
         model_params(plant.model, plant.ee), model_params(nominal._vmodel, nominal._vee),
         K.values(), (Kp if Kp is not None else K).values(CONSTRAINT_NUMERIC),
         [float(plant.alpha)], disturbance_numbers(setup),
         np.asarray(lim or (), dtype=float),
         [float(pdem._phi0) if pdem.planar else 0.0,
-         float(nominal._phi0) if nominal.planar else 0.0]])
+         float(nominal._phi0) if nominal.planar else 0.0],
+        [] if com_mass is None else [float(com_mass)]])
 
 
 def disturbance_numbers(setup: Setup) -> list[float]:

@@ -62,8 +62,6 @@ def unsupported(setup: Setup) -> str | None:
             return why
     elif sc.plant_kind != "dem":
         return f"plant '{sc.plant_kind}' (compiled: the DEM and the free-floating SM plants)"
-    if sc.plant.com_translation:
-        return "[plant] com_translation (only the pinned-CoM DEM plant is compiled)"
     if not isinstance(setup.constraint, (LineConstraint, PlaneConstraint, CircleConstraint)):
         return f"constraint {type(setup.constraint).__name__}"
     if sc.controller.kind not in ("adaptive_hinf", "hinf_no_nn", "pd_force", "model_based"):
@@ -270,6 +268,10 @@ def layout_of(setup: Setup, disturbance_input: bool) -> Layout:
         from pin_dem.sim.loop.compiled.sm_period import sm_layout
 
         return sm_layout(setup, disturbance_input)
+    if setup.scenario.plant.com_translation:
+        from pin_dem.sim.loop.compiled.com_period import com_layout
+
+        return com_layout(setup, disturbance_input)
     plant, nominal, pdem, con = setup.plant, setup.nominal, setup.plant_dem, setup.constraint
     n = nominal.n_active
     nth = LawConstants.from_setup(setup).n_theta
@@ -308,6 +310,10 @@ def build_graph(setup: Setup, verbose: bool = True,
         from pin_dem.sim.loop.compiled.sm_period import build_sm_graph
 
         return build_sm_graph(setup, verbose, disturbance_input)
+    if sc.plant.com_translation:  # the DEM plant with the CoM translation: its own module
+        from pin_dem.sim.loop.compiled.com_period import build_com_graph
+
+        return build_com_graph(setup, verbose, disturbance_input)
     plant, nominal = setup.plant, setup.nominal
     con: Any = setup.constraint
     pdem = setup.plant_dem

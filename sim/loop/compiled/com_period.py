@@ -1,0 +1,173 @@
+r"""One closed-loop control period on the DEM plant with the CoM translation.
+
+``[plant] com_translation = true`` (:class:`sim.plants.DEMPlant` with ``com_mass``) as a
+CasADi SX function: the pinned DEM plant's period (:mod:`sim.loop.compiled.period`) with the
+plant's state ``q = [q_DEM, c]``, ``v = [qdot_DEM, cdot]`` (c [m], inertial frame) and the KKT
+system of :mod:`sim.plants.dem_plant`
+
+.. math::
+    \ddot q = \ddot q_0 + M^{-1} A_q^T \lambda, \quad m \ddot c = J_c^T \lambda, \quad
+    \lambda = -(A_q M^{-1} A_q^T + J_c J_c^T / m)^{-1} (\gamma + A_q \ddot q_0)
+
+(``A_q = J_c J_a``; gamma, phi on the inertial end-effector ``c + p_DEM``, its rate
+``cdot + J_a qdot``; Baumgarte as on the pinned plant). The sensors report the DEM's
+coordinates and the inertial end-effector pose (``c`` added to the position rows), det J of
+the DEM's own task Jacobian; classical RK4 on the whole ``[q; v]``; the controller unchanged.
+``theta`` is the pinned plant's (:func:`sim.loop.compiled.numbers.period_numbers`) followed by
+the SM's total mass m [kg].
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import casadi as ca
+
+from pin_dem.casadi_terms import structure_terms
+from pin_dem.sim.loop.compiled import law
+from pin_dem.sim.loop.compiled.law import CONSTRAINT_NUMERIC
+from pin_dem.sim.loop.compiled.numbers import fixed_numbers, law_constants
+from pin_dem.sim.loop.compiled.period import (
+    Layout,
+    _chol_solve,
+    _disturbance,
+    _entering,
+    _hadamard,
+    _sizes,
+    _task,
+    _task_dot,
+    fold_fixed,
+)
+from pin_dem.sim.setup.build import Setup
+
+
+def com_layout(setup: Setup, disturbance_input: bool) -> Layout:
+    """The state and log sizes of the period with the CoM translation."""
+    plant, nominal, pdem, con = setup.plant, setup.nominal, setup.plant_dem, setup.constraint
+    n = nominal.n_active
+    nth = law.LawConstants.from_setup(setup).n_theta
+    sizes = _sizes(plant.nq, plant.nv, n, con, pdem.task_dim, nominal.nq, nth)
+    if disturbance_input:
+        sizes["w_in"] = sizes["w_coupled"] = con.r
+    return Layout(plant.nq, plant.nv, n, con.m, nth, sizes, nq_sensor=plant.rigid.nq)
+
+
+def build_com_graph(setup: Setup, verbose: bool = True,
+                    disturbance_input: bool = False) -> tuple[Any, Layout]:
+    """The period function with the CoM translation (module doc) and its layout."""
+    sc = setup.scenario
+    plant, nominal, pdem = setup.plant, setup.nominal, setup.plant_dem
+    con: Any = setup.constraint
+    f_plant_p = structure_terms(plant.model, plant.ee, verbose=verbose)
+    f_nom_p = structure_terms(nominal._vmodel, nominal._vee, verbose=verbose)
+    th_plant = ca.SX.sym("theta_plant", f_plant_p.size1_in(2))
+    th_nom = ca.SX.sym("theta_nominal", f_nom_p.size1_in(2))
+    K0, Kp0 = law_constants(setup)
+    K, th_law = K0.symbolic("K_")
+    Kp, th_surf = (Kp0 if Kp0 is not None else K0).symbolic("Kp_", CONSTRAINT_NUMERIC)
+    Kp = dataclasses.replace(K, **{k: getattr(Kp, k) for k in CONSTRAINT_NUMERIC})
+    nqr, nvr, n, m = plant.rigid.nq, plant.rigid.nv, nominal.n_active, con.m
+    nc = con.n
+    nq, nv = nqr + nc, nvr + nc
+    nb = nvr - n
+    nth = K.n_theta
+    dt, substeps = sc.sim.dt_control, sc.sim.substeps
+    alpha = ca.SX.sym("alpha")
+    th_dist = ca.SX.sym("disturbance", 4)
+    n_lim = len(sc.sensor.torque_limit or ())
+    th_lim = ca.SX.sym("torque_limit", n_lim)
+    th_phi0 = ca.SX.sym("phi0", 2)
+    mass = ca.SX.sym("com_mass")
+    theta = ca.vertcat(th_plant, th_nom, th_law, th_surf, alpha, th_dist, th_lim, th_phi0,
+                       mass)
+
+    x = ca.SX.sym("x", nq + nv + n + nth + n)
+    s_k = ca.SX.sym("s")
+    w = ca.SX.sym("w", nqr + n + m)  # sensor noise on q_DEM, qdot_m, lambda
+    d_in = ca.SX.sym("d", n) if disturbance_input else ca.SX.zeros(n)
+    h = dt / substeps
+    t = s_k * h
+    q, v = x[:nq], x[nq:nq + nv]
+    tau_prev, Theta = x[nq + nv:nq + nv + n], x[nq + nv + n:nq + nv + n + nth]
+    P = x[nq + nv + n + nth:]
+
+    def accel(tt: Any, qq: Any, vv: Any, tau: Any) -> tuple[Any, Any, Any]:
+        """[qddot_DEM, c''] and lambda (module doc; DEMPlant._prepare / _solve)."""
+        qr, vr, c, cdot = qq[:nqr], vv[:nvr], qq[nqr:], vv[nvr:]
+        T_ = f_plant_p(q=qr, v=vr, theta=th_plant)
+        M, nle, pos, rot, J6, acc = (T_[k] for k in ("M", "nle", "pos", "rot", "J", "acc"))
+        J_a, drift = J6[:nc, :], acc[:nc]
+        p_a = pos[:nc] + c
+        pdot_a = ca.mtimes(J_a, vr) + cdot
+        Jc = law.constraint_jacobian(Kp, p_a)
+        A = ca.mtimes(Jc, J_a)
+        phi = law.constraint_phi(Kp, p_a)
+        gamma = ca.mtimes(Jc, drift) + law.constraint_curvature(Kp, pdot_a)
+        gamma = gamma + (2.0 * alpha) * ca.mtimes(Jc, pdot_a) + alpha**2 * phi
+        tau_full = ca.vertcat(ca.SX.zeros(nb), tau + _disturbance(setup, tt, P, th_dist)
+                              + d_in)
+        Y = _chol_solve(M, ca.horzcat(tau_full - nle, A.T))
+        qdd0, Z = Y[:, 0], Y[:, 1:]
+        S = ca.mtimes(A, Z) + ca.mtimes(Jc, Jc.T) / mass
+        rhs = -(gamma + ca.mtimes(A, qdd0))
+        lam = rhs / S if m == 1 else ca.solve(S, rhs)
+        cdd = ca.mtimes(Jc.T, lam) / mass
+        return ca.vertcat(qdd0 + ca.mtimes(Z, lam), cdd), lam, (pos, rot, J6, phi)
+
+    # 1. sensors (DEMPlant.output with the CoM): the inertial end-effector c + p_DEM
+    _, lam, (pos, rot, J6, phi) = accel(t, q, v, tau_prev)
+    q_dem = q[:nqr]
+    p_r, J = _task(pdem, q_dem, pos, rot, J6, th_phi0[0])
+    pdot_r = ca.mtimes(J, v[:nvr])
+    td = pdem.task_dim
+    p = ca.vertcat(p_r[:td - nc], p_r[td - nc:] + q[nqr:])
+    pdot = ca.vertcat(pdot_r[:td - nc], pdot_r[td - nc:] + v[nvr:])
+    det_j, ratio = _hadamard(J)
+    # 2. controller on the nominal model (as sim.loop.compiled.period)
+    qm, qdm, lamm = q_dem + w[:nqr], v[nb:nvr] + w[nqr:nqr + n], lam + w[nqr + n:]
+    T0 = f_nom_p(q=qm, v=ca.SX.zeros(nominal._vmodel.nv), theta=th_nom)
+    p_nom, J_nom = _task(nominal, qm, T0["pos"], T0["rot"], T0["J"], th_phi0[1])
+
+    def rates(v_est: Any) -> tuple[Any, Any]:
+        Tv = f_nom_p(q=qm, v=v_est, theta=th_nom)
+        return Tv["C"], _task_dot(nominal, p_nom, J_nom, Tv["dJ"], v_est)
+
+    out = law.step(K, t, qm, qdm, p, pdot, lamm, Theta, J_nom, T0["M"], rates)
+    tau = out.tau
+    if n_lim:  # clip(tau, -limit, limit) as Sensors.saturate; non-finite stays non-finite
+        tau = ca.if_else(ca.fabs(tau) <= 1e308, ca.fmin(ca.fmax(tau, -th_lim), th_lim), tau)
+    # 3. plant: classical RK4 on [q; v] with tau held (DEMPlant._rk4)
+    qk, vk = q, v
+    for j in range(substeps):
+        tk = t if j == 0 else (s_k + j) * h
+        k1v, k1a = vk, accel(tk, qk, vk, tau)[0]
+        q2, v2 = qk + (0.5 * h) * k1v, vk + (0.5 * h) * k1a
+        k2a = accel(tk + 0.5 * h, q2, v2, tau)[0]
+        q3, v3 = qk + (0.5 * h) * v2, vk + (0.5 * h) * k2a
+        k3a = accel(tk + 0.5 * h, q3, v3, tau)[0]
+        q4, v4 = qk + h * v3, vk + h * k3a
+        k4a = accel(tk + h, q4, v4, tau)[0]
+        qk = qk + (h / 6.0) * (k1v + 2.0 * v2 + 2.0 * v3 + v4)
+        vk = vk + (h / 6.0) * (k1a + 2.0 * k2a + 2.0 * k3a + k4a)
+    x_next = ca.vertcat(qk, vk, tau, out.Theta_next, P)
+    taud = _disturbance(setup, t, P, th_dist) + d_in
+
+    sizes = _sizes(nq, nv, n, con, td, nominal.nq, nth)
+    rows = {"t": t, "q": q, "v": v, "tau": tau, "taud": taud, "lam": lam,
+            "lamd": out.lam_d, "x1": out.x1, "x1d": out.x1d, "phi": phi, "p": p,
+            "pdot": pdot, "s_tilde": out.s_tilde,
+            "theta_norm": ca.sqrt(ca.dot(out.Theta_next, out.Theta_next)) if nth
+            else ca.SX(0.0),
+            "det_j": det_j, "q_dem": q_dem, "Xi": ca.vec(out.Xi.T) if nth else ca.SX(0, 1),
+            "ratio": ratio, "ratio_nominal": out.ratio_nominal, "det_nominal": out.det_nominal}
+    if disturbance_input:
+        w_c, w_l = _entering(K, T0, p_nom, J_nom, taud)
+        sizes["w_in"] = sizes["w_coupled"] = con.r
+        rows["w_in"], rows["w_coupled"] = w_l, w_c
+    y = ca.vertcat(*[rows[k] for k in sizes])
+    ins, names = [x, s_k, w, theta], ["x", "s", "w", "theta"]
+    if disturbance_input:
+        ins, names = [*ins, d_in], [*names, "d"]
+    F = fold_fixed(ins, names, x_next, y, fixed_numbers(setup))
+    return F, Layout(nq, nv, n, m, nth, sizes, nq_sensor=nqr)
