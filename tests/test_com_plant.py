@@ -95,10 +95,12 @@ def _pressing(**plant: object):
 
 @pytest.fixture(scope="module")
 def runs() -> dict[str, RunResult]:
-    """4 s bilateral pressing on the pinned DEM, the DEM with c, and the free-floating SM."""
-    return {"pinned": simulate(_pressing()),
-            "com": simulate(_pressing(com_translation=True)),
-            "sm": simulate(_pressing(kind="sm"))}
+    """4 s bilateral pressing on the pinned DEM, the DEM with c, and the free-floating SM (the
+    Python plants: the compiled ones are held to them in tests/test_compiled_com.py and
+    tests/test_compiled_sm.py)."""
+    return {"pinned": simulate(_pressing(), backend="python"),
+            "com": simulate(_pressing(com_translation=True), backend="python"),
+            "sm": simulate(_pressing(kind="sm"), backend="python")}
 
 
 def test_com_plant_is_the_sm_plant_under_contact(runs) -> None:
@@ -125,7 +127,7 @@ def test_spatial_com_plant_is_the_sm_plant() -> None:
     CoM drift 77 um; pinned 1.5e-6 m and 1.2e-3 apart."""
     sc = load_scenario("spatial_plane").replace(contact={"unilateral": False},
                                                 sim={"duration": 1.0})
-    L = {k: simulate(s).log.trimmed() for k, s in (
+    L = {k: simulate(s, backend="python").log.trimmed() for k, s in (
         ("pinned", sc), ("com", sc.replace(plant={"com_translation": True})),
         ("sm", sc.replace(plant={"kind": "sm"})))}
     assert L["com"]["q"].shape[1] == 9
@@ -199,7 +201,8 @@ def test_fast_loop_matches_twin_with_com() -> None:
     """The closed loop's fast path and its twin (``step_reference``: the whole KKT system)
     agree on every log to 1e-12 (lambda 3e-12, as in tests/test_sim_fastpath.py)."""
     sc = _pressing(com_translation=True).replace(sim={"duration": 0.3})
-    fast, slow = simulate(sc).log.trimmed(), simulate(sc, reference=True).log.trimmed()
+    fast = simulate(sc, backend="python").log.trimmed()
+    slow = simulate(sc, reference=True).log.trimmed()
     assert fast["q"].shape == (301, 5)
     for key, ref in slow.items():
         tol = 3e-12 if key == "lam" else 1e-12 * max(float(np.abs(ref).max()), 1.0)
@@ -207,7 +210,7 @@ def test_fast_loop_matches_twin_with_com() -> None:
 
 
 # --------------------------------------------------------------------------- scenario
-def test_scenario_key_and_compiled_fallback(capsys) -> None:
+def test_scenario_key_and_compiled_path(capsys) -> None:
     sc = _pressing(com_translation=True)
     setup = build(sc)
     assert setup.plant.nq == 5 and setup.plant.output().p.shape == (3,)
@@ -217,14 +220,12 @@ def test_scenario_key_and_compiled_fallback(capsys) -> None:
         _pressing(com_translation=1)
     pytest.importorskip("casadi")
     from pin_dem.sim.loop.compiled.period import unsupported
-    reason = unsupported(setup)
-    assert reason is not None and "com_translation" in reason and "\n" not in reason
-    assert unsupported(build(_pressing())) is None
+    assert unsupported(setup) is None  # compiled (tests/test_compiled_com.py)
     short = sc.replace(sim={"duration": 0.05})
     res = simulate(short, backend="compiled")
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "com_translation" in err
-    np.testing.assert_array_equal(res.log.trimmed()["q"], simulate(short).log.trimmed()["q"])
+    assert res.backend == "compiled" and "Python loop" not in capsys.readouterr().err
+    py = simulate(short, backend="python").log.trimmed()["q"]
+    np.testing.assert_allclose(res.log.trimmed()["q"], py, rtol=0, atol=1e-12)
 
 
 def test_com_drift_on_the_mujoco_plant() -> None:
