@@ -128,9 +128,9 @@ def test_sm_contact_scenarios_with_the_compiled_law_match_reference_twin(name):
     _assert_twins(sc.replace(contact={"unilateral": False}), count=1201)
 
 
-def test_base_attitude_on_another_branch_and_free_flyer_bilateral():
+def test_base_attitude_on_another_branch_free_flyer_and_substeps():
     """A start reported on the branch q_b + 2 pi (the sensors unwrap against it every
-    sample) and the free-flyer root with the paper's variant, both equal to their twins."""
+    sample), the free-flyer root, and two substeps per period, each equal to its twin."""
     sc = load_scenario("paper_disturbed_sm").replace(
         initial={"q": (0.785 + 2 * np.pi, 1.6, 1.2)}, sim={"duration": 1.5})
     res, _ = _assert_twins(sc, count=1501)
@@ -139,6 +139,10 @@ def test_base_attitude_on_another_branch_and_free_flyer_bilateral():
                                                   contact={"unilateral": False})
     res, _ = _assert_twins(sp, count=1001)
     assert res.setup.plant.model.joints[1].shortname() == "JointModelFreeFlyer"
+    # two plant substeps per control period (the Lie-group step per substep, tau_d per stage)
+    sub = load_scenario("paper_disturbed_sm").replace(
+        sim={"duration": 0.8, "substeps": 2, "dt_control": 0.002})
+    _assert_twins(sub, count=401)
 
 
 def test_sm_sensor_noise_and_torque_limit_match_reference_twin():

@@ -40,6 +40,7 @@ import numpy as np
 
 from pin_dem.casadi_terms import (
     _JOINTS,
+    CompiledPathUnavailable,
     model_params,
     rotation_entries,
     structure_lie,
@@ -168,7 +169,7 @@ def _sensors(sm: Any, q: Any, prev: Any) -> Any:
     angles = []
     for i, k in sm._joint_q:
         if k != 1:  # refused by unsupported_sm
-            raise ValueError("a joint with two coordinates")
+            raise CompiledPathUnavailable("not compiled: an SM joint with two coordinates")
         angles.append(q[i])
     return ca.vertcat(att, *angles)
 
