@@ -237,3 +237,25 @@ def test_auto_picks_the_compiled_sm_plant_and_says_what_is_not(capsys):
     why = unsupported(build(load_scenario("contact_sm")))
     assert why == "controller 'contact' (not compiled)"
     assert "task coordinates" in unsupported(build(load_scenario("kinova_press")))
+
+
+def test_sm_campaign_bench_section_runs_both_backends(tmp_path):
+    """``pin-dem bench --only sm_campaign --quick``: both backends ran on the SM plant (no
+    fallback note; a first C build of a structure may note itself), every row ok, an
+    in-process time per case."""
+    import json
+    import subprocess
+    import sys
+
+    out = tmp_path / "bench.json"
+    proc = subprocess.run([sys.executable, "-m", "pin_dem.sim.cli", "bench", "--only",
+                           "sm_campaign", "--quick", "--json", str(out)], capture_output=True,
+                          text=True, timeout=600, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    sec = json.loads(out.read_text())["sm_campaign"]
+    assert set(sec["per_trial_s"]) == {"sm_compiled-c", "dem_compiled-c", "sm_python"}
+    runs = {(r["backend"], r["workers"]) for r in sec["campaigns"]}
+    assert runs == {("compiled-c", 1), ("compiled-c", 2), ("python", 1), ("python", 2)}
+    for r in sec["campaigns"]:
+        assert r["statuses"] == ["ok"] and r["runs_per_s"] > 0
+        assert not any("Python loop" in n for n in r["backend_notes"]), r["backend_notes"]

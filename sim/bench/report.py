@@ -24,6 +24,7 @@ from pin_dem.sim.bench import (
     plants,
     queries,
     scaling,
+    sm_campaign,
     speed,
     trials,
 )
@@ -80,6 +81,9 @@ SECTIONS: dict[str, Section] = {
     "mujoco_compiled": Section(lambda r: mujoco_compiled.bench_mujoco_compiled(r.quick),
                                mujoco_compiled.table, False,
                                "the MuJoCo loop with the compiled controller"),
+    "sm_campaign": Section(lambda r: sm_campaign.bench_sm_campaign(r.quick),
+                           sm_campaign.table, False,
+                           "campaigns on the SM plant, compiled and Python (minutes)"),
     "speed": Section(lambda r: speed.bench_speed(r.quick, r.out), speed.table, False,
                      "the speed targets (minutes: campaigns and pin-dem paper)"),
 }
