@@ -44,18 +44,45 @@ asserted in the tests (``--quick`` is the suite's smoke test).
 
 from __future__ import annotations
 
-from pin_dem.sim.bench.closed_loop import bench_closed_loop
-from pin_dem.sim.bench.external import bench_mujoco, bench_rtb, mjcf_from_pinocchio
-from pin_dem.sim.bench.floor import bench_floor
-from pin_dem.sim.bench.loops import LOOPS, LoopEntry, register_loop
-from pin_dem.sim.bench.queries import QUERY_MODELS, bench_queries, inline_calls, query_calls
-from pin_dem.sim.bench.report import DEFAULT_SECTIONS, SECTIONS, run, tables
-from pin_dem.sim.bench.scaling import bench_scaling, plot_scaling
-from pin_dem.sim.bench.timing import DEFAULT_DIR, REPO, SCENARIO_DIR, time_us
-from pin_dem.sim.bench.trials import bench_trials
+import importlib
+from typing import Any
 
-__all__ = ["DEFAULT_DIR", "DEFAULT_SECTIONS", "LOOPS", "QUERY_MODELS", "REPO", "SCENARIO_DIR",
-           "SECTIONS", "LoopEntry", "bench_closed_loop", "bench_floor", "bench_mujoco",
+#: public name -> the module of this package that defines it (loaded on first use, so that
+#: the command line can list the sections without importing MuJoCo, dask or the loops)
+_EXPORTS = {
+    "bench_closed_loop": "closed_loop",
+    "bench_mujoco": "external",
+    "bench_rtb": "external",
+    "mjcf_from_pinocchio": "external",
+    "bench_floor": "floor",
+    "LOOPS": "loops",
+    "LoopEntry": "loops",
+    "register_loop": "loops",
+    "QUERY_MODELS": "queries",
+    "bench_queries": "queries",
+    "inline_calls": "queries",
+    "query_calls": "queries",
+    "SECTIONS": "report",
+    "run": "report",
+    "tables": "report",
+    "DEFAULT_SECTIONS": "names",
+    "bench_scaling": "scaling",
+    "plot_scaling": "scaling",
+    "DEFAULT_DIR": "names",
+    "REPO": "timing",
+    "SCENARIO_DIR": "timing",
+    "time_us": "timing",
+    "bench_trials": "trials",
+}
+
+__all__ = ["DEFAULT_DIR", "DEFAULT_SECTIONS", "LOOPS", "LoopEntry", "QUERY_MODELS", "REPO",
+           "SCENARIO_DIR", "SECTIONS", "bench_closed_loop", "bench_floor", "bench_mujoco",
            "bench_queries", "bench_rtb", "bench_scaling", "bench_trials", "inline_calls",
            "mjcf_from_pinocchio", "plot_scaling", "query_calls", "register_loop", "run",
            "tables", "time_us"]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(f"pin_dem.sim.bench.{_EXPORTS[name]}"), name)
+    raise AttributeError(f"module 'pin_dem.sim.bench' has no attribute {name!r}")

@@ -21,6 +21,7 @@ from pin_dem.sim.bench import (
     external,
     floor,
     mujoco_compiled,
+    names,
     plants,
     queries,
     scaling,
@@ -29,7 +30,7 @@ from pin_dem.sim.bench import (
     trials,
 )
 from pin_dem.sim.bench.loops import LOOPS
-from pin_dem.sim.bench.timing import DEFAULT_DIR
+from pin_dem.sim.bench.names import DEFAULT_DIR
 
 
 @dataclass(frozen=True)
@@ -88,6 +89,9 @@ SECTIONS: dict[str, Section] = {
                      "the speed targets (minutes: campaigns and pin-dem paper)"),
 }
 DEFAULT_SECTIONS = tuple(k for k, s in SECTIONS.items() if s.default)
+if tuple(SECTIONS) != names.SECTION_NAMES or DEFAULT_SECTIONS != names.DEFAULT_SECTIONS:
+    raise ImportError("pin_dem.sim.bench.names does not list the sections of "
+                      "pin_dem.sim.bench.report")  # pragma: no cover - a developer's slip
 
 
 def run(quick: bool = False, sections: tuple[str, ...] | None = None,

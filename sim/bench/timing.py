@@ -16,7 +16,7 @@ from typing import Any
 #: symlink); in an installed wheel this is the ``pin_dem`` package folder
 REPO = Path(__file__).resolve().parent.parent.parent
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
-DEFAULT_DIR = Path("results") / "bench"
+
 #: the frozen pre-optimisation loop; it lives in a source checkout only (never installed)
 BASELINE_FILE = REPO / "benchmarks" / "baseline_loop.py"
 BASELINE_ABSENT = ("the frozen baseline loop (benchmarks/baseline_loop.py) is part of a source "

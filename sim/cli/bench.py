@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from pin_dem.sim.bench import DEFAULT_DIR, DEFAULT_SECTIONS, SECTIONS, run, tables
+from pin_dem.sim.bench.names import DEFAULT_DIR, DEFAULT_SECTIONS, SECTION_NAMES
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
@@ -17,10 +17,10 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                                      "roboticstoolbox and the frozen baseline loop)")
     p.add_argument("--json", metavar="FILE", help="write the whole report as JSON")
     p.add_argument("--quick", action="store_true", help="short runs (a smoke test, ~1 min)")
-    p.add_argument("--only", nargs="+", metavar="SECTION", choices=tuple(SECTIONS),
+    p.add_argument("--only", nargs="+", metavar="SECTION", choices=SECTION_NAMES,
                    help=f"run only these sections (default: {', '.join(DEFAULT_SECTIONS)}; "
                         f"on request: "
-                        f"{', '.join(k for k in SECTIONS if k not in DEFAULT_SECTIONS)}; "
+                        f"{', '.join(k for k in SECTION_NAMES if k not in DEFAULT_SECTIONS)}; "
                         f"'speed' reports the project's speed targets)")
     p.add_argument("--out", default=str(DEFAULT_DIR),
                    help="folder of the scaling figure (PNG + SVG) and its scaling.json, which "
@@ -29,6 +29,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
+    from pin_dem.sim.bench.report import run, tables
+
     if args.json:
         from pin_dem.sim.reporting.io import check_output_file
 
