@@ -54,10 +54,11 @@ def period_key(setup: Setup, disturbance_input: bool = False) -> str:
 def _source_hash() -> str:
     h = hashlib.sha256()
     here = Path(__file__).parent
-    # the graph (period, law, numbers), the chunk around it (loop) and this key
-    for name in ("period.py", "sm_period.py", "com_period.py", "law.py", "numbers.py",
-                 "loop.py", "cache.py"):
-        h.update((here / name).read_bytes())
+    # every module of the compiled path: the graph (period, kinematics, law, numbers), the
+    # chunk around it (loop, native) and this key; a module added later counts too
+    for path in sorted(here.glob("*.py")):
+        h.update(path.name.encode())
+        h.update(path.read_bytes())
     for path in SOURCES:  # the law's one source in control/, which law.py evaluates
         h.update(path.read_bytes())
     return h.hexdigest()[:16]

@@ -42,8 +42,8 @@ import casadi as ca
 
 from pin_dem.casadi_terms import CompiledPathUnavailable, model_terms, structure_terms
 from pin_dem.control import CircleConstraint, LineConstraint, PlaneConstraint
-from pin_dem.dem import DEMModel
 from pin_dem.sim.loop.compiled import law
+from pin_dem.sim.loop.compiled.kinematics import chol_solve, hadamard, task, task_dot
 from pin_dem.sim.loop.compiled.law import CONSTRAINT_NUMERIC, LawConstants
 from pin_dem.sim.loop.compiled.numbers import disturbance_numbers, fixed_numbers, law_constants
 from pin_dem.sim.setup.build import Setup
@@ -132,91 +132,6 @@ class Layout:
         return out
 
 
-def _zyx(R: Any) -> Any:
-    """ZYX angles of a rotation matrix (:func:`pin_dem.euler.rotation_to_zyx`)."""
-    return ca.vertcat(ca.atan2(R[1, 0], R[0, 0]),
-                      ca.atan2(-R[2, 0], ca.sqrt(R[2, 1] ** 2 + R[2, 2] ** 2)),
-                      ca.atan2(R[2, 1], R[2, 2]))
-
-
-def _rate_matrix(a: Any) -> Any:
-    """E(angles), omega = E d(angles)/dt (:func:`pin_dem.euler.rate_matrix`)."""
-    cy, sy, cp, sp = ca.cos(a[0]), ca.sin(a[0]), ca.cos(a[1]), ca.sin(a[1])
-    return ca.vertcat(ca.horzcat(0.0, -sy, cy * cp), ca.horzcat(0.0, cy, sy * cp),
-                      ca.horzcat(1.0, 0.0, -sp))
-
-
-def _task(dem: DEMModel, q: Any, pos: Any, rot: Any, J6: Any,
-          phi0: Any = None) -> tuple[Any, Any]:
-    """(p, J = dp/dq) of the DEM from the generated terms, as :class:`pin_dem.DEMModel`:
-    planar [phi_ef, x, y] with the continuous angle sum and J6[[5, 0, 1]]; spatial
-    [yaw, pitch, roll, x, y, z] and [E^{-1} J6_angular; J6_linear]."""
-    if dem.planar:
-        signs = dem._phi_signs
-        phi = ca.dot(ca.DM(signs), q) + (dem._phi0 if phi0 is None else phi0)
-        return ca.vertcat(phi, pos[0], pos[1]), J6[[5, 0, 1], :]
-    ang = _zyx(rot)
-    return ca.vertcat(ang, pos), ca.vertcat(ca.solve(_rate_matrix(ang), J6[3:, :]), J6[:3, :])
-
-
-def _task_dot(dem: DEMModel, p: Any, J: Any, dJ6: Any, v: Any) -> Any:
-    """dJ/dt along v from the frame Jacobian's time variation, as
-    ``DEMModel._Jdot_from_data``: planar rows [5, 0, 1]; spatial
-    [E^{-1} (dJ6_angular - Edot E^{-1} J6_angular); dJ6_linear]."""
-    if dem.planar:
-        return dJ6[[5, 0, 1], :]
-    a = p[:3]
-    rates = ca.mtimes(J[:3, :], v)
-    cy, sy, cp, sp = ca.cos(a[0]), ca.sin(a[0]), ca.cos(a[1]), ca.sin(a[1])
-    dy, dp = rates[0], rates[1]
-    Edot = ca.vertcat(ca.horzcat(0.0, -cy * dy, -sy * cp * dy - cy * sp * dp),
-                      ca.horzcat(0.0, -sy * dy, cy * cp * dy - sy * sp * dp),
-                      ca.horzcat(0.0, 0.0, -cp * dp))
-    top = ca.solve(_rate_matrix(a), dJ6[3:, :] - ca.mtimes(Edot, J[:3, :]))
-    return ca.vertcat(top, dJ6[:3, :])
-
-
-def _hadamard(J: Any) -> tuple[Any, Any]:
-    """(det J, |det J| / prod of row norms), as pin_dem.task_space.hadamard_ratio."""
-    det = ca.det(J)
-    norms = 1
-    for i in range(J.shape[0]):
-        norms = norms * ca.norm_2(J[i, :])
-    return det, ca.if_else(norms > 0, ca.fabs(det) / norms, 0.0)
-
-
-def _chol_solve(M: Any, B: Any) -> Any:
-    """M^{-1} B for a symmetric positive definite M (an SX Cholesky, unrolled)."""
-    n = M.shape[0]
-    L: list[list[Any]] = [[None] * n for _ in range(n)]
-    for j in range(n):
-        s = M[j, j]
-        for k in range(j):
-            s = s - L[j][k] * L[j][k]
-        L[j][j] = ca.sqrt(s)
-        for i in range(j + 1, n):
-            s = M[i, j]
-            for k in range(j):
-                s = s - L[i][k] * L[j][k]
-            L[i][j] = s / L[j][j]
-    cols = []
-    for c in range(B.shape[1]):
-        y: list[Any] = [None] * n
-        for i in range(n):
-            s = B[i, c]
-            for k in range(i):
-                s = s - L[i][k] * y[k]
-            y[i] = s / L[i][i]
-        x: list[Any] = [None] * n
-        for i in reversed(range(n)):
-            s = y[i]
-            for k in range(i + 1, n):
-                s = s - L[k][i] * x[k]
-            x[i] = s / L[i][i]
-        cols.append(ca.vertcat(*x))
-    return ca.horzcat(*cols)
-
-
 def _disturbance(setup: Setup, t: Any, amp: Any, num: Any = None) -> Any:
     """tau_d(t) of :func:`sim.setup.disturbance.make_disturbance` (amplitude a trial parameter;
     ``num`` = [t_on [s], decay [1/s], omega [rad/s], phase [rad]], the scenario's when
@@ -257,9 +172,9 @@ def entering_function(setup: Setup) -> Any:
     q = ca.SX.sym("q", nominal.nq)
     taud = ca.SX.sym("taud", nominal.n_active)
     T0 = f_nom(q=q, v=ca.SX.zeros(nominal._vmodel.nv))
-    p_nom, J_nom = _task(nominal, q, T0["pos"], T0["rot"], T0["J"])
+    p_nom, J_nom = task(nominal, q, T0["pos"], T0["rot"], T0["J"])
     w_c, w_l = _entering(K, T0, p_nom, J_nom, taud)
-    return ca.Function("entering", [q, taud], [w_c, w_l, _hadamard(J_nom)[1]])
+    return ca.Function("entering", [q, taud], [w_c, w_l, hadamard(J_nom)[1]])
 
 
 def layout_of(setup: Setup, disturbance_input: bool) -> Layout:
@@ -368,7 +283,7 @@ def build_graph(setup: Setup, verbose: bool = True,
         gamma = gamma + (2.0 * alpha) * ca.mtimes(A, vv) + alpha**2 * phi
         tau_full = ca.vertcat(ca.SX.zeros(nb), tau + _disturbance(setup, tt, P, th_dist)
                               + d_in)
-        Y = _chol_solve(M, ca.horzcat(tau_full - nle, A.T))
+        Y = chol_solve(M, ca.horzcat(tau_full - nle, A.T))
         qdd0, Z = Y[:, 0], Y[:, 1:]
         S = ca.mtimes(A, Z)
         rhs = -(gamma + ca.mtimes(A, qdd0))
@@ -377,20 +292,20 @@ def build_graph(setup: Setup, verbose: bool = True,
 
     # 1. sensors (lambda from the torque held over the last period)
     _, lam, (pos, rot, J6, phi) = accel(t, q, v, tau_prev)
-    p, J = _task(pdem, q, pos, rot, J6, th_phi0[0])
+    p, J = task(pdem, q, pos, rot, J6, th_phi0[0])
     pdot = ca.mtimes(J, v)
-    det_j, ratio = _hadamard(J)
+    det_j, ratio = hadamard(J)
     # 2. controller on the nominal model, from what it measures: q, qdot_m and lambda plus
     # this sample's sensor noise w (sim.setup.sensors: drawn outside, the same stream as the
     # Python loop's; zeros without [sensor] noise), p and pdot as the plant gives them
     qm, qdm, lamm = q + w[:nq], v[nb:] + w[nq:nq + n], lam + w[nq + n:]
     T0 = f_nom(q=qm, v=ca.SX.zeros(nv))
-    p_nom, J_nom = _task(nominal, qm, T0["pos"], T0["rot"], T0["J"], th_phi0[1])
+    p_nom, J_nom = task(nominal, qm, T0["pos"], T0["rot"], T0["J"], th_phi0[1])
 
     def rates(v_est: Any) -> tuple[Any, Any]:
         """Nominal C(q, v_est) and Jdot(q, v_est) (the model-based baseline)."""
         Tv = f_nom(q=qm, v=v_est)
-        return Tv["C"], _task_dot(nominal, p_nom, J_nom, Tv["dJ"], v_est)
+        return Tv["C"], task_dot(nominal, p_nom, J_nom, Tv["dJ"], v_est)
 
     out = law.step(K, t, qm, qdm, p, pdot, lamm, Theta, J_nom, T0["M"], rates)
     tau = out.tau
