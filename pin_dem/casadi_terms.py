@@ -243,16 +243,29 @@ def model_params(model: pin.Model, frame: int) -> np.ndarray:
     """``theta`` of the generated terms (module doc): 22 numbers per joint (placement R
     row-major, t [m]; mass [kg], centre of mass [m], Ixx Ixy Iyy Ixz Iyz Izz [kg m^2]), then
     the frame placement (R row-major, t [m])."""
-    out = []
-    for i in range(1, model.njoints):
+    nj = model.njoints - 1
+    out = np.empty(22 * nj + 12)
+    for i in range(1, model.njoints):  # filled in place: a campaign reads it per trial
         M, Y = model.jointPlacements[i], model.inertias[i]
-        In = np.asarray(Y.inertia)
-        out += [np.asarray(M.rotation).ravel(), np.asarray(M.translation), [Y.mass],
-                np.asarray(Y.lever), [In[0, 0], In[0, 1], In[1, 1], In[0, 2], In[1, 2],
-                                      In[2, 2]]]
+        o = 22 * (i - 1)
+        out[o:o + 9] = M.rotation.ravel()
+        out[o + 9:o + 12] = M.translation
+        out[o + 12] = Y.mass
+        out[o + 13:o + 16] = Y.lever
+        out[o + 16:o + 22] = Y.inertia[_SYM6]
     f = model.frames[frame].placement
-    out += [np.asarray(f.rotation).ravel(), np.asarray(f.translation)]
-    return np.concatenate([np.asarray(a, dtype=float).ravel() for a in out])
+    out[22 * nj:22 * nj + 9] = f.rotation.ravel()
+    out[22 * nj + 9:] = f.translation
+    return out
+
+
+#: the entries Ixx Ixy Iyy Ixz Iyz Izz of a 3 x 3 inertia
+_SYM6 = (np.array([0, 0, 1, 0, 1, 2]), np.array([0, 1, 1, 2, 2, 2]))
+
+
+def n_model_params(model: pin.Model) -> int:
+    """The length of :func:`model_params` of ``model``."""
+    return 22 * (model.njoints - 1) + 12
 
 
 def model_key(model: pin.Model, frame: int) -> str:

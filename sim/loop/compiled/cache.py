@@ -22,9 +22,11 @@ from pin_dem.sim.setup.build import Setup
 _VERSION = "period-3"
 
 
-def period_key(setup: Setup, disturbance_input: bool = False) -> str:
+def period_key(setup: Setup, disturbance_input: bool = False,
+               numbers: np.ndarray | None = None) -> str:
     """What shapes the period's graph (module doc), hashed with the source of the compiled
-    path and the casadi version: the key of its caches in memory and on disk. Raises
+    path and the casadi version: the key of its caches in memory and on disk (``numbers``:
+    the setup's :func:`period_numbers` when the caller has them). Raises
     CompiledPathUnavailable for a setup it does not compile."""
     why = unsupported(setup)
     if why is not None:
@@ -44,7 +46,7 @@ def period_key(setup: Setup, disturbance_input: bool = False) -> str:
         sc.disturbance.time_origin, len(sc.sensor.torque_limit or ()), bool(disturbance_input),
         sc.plant_kind, model_key(pdem._vmodel, pdem._vee) if sc.plant_kind == "sm" else None,
         bool(sc.plant.com_translation))
-    fixed, nums = fixed_numbers(setup)
+    fixed, nums = fixed_numbers(setup, numbers)
     h = hashlib.sha256(repr(parts).encode())
     h.update(np.packbits(fixed).tobytes())
     h.update(nums[fixed].tobytes())
@@ -81,11 +83,12 @@ _PERIODS: dict[str, Parametric] = {}
 
 
 def parametric_period(setup: Setup, verbose: bool = True,
-                      disturbance_input: bool = False) -> Parametric:
+                      disturbance_input: bool = False,
+                      numbers: np.ndarray | None = None) -> Parametric:
     """The period of ``setup``'s structure with its numbers as the input ``theta``
-    (:func:`period_numbers`): from memory, from the disk cache (``periods/``) or built now
-    (and saved). Raises CompiledPathUnavailable."""
-    key = period_key(setup, disturbance_input)
+    (:func:`period_numbers`, computed here unless given as ``numbers``): from memory, from
+    the disk cache (``periods/``) or built now (and saved). Raises CompiledPathUnavailable."""
+    key = period_key(setup, disturbance_input, numbers)
     got = _PERIODS.get(key)
     if got is not None:
         return got

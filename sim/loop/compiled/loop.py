@@ -34,6 +34,10 @@ from pin_dem.sim.setup.sensors import noise_sequence
 #: takes to build the mapaccum (measured with casadi 3.8: ~2 ms up to 512 periods, ~40 ms
 #: from 1000 on, paid by every run of a new model, i.e. every campaign trial)
 CHUNK = 500
+#: the largest remainder of a C run, as a fraction of its chunk, that runs in CasADi's VM
+#: (about 5 us per period there against about 1.1 us as C, measured on the paper's DEM, the
+#: full C chunk then costing more)
+VM_REMAINDER = 0.125
 
 
 #: chunk functions and their callers shared by every loop of a structure in this process,
@@ -71,15 +75,17 @@ class CompiledLoop:
     @classmethod
     def build(cls, setup: Setup, chunk: int = CHUNK, codegen: bool = False,
               verbose: bool = True) -> CompiledLoop:
-        par = parametric_period(setup, verbose=verbose)
+        theta = period_numbers(setup)  # once: the key reads its zeros
+        par = parametric_period(setup, verbose=verbose, numbers=theta)
         sc = setup.scenario
         periods = int(round(sc.sim.duration / sc.sim.dt_control))  # between N samples
         # in the VM a run shorter than one chunk is one chunk of its own periods, plus the
         # last sample's remainder of one; as C every run uses the one full chunk (compiled
-        # once per structure) and keeps the rows it needs of a shorter one
+        # once per structure) and keeps the rows it needs of a shorter one, but for a short
+        # remainder (the last sample's), which runs in the VM (see _length)
         return cls(setup, par.layout, par.F,
                    int(chunk) if codegen else max(1, min(int(chunk), periods)), codegen,
-                   period_numbers(setup), par.key)
+                   theta, par.key)
 
     def chunk_fn(self, length: int | None = None) -> Any:
         """``chunk(x0, s[1 x length], w, theta) -> (X, Y)`` (mapaccum of the period over
@@ -119,9 +125,11 @@ class CompiledLoop:
         return self
 
     def _length(self, take: int) -> int:
-        """The chunk that runs ``take`` periods: the full C chunk (its first rows kept), or
-        a VM chunk of exactly ``take``."""
-        return self.chunk if self.codegen else take
+        """The chunk that runs ``take`` periods: the full C chunk (its first rows kept) for
+        a remainder of more than :data:`VM_REMAINDER` of it, else a VM chunk of exactly
+        ``take`` (the last sample of an N = duration / dt + 1 run is one period: 499 periods
+        of C computed for nothing cost more than one in the VM)."""
+        return self.chunk if self.codegen and take > self.chunk * VM_REMAINDER else take
 
     def _one_trial(self, length: int) -> Evaluator:
         k = (*self._chunk_key(length), 1, 1)

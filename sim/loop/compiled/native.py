@@ -1,6 +1,6 @@
 """The compiled chunk as native code and its caller: the generated C of a CasADi function
-compiled with ``cc -O3`` and cached on disk, and a zero-copy caller through CasADi's buffer
-interface (no DM conversions)."""
+compiled with ``cc`` (:data:`CFLAGS`) and cached on disk, and a zero-copy caller through
+CasADi's buffer interface (no DM conversions)."""
 
 from __future__ import annotations
 
@@ -17,9 +17,17 @@ import numpy as np
 
 from pin_dem.casadi_terms import CompiledPathUnavailable, cache_dir
 
+#: the C compiler's flags: ``-fno-math-errno`` lets sqrt be one instruction instead of a libm
+#: call that sets errno (the same correctly rounded result; 6 % less time per period of the
+#: paper's DEM, measured); no ``-march`` (the cached .so may be loaded on another machine of
+#: a cluster) and no ``-ffast-math`` (it would change the results)
+CFLAGS = ("-O3", "-fno-math-errno")
+#: in the cached file's name: a change of flags compiles again
+_FLAGS_TAG = hashlib.sha256(" ".join(CFLAGS).encode()).hexdigest()[:6]
+
 
 def compile_c(F: Any, verbose: bool, key: str | None = None) -> Any:
-    """``F`` as generated C compiled with ``cc -O3``, cached on disk by ``key`` (a
+    """``F`` as generated C compiled with ``cc`` and :data:`CFLAGS`, cached on disk by ``key`` (a
     structure's :func:`~sim.loop.compiled.cache.period_key` and the chunk length) or by the
     function's content."""
     wanted = os.environ.get("CC")
@@ -30,7 +38,7 @@ def compile_c(F: Any, verbose: bool, key: str | None = None) -> Any:
     key = key or hashlib.sha256(F.serialize().encode()).hexdigest()[:24]
     d = cache_dir() / "periods"
     d.mkdir(parents=True, exist_ok=True)
-    so = d / f"{F.name()}_{key}.so"
+    so = d / f"{F.name()}_{key}_{_FLAGS_TAG}.so"
     if not so.is_file():
         t0 = time.perf_counter()
         cwd = os.getcwd()
@@ -43,7 +51,7 @@ def compile_c(F: Any, verbose: bool, key: str | None = None) -> Any:
             os.chdir(cwd)
         src = tmp / f"{F.name()}_{key}.c"
         out = tmp / so.name
-        proc = subprocess.run([cc, "-O3", "-shared", "-fPIC", str(src), "-o", str(out), "-lm"],
+        proc = subprocess.run([cc, *CFLAGS, "-shared", "-fPIC", str(src), "-o", str(out), "-lm"],
                               capture_output=True, text=True)
         if proc.returncode != 0:
             raise CompiledPathUnavailable(f"compiling the generated C failed: "

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from pin_dem.casadi_terms import model_params, rotation_entries
+from pin_dem.casadi_terms import model_params, n_model_params, rotation_entries
 from pin_dem.sim.loop.compiled.law import CONSTRAINT_NUMERIC, LawConstants
 from pin_dem.sim.setup.build import Setup
 
@@ -59,18 +59,19 @@ def disturbance_numbers(setup: Setup) -> list[float]:
             float(cfg.phase)]
 
 
-def fixed_numbers(setup: Setup) -> tuple[np.ndarray, np.ndarray]:
-    """(mask, numbers): the entries of :func:`period_numbers` the structure fixes: the
-    models' rotations (joint and frame placements) and every exact zero."""
+def fixed_numbers(setup: Setup, numbers: np.ndarray | None = None
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """(mask, numbers): the entries of :func:`period_numbers` (``numbers`` when given) the
+    structure fixes: the models' rotations (joint and frame placements) and every exact
+    zero."""
     if setup.scenario.plant_kind == "sm":
         from pin_dem.sim.loop.compiled.sm_period import sm_fixed_numbers
 
         return sm_fixed_numbers(setup)
-    nums = period_numbers(setup)
+    nums = period_numbers(setup) if numbers is None else numbers
     fixed = nums == 0.0
     o = 0
-    for model, frame in ((setup.plant.model, setup.plant.ee),
-                         (setup.nominal._vmodel, setup.nominal._vee)):
+    for model in (setup.plant.model, setup.nominal._vmodel):
         fixed[o + rotation_entries(model.njoints - 1)] = True
-        o += len(model_params(model, frame))
+        o += n_model_params(model)
     return fixed, nums
