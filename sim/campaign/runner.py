@@ -3,16 +3,19 @@
 Scheduling and placement are dask's. The (trial, controller) pairs are generated lazily and
 kept in flight in a window of a few tasks per worker (``distributed.as_completed`` with
 ``add``; widened as workers join), so memory and the time to the first row do not depend on
-``--trials``. Only a trial's own outcome is a row (the task catches the trial's exceptions,
+``--trials``. On the compiled path a task runs a batch of consecutive pairs
+(:mod:`.batch`: a compiled trial takes about what dask spends on a task), in the Python loop
+one pair. Only a trial's own outcome is a row (the task catches the trial's exceptions,
 see :mod:`.trial`).
 A task that errs on the cluster (``KilledWorker``: its worker died more than
-``distributed.scheduler.allowed-failures`` times, a comm error) is resubmitted, up to
-:data:`RESUBMITS` times; a lost scheduler cancels every task: the run stops, keeps every
-finished row and raises :class:`~.errors.CampaignIncomplete` naming how many pairs are
-missing; a rerun of the same command runs them. Finished rows are buffered and flushed as a
-Parquet part every ``flush_every`` rows or ``flush_seconds``; on Ctrl-C or SIGTERM the buffer
-is flushed before the cluster is closed. One process writes a directory at a time
-(:mod:`.lock`); nothing is created in it before the cluster is reachable.
+``distributed.scheduler.allowed-failures`` times, a comm error) is resubmitted, a batch as
+one task per pair, up to :data:`RESUBMITS` times; a lost scheduler cancels every task: the
+run stops, keeps every finished row and raises :class:`~.errors.CampaignIncomplete` naming
+how many pairs are missing; a rerun of the same command runs them. Finished rows are
+buffered and flushed as a Parquet part every ``flush_every`` rows or ``flush_seconds``; on
+Ctrl-C or SIGTERM the buffer is flushed before the cluster is closed. One process writes a
+directory at a time (:mod:`.lock`); nothing is created in it before the cluster is
+reachable.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
+from pin_dem.sim.campaign.batch import batch_size, batches, compiled_campaign, run_batch, task_key
 from pin_dem.sim.campaign.cluster import connect
 from pin_dem.sim.campaign.errors import CampaignError, CampaignIncomplete
 from pin_dem.sim.campaign.lock import DirLock, check_unlocked
@@ -166,7 +170,8 @@ def run_campaign(spec: CampaignSpec, out: Path, scheduler: str | None = None,
     (default: one per core). ``timeout`` [s] bounds the wait for the scheduler and its first
     worker. With ``summarize`` the summary is written too, under the same lock. Returns
     counts: already done, run now, rows written, tasks resubmitted, wall time [s] (cluster
-    start-up included), each row's arrival time after the first submission [s]. Raises
+    start-up included), each row's arrival time after the first submission [s] (the rows
+    of a batch arrive together), pairs per task (``batch_size``). Raises
     :class:`CampaignIncomplete` when pairs are left missing.
     """
     spec.validate()
@@ -238,17 +243,25 @@ def _stream(client: Any, spec: CampaignSpec, out: Path, done: set[tuple[int, str
 
     window = max(2, WINDOW_PER_WORKER * max(info["workers"], 1))
     last_count = time.perf_counter()
-    pairs = pending_pairs(spec, done)
-    in_flight: dict[str, tuple[int, str, int]] = {}
+    size = batch_size(compiled_campaign(spec), info["to_run"], window)
+    info["batch_size"] = size
+    pairs = batches(pending_pairs(spec, done), size)
+    in_flight: dict[str, tuple[list[tuple[int, str]], int]] = {}
     ac = as_completed()
     lost_scheduler, last_error, given_up = False, "", 0
     address = client.scheduler.address
 
-    def submit(t: int, c: str, attempt: int) -> None:
-        key = f"pin-dem-mc-{spec.campaign_id}-{t:07d}-{c}" + (f"-r{attempt}" if attempt else "")
-        ac.add(client.submit(run_trial, spec.base, spec.seed, t, c, spec.backend, n_links,
-                             key=key))
-        in_flight[key] = (t, c, attempt)
+    def submit(batch: list[tuple[int, str]], attempt: int) -> None:
+        key = task_key(spec.campaign_id, batch, attempt)
+        if len(batch) == 1:
+            t, c = batch[0]
+            fut = client.submit(run_trial, spec.base, spec.seed, t, c, spec.backend, n_links,
+                                key=key)
+        else:  # run_trial handed in: the batch's rows are the single tasks' rows
+            fut = client.submit(run_batch, run_trial, spec.base, spec.seed, batch,
+                                spec.backend, n_links, key=key)
+        ac.add(fut)
+        in_flight[key] = (batch, attempt)
 
     bar = _Progress(info["to_run"], progress)
     exhausted = False
@@ -256,46 +269,50 @@ def _stream(client: Any, spec: CampaignSpec, out: Path, done: set[tuple[int, str
     try:
         while True:
             while not exhausted and not lost_scheduler and len(in_flight) < window:
-                pair = next(pairs, None)
-                if pair is None:
+                batch = next(pairs, None)
+                if batch is None:
                     exhausted = True
                 else:
-                    submit(*pair, 0)
+                    submit(batch, 0)
             info["max_in_flight"] = max(info["max_in_flight"], len(in_flight))
             if time.perf_counter() - last_count >= WORKER_COUNT_SECONDS:
                 last_count = time.perf_counter()  # workers that joined later widen it
                 window = max(window, WINDOW_PER_WORKER * _worker_threads(client))
             if not in_flight:
                 break
-            batch = ac.next_batch(block=False)
-            if not batch:
+            arrived = ac.next_batch(block=False)
+            if not arrived:
                 time.sleep(0.02)
                 if buffer and time.perf_counter() - last_flush[0] >= flush_seconds:
                     flush()
                 continue
-            for fut in batch:
-                t, c, attempt = in_flight.pop(fut.key)
-                row, error = None, None
+            for fut in arrived:
+                pending, attempt = in_flight.pop(fut.key)
+                rows, error = None, None
                 if fut.status == "finished":
                     try:  # its result comes through the scheduler, which may be gone now
-                        row = fut.result()
+                        got = fut.result()
+                        rows = got if isinstance(got, list) else [got]
                     except Exception as fetch_error:  # infrastructure, handled below
                         error = fetch_error
-                if row is not None:
-                    info["row_times_s"].append(time.perf_counter() - t_submit)
-                    if row["status"] == "interrupted":  # a stopped run is not a result
-                        info["dropped_interrupted"] += 1
-                    else:
-                        buffer.append(row)
-                    bar.update(str(row["status"]))
+                if rows is not None:
+                    now = time.perf_counter() - t_submit
+                    for row in rows:
+                        info["row_times_s"].append(now)
+                        if row["status"] == "interrupted":  # a stopped run is not a result
+                            info["dropped_interrupted"] += 1
+                        else:
+                            buffer.append(row)
+                        bar.update(str(row["status"]))
                 elif fut.status == "cancelled" or client.status != "running":
                     lost_scheduler = True  # the client cancels every task when it does
                 else:  # erred on the cluster: a worker lost, a comm error
                     cluster_error = error if error is not None else fut.exception()
                     last_error = f"{type(cluster_error).__name__}: {cluster_error}"
                     if attempt < RESUBMITS and not lost_scheduler:
-                        info["resubmitted"] += 1
-                        submit(t, c, attempt + 1)
+                        for pair in pending:  # a batch again as one task per pair
+                            info["resubmitted"] += 1
+                            submit([pair], attempt + 1)
                     else:
                         given_up += 1
                 fut.release()
