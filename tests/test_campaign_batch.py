@@ -26,6 +26,8 @@ from pin_dem.sim.campaign.errors import CampaignIncomplete  # noqa: E402
 from pin_dem.sim.campaign.runner import CampaignSpec, run_campaign  # noqa: E402
 from pin_dem.sim.campaign.table import duplicate_keys, part_files, read_table  # noqa: E402
 from pin_dem.sim.campaign.trial import chain_sizes, run_trial  # noqa: E402
+from pin_dem.sim.evaluation.metrics import compute_metrics  # noqa: E402
+from pin_dem.sim.loop.run import simulate  # noqa: E402
 from pin_dem.sim.setup.scenario import load_scenario  # noqa: E402
 
 BASE = load_scenario("paper_disturbed").replace(sim={"duration": 0.2})
@@ -115,7 +117,7 @@ def test_a_trial_that_raises_in_a_batch_is_its_own_failed_row(tmp_path, cluster,
     assert info["batch_size"] >= 2
     rows = _rows(out)
     assert len(rows) == 16
-    for (t, c), row in rows.items():
+    for (t, _), row in rows.items():
         if t == 1:
             assert row["status"] == "failed" and row["error"] == "RuntimeError: injected failure"
         else:
@@ -198,3 +200,19 @@ def test_killed_worker_batches_rerun_elsewhere_exactly_once(tmp_path):
     assert sorted(keys) == [(t, c) for t in range(24) for c in ("paper", "pd")]
     assert infos[0]["batch_size"] >= 2 and infos[0]["resubmitted"] >= 2
     assert {r["status"] for r in read_table(out).to_pylist()} <= {"ok", "degraded"}
+
+
+@pytest.mark.parametrize("backend", ["compiled-c", "python"])
+def test_metrics_reuse_the_verdicts_measures(backend):
+    """The measures the verdict judged are the metrics' (kept on the result, not measured
+    twice): the same metrics as measured afresh from the log."""
+    res = simulate(BASE.replace(sim={"duration": 0.5}), backend=backend)
+    assert res.measures is not None and res.measures[0] == res.log.count
+    kept = compute_metrics(res)
+    res.measures = None
+    fresh = compute_metrics(res)
+    assert kept.keys() == fresh.keys()
+    for key, value in fresh.items():
+        same = (value == kept[key]) or (isinstance(value, float) and math.isnan(value)
+                                         and math.isnan(kept[key]))
+        assert same, key

@@ -204,7 +204,9 @@ def compute_metrics(res: RunResult, criterion: dict[str, float | bool | str] | N
         "hinf_criterion_lhs": float("nan"),
         "hinf_criterion_rhs": float("nan"),
     }
-    v = measures_of(res.setup, L) if t.size else {}
+    judged = res.measures  # what the verdict measured, when it did, else measured now
+    v = (judged[1] if judged is not None and judged[0] == res.log.count else
+         measures_of(res.setup, L)) if t.size else {}
     out.update({  # the measures the [tolerances] judge (sim.evaluation.outcome), by their own names
         "base_attitude_excursion_rad": v.get("base_attitude", float("nan")),
         "final_max_tracking_error_m": v.get("final_tracking", float("nan")),

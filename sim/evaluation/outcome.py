@@ -139,8 +139,8 @@ def outcome_measures(tol: TolerancesConfig, con: Constraint, t: Array, p_a: Arra
 
 def classify_finished(tol: TolerancesConfig, con: Constraint, t: Array, p_a: Array,
                       x1d: Array, lam: Array, lamd: Array, tau: Array, q_b: Array,
-                      planar: bool = True, one_sided: bool = False, t_hold: float = 0.0
-                      ) -> tuple[str, str | None]:
+                      planar: bool = True, one_sided: bool = False, t_hold: float = 0.0,
+                      measured: dict[str, float] | None = None) -> tuple[str, str | None]:
     """``ok`` or ``degraded`` (with the reason) for a run that reached its end.
 
     Each tolerance of ``tol`` is checked (:class:`~sim.setup.tolerances.TolerancesConfig`); the
@@ -165,9 +165,13 @@ def classify_finished(tol: TolerancesConfig, con: Constraint, t: Array, p_a: Arr
             lambda^d ramp if later): the final window is the last ``final_window`` seconds
             of the run after it (shorter if the run holds for less; none if the run ends
             before it: a run cut short in its motion has no end to judge).
+        measured: a dict filled with the measures judged (:func:`outcome_measures`), for a
+            caller that reports them too (the metrics: not computed twice).
     """
     m = outcome_measures(tol, con, t, p_a, x1d, lam, lamd, tau, q_b, planar, one_sided,
                          t_hold)
+    if measured is not None:
+        measured.update(m)
     ld = m["lambda_d_max"]
     checks: list[tuple[str, str, float, float, str]] = [
         ("rms_tracking_m", "RMS tracking error", m["rms_tracking_m"], tol.rms_tracking_m,
@@ -232,13 +236,14 @@ def _log_args(setup: Any, L: dict[str, Array], one_sided: bool | None
              "t_hold": max(sc.reference.t_f, sc.reference.lambda_ramp)})
 
 
-def classify_log(setup: Any, L: dict[str, Array], one_sided: bool | None = None
-                 ) -> tuple[str, str | None]:
+def classify_log(setup: Any, L: dict[str, Array], one_sided: bool | None = None,
+                 measured: dict[str, float] | None = None) -> tuple[str, str | None]:
     """:func:`classify_finished` of a run's trimmed logs ``L`` (the Python and the compiled
     loop both call this: one verdict). ``one_sided``: whether the contact can separate
-    (default: ``contact.unilateral`` or the MuJoCo plant)."""
+    (default: ``contact.unilateral`` or the MuJoCo plant); ``measured``: filled with the
+    measures judged."""
     args, kw = _log_args(setup, L, one_sided)
-    return classify_finished(*args, **kw)
+    return classify_finished(*args, **kw, measured=measured)
 
 
 def measures_of(setup: Any, L: dict[str, Array], one_sided: bool | None = None
@@ -259,5 +264,8 @@ def with_outcome(res: Any) -> Any:
             res.status, res.reason = status, res.reason[len(prefix):]
             return res
     if res.status == "ok":
-        res.status, res.reason = classify_log(res.setup, res.log.trimmed())
+        measured: dict[str, float] = {}
+        res.status, res.reason = classify_log(res.setup, res.log.trimmed(),
+                                              measured=measured)
+        res.measures = (res.log.count, measured)
     return res

@@ -251,9 +251,11 @@ def _python_loop(setup: Setup, progress: bool, reference: bool) -> RunResult:
         status, error = status_of_exception(exc)
     if not reference:
         D["x1"][: log.count] = D["p"][: log.count, n_u + np.array(x1i)]
+    measured: dict[str, float] = {}
     if status == "ok":
-        status, error = classify_log(setup, log.trimmed())
+        status, error = classify_log(setup, log.trimmed(), measured=measured)
     wall = time.perf_counter() - t_wall
     if progress:
         print("", file=sys.stderr)
-    return RunResult(setup, log, status, error, wall)
+    return RunResult(setup, log, status, error, wall,
+                     measures=(log.count, measured) if measured else None)

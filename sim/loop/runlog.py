@@ -79,6 +79,9 @@ class RunResult:
     backend: str = "python"
     backend_requested: str = "python"
     backend_note: str = ""
+    #: (samples, :func:`sim.evaluation.outcome.measures_of` of them) when the verdict
+    #: judged them (a finished run), for the metrics (not computed twice)
+    measures: tuple[int, dict[str, float]] | None = field(default=None, repr=False)
 
     @property
     def scenario(self) -> Scenario:
