@@ -277,10 +277,12 @@ def test_sigterm_keeps_a_readable_table_and_rerun_resumes(tmp_path):
     SIGTERM (the path of Ctrl-C, through a handler): the finished rows are flushed; a rerun
     of 8 trials runs the rest of those 8; the directory still records the larger campaign."""
     out = tmp_path / "mc"
+    # the Python loop: one pair per task and ~0.1 s per row (compiled rows of 0.5 s runs
+    # come in batches and within milliseconds: eight could arrive before the signal does)
     cmd = [sys.executable, "-m", "pin_dem.sim.cli", "montecarlo", "paper_disturbed",
            "--trials", "8",
            "--controllers", "paper", "--duration", "0.5", "--workers", "1",
-           "--flush-every", "1", "--out", str(out)]
+           "--flush-every", "1", "--backend", "python", "--out", str(out)]
     env = {**os.environ, "MPLBACKEND": "Agg"}
     proc = subprocess.Popen([*cmd[:6], str(MAX_TRIALS), *cmd[7:]], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, env=env, text=True)

@@ -2,7 +2,8 @@
 
 A compiled trial (generated C on the DEM plant) takes a few milliseconds, about what dask
 spends handing one task to a worker and its result back; a campaign on the compiled path
-therefore sends :func:`batch_size` consecutive pairs per task. The task runs them one after
+therefore sends up to :func:`batch_size` consecutive pairs per task (:func:`batches`: one
+pair per task at first, doubling). The task runs them one after
 the other in one process (:func:`run_batch`): the structure's compiled function, loaded
 once per worker process, serves every trial of the batch with that trial's own numbers, and
 each row is exactly the row :func:`~sim.campaign.trial.run_trial` gives for its pair alone
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterator, Sequence
+from itertools import islice
 from typing import Any
 
 from pin_dem.sim.campaign.spec import CampaignSpec
@@ -55,17 +57,18 @@ def batch_size(compiled: bool, to_run: int, window: int) -> int:
     return max(1, min(MAX_BATCH, math.ceil(to_run / (2 * max(window, 1)))))
 
 
-def batches(pairs: Iterator[tuple[int, str]], size: int
+def batches(pairs: Iterator[tuple[int, str]], size: int, window: int = 1
             ) -> Iterator[list[tuple[int, str]]]:
-    """Consecutive runs of ``size`` pairs (the last one shorter), lazily."""
-    batch: list[tuple[int, str]] = []
-    for pair in pairs:
-        batch.append(pair)
-        if len(batch) == size:
-            yield batch
-            batch = []
-    if batch:
+    """Consecutive runs of pairs, lazily: the first ``window`` tasks one pair each (the
+    first rows come as soon as without batches, whatever ``--trials``), the next ``window``
+    two, then four..., up to ``size`` (the last one shorter)."""
+    k = 0
+    while True:
+        batch = list(islice(pairs, min(size, 2 ** min(k // max(window, 1), 30))))
+        if not batch:
+            return
         yield batch
+        k += 1
 
 
 def task_key(campaign_id: str, batch: Sequence[tuple[int, str]], attempt: int) -> str:

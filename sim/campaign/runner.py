@@ -245,7 +245,7 @@ def _stream(client: Any, spec: CampaignSpec, out: Path, done: set[tuple[int, str
     last_count = time.perf_counter()
     size = batch_size(compiled_campaign(spec), info["to_run"], window)
     info["batch_size"] = size
-    pairs = batches(pending_pairs(spec, done), size)
+    pairs = batches(pending_pairs(spec, done), size, window)
     in_flight: dict[str, tuple[list[tuple[int, str]], int]] = {}
     ac = as_completed()
     lost_scheduler, last_error, given_up = False, "", 0
