@@ -243,7 +243,8 @@ def classify_log(setup: Any, L: dict[str, Array], one_sided: bool | None = None,
     (default: ``contact.unilateral`` or the MuJoCo plant); ``measured``: filled with the
     measures judged."""
     args, kw = _log_args(setup, L, one_sided)
-    return classify_finished(*args, **kw, measured=measured)
+    kw["measured"] = measured
+    return classify_finished(*args, **kw)
 
 
 def measures_of(setup: Any, L: dict[str, Array], one_sided: bool | None = None

@@ -23,17 +23,18 @@ _VERSION = "period-3"
 
 
 def period_key(setup: Setup, disturbance_input: bool = False,
-               numbers: np.ndarray | None = None) -> str:
+               numbers: np.ndarray | None = None, constants: Any = None) -> str:
     """What shapes the period's graph (module doc), hashed with the source of the compiled
     path and the casadi version: the key of its caches in memory and on disk (``numbers``:
-    the setup's :func:`period_numbers` when the caller has them). Raises
+    the setup's :func:`period_numbers`, ``constants`` its :func:`law_constants`, when the
+    caller has them). Raises
     CompiledPathUnavailable for a setup it does not compile."""
     why = unsupported(setup)
     if why is not None:
         raise CompiledPathUnavailable(f"not compiled: {why}")
     sc = setup.scenario
     plant, nominal, pdem, con = setup.plant, setup.nominal, setup.plant_dem, setup.constraint
-    K, Kp = law_constants(setup)
+    K, Kp = law_constants(setup) if constants is None else constants
     parts = (
         _VERSION, ca.CasadiMeta.version(), _SOURCE_HASH, model_key(plant.model, plant.ee),
         model_key(nominal._vmodel, nominal._vee), K.structure(),
@@ -84,11 +85,13 @@ _PERIODS: dict[str, Parametric] = {}
 
 def parametric_period(setup: Setup, verbose: bool = True,
                       disturbance_input: bool = False,
-                      numbers: np.ndarray | None = None) -> Parametric:
+                      numbers: np.ndarray | None = None,
+                      constants: Any = None) -> Parametric:
     """The period of ``setup``'s structure with its numbers as the input ``theta``
-    (:func:`period_numbers`, computed here unless given as ``numbers``): from memory, from
-    the disk cache (``periods/``) or built now (and saved). Raises CompiledPathUnavailable."""
-    key = period_key(setup, disturbance_input, numbers)
+    (:func:`period_numbers`, computed here unless given as ``numbers``, as are the
+    ``constants`` of :func:`law_constants`): from memory, from the disk cache (``periods/``)
+    or built now (and saved). Raises CompiledPathUnavailable."""
+    key = period_key(setup, disturbance_input, numbers, constants)
     got = _PERIODS.get(key)
     if got is not None:
         return got

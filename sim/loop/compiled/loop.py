@@ -22,7 +22,7 @@ from pin_dem.casadi_terms import CompiledPathUnavailable
 from pin_dem.sim.loop.compiled.cache import parametric_period
 from pin_dem.sim.loop.compiled.checks import first_failure
 from pin_dem.sim.loop.compiled.native import Evaluator, compile_c
-from pin_dem.sim.loop.compiled.numbers import period_numbers
+from pin_dem.sim.loop.compiled.numbers import law_constants, period_numbers
 from pin_dem.sim.loop.compiled.period import Layout, extra_state
 from pin_dem.sim.loop.runlog import RunLog, RunResult, progress_line
 from pin_dem.sim.setup.build import Setup, build
@@ -75,8 +75,9 @@ class CompiledLoop:
     @classmethod
     def build(cls, setup: Setup, chunk: int = CHUNK, codegen: bool = False,
               verbose: bool = True) -> CompiledLoop:
-        theta = period_numbers(setup)  # once: the key reads its zeros
-        par = parametric_period(setup, verbose=verbose, numbers=theta)
+        K = law_constants(setup)  # once, as the numbers: the key reads both
+        theta = period_numbers(setup, K)
+        par = parametric_period(setup, verbose=verbose, numbers=theta, constants=K)
         sc = setup.scenario
         periods = int(round(sc.sim.duration / sc.sim.dt_control))  # between N samples
         # in the VM a run shorter than one chunk is one chunk of its own periods, plus the

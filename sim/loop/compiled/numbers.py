@@ -26,20 +26,22 @@ def law_constants(setup: Setup) -> tuple[LawConstants, LawConstants | None]:
     return K, (None if pc is None else K.with_constraint(pc))
 
 
-def period_numbers(setup: Setup) -> np.ndarray:
+def period_numbers(setup: Setup, constants: tuple[LawConstants, LawConstants | None] | None
+                   = None) -> np.ndarray:
     """``theta`` of the period (module doc) for ``setup``: the plant's and the nominal
     model's :func:`pin_dem.casadi_terms.model_params`, the law's numbers
     (:meth:`LawConstants.values`), the plant's surface, the Baumgarte gain alpha [1/s], the
     disturbance's [t_on, decay, omega, phase], the torque limits [N m] and the planar angle
     offsets [rad]; with ``[plant] com_translation`` the SM's total mass m [kg] last
     (:mod:`sim.loop.compiled.com_period`). The SM plant's:
-    :func:`sim.loop.compiled.sm_period.sm_numbers`."""
+    :func:`sim.loop.compiled.sm_period.sm_numbers`. ``constants``: :func:`law_constants` of
+    ``setup`` when the caller has them."""
     if setup.scenario.plant_kind == "sm":
         from pin_dem.sim.loop.compiled.sm_period import sm_numbers
 
         return sm_numbers(setup)
     plant, nominal, pdem = setup.plant, setup.nominal, setup.plant_dem
-    K, Kp = law_constants(setup)
+    K, Kp = law_constants(setup) if constants is None else constants
     lim = setup.scenario.sensor.torque_limit
     com_mass = getattr(plant, "com_mass", None)  # the CoM translation's m [kg], last
     return np.concatenate([
