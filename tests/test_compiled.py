@@ -384,6 +384,10 @@ def test_a_state_blown_up_in_a_step_is_a_divergence_as_in_python():
         assert (res.status, res.log.count, res.reason) == (py.status, py.log.count,
                                                            py.reason)
     assert py.status == "diverged" and "within a plant step" in py.reason
+    for chunk in (1, 3, 64):  # the state blown up at a chunk's end: found in the next one
+        res = CompiledLoop.build(build(sc), chunk=chunk).run()
+        assert (res.status, res.log.count, res.reason) == (py.status, py.log.count,
+                                                           py.reason), chunk
 
 
 def test_spatial_paper_variant_diverges_at_the_same_sample():

@@ -2,9 +2,11 @@
 machine (no C compiler at run time) or as generated C (``gcc -O3``), ``map`` over trials.
 
 The checks of :func:`sim.loop.run.simulate` (non-finite state or torque, constraint drift, a
-near-singular task Jacobian of the plant or of the nominal model) run on each chunk's log
-rows; the first failing sample is found exactly (every sample of the chunk is logged) and the
-run keeps the samples up to it, as the Python loop does.
+near-singular task Jacobian of the plant or of the nominal model, :mod:`.checks`) run on the
+log rows of every sample computed, once, when the run ends or one chunk after a chunk ends
+in a non-finite state; the first failing sample is found exactly (every sample is logged) and the
+run keeps the samples up to it, as the Python loop does (what a chunk computes past a
+failure is dropped).
 """
 
 from __future__ import annotations
@@ -182,7 +184,7 @@ class CompiledLoop:
         return int(round(sc.sim.duration / sc.sim.dt_control)) + 1
 
     def run(self, progress: bool = False) -> RunResult:
-        """The whole trajectory of the setup (one trial), checked chunk by chunk."""
+        """The whole trajectory of the setup (one trial), checked (module doc)."""
         setup, lay = self.setup, self.layout
         sc = setup.scenario
         N, S, C = self.n_samples(), sc.sim.substeps, self.chunk
@@ -200,7 +202,7 @@ class CompiledLoop:
         scratch: np.ndarray | None = None
         status, error = "ok", None
         t_wall = time.perf_counter()
-        k = 0
+        k, blown = 0, False
         try:
             for take in self.lengths():
                 length = self._length(take)
@@ -218,18 +220,23 @@ class CompiledLoop:
                     ev.into(x, s_chunk + k * S, scratch, w, self.theta)
                     Y[:] = scratch[:take]
                     x_end = ev.state(take)
-                fail = first_failure(Y.T, sl, sc, setup)
-                stop = take if fail is None else fail[0]
-                log.count = k + stop
-                if fail is not None:
-                    status, error = "failed", fail[1]
-                    break
-                x = x_end.copy()
                 k += take
+                log.count = k
+                if blown:  # the chunk after a non-finite state: its first row fails
+                    break
+                blown = not np.isfinite(x_end).all()
+                x = x_end.copy()
                 if progress:
                     progress_line(sc.name, min(k, N) - 1, N, t_wall)
         except KeyboardInterrupt:
             status, error = "interrupted", "KeyboardInterrupt"
+        # the checks once over every sample computed (one pass, not one per chunk): the
+        # first failing sample is the one a check after each chunk finds, the samples before
+        # it the same, so the run keeps exactly what the Python loop keeps
+        fail = first_failure(buf[:log.count].T, sl, sc, setup) if log.count else None
+        if fail is not None:
+            log.count = fail[0]
+            status, error = "failed", fail[1]
         buf[log.count:] = np.nan  # nothing past the last kept sample is a result
         wall = time.perf_counter() - t_wall
         if progress:
