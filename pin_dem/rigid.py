@@ -34,6 +34,21 @@ def build_pinocchio_model(urdf: str, root: pin.JointModel) -> pin.Model:
     return model
 
 
+#: strictly lower-triangle indices by size, shared read-only (a model per campaign trial)
+_TRIL: dict[int, tuple[NDArray[np.intp], NDArray[np.intp]]] = {}
+
+
+def _tril_indices(n: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """``np.tril_indices(n, -1)``, computed once per ``n`` (read-only arrays)."""
+    got = _TRIL.get(n)
+    if got is None:
+        i, j = np.tril_indices(n, -1)
+        i.setflags(write=False)
+        j.setflags(write=False)
+        got = _TRIL[n] = (i, j)
+    return got
+
+
 class RigidModel:
     """A chain loaded in Pinocchio with a given root joint.
 
@@ -64,7 +79,7 @@ class RigidModel:
         B.setflags(write=False)
         #: input matrix B_tau = [0; I_n] of eq. (1): torques act on the active joints only
         self.B_tau = B
-        self._tril = np.tril_indices(self.nv, -1)
+        self._tril = _tril_indices(self.nv)
 
     # ----------------------------------------------------------------- construction helpers
     @staticmethod
