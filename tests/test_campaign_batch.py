@@ -11,6 +11,7 @@ import signal
 import threading
 import time
 
+import numpy as np
 import pytest
 
 pytest.importorskip("distributed")
@@ -27,6 +28,7 @@ from pin_dem.sim.campaign.runner import CampaignSpec, run_campaign  # noqa: E402
 from pin_dem.sim.campaign.table import duplicate_keys, part_files, read_table  # noqa: E402
 from pin_dem.sim.campaign.trial import chain_sizes, run_trial  # noqa: E402
 from pin_dem.sim.evaluation.metrics import compute_metrics  # noqa: E402
+from pin_dem.sim.evaluation.tracking import pulling_stats  # noqa: E402
 from pin_dem.sim.loop.run import simulate  # noqa: E402
 from pin_dem.sim.setup.scenario import load_scenario  # noqa: E402
 
@@ -218,3 +220,31 @@ def test_metrics_reuse_the_verdicts_measures(backend):
         same = (value == kept[key]) or (isinstance(value, float) and math.isnan(value)
                                          and math.isnan(kept[key]))
         assert same, key
+
+
+def _pulling_loop(t, lam):
+    """pulling_stats as a sample-by-sample scan (its earlier form, the reference)."""
+    pull = np.any(lam < 0.0, axis=1)
+    longest, start = 0.0, None
+    for k, p in enumerate(pull):
+        if p and start is None:
+            start = k
+        if start is not None and (not p or k == len(pull) - 1):
+            end = k if p else k - 1
+            dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
+            longest = max(longest, float(t[end] - t[start]) + dt)
+            start = None
+    return float(pull.mean()), longest
+
+
+def test_pulling_stats_equal_a_sample_by_sample_scan():
+    rng = np.random.default_rng(3)
+    cases = [np.ones((1, 1)), -np.ones((1, 1)), -np.ones((50, 1)), np.ones((50, 2))]
+    for _ in range(40):
+        n = int(rng.integers(2, 300))
+        lam = rng.normal(size=(n, int(rng.integers(1, 3)))) + rng.uniform(-1, 1)
+        lam[rng.uniform(size=lam.shape) < 0.05] = np.nan
+        cases.append(lam)
+    for lam in cases:
+        t = np.arange(lam.shape[0]) * 1e-3 + 0.25
+        assert pulling_stats(t, lam) == _pulling_loop(t, lam)

@@ -22,6 +22,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any
 
@@ -204,13 +205,10 @@ def pulling_stats(t: Array, lam: Array) -> tuple[float, float]:
     if lam.shape[0] == 0:
         return float("nan"), float("nan")
     pull = np.any(lam < 0.0, axis=1)
-    longest, start = 0.0, None
-    for k, p in enumerate(pull):
-        if p and start is None:
-            start = k
-        if start is not None and (not p or k == len(pull) - 1):
-            end = k if p else k - 1
-            dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
-            longest = max(longest, float(t[end] - t[start]) + dt)
-            start = None
-    return float(pull.mean()), longest
+    # the runs of pulling samples: first and last index of each (vectorised; one value per
+    # run, reduced in order as a sample-by-sample scan would)
+    edges = np.diff(np.concatenate(([0], pull.astype(np.int8), [0])))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
+    longest = functools.reduce(max, ((t[ends] - t[starts]) + dt).tolist(), 0.0)
+    return float(pull.mean()), float(longest)
