@@ -40,8 +40,9 @@ from pin_dem.casadi_terms import (
 )
 from pin_dem.control import CircleConstraint, LineConstraint, PlaneConstraint
 from pin_dem.sim.loop.compiled import law
+from pin_dem.sim.loop.compiled.kinematics import task
 from pin_dem.sim.loop.compiled.law import LawConstants
-from pin_dem.sim.loop.compiled.period import _changed_in_python, _task
+from pin_dem.sim.loop.compiled.period import _changed_in_python
 from pin_dem.sim.setup.build import Setup
 
 #: the controller kinds the function covers (those :mod:`sim.loop.compiled.law` expresses)
@@ -146,14 +147,14 @@ def build_controller_graph(setup: Setup, verbose: bool = True) -> Any:
 
     # the nominal model at the measured q (as the compiled period's step 2)
     T0 = f_nom(q, ca.SX.zeros(nv))
-    p_nom, J_nom = _task(nominal, q, T0["pos"], T0["rot"], T0["J"], th_phi0)
+    p_nom, J_nom = task(nominal, q, T0["pos"], T0["rot"], T0["J"], th_phi0)
 
     def rates(v_est: Any) -> tuple[Any, Any]:
         """Nominal C(q, v_est) and Jdot(q, v_est) (the model-based baseline)."""
-        from pin_dem.sim.loop.compiled.period import _task_dot
+        from pin_dem.sim.loop.compiled.kinematics import task_dot
 
         Tv = f_nom(q, v_est)
-        return Tv["C"], _task_dot(nominal, p_nom, J_nom, Tv["dJ"], v_est)
+        return Tv["C"], task_dot(nominal, p_nom, J_nom, Tv["dJ"], v_est)
 
     out = law.step(K, t, q, qdot_m, p, pdot, lam, Theta, J_nom, T0["M"], rates)
     nth = lay.n_theta
@@ -277,14 +278,14 @@ _C_FUNCTIONS: dict[str, Any] = {}
 
 def _controller_c(F: Any, key: str, verbose: bool) -> Any:
     """``F`` as generated C (``cc -O3``), compiled once per structure and cached on disk
-    beside the periods (:func:`sim.loop.compiled.loop._compile_c`)."""
+    beside the periods (:func:`sim.loop.compiled.native.compile_c`)."""
     import time
 
-    from pin_dem.sim.loop.compiled.loop import _compile_c
+    from pin_dem.sim.loop.compiled.native import compile_c
 
     new = not (cache_dir() / "periods" / f"{F.name()}_{key}.so").is_file()
     t0 = time.perf_counter()
-    out = _compile_c(F, False, key)
+    out = compile_c(F, False, key)
     if new and verbose:
         import sys
 
