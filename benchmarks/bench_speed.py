@@ -6,6 +6,7 @@ measurements are described) that keeps this script's options and its JSON file.
     python benchmarks/bench_speed.py --quick         # a smoke run
     python benchmarks/bench_speed.py --only-paper-split   # adds paper_split (~3 min)
     python benchmarks/bench_speed.py --sections per_call,campaign --campaign-backends compiled-c
+    python benchmarks/bench_speed.py --sections per_call --clock cpu --reps 9
 
 ``paper_split`` (``--only-paper-split``, added to the same JSON): ``pin-dem paper``'s jobs in
 one process, the time of ``simulate`` (auto, and the Python loop, interleaved job by job)
@@ -38,6 +39,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="comma-separated parts to run (default: all)")
     ap.add_argument("--campaign-backends", default=",".join(speed.CAMPAIGN_BACKENDS),
                     help="comma-separated backends of the campaign part (auto: the SM plant)")
+    ap.add_argument("--clock", choices=("wall", "cpu"), default="wall",
+                    help="per_call: wall time, or this process's CPU time (a shared machine)")
+    ap.add_argument("--reps", type=int, default=None, help="per_call: calls per backend")
     args = ap.parse_args(argv)
     path = Path(args.output)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -51,7 +55,8 @@ def main(argv: list[str] | None = None) -> int:
         data = speed.bench_speed(args.quick, REPO / "results" / "bench", args.trials,
                                  False if args.no_paper_python else None,
                                  tuple(args.sections.split(",")),
-                                 tuple(args.campaign_backends.split(",")))
+                                 tuple(args.campaign_backends.split(",")), args.clock,
+                                 args.reps)
         print(speed.table(data))
     path.write_text(json.dumps(data, indent=2) + "\n")
     print(f"wrote {path}")

@@ -78,10 +78,12 @@ print(t1 - t0, t2 - t1, res.backend)
 
 
 def per_call(duration: float, reps: int,
-             baseline: Callable[[Any], Any] | None) -> dict[str, Any]:
+             baseline: Callable[[Any], Any] | None, clock: str = "wall") -> dict[str, Any]:
     """Median wall time [s] of one call per backend (and of the baseline loop on a setup built
     inside the timing, as ``simulate`` builds it), a new gain each call, interleaved; with the
-    backend each actually ran on."""
+    backend each actually ran on. ``clock="cpu"``: the CPU time of this process instead
+    (other work on a shared machine inflates it less)."""
+    now = time.process_time if clock == "cpu" else time.perf_counter
     base = load_scenario("paper_disturbed").replace(sim={"duration": duration})
     used = {}
     for b in BACKENDS:  # the first call of each: builds (or loads) the structure's period
@@ -95,11 +97,11 @@ def per_call(duration: float, reps: int,
         for b, run in runs.items():
             k0 += 0.37  # a changed gain on every call
             sc = base.replace(controller={"k0": k0})
-            t0 = time.perf_counter()
+            t0 = now()
             run(sc)
-            times[b].append(time.perf_counter() - t0)
+            times[b].append(now() - t0)
     med = {b: statistics.median(v) for b, v in times.items()}
-    out: dict[str, Any] = {"per_call_s": med, "backend_used": used}
+    out: dict[str, Any] = {"per_call_s": med, "backend_used": used, "clock": clock}
     if baseline is not None:
         out["ratio_to_baseline"] = {b: v / med["baseline"] for b, v in med.items()}
     return out
@@ -202,15 +204,17 @@ def targets(data: dict[str, Any]) -> list[dict[str, Any]]:
 
 def bench_speed(quick: bool = False, out: Path | None = None, trials: int = 60,
                 paper_python: bool | None = None, parts: tuple[str, ...] = PARTS,
-                campaign_backends: tuple[str, ...] = CAMPAIGN_BACKENDS) -> dict[str, Any]:
+                campaign_backends: tuple[str, ...] = CAMPAIGN_BACKENDS, clock: str = "wall",
+                reps: int | None = None) -> dict[str, Any]:
     """The section (module doc); ``out`` is the folder of the scaling figure it refers to;
     ``parts`` of :data:`PARTS` and ``campaign_backends`` run a part of it (a target whose
-    part is left out is not judged)."""
+    part is left out is not judged); ``clock`` and ``reps``: the per-call part's clock
+    (:func:`per_call`) and calls per backend."""
     unknown = sorted(set(parts) - set(PARTS))
     if unknown:
         raise ValueError(f"unknown speed part {unknown[0]!r} (choose from {', '.join(PARTS)})")
     duration = 0.5 if quick else 4.0
-    reps = 2 if quick else 7
+    reps = reps or (2 if quick else 7)
     baseline = baseline_loop()
     if baseline is None:
         print(f"  {BASELINE_ABSENT}", file=sys.stderr)
@@ -222,7 +226,7 @@ def bench_speed(quick: bool = False, out: Path | None = None, trials: int = 60,
         data["baseline_note"] = BASELINE_ABSENT
     if "per_call" in parts:
         print("  per call ...", file=sys.stderr, flush=True)
-        data["per_call"] = per_call(duration, reps, baseline)
+        data["per_call"] = per_call(duration, reps, baseline, clock)
     if "first_call" in parts:
         data["first_call"] = {b: first_call(duration, b) for b in ("compiled", "compiled-c")}
     if "campaign" in parts:
