@@ -15,8 +15,6 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from pin_dem.sim.campaign.runner import CampaignSpec, run_campaign
-from pin_dem.sim.campaign.table import read_table
 from pin_dem.sim.setup.scenario import load_scenario
 
 
@@ -25,6 +23,11 @@ def campaign_rate(backend: str, workers: int, trials: int, duration: float,
                   scenario: str = "paper_disturbed") -> dict[str, Any]:
     """One fresh campaign of ``trials`` x ``controllers`` runs into a temporary directory;
     its rates (module doc), the statuses of its rows and the backends they ran on."""
+    # imported here: the campaign needs the [dist] extra, the rest of pin-dem bench does not
+    # (and pin-dem montecarlo names the missing extra itself)
+    from pin_dem.sim.campaign.runner import CampaignSpec, run_campaign
+    from pin_dem.sim.campaign.table import read_table
+
     base = load_scenario(scenario).replace(sim={"duration": duration})
     spec = CampaignSpec(base, trials, controllers, seed=0, backend=backend)
     with tempfile.TemporaryDirectory() as tmp:
