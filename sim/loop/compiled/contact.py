@@ -36,17 +36,17 @@ import numpy as np
 
 from pin_dem.casadi_terms import CompiledPathUnavailable, model_params, structure_terms
 from pin_dem.control import (
-                          CircleConstraint,
-                          ContactController,
-                          LineConstraint,
-                          PlaneConstraint,
-                          contact_law,
-                          hinf_law,
+    CircleConstraint,
+    ContactController,
+    LineConstraint,
+    PlaneConstraint,
+    contact_law,
+    hinf_law,
 )
 from pin_dem.control.xp_casadi import CASADI
 from pin_dem.sim.loop.compiled import law
+from pin_dem.sim.loop.compiled.kinematics import hadamard, task, task_dot
 from pin_dem.sim.loop.compiled.law import LawConstants
-from pin_dem.sim.loop.compiled.period import _hadamard, _task, _task_dot
 from pin_dem.sim.setup.build import Setup
 
 #: the files this function's graph is traced from (for a cache key: hash them, as the
@@ -132,7 +132,7 @@ def contact_function(setup: Setup, verbose: bool = False) -> ContactFunction:
     state = contact_law.ContactState(z[:P], z[P:P + m], z[P + m], z[P + m + 1:])
 
     T0 = f_nom_p(q=q, v=ca.SX.zeros(nom.nv), theta=th_nom)
-    p_nom, J_nom = _task(nom, q, T0["pos"], T0["rot"], T0["J"], th_phi0)
+    p_nom, J_nom = task(nom, q, T0["pos"], T0["rot"], T0["J"], th_phi0)
     J_inv = ca.inv(J_nom)
     J_inv_T = J_inv.T
     M_ef = ca.mtimes([J_inv_T, T0["M"], J_inv])
@@ -145,7 +145,7 @@ def contact_function(setup: Setup, verbose: bool = False) -> ContactFunction:
             return J_inv_T[nu_:, nb:], Mt, None, None
         v_est = ca.mtimes(J_inv, pdot_rel)                               # J^{-1} pdot_rel
         Tv = f_nom_p(q=q, v=v_est, theta=th_nom)
-        Jdot = _task_dot(nom, p_nom, J_nom, Tv["dJ"], v_est)
+        Jdot = task_dot(nom, p_nom, J_nom, Tv["dJ"], v_est)
         C_ef = ca.mtimes([J_inv_T, Tv["C"] - ca.mtimes([T0["M"], J_inv, Jdot]), J_inv])
         Jt, Mt, Ca, Cu = law._eliminate_passive(K, M_ef, J_inv_T, C_ef)   # eq. (3)
         return Jt, Mt, Ca, Cu
@@ -178,7 +178,7 @@ def contact_function(setup: Setup, verbose: bool = False) -> ContactFunction:
     nxt = out.state
     z_next = ca.vertcat(nxt.Theta, nxt.xi, nxt.mu_hat, nxt.cdot)
     theta = ca.vertcat(th_nom, th_law, th_gain, th_phi0)
-    det, ratio = _hadamard(J_nom)
+    det, ratio = hadamard(J_nom)
     F = ca.Function("contact", [t, q, qdot_m, p, pdot, lam, z, theta],
                     [out.tau, z_next, ca.vertcat(out.s1, out.s2), out.lam_c, x1d, lam_d, ratio,
                      det],
