@@ -26,17 +26,14 @@ import casadi as ca
 
 from pin_dem.casadi_terms import structure_terms
 from pin_dem.sim.loop.compiled import law
+from pin_dem.sim.loop.compiled.kinematics import chol_solve, hadamard, task, task_dot
 from pin_dem.sim.loop.compiled.law import CONSTRAINT_NUMERIC
 from pin_dem.sim.loop.compiled.numbers import fixed_numbers, law_constants
 from pin_dem.sim.loop.compiled.period import (
     Layout,
-    _chol_solve,
     _disturbance,
     _entering,
-    _hadamard,
     _sizes,
-    _task,
-    _task_dot,
     fold_fixed,
 )
 from pin_dem.sim.setup.build import Setup
@@ -107,7 +104,7 @@ def build_com_graph(setup: Setup, verbose: bool = True,
         gamma = gamma + (2.0 * alpha) * ca.mtimes(Jc, pdot_a) + alpha**2 * phi
         tau_full = ca.vertcat(ca.SX.zeros(nb), tau + _disturbance(setup, tt, P, th_dist)
                               + d_in)
-        Y = _chol_solve(M, ca.horzcat(tau_full - nle, A.T))
+        Y = chol_solve(M, ca.horzcat(tau_full - nle, A.T))
         qdd0, Z = Y[:, 0], Y[:, 1:]
         S = ca.mtimes(A, Z) + ca.mtimes(Jc, Jc.T) / mass
         rhs = -(gamma + ca.mtimes(A, qdd0))
@@ -118,20 +115,20 @@ def build_com_graph(setup: Setup, verbose: bool = True,
     # 1. sensors (DEMPlant.output with the CoM): the inertial end-effector c + p_DEM
     _, lam, (pos, rot, J6, phi) = accel(t, q, v, tau_prev)
     q_dem = q[:nqr]
-    p_r, J = _task(pdem, q_dem, pos, rot, J6, th_phi0[0])
+    p_r, J = task(pdem, q_dem, pos, rot, J6, th_phi0[0])
     pdot_r = ca.mtimes(J, v[:nvr])
     td = pdem.task_dim
     p = ca.vertcat(p_r[:td - nc], p_r[td - nc:] + q[nqr:])
     pdot = ca.vertcat(pdot_r[:td - nc], pdot_r[td - nc:] + v[nvr:])
-    det_j, ratio = _hadamard(J)
+    det_j, ratio = hadamard(J)
     # 2. controller on the nominal model (as sim.loop.compiled.period)
     qm, qdm, lamm = q_dem + w[:nqr], v[nb:nvr] + w[nqr:nqr + n], lam + w[nqr + n:]
     T0 = f_nom_p(q=qm, v=ca.SX.zeros(nominal._vmodel.nv), theta=th_nom)
-    p_nom, J_nom = _task(nominal, qm, T0["pos"], T0["rot"], T0["J"], th_phi0[1])
+    p_nom, J_nom = task(nominal, qm, T0["pos"], T0["rot"], T0["J"], th_phi0[1])
 
     def rates(v_est: Any) -> tuple[Any, Any]:
         Tv = f_nom_p(q=qm, v=v_est, theta=th_nom)
-        return Tv["C"], _task_dot(nominal, p_nom, J_nom, Tv["dJ"], v_est)
+        return Tv["C"], task_dot(nominal, p_nom, J_nom, Tv["dJ"], v_est)
 
     out = law.step(K, t, qm, qdm, p, pdot, lamm, Theta, J_nom, T0["M"], rates)
     tau = out.tau

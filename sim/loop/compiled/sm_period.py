@@ -47,17 +47,14 @@ from pin_dem.casadi_terms import (
     structure_terms,
 )
 from pin_dem.sim.loop.compiled import law
+from pin_dem.sim.loop.compiled.kinematics import chol_solve, hadamard, task, zyx
 from pin_dem.sim.loop.compiled.law import CONSTRAINT_NUMERIC
 from pin_dem.sim.loop.compiled.numbers import disturbance_numbers, law_constants
 from pin_dem.sim.loop.compiled.period import (
     Layout,
-    _chol_solve,
     _disturbance,
     _entering,
-    _hadamard,
     _sizes,
-    _task,
-    _zyx,
 )
 from pin_dem.sim.plants import SMPlant
 from pin_dem.sim.setup.build import Setup
@@ -164,7 +161,7 @@ def _sensors(sm: Any, q: Any, prev: Any) -> Any:
         R = ca.vertcat(ca.horzcat(1.0 - (tyy + tzz), txy - twz, txz + twy),
                        ca.horzcat(txy + twz, 1.0 - (txx + tzz), tyz - twx),
                        ca.horzcat(txz - twy, tyz + twx, 1.0 - (txx + tyy)))
-        att = _zyx(R)
+        att = zyx(R)
     att = att - _TWO_PI * ca.floor((att - prev) / _TWO_PI + 0.5)
     angles = []
     for i, k in sm._joint_q:
@@ -251,7 +248,7 @@ def build_sm_graph(setup: Setup, verbose: bool = True,
         gamma = gamma + (2.0 * alpha) * ca.mtimes(A, vv) + alpha**2 * phi
         tau_full = ca.vertcat(ca.SX.zeros(nb), tau + _disturbance(setup, tt, P, th_dist)
                               + d_in)
-        Y = _chol_solve(M, ca.horzcat(tau_full - nle, A.T))
+        Y = chol_solve(M, ca.horzcat(tau_full - nle, A.T))
         qdd0, Z = Y[:, 0], Y[:, 1:]
         S = ca.mtimes(A, Z)
         rhs = -(gamma + ca.mtimes(A, qdd0))
@@ -268,22 +265,22 @@ def build_sm_graph(setup: Setup, verbose: bool = True,
         p = ca.vertcat(phi_ef, pos[0], pos[1])
         pdot = ca.vertcat(w_v[5], w_v[0], w_v[1])
     else:
-        ang = _zyx(rot)
+        ang = zyx(rot)
         p = ca.vertcat(ang, pos)
         pdot = ca.vertcat(ca.mtimes(_rate_matrix_inverse(ang), w_v[3:]), w_v[:3])
     # det J on the plant's DEM at the reported coordinates (the Python loop's check)
     Tpd = f_pdem_p(q=q_dem, v=ca.SX.zeros(pdem._vmodel.nv), theta=th_pdem)
-    det_j, ratio = _hadamard(_task(pdem, q_dem, Tpd["pos"], Tpd["rot"], Tpd["J"])[1])
+    det_j, ratio = hadamard(task(pdem, q_dem, Tpd["pos"], Tpd["rot"], Tpd["J"])[1])
     # 2. controller on the nominal DEM (as sim.loop.compiled.period)
     qm, qdm, lamm = q_dem + w[:nqd], qdot_m + w[nqd:nqd + n], lam + w[nqd + n:]
     T0 = f_nom_p(q=qm, v=ca.SX.zeros(nominal._vmodel.nv), theta=th_nom)
-    p_nom, J_nom = _task(nominal, qm, T0["pos"], T0["rot"], T0["J"], th_phi0[1])
+    p_nom, J_nom = task(nominal, qm, T0["pos"], T0["rot"], T0["J"], th_phi0[1])
 
     def rates(v_est: Any) -> tuple[Any, Any]:
-        from pin_dem.sim.loop.compiled.period import _task_dot
+        from pin_dem.sim.loop.compiled.kinematics import task_dot
 
         Tv = f_nom_p(q=qm, v=v_est, theta=th_nom)
-        return Tv["C"], _task_dot(nominal, p_nom, J_nom, Tv["dJ"], v_est)
+        return Tv["C"], task_dot(nominal, p_nom, J_nom, Tv["dJ"], v_est)
 
     out = law.step(K, t, qm, qdm, p, pdot, lamm, Theta, J_nom, T0["M"], rates)
     tau = out.tau
