@@ -83,8 +83,9 @@ def test_batch_sizes():
         "pin-dem-mc-id-b2-0000003-pd-r2"
     assert batch_mod.compiled_campaign(_spec(1))
     assert not batch_mod.compiled_campaign(_spec(1, backend="python"))
-    sm = load_scenario("paper_disturbed_sm")  # the SM plant runs in the Python loop
-    assert not batch_mod.compiled_campaign(_spec(1, base=sm, backend="auto"))
+    assert batch_mod.compiled_campaign(_spec(1, base=load_scenario("paper_disturbed_sm")))
+    contact = load_scenario("contact_sm")  # the contact controller runs in the Python loop
+    assert not batch_mod.compiled_campaign(_spec(1, base=contact, backend="auto"))
 
 
 def test_batched_rows_equal_the_pairs_run_alone(tmp_path, cluster):
