@@ -13,6 +13,8 @@ import casadi as ca
 import numpy as np
 
 from pin_dem.casadi_terms import CompiledPathUnavailable, cache_dir, model_key
+from pin_dem.sim.loop.compiled.contact import SOURCES as CONTACT_SOURCES
+from pin_dem.sim.loop.compiled.contact import contact_structure
 from pin_dem.sim.loop.compiled.law import CONSTRAINT_NUMERIC, SOURCES
 from pin_dem.sim.loop.compiled.numbers import fixed_numbers, law_constants, period_numbers
 from pin_dem.sim.loop.compiled.period import Layout, build_graph, layout_of, unsupported
@@ -46,7 +48,8 @@ def period_key(setup: Setup, disturbance_input: bool = False,
         float(sc.sim.dt_control), int(sc.sim.substeps), sc.disturbance.kind,
         sc.disturbance.time_origin, len(sc.sensor.torque_limit or ()), bool(disturbance_input),
         sc.plant_kind, model_key(pdem._vmodel, pdem._vee) if sc.plant_kind == "sm" else None,
-        bool(sc.plant.com_translation))
+        bool(sc.plant.com_translation), sc.controller.kind,
+        contact_structure(setup) if sc.controller.kind == "contact" else None)
     fixed, nums = fixed_numbers(setup, numbers)
     h = hashlib.sha256(repr(parts).encode())
     h.update(np.packbits(fixed).tobytes())
@@ -62,7 +65,8 @@ def _source_hash() -> str:
     for path in sorted(here.glob("*.py")):
         h.update(path.name.encode())
         h.update(path.read_bytes())
-    for path in SOURCES:  # the law's one source in control/, which law.py evaluates
+    # the laws' one source in control/, which law.py and contact.py evaluate
+    for path in dict.fromkeys((*SOURCES, *CONTACT_SOURCES)):
         h.update(path.read_bytes())
     return h.hexdigest()[:16]
 

@@ -3,7 +3,7 @@ compiled plants: :func:`control.contact_law.step`, the source the numpy controll
 traced on SX symbols with the nominal model's terms generated from Pinocchio.
 
 ``F(t, q, qdot_m, p, pdot, lam, z, theta) -> (tau, z_next, s_tilde, lam_c, x1d, lam_d,
-ratio, det)``:
+ratio, det, Xi)``:
 
 - the measurement: t [s], q (nq of the nominal DEM) [rad], qdot_m (n) [rad/s], p and pdot
   (task_dim) [m, rad, /s], lam (m) [multiplier units], as :class:`control.Measurement`;
@@ -18,7 +18,8 @@ ratio, det)``:
   x1^d (r) [m] and lambda^d (m) of the sample, and the Hadamard ratio and determinant of the
   nominal task Jacobian at q (the numpy controller stops with
   :class:`~pin_dem.errors.SingularConfigurationError` where the ratio falls below the nominal
-  model's ``singular_tol``: a caller of ``F`` checks ``ratio`` itself).
+  model's ``singular_tol``: a caller of ``F`` checks ``ratio`` itself), and the network's
+  regressor Xi of the sample, row by row (n P; empty without a network).
 
 Only the structure (the nominal model's joints, the constraint's kind, the network's sizes,
 the switches coupled, consistent, com) shapes the graph. Supported: what the compiled period
@@ -86,13 +87,33 @@ def _check(setup: Setup) -> ContactController:
     return ctrl
 
 
+def contact_gains(setup: Setup) -> np.ndarray:
+    """The contact gains of ``setup``'s controller, :data:`GAINS` order."""
+    ctrl = _check(setup)
+    cg = ctrl.contact
+    return np.asarray([getattr(cg, g) for g in GAINS[:-1]] + [ctrl.total_mass or 1.0], float)
+
+
+def contact_structure(setup: Setup) -> tuple[Any, ...]:
+    """What of the contact controller shapes the graph beyond the law's constants: the
+    switches coupled, consistent and com (on only with a total mass)."""
+    ctrl = _check(setup)
+    cg = ctrl.contact
+    return (cg.coupled, cg.consistent, cg.com and ctrl.total_mass is not None)
+
+
+def initial_state(setup: Setup) -> np.ndarray:
+    """z after :meth:`ContactController.reset`: [Theta0, xi = 0, mu0, c' = 0]."""
+    ctrl = _check(setup)
+    return np.concatenate([np.asarray(ctrl._Theta0, float), np.zeros(ctrl.m),
+                           [float(ctrl.contact.mu0)], np.zeros(ctrl.n)])
+
+
 def contact_numbers(setup: Setup) -> np.ndarray:
     """``theta`` of :func:`contact_function` for ``setup`` (module doc)."""
-    ctrl = _check(setup)
-    cg, nom = ctrl.contact, setup.nominal
-    gains = [getattr(cg, g) for g in GAINS[:-1]] + [ctrl.total_mass or 1.0]
+    nom = setup.nominal
     return np.concatenate([model_params(nom._vmodel, nom._vee),
-                           LawConstants.from_setup(setup).values(), np.asarray(gains, float),
+                           LawConstants.from_setup(setup).values(), contact_gains(setup),
                            [float(nom._phi0) if nom.planar else 0.0]])
 
 
@@ -181,7 +202,8 @@ def contact_function(setup: Setup, verbose: bool = False) -> ContactFunction:
     det, ratio = hadamard(J_nom)
     F = ca.Function("contact", [t, q, qdot_m, p, pdot, lam, z, theta],
                     [out.tau, z_next, ca.vertcat(out.s1, out.s2), out.lam_c, x1d, lam_d, ratio,
-                     det],
+                     det, ca.vec(Xi.T) if P else ca.SX(0, 1)],
                     ["t", "q", "qdot_m", "p", "pdot", "lam", "z", "theta"],
-                    ["tau", "z_next", "s_tilde", "lam_c", "x1d", "lam_d", "ratio", "det"])
+                    ["tau", "z_next", "s_tilde", "lam_c", "x1d", "lam_d", "ratio", "det",
+                     "Xi"])
     return ContactFunction(F, P, m, n)

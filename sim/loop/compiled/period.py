@@ -64,7 +64,11 @@ def unsupported(setup: Setup) -> str | None:
         return f"plant '{sc.plant_kind}' (compiled: the DEM and the free-floating SM plants)"
     if not isinstance(setup.constraint, (LineConstraint, PlaneConstraint, CircleConstraint)):
         return f"constraint {type(setup.constraint).__name__}"
-    if sc.controller.kind not in ("adaptive_hinf", "hinf_no_nn", "pd_force", "model_based"):
+    if sc.controller.kind == "contact":
+        if sc.plant_kind != "sm":
+            return f"controller 'contact' on plant '{sc.plant_kind}' (compiled: on the " \
+                   "free-floating SM plant)"
+    elif sc.controller.kind not in ("adaptive_hinf", "hinf_no_nn", "pd_force", "model_based"):
         return f"controller '{sc.controller.kind}' (not compiled)"
     if sc.disturbance.kind not in ("none", "paper"):
         return f"disturbance '{sc.disturbance.kind}'"

@@ -18,7 +18,10 @@ exactly the Python loop on the SM plant:
    continuous angle sum; spatial ``[yaw, pitch, roll, x, y, z]``), and lambda from the
    constrained accelerations under the torque held over the last period; det J and its
    Hadamard ratio on the plant's DEM at those coordinates (the Python loop's check);
-2. the controller on the nominal DEM (:func:`sim.loop.compiled.law.step`, unchanged);
+2. the controller on the nominal DEM (:func:`sim.loop.compiled.law.step`, unchanged), or
+   the contact controller's law (``[controller] kind = "contact"``,
+   :func:`sim.loop.compiled.contact.contact_function`, its state ``[xi, mu_hat, c']`` after
+   ``q_b^prev`` in ``x``, its weights in Theta's slot, its gains last in ``theta``);
 3. the plant: the Runge-Kutta-Munthe-Kaas step of :func:`pin_dem.integrators.rk4_step` on
    the SM's configuration Lie group, ``q(t) = q0 (+) Omega``, ``dOmega/dt = Jr(Omega)^{-1} v``
    with Pinocchio's own ``integrate`` and ``dIntegrate`` on symbols
@@ -47,6 +50,12 @@ from pin_dem.casadi_terms import (
     structure_terms,
 )
 from pin_dem.sim.loop.compiled import law
+from pin_dem.sim.loop.compiled.contact import (
+    GAINS,
+    contact_function,
+    contact_gains,
+    initial_state,
+)
 from pin_dem.sim.loop.compiled.kinematics import chol_solve, hadamard, task, zyx
 from pin_dem.sim.loop.compiled.law import CONSTRAINT_NUMERIC
 from pin_dem.sim.loop.compiled.numbers import disturbance_numbers, law_constants
@@ -60,6 +69,11 @@ from pin_dem.sim.plants import SMPlant
 from pin_dem.sim.setup.build import Setup
 
 _TWO_PI = 2.0 * math.pi
+
+
+def _contact(setup: Setup) -> bool:
+    """Whether the controller slot runs the contact controller's law."""
+    return setup.scenario.controller.kind == "contact"
 
 
 def _sm_plant(setup: Setup) -> SMPlant:
@@ -94,7 +108,8 @@ def sm_numbers(setup: Setup) -> np.ndarray:
     """``theta`` of the SM period: the three models' :func:`model_params` (:func:`_models`),
     the law's numbers, the plant's surface, the Baumgarte gain alpha [1/s], the disturbance's
     [t_on, decay, omega, phase], the torque limits [N m] and the planar angle offsets [rad]
-    (the SM's end-effector angle at zero angles, the nominal DEM's)."""
+    (the SM's end-effector angle at zero angles, the nominal DEM's); for the contact
+    controller its gains last (:func:`sim.loop.compiled.contact.contact_gains`)."""
     plant, nominal = _sm_plant(setup), setup.nominal
     K, Kp = law_constants(setup)
     lim = setup.scenario.sensor.torque_limit
@@ -103,7 +118,8 @@ def sm_numbers(setup: Setup) -> np.ndarray:
         K.values(), (Kp if Kp is not None else K).values(CONSTRAINT_NUMERIC),
         [float(plant.alpha)], disturbance_numbers(setup), np.asarray(lim or (), dtype=float),
         [float(plant._phi0) if plant.sm.planar else 0.0,
-         float(nominal._phi0) if nominal.planar else 0.0]])
+         float(nominal._phi0) if nominal.planar else 0.0],
+        contact_gains(setup) if _contact(setup) else []])
 
 
 def sm_fixed_numbers(setup: Setup) -> tuple[np.ndarray, np.ndarray]:
@@ -120,12 +136,22 @@ def sm_fixed_numbers(setup: Setup) -> tuple[np.ndarray, np.ndarray]:
 
 def sm_extra_state(setup: Setup) -> np.ndarray:
     """The state after P: the base attitude the sensors unwrap the first sample against
-    (``SMPlant.reset(attitude=...)``, else the attitude of the plant's state itself)."""
+    (``SMPlant.reset(attitude=...)``, else the attitude of the plant's state itself); for
+    the contact controller then its state after reset, ``[xi, mu_hat, c']``."""
     plant = _sm_plant(setup)
     prev = plant._att_prev
     if prev is None:
         prev = plant.sm.dem_state(plant.q, plant.v)[0][: _n_att(setup)]
+    if _contact(setup):
+        P = law.LawConstants.from_setup(setup).n_theta
+        return np.concatenate([np.array(prev, dtype=float), initial_state(setup)[P:]])
     return np.array(prev, dtype=float)
+
+
+def _n_extra(setup: Setup) -> int:
+    """State entries after P: q_b^prev, then the contact controller's [xi, mu_hat, c']."""
+    n_z = setup.constraint.m + 1 + setup.nominal.n_active if _contact(setup) else 0
+    return _n_att(setup) + n_z
 
 
 def _n_att(setup: Setup) -> int:
@@ -141,7 +167,7 @@ def sm_layout(setup: Setup, disturbance_input: bool) -> Layout:
     if disturbance_input:
         sizes["w_in"] = sizes["w_coupled"] = con.r
     return Layout(plant.rigid.nq, plant.rigid.nv, n, con.m, nth, sizes,
-                  n_extra=_n_att(setup), nq_sensor=nominal.nq)
+                  n_extra=_n_extra(setup), nq_sensor=nominal.nq)
 
 
 def _sensors(sm: Any, q: Any, prev: Any) -> Any:
@@ -222,10 +248,13 @@ def build_sm_graph(setup: Setup, verbose: bool = True,
     n_lim = len(sc.sensor.torque_limit or ())
     th_lim = ca.SX.sym("torque_limit", n_lim)
     th_phi0 = ca.SX.sym("phi0", 2)
+    contact = _contact(setup)
+    th_gain = ca.SX.sym("contact", len(GAINS) if contact else 0)
     theta = ca.vertcat(th_sm, th_pdem, th_nom, th_law, th_surf, alpha, th_dist, th_lim,
-                       th_phi0)
+                       th_phi0, th_gain)
+    n_extra = _n_extra(setup)
 
-    x = ca.SX.sym("x", nq + nv + n + nth + n + n_att)
+    x = ca.SX.sym("x", nq + nv + n + nth + n + n_extra)
     s_k = ca.SX.sym("s")
     w = ca.SX.sym("w", nqd + n + m)  # sensor noise on q_dem, qdot_m, lambda
     d_in = ca.SX.sym("d", n) if disturbance_input else ca.SX.zeros(n)
@@ -234,7 +263,9 @@ def build_sm_graph(setup: Setup, verbose: bool = True,
     o = nq + nv
     q, v = x[:nq], x[nq:o]
     tau_prev, Theta = x[o:o + n], x[o + n:o + n + nth]
-    P, att_prev = x[o + n + nth:o + 2 * n + nth], x[o + 2 * n + nth:]
+    P = x[o + n + nth:o + 2 * n + nth]
+    att_prev = x[o + 2 * n + nth:o + 2 * n + nth + n_att]
+    z_rest = x[o + 2 * n + nth + n_att:]  # the contact controller's [xi, mu_hat, c']
 
     def accel(tt: Any, qq: Any, vv: Any, tau: Any) -> tuple[Any, Any, Any]:
         """Constrained qddot and lambda of the SM (sim.plants.base: KKT, Baumgarte)."""
@@ -282,8 +313,15 @@ def build_sm_graph(setup: Setup, verbose: bool = True,
         Tv = f_nom_p(q=qm, v=v_est, theta=th_nom)
         return Tv["C"], task_dot(nominal, p_nom, J_nom, Tv["dJ"], v_est)
 
-    out = law.step(K, t, qm, qdm, p, pdot, lamm, Theta, J_nom, T0["M"], rates)
-    tau = out.tau
+    if contact:
+        cf = contact_function(setup, verbose=verbose)
+        c_out = cf.F(t=t, q=qm, qdot_m=qdm, p=p, pdot=pdot, lam=lamm,
+                     z=ca.vertcat(Theta, z_rest),
+                     theta=ca.vertcat(th_nom, th_law, th_gain, th_phi0[1]))
+        tau = c_out["tau"]
+    else:
+        out = law.step(K, t, qm, qdm, p, pdot, lamm, Theta, J_nom, T0["M"], rates)
+        tau = out.tau
     if n_lim:  # clip(tau, -limit, limit) as Sensors.saturate; non-finite stays non-finite
         tau = ca.if_else(ca.fabs(tau) <= 1e308, ca.fmin(ca.fmax(tau, -th_lim), th_lim), tau)
     # 3. plant: RKMK on the Lie group (pin_dem.integrators.rk4_step), tau held
@@ -312,17 +350,26 @@ def build_sm_graph(setup: Setup, verbose: bool = True,
         omega = (h / 6.0) * (vk + 2.0 * k2 + 2.0 * k3 + k4)
         vk = vk + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
         qk = integrate(qk, omega)
-    x_next = ca.vertcat(qk, vk, tau, out.Theta_next, P, q_dem[:n_att])
     taud = _disturbance(setup, t, P, th_dist) + d_in
+    if contact:  # what the Python loop logs of the contact controller
+        z_next = c_out["z_next"]
+        Theta_next = z_next[:nth]
+        x_next = ca.vertcat(qk, vk, tau, Theta_next, P, q_dem[:n_att], z_next[nth:])
+        ctl = {"lamd": c_out["lam_d"], "x1": p[K.n_u:][list(K.i1)], "x1d": c_out["x1d"],
+               "s_tilde": c_out["s_tilde"], "Xi": c_out["Xi"],
+               "ratio_nominal": c_out["ratio"], "det_nominal": c_out["det"]}
+    else:
+        Theta_next = out.Theta_next
+        x_next = ca.vertcat(qk, vk, tau, Theta_next, P, q_dem[:n_att])
+        ctl = {"lamd": out.lam_d, "x1": out.x1, "x1d": out.x1d, "s_tilde": out.s_tilde,
+               "Xi": ca.vec(out.Xi.T) if nth else ca.SX(0, 1),
+               "ratio_nominal": out.ratio_nominal, "det_nominal": out.det_nominal}
 
     sizes = _sizes(nq, nv, n, con, pdem.task_dim, nqd, nth)
-    rows = {"t": t, "q": q, "v": v, "tau": tau, "taud": taud, "lam": lam,
-            "lamd": out.lam_d, "x1": out.x1, "x1d": out.x1d, "phi": phi, "p": p,
-            "pdot": pdot, "s_tilde": out.s_tilde,
-            "theta_norm": ca.sqrt(ca.dot(out.Theta_next, out.Theta_next)) if nth
-            else ca.SX(0.0),
-            "det_j": det_j, "q_dem": q_dem, "Xi": ca.vec(out.Xi.T) if nth else ca.SX(0, 1),
-            "ratio": ratio, "ratio_nominal": out.ratio_nominal, "det_nominal": out.det_nominal}
+    rows = {"t": t, "q": q, "v": v, "tau": tau, "taud": taud, "lam": lam, "phi": phi,
+            "p": p, "pdot": pdot,
+            "theta_norm": ca.sqrt(ca.dot(Theta_next, Theta_next)) if nth else ca.SX(0.0),
+            "det_j": det_j, "q_dem": q_dem, "ratio": ratio, **ctl}
     if disturbance_input:
         w_c, w_l = _entering(K, T0, p_nom, J_nom, taud)
         sizes["w_in"] = sizes["w_coupled"] = con.r
@@ -332,7 +379,7 @@ def build_sm_graph(setup: Setup, verbose: bool = True,
     if disturbance_input:
         ins, names = [*ins, d_in], [*names, "d"]
     F = fold_fixed(ins, names, x_next, y, sm_fixed_numbers(setup))
-    return F, Layout(nq, nv, n, m, nth, sizes, n_extra=n_att, nq_sensor=nqd)
+    return F, Layout(nq, nv, n, m, nth, sizes, n_extra=n_extra, nq_sensor=nqd)
 
 
 def _with_constraint(K: Any, Kp: Any) -> Any:
