@@ -84,8 +84,11 @@ def test_batch_sizes():
     assert batch_mod.compiled_campaign(_spec(1))
     assert not batch_mod.compiled_campaign(_spec(1, backend="python"))
     assert batch_mod.compiled_campaign(_spec(1, base=load_scenario("paper_disturbed_sm")))
-    contact = load_scenario("contact_sm")  # the contact controller runs in the Python loop
-    assert not batch_mod.compiled_campaign(_spec(1, base=contact, backend="auto"))
+    contact = load_scenario("contact_sm")  # the contact controller: compiled on the SM plant
+    assert batch_mod.compiled_campaign(_spec(1, base=contact, backend="auto"))
+    on_dem = load_scenario("spatial_plane")  # ... but not on the DEM plant
+    assert on_dem.controller.kind == "contact"
+    assert not batch_mod.compiled_campaign(_spec(1, base=on_dem, backend="auto"))
 
 
 def test_batched_rows_equal_the_pairs_run_alone(tmp_path, cluster):

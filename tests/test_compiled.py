@@ -86,7 +86,7 @@ def test_terms_equal_double_pinocchio(name):
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "sim" / "scenarios"
 ALL_SHIPPED = sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
 #: the shipped scenarios on the DEM plant with a compiled controller; the others run the SM or
-#: MuJoCo plant, or the contact controller (which runs in the Python loop)
+#: MuJoCo plant, or the contact controller (compiled on the SM plant only)
 SHIPPED = [n for n in ALL_SHIPPED if load_scenario(n).plant_kind == "dem"
            and load_scenario(n).controller.kind != "contact"]
 #: the paper's coupled law on a shipped scenario (spatial_plane ships the contact controller)
@@ -102,16 +102,17 @@ def _compiled_scenario(name: str):
 def test_every_shipped_scenario_is_compared_or_names_why_not():
     """Each shipped scenario is either held to the reference twin below (DEM plant) or in
     tests/test_compiled_sm.py (the SM plant), or gives the reason it is not compiled (the
-    MuJoCo plant, the contact controller, the arms with more than three joints), which the
-    fallback prints."""
+    MuJoCo plant, the contact controller off the SM plant, the arms with more than three
+    joints), which the fallback prints."""
     assert len(SHIPPED) >= 6
     for name in sorted(set(ALL_SHIPPED) - set(SHIPPED)):
         sc = load_scenario(name)
         why = unsupported(build(sc))
         if why is None and sc.plant_kind == "sm":
-            continue  # the paper's law on the SM plant: test_compiled_sm.py
+            continue  # the paper's law or the contact controller on the SM plant:
+            # test_compiled_sm.py
         assert why is not None and ("compiled: the DEM and the free-floating SM plants" in why
-                                    or why == "controller 'contact' (not compiled)"
+                                    or why.startswith("controller 'contact' on plant")
                                     or why.startswith("task coordinates with the base")), \
             (name, why)
 
@@ -536,12 +537,13 @@ def test_python_only_features_are_not_compiled():
 
 
 def test_contact_controller_falls_back_to_the_python_loop(capsys):
-    """The contact controller is not compiled: ``backend="compiled"`` runs the Python loop
-    after one line naming why, and gives the Python run exactly."""
+    """The contact controller is compiled on the SM plant only: on the DEM plant
+    ``backend="compiled"`` runs the Python loop after one line naming why, and gives the
+    Python run exactly."""
     sc = load_scenario("spatial_plane").replace(sim={"duration": 0.2})
     res = simulate(sc, backend="compiled")
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "controller 'contact' (not compiled)" in err[0], err
+    assert len(err) == 1 and "controller 'contact' on plant 'dem'" in err[0], err
     ref = simulate(sc)
     assert res.status == ref.status == "ok"
     np.testing.assert_array_equal(res.log.trimmed()["q"], ref.log.trimmed()["q"])

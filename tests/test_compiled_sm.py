@@ -4,9 +4,12 @@ The SM's generated terms and its Lie-group maps (Pinocchio's integrate / dIntegr
 planar root and the free-flyer, on symbols) are held to double-precision Pinocchio; the
 compiled closed loop on the SM plant to ``simulate(reference=True)`` (and the fast Python
 loop) to 1e-10 on every logged quantity: the shipped SM scenarios of the paper's law, the
-SM contact scenarios with the compiled law in place of the contact controller (which is not
-compiled), a free-flyer root, a start on another branch of the base attitude, and random
-perturbed draws that one compiled function serves without a rebuild.
+SM contact scenarios with the compiled law in place of the contact controller, a free-flyer
+root, a start on another branch of the base attitude, and random perturbed draws that one
+compiled function serves without a rebuild. The contact controller on the compiled SM plant
+(sim.loop.compiled.contact in the period's controller slot) against the Python loop to 1e-9
+of each logged quantity's own size: the shipped SM contact scenarios at full length, a run
+that loses its contact (same sample, same reason), sensor noise and a torque limit.
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ from pin_dem.sim.setup.scenario import load_scenario  # noqa: E402
 
 pytestmark = pytest.mark.slow
 TOL = 1e-10
-#: the compiled law in place of the contact controller (not compiled)
+#: the compiled paper law in place of the contact controller
 COUPLED = {"kind": "adaptive_hinf", "variant": "coupled"}
 
 
@@ -122,7 +125,6 @@ def test_sm_contact_scenarios_with_the_compiled_law_match_reference_twin(name):
     contact controller: the same samples, the same stop (contact_lost where the law lets the
     surface pull), the same trajectory; contact_spatial runs the free-flyer root."""
     sc = load_scenario(name).replace(controller=COUPLED, sim={"duration": 1.2})
-    assert "controller 'contact'" in unsupported(build(load_scenario(name)))
     _assert_twins(sc)
     # and bilateral, the whole 1.2 s
     _assert_twins(sc.replace(contact={"unilateral": False}), count=1201)
@@ -234,8 +236,7 @@ def test_auto_picks_the_compiled_sm_plant_and_says_what_is_not(capsys):
     res = simulate(sc)
     assert (res.backend, res.backend_note, res.status) == ("compiled-c", "", "ok")
     assert "Python loop" not in capsys.readouterr().err  # (a first C build says so)
-    why = unsupported(build(load_scenario("contact_sm")))
-    assert why == "controller 'contact' (not compiled)"
+    assert unsupported(build(load_scenario("contact_sm"))) is None  # the contact controller
     assert "task coordinates" in unsupported(build(load_scenario("kinova_press")))
 
 
@@ -259,3 +260,57 @@ def test_sm_campaign_bench_section_runs_both_backends(tmp_path):
     for r in sec["campaigns"]:
         assert r["statuses"] == ["ok"] and r["runs_per_s"] > 0
         assert not any("Python loop" in n for n in r["backend_notes"]), r["backend_notes"]
+
+
+CONTACT_TOL = 1e-9
+
+
+def _assert_python_twin(sc):
+    """The compiled SM plant with the contact controller against ``simulate(backend=
+    "python")``: the same keys, samples, status and reason, every logged quantity within
+    CONTACT_TOL of its own size (the contact signals are small: tau ~ 1e-2 N m)."""
+    setup = build(sc)
+    assert unsupported(setup) is None
+    py = simulate(sc, backend="python")
+    res = CompiledLoop.build(setup).run()
+    assert (res.status, res.log.count, res.reason) == (py.status, py.log.count, py.reason)
+    got, want = res.log.trimmed(), py.log.trimmed()
+    assert set(got) == set(want)
+    for name, arr in want.items():
+        # a quantity at rounding level (phi ~ 1e-16 m on the rigid constraint) is held to
+        # CONTACT_TOL * 1e-5 = 1e-14 absolute
+        scale = max(float(np.abs(arr).max()), 1e-5)
+        diff = float(np.abs(got[name] - arr).max())
+        assert diff <= CONTACT_TOL * scale, (name, diff, scale)
+    return res, py
+
+
+@pytest.mark.parametrize("name", ["contact_sm_short", "contact_sm", "contact_spatial"])
+def test_shipped_sm_contact_scenarios_with_the_contact_controller_match_python(name):
+    """The shipped SM contact scenarios, the contact controller, their whole length compiled
+    (planar and free-flyer roots): equal to the Python loop; they pressed (lambda > 0) and
+    the network adapted, so the comparison saw the law at work."""
+    res, _ = _assert_python_twin(load_scenario(name))
+    assert res.status == "ok" and res.log.count == res.log.n_samples
+    log = res.log.trimmed()
+    assert log["lam"].max() > 0.0 and log["theta_norm"].max() > 0.0
+
+
+def test_sm_contact_controller_stop_noise_and_limit_match_python():
+    """Without the consistent force command contact_sm_short pulls within milliseconds:
+    the compiled run stops at the Python loop's sample with its reason (contact_lost); with
+    [sensor] noise and a torque limit that acts the runs stay equal."""
+    from pin_dem.sim.loop.compiled.cache import period_key
+
+    base = load_scenario("contact_sm_short")
+    lost = base.replace(controller={"contact": {"consistent": False}})
+    res, _ = _assert_python_twin(lost)
+    assert res.status == "contact_lost" and 2 < res.log.count < 200
+    sensor = {"noise_q": 1e-5, "noise_qdot": 1e-4, "noise_lambda": 1e-4,
+              "torque_limit": (0.02, 0.01)}
+    res, _ = _assert_python_twin(base.replace(sensor=sensor, sim={"duration": 0.8}))
+    tau = np.abs(res.log.trimmed()["tau"])
+    assert (tau == np.asarray(sensor["torque_limit"])).any()  # the limit acted
+    # the controller's kind and the contact switches are parts of the structure's key
+    keys = {period_key(build(sc)) for sc in (base, lost, base.replace(controller=COUPLED))}
+    assert len(keys) == 3
