@@ -265,13 +265,16 @@ def test_sm_campaign_bench_section_runs_both_backends(tmp_path):
 CONTACT_TOL = 1e-9
 
 
-def _assert_python_twin(sc):
+def _assert_python_twin(sc, singular_tol=None):
     """The compiled SM plant with the contact controller against ``simulate(backend=
     "python")``: the same keys, samples, status and reason, every logged quantity within
-    CONTACT_TOL of its own size (the contact signals are small: tau ~ 1e-2 N m)."""
-    setup = build(sc)
+    CONTACT_TOL of its own size (the contact signals are small: tau ~ 1e-2 N m);
+    ``singular_tol``: the nominal model's Hadamard-ratio threshold, set on both setups."""
+    setup, setup_py = build(sc), build(sc)
+    if singular_tol is not None:
+        setup.nominal.singular_tol = setup_py.nominal.singular_tol = singular_tol
     assert unsupported(setup) is None
-    py = simulate(sc, backend="python")
+    py = simulate(setup_py, backend="python")
     res = CompiledLoop.build(setup).run()
     assert (res.status, res.log.count, res.reason) == (py.status, py.log.count, py.reason)
     got, want = res.log.trimmed(), py.log.trimmed()
@@ -296,16 +299,22 @@ def test_shipped_sm_contact_scenarios_with_the_contact_controller_match_python(n
     assert log["lam"].max() > 0.0 and log["theta_norm"].max() > 0.0
 
 
-def test_sm_contact_controller_stop_noise_and_limit_match_python():
+def test_sm_contact_controller_stops_noise_and_limit_match_python():
     """Without the consistent force command contact_sm_short pulls within milliseconds:
-    the compiled run stops at the Python loop's sample with its reason (contact_lost); with
-    [sensor] noise and a torque limit that acts the runs stay equal."""
+    the compiled run stops at the Python loop's sample with its reason (contact_lost); a
+    singularity threshold of the nominal model that contact_sm crosses at 4.5 s (its
+    Hadamard ratio falls from 0.536 to 0.316 over the run) stops both at the same sample
+    with the controller's SingularConfigurationError; with [sensor] noise and a torque
+    limit that acts the runs stay equal."""
     from pin_dem.sim.loop.compiled.cache import period_key
 
     base = load_scenario("contact_sm_short")
     lost = base.replace(controller={"contact": {"consistent": False}})
     res, _ = _assert_python_twin(lost)
     assert res.status == "contact_lost" and 2 < res.log.count < 200
+    res, _ = _assert_python_twin(load_scenario("contact_sm"), singular_tol=0.43)
+    assert res.status == "failed" and 1000 < res.log.count < 6001
+    assert res.reason.startswith("SingularConfigurationError")
     sensor = {"noise_q": 1e-5, "noise_qdot": 1e-4, "noise_lambda": 1e-4,
               "torque_limit": (0.02, 0.01)}
     res, _ = _assert_python_twin(base.replace(sensor=sensor, sim={"duration": 0.8}))

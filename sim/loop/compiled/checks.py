@@ -55,7 +55,10 @@ def first_failure(Y: np.ndarray, sl: dict[str, slice], sc: Scenario,
     if i_c <= i_a:
         k = i_c
         if not (np.isfinite(rn[k]) and rn[k] >= tol):
-            exc = SingularConfigurationError(q[:, k], float(det_nom[k]), float(rn[k]), tol)
+            # the coordinates the controller measured (the DEM's: on the SM plant they are
+            # not the plant's q; sensor noise is not in the log)
+            q_meas = Y[sl["q_dem"]][:, k]
+            exc = SingularConfigurationError(q_meas, float(det_nom[k]), float(rn[k]), tol)
             if not np.isfinite(q[:, k]).all():  # a NaN state is not a singular one: the
                 _, reason = status_of_exception(exc)  # step before it blew up (as
                 return k, f"SimulationDiverged: {reason}"  # as sim.evaluation.outcome
