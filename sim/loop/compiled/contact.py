@@ -207,3 +207,25 @@ def contact_function(setup: Setup, verbose: bool = False) -> ContactFunction:
                     ["tau", "z_next", "s_tilde", "lam_c", "x1d", "lam_d", "ratio", "det",
                      "Xi"])
     return ContactFunction(F, P, m, n)
+
+
+def controller_slot(setup: Setup, t: Any, q: Any, qdot_m: Any, p: Any, pdot: Any, lam: Any,
+                    Theta: Any, z_rest: Any, th_nom: Any, th_law: Any, th_gain: Any,
+                    phi0: Any, verbose: bool = False) -> tuple[Any, Any, Any, dict[str, Any]]:
+    """The contact law in a compiled period's controller slot (:mod:`.sm_period`,
+    :mod:`.com_period`), on the period's own symbols: the measurement, the weights
+    ``Theta`` (the period's Theta slot) and ``z_rest = [xi, mu_hat, c']`` (its state after
+    the plant's), the period's nominal-model numbers ``th_nom``, law numbers ``th_law`` (the
+    :meth:`LawConstants.values` order), the contact gains ``th_gain`` (:data:`GAINS`) and the
+    nominal DEM's angle offset ``phi0`` [rad]. Returns (tau [N m], Theta next, z_rest next,
+    the log rows the Python loop logs of the controller: lamd, x1, x1d, s_tilde, Xi, and
+    the checks' ratio_nominal and det_nominal)."""
+    K = LawConstants.from_setup(setup)
+    cf = contact_function(setup, verbose=verbose)
+    out = cf.F(t=t, q=q, qdot_m=qdot_m, p=p, pdot=pdot, lam=lam, z=ca.vertcat(Theta, z_rest),
+               theta=ca.vertcat(th_nom, th_law, th_gain, phi0))
+    z_next, P = out["z_next"], cf.n_theta
+    rows = {"lamd": out["lam_d"], "x1": p[K.n_u:][list(K.i1)], "x1d": out["x1d"],
+            "s_tilde": out["s_tilde"], "Xi": out["Xi"], "ratio_nominal": out["ratio"],
+            "det_nominal": out["det"]}
+    return out["tau"], z_next[:P], z_next[P:], rows

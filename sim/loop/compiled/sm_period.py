@@ -52,8 +52,8 @@ from pin_dem.casadi_terms import (
 from pin_dem.sim.loop.compiled import law
 from pin_dem.sim.loop.compiled.contact import (
     GAINS,
-    contact_function,
     contact_gains,
+    controller_slot,
     initial_state,
 )
 from pin_dem.sim.loop.compiled.kinematics import chol_solve, hadamard, task, zyx
@@ -314,11 +314,9 @@ def build_sm_graph(setup: Setup, verbose: bool = True,
         return Tv["C"], task_dot(nominal, p_nom, J_nom, Tv["dJ"], v_est)
 
     if contact:
-        cf = contact_function(setup, verbose=verbose)
-        c_out = cf.F(t=t, q=qm, qdot_m=qdm, p=p, pdot=pdot, lam=lamm,
-                     z=ca.vertcat(Theta, z_rest),
-                     theta=ca.vertcat(th_nom, th_law, th_gain, th_phi0[1]))
-        tau = c_out["tau"]
+        tau, Theta_next, z_next, ctl = controller_slot(
+            setup, t, qm, qdm, p, pdot, lamm, Theta, z_rest, th_nom, th_law, th_gain,
+            th_phi0[1], verbose)
     else:
         out = law.step(K, t, qm, qdm, p, pdot, lamm, Theta, J_nom, T0["M"], rates)
         tau = out.tau
@@ -351,13 +349,8 @@ def build_sm_graph(setup: Setup, verbose: bool = True,
         vk = vk + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
         qk = integrate(qk, omega)
     taud = _disturbance(setup, t, P, th_dist) + d_in
-    if contact:  # what the Python loop logs of the contact controller
-        z_next = c_out["z_next"]
-        Theta_next = z_next[:nth]
-        x_next = ca.vertcat(qk, vk, tau, Theta_next, P, q_dem[:n_att], z_next[nth:])
-        ctl = {"lamd": c_out["lam_d"], "x1": p[K.n_u:][list(K.i1)], "x1d": c_out["x1d"],
-               "s_tilde": c_out["s_tilde"], "Xi": c_out["Xi"],
-               "ratio_nominal": c_out["ratio"], "det_nominal": c_out["det"]}
+    if contact:  # the log rows: what the Python loop logs of the contact controller
+        x_next = ca.vertcat(qk, vk, tau, Theta_next, P, q_dem[:n_att], z_next)
     else:
         Theta_next = out.Theta_next
         x_next = ca.vertcat(qk, vk, tau, Theta_next, P, q_dem[:n_att])
