@@ -94,3 +94,28 @@ def test_one_function_serves_drawn_masses_and_equals_the_sm_plant():
     np.testing.assert_allclose(ls["p"], lc["p"], rtol=0, atol=1e-9)
     pinned = CompiledLoop.build(build(base.replace(plant={"com_translation": False}))).run()
     assert np.abs(pinned.log.trimmed()["q_dem"] - ls["q_dem"]).max() > 1e-3
+
+
+@pytest.mark.parametrize("name", ["paper_pressing", "contact_sm_short"])
+def test_contact_controller_with_the_com_translation_matches_python(name):
+    """The contact controller on the DEM plant with the CoM translation (its law in the
+    period's controller slot, sim.loop.compiled.contact) against ``simulate(backend=
+    "python")``: the same samples and verdict, every logged quantity within 1e-9 of its own
+    size (1e-14 absolute at rounding level); the CoM moved and the network adapted."""
+    sc = load_scenario(name).replace(plant={"kind": "dem", **COM},
+                                     controller={"kind": "contact"}, sim={"duration": 1.5})
+    setup = build(sc)
+    assert unsupported(setup) is None
+    py = simulate(sc, backend="python")
+    res = CompiledLoop.build(setup).run()
+    assert (res.status, res.log.count, res.reason) == (py.status, py.log.count, py.reason)
+    got, want = res.log.trimmed(), py.log.trimmed()
+    assert set(got) == set(want)
+    for key, arr in want.items():
+        scale = max(float(np.abs(arr).max()), 1e-5)
+        assert float(np.abs(got[key] - arr).max()) <= 1e-9 * scale, key
+    nq = setup.plant.rigid.nq
+    assert np.abs(got["q"][:, nq:]).max() > 1e-4 and got["theta_norm"].max() > 0.0
+    # the contact controller on the pinned DEM plant is not compiled
+    pinned = build(sc.replace(plant={"com_translation": False}))
+    assert unsupported(pinned).startswith("controller 'contact' on plant 'dem'")

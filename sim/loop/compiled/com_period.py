@@ -12,9 +12,11 @@ system of :mod:`sim.plants.dem_plant`
 (``A_q = J_c J_a``; gamma, phi on the inertial end-effector ``c + p_DEM``, its rate
 ``cdot + J_a qdot``; Baumgarte as on the pinned plant). The sensors report the DEM's
 coordinates and the inertial end-effector pose (``c`` added to the position rows), det J of
-the DEM's own task Jacobian; classical RK4 on the whole ``[q; v]``; the controller unchanged.
-``theta`` is the pinned plant's (:func:`sim.loop.compiled.numbers.period_numbers`) followed by
-the SM's total mass m [kg].
+the DEM's own task Jacobian; classical RK4 on the whole ``[q; v]``; the controller unchanged,
+or the contact controller's law (:func:`sim.loop.compiled.contact.controller_slot`, its state
+``[xi, mu_hat, c']`` after P in ``x``). ``theta`` is the pinned plant's
+(:func:`sim.loop.compiled.numbers.period_numbers`) followed by the SM's total mass m [kg]
+(and the contact controller's gains).
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ import casadi as ca
 
 from pin_dem.casadi_terms import structure_terms
 from pin_dem.sim.loop.compiled import law
+from pin_dem.sim.loop.compiled.contact import GAINS, controller_slot, initial_state
 from pin_dem.sim.loop.compiled.kinematics import chol_solve, hadamard, task, task_dot
 from pin_dem.sim.loop.compiled.law import CONSTRAINT_NUMERIC
 from pin_dem.sim.loop.compiled.numbers import fixed_numbers, law_constants
@@ -39,6 +42,22 @@ from pin_dem.sim.loop.compiled.period import (
 from pin_dem.sim.setup.build import Setup
 
 
+def _n_extra(setup: Setup) -> int:
+    """State entries after P: the contact controller's [xi, mu_hat, c'] (none otherwise)."""
+    if setup.scenario.controller.kind != "contact":
+        return 0
+    return setup.constraint.m + 1 + setup.nominal.n_active
+
+
+def com_extra_state(setup: Setup) -> Any:
+    """The state after P: the contact controller's [xi, mu_hat, c'] after reset."""
+    import numpy as np
+
+    if not _n_extra(setup):
+        return np.zeros(0)
+    return initial_state(setup)[law.LawConstants.from_setup(setup).n_theta:]
+
+
 def com_layout(setup: Setup, disturbance_input: bool) -> Layout:
     """The state and log sizes of the period with the CoM translation."""
     plant, nominal, pdem, con = setup.plant, setup.nominal, setup.plant_dem, setup.constraint
@@ -47,7 +66,8 @@ def com_layout(setup: Setup, disturbance_input: bool) -> Layout:
     sizes = _sizes(plant.nq, plant.nv, n, con, pdem.task_dim, nominal.nq, nth)
     if disturbance_input:
         sizes["w_in"] = sizes["w_coupled"] = con.r
-    return Layout(plant.nq, plant.nv, n, con.m, nth, sizes, nq_sensor=plant.rigid.nq)
+    return Layout(plant.nq, plant.nv, n, con.m, nth, sizes, n_extra=_n_extra(setup),
+                  nq_sensor=plant.rigid.nq)
 
 
 def build_com_graph(setup: Setup, verbose: bool = True,
@@ -76,10 +96,12 @@ def build_com_graph(setup: Setup, verbose: bool = True,
     th_lim = ca.SX.sym("torque_limit", n_lim)
     th_phi0 = ca.SX.sym("phi0", 2)
     mass = ca.SX.sym("com_mass")
+    n_extra = _n_extra(setup)
+    th_gain = ca.SX.sym("contact", len(GAINS) if n_extra else 0)
     theta = ca.vertcat(th_plant, th_nom, th_law, th_surf, alpha, th_dist, th_lim, th_phi0,
-                       mass)
+                       mass, th_gain)
 
-    x = ca.SX.sym("x", nq + nv + n + nth + n)
+    x = ca.SX.sym("x", nq + nv + n + nth + n + n_extra)
     s_k = ca.SX.sym("s")
     w = ca.SX.sym("w", nqr + n + m)  # sensor noise on q_DEM, qdot_m, lambda
     d_in = ca.SX.sym("d", n) if disturbance_input else ca.SX.zeros(n)
@@ -87,7 +109,8 @@ def build_com_graph(setup: Setup, verbose: bool = True,
     t = s_k * h
     q, v = x[:nq], x[nq:nq + nv]
     tau_prev, Theta = x[nq + nv:nq + nv + n], x[nq + nv + n:nq + nv + n + nth]
-    P = x[nq + nv + n + nth:]
+    P = x[nq + nv + n + nth:nq + nv + 2 * n + nth]
+    z_rest = x[nq + nv + 2 * n + nth:]  # the contact controller's [xi, mu_hat, c']
 
     def accel(tt: Any, qq: Any, vv: Any, tau: Any) -> tuple[Any, Any, Any]:
         """[qddot_DEM, c''] and lambda (module doc; DEMPlant._prepare / _solve)."""
@@ -130,8 +153,16 @@ def build_com_graph(setup: Setup, verbose: bool = True,
         Tv = f_nom_p(q=qm, v=v_est, theta=th_nom)
         return Tv["C"], task_dot(nominal, p_nom, J_nom, Tv["dJ"], v_est)
 
-    out = law.step(K, t, qm, qdm, p, pdot, lamm, Theta, J_nom, T0["M"], rates)
-    tau = out.tau
+    if n_extra:
+        tau, Theta_next, z_next, ctl = controller_slot(
+            setup, t, qm, qdm, p, pdot, lamm, Theta, z_rest, th_nom, th_law, th_gain,
+            th_phi0[1], verbose)
+    else:
+        out = law.step(K, t, qm, qdm, p, pdot, lamm, Theta, J_nom, T0["M"], rates)
+        tau, Theta_next, z_next = out.tau, out.Theta_next, ca.SX(0, 1)
+        ctl = {"lamd": out.lam_d, "x1": out.x1, "x1d": out.x1d, "s_tilde": out.s_tilde,
+               "Xi": ca.vec(out.Xi.T) if nth else ca.SX(0, 1),
+               "ratio_nominal": out.ratio_nominal, "det_nominal": out.det_nominal}
     if n_lim:  # clip(tau, -limit, limit) as Sensors.saturate; non-finite stays non-finite
         tau = ca.if_else(ca.fabs(tau) <= 1e308, ca.fmin(ca.fmax(tau, -th_lim), th_lim), tau)
     # 3. plant: classical RK4 on [q; v] with tau held (DEMPlant._rk4)
@@ -147,17 +178,14 @@ def build_com_graph(setup: Setup, verbose: bool = True,
         k4a = accel(tk + h, q4, v4, tau)[0]
         qk = qk + (h / 6.0) * (k1v + 2.0 * v2 + 2.0 * v3 + v4)
         vk = vk + (h / 6.0) * (k1a + 2.0 * k2a + 2.0 * k3a + k4a)
-    x_next = ca.vertcat(qk, vk, tau, out.Theta_next, P)
+    x_next = ca.vertcat(qk, vk, tau, Theta_next, P, z_next)
     taud = _disturbance(setup, t, P, th_dist) + d_in
 
     sizes = _sizes(nq, nv, n, con, td, nominal.nq, nth)
-    rows = {"t": t, "q": q, "v": v, "tau": tau, "taud": taud, "lam": lam,
-            "lamd": out.lam_d, "x1": out.x1, "x1d": out.x1d, "phi": phi, "p": p,
-            "pdot": pdot, "s_tilde": out.s_tilde,
-            "theta_norm": ca.sqrt(ca.dot(out.Theta_next, out.Theta_next)) if nth
-            else ca.SX(0.0),
-            "det_j": det_j, "q_dem": q_dem, "Xi": ca.vec(out.Xi.T) if nth else ca.SX(0, 1),
-            "ratio": ratio, "ratio_nominal": out.ratio_nominal, "det_nominal": out.det_nominal}
+    rows = {"t": t, "q": q, "v": v, "tau": tau, "taud": taud, "lam": lam, "phi": phi,
+            "p": p, "pdot": pdot,
+            "theta_norm": ca.sqrt(ca.dot(Theta_next, Theta_next)) if nth else ca.SX(0.0),
+            "det_j": det_j, "q_dem": q_dem, "ratio": ratio, **ctl}
     if disturbance_input:
         w_c, w_l = _entering(K, T0, p_nom, J_nom, taud)
         sizes["w_in"] = sizes["w_coupled"] = con.r
@@ -167,4 +195,4 @@ def build_com_graph(setup: Setup, verbose: bool = True,
     if disturbance_input:
         ins, names = [*ins, d_in], [*names, "d"]
     F = fold_fixed(ins, names, x_next, y, fixed_numbers(setup))
-    return F, Layout(nq, nv, n, m, nth, sizes, nq_sensor=nqr)
+    return F, Layout(nq, nv, n, m, nth, sizes, n_extra=n_extra, nq_sensor=nqr)

@@ -89,7 +89,8 @@ def _check(setup: Setup) -> ContactController:
 
 def contact_gains(setup: Setup) -> np.ndarray:
     """The contact gains of ``setup``'s controller, :data:`GAINS` order."""
-    ctrl = _check(setup)
+    ctrl = setup.controller
+    assert isinstance(ctrl, ContactController)
     cg = ctrl.contact
     return np.asarray([getattr(cg, g) for g in GAINS[:-1]] + [ctrl.total_mass or 1.0], float)
 
@@ -104,7 +105,8 @@ def contact_structure(setup: Setup) -> tuple[Any, ...]:
 
 def initial_state(setup: Setup) -> np.ndarray:
     """z after :meth:`ContactController.reset`: [Theta0, xi = 0, mu0, c' = 0]."""
-    ctrl = _check(setup)
+    ctrl = setup.controller
+    assert isinstance(ctrl, ContactController)
     return np.concatenate([np.asarray(ctrl._Theta0, float), np.zeros(ctrl.m),
                            [float(ctrl.contact.mu0)], np.zeros(ctrl.n)])
 

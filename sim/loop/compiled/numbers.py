@@ -33,7 +33,8 @@ def period_numbers(setup: Setup, constants: tuple[LawConstants, LawConstants | N
     (:meth:`LawConstants.values`), the plant's surface, the Baumgarte gain alpha [1/s], the
     disturbance's [t_on, decay, omega, phase], the torque limits [N m] and the planar angle
     offsets [rad]; with ``[plant] com_translation`` the SM's total mass m [kg] last
-    (:mod:`sim.loop.compiled.com_period`). The SM plant's:
+    (:mod:`sim.loop.compiled.com_period`), then the contact controller's gains
+    (:func:`sim.loop.compiled.contact.contact_gains`). The SM plant's:
     :func:`sim.loop.compiled.sm_period.sm_numbers`. ``constants``: :func:`law_constants` of
     ``setup`` when the caller has them."""
     if setup.scenario.plant_kind == "sm":
@@ -51,7 +52,17 @@ def period_numbers(setup: Setup, constants: tuple[LawConstants, LawConstants | N
         np.asarray(lim or (), dtype=float),
         [float(pdem._phi0) if pdem.planar else 0.0,
          float(nominal._phi0) if nominal.planar else 0.0],
-        [] if com_mass is None else [float(com_mass)]])
+        [] if com_mass is None else [float(com_mass)],
+        _contact_gains(setup)])
+
+
+def _contact_gains(setup: Setup) -> Any:
+    """The contact controller's gains (:mod:`sim.loop.compiled.contact`), else none."""
+    if setup.scenario.controller.kind != "contact":
+        return []
+    from pin_dem.sim.loop.compiled.contact import contact_gains
+
+    return contact_gains(setup)
 
 
 def disturbance_numbers(setup: Setup) -> list[float]:

@@ -65,9 +65,9 @@ def unsupported(setup: Setup) -> str | None:
     if not isinstance(setup.constraint, (LineConstraint, PlaneConstraint, CircleConstraint)):
         return f"constraint {type(setup.constraint).__name__}"
     if sc.controller.kind == "contact":
-        if sc.plant_kind != "sm":
+        if sc.plant_kind != "sm" and not sc.plant.com_translation:
             return f"controller 'contact' on plant '{sc.plant_kind}' (compiled: on the " \
-                   "free-floating SM plant)"
+                   "free-floating SM plant and the DEM plant with the CoM translation)"
     elif sc.controller.kind not in ("adaptive_hinf", "hinf_no_nn", "pd_force", "model_based"):
         return f"controller '{sc.controller.kind}' (not compiled)"
     if sc.disturbance.kind not in ("none", "paper"):
@@ -381,4 +381,8 @@ def extra_state(setup: Setup) -> Any:
         from pin_dem.sim.loop.compiled.sm_period import sm_extra_state
 
         return sm_extra_state(setup)
+    if setup.scenario.plant.com_translation:
+        from pin_dem.sim.loop.compiled.com_period import com_extra_state
+
+        return com_extra_state(setup)
     return np.zeros(0)
