@@ -102,7 +102,7 @@ def _compiled_scenario(name: str):
 def test_every_shipped_scenario_is_compared_or_names_why_not():
     """Each shipped scenario is either held to the reference twin below (DEM plant) or in
     tests/test_compiled_sm.py (the SM plant), or gives the reason it is not compiled (the
-    MuJoCo plant, the contact controller off the SM plant, the arms with more than three
+    MuJoCo plant, the contact controller on the pinned DEM plant, the arms with more than three
     joints), which the fallback prints."""
     assert len(SHIPPED) >= 6
     for name in sorted(set(ALL_SHIPPED) - set(SHIPPED)):
@@ -537,7 +537,7 @@ def test_python_only_features_are_not_compiled():
 
 
 def test_contact_controller_falls_back_to_the_python_loop(capsys):
-    """The contact controller is compiled on the SM plant only: on the DEM plant
+    """The contact controller is not compiled on the pinned DEM plant: there
     ``backend="compiled"`` runs the Python loop after one line naming why, and gives the
     Python run exactly."""
     sc = load_scenario("spatial_plane").replace(sim={"duration": 0.2})

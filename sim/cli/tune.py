@@ -67,8 +67,8 @@ def add_tune_command(sub: argparse._SubParsersAction) -> None:
                                          "compiled-c"),
                    default="auto", help="simulate backend (default auto: generated C, "
                    "compiled once per robot structure and controller, every gain and draw "
-                   "an input; what it does not compile, e.g. the contact controller off the "
-                   "SM plant, runs in Python)")
+                   "an input; what it does not compile, e.g. the contact controller on the "
+                   "pinned DEM plant, runs in Python)")
     p.add_argument("--duration", type=float, default=None, help="override sim.duration [s]")
     p.add_argument("--out", required=True, help="directory of the study and its outputs")
     p.add_argument("--quiet", action="store_true", help="no progress line")
