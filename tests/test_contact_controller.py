@@ -60,7 +60,9 @@ def test_com_prediction_follows_the_free_floating_plant():
     sc = load_scenario("contact_sm").replace(uncertainty=NO_UNCERTAINTY,
                                              disturbance={"kind": "none"},
                                              sim={"duration": 1.5})
-    res = simulate(sc)
+    # the Python loop: the check reads the plant's and the controller's objects after the run
+    # (the compiled path leaves them at the start; its equality to this loop is tested apart)
+    res = simulate(sc, backend="python")
     assert res.status == "ok", res.reason
     plant, ctrl = res.setup.plant, res.setup.controller
     data = plant.model.createData()
