@@ -35,10 +35,10 @@ from pin_dem.sim.loop.compiled.numbers import fixed_numbers, law_constants
 from pin_dem.sim.loop.compiled.period import (
     Layout,
     _disturbance,
-    _entering,
     _sizes,
-    fold_fixed,
+    period_function,
 )
+from pin_dem.sim.loop.compiled.stepping import rk4_held, saturate
 from pin_dem.sim.setup.build import Setup
 
 
@@ -163,21 +163,10 @@ def build_com_graph(setup: Setup, verbose: bool = True,
         ctl = {"lamd": out.lam_d, "x1": out.x1, "x1d": out.x1d, "s_tilde": out.s_tilde,
                "Xi": ca.vec(out.Xi.T) if nth else ca.SX(0, 1),
                "ratio_nominal": out.ratio_nominal, "det_nominal": out.det_nominal}
-    if n_lim:  # clip(tau, -limit, limit) as Sensors.saturate; non-finite stays non-finite
-        tau = ca.if_else(ca.fabs(tau) <= 1e308, ca.fmin(ca.fmax(tau, -th_lim), th_lim), tau)
+    if n_lim:
+        tau = saturate(tau, th_lim)
     # 3. plant: classical RK4 on [q; v] with tau held (DEMPlant._rk4)
-    qk, vk = q, v
-    for j in range(substeps):
-        tk = t if j == 0 else (s_k + j) * h
-        k1v, k1a = vk, accel(tk, qk, vk, tau)[0]
-        q2, v2 = qk + (0.5 * h) * k1v, vk + (0.5 * h) * k1a
-        k2a = accel(tk + 0.5 * h, q2, v2, tau)[0]
-        q3, v3 = qk + (0.5 * h) * v2, vk + (0.5 * h) * k2a
-        k3a = accel(tk + 0.5 * h, q3, v3, tau)[0]
-        q4, v4 = qk + h * v3, vk + h * k3a
-        k4a = accel(tk + h, q4, v4, tau)[0]
-        qk = qk + (h / 6.0) * (k1v + 2.0 * v2 + 2.0 * v3 + v4)
-        vk = vk + (h / 6.0) * (k1a + 2.0 * k2a + 2.0 * k3a + k4a)
+    qk, vk = rk4_held(accel, q, v, tau, t, s_k, h, substeps)
     x_next = ca.vertcat(qk, vk, tau, Theta_next, P, z_next)
     taud = _disturbance(setup, t, P, th_dist) + d_in
 
@@ -186,13 +175,7 @@ def build_com_graph(setup: Setup, verbose: bool = True,
             "p": p, "pdot": pdot,
             "theta_norm": ca.sqrt(ca.dot(Theta_next, Theta_next)) if nth else ca.SX(0.0),
             "det_j": det_j, "q_dem": q_dem, "ratio": ratio, **ctl}
-    if disturbance_input:
-        w_c, w_l = _entering(K, T0, p_nom, J_nom, taud)
-        sizes["w_in"] = sizes["w_coupled"] = con.r
-        rows["w_in"], rows["w_coupled"] = w_l, w_c
-    y = ca.vertcat(*[rows[k] for k in sizes])
-    ins, names = [x, s_k, w, theta], ["x", "s", "w", "theta"]
-    if disturbance_input:
-        ins, names = [*ins, d_in], [*names, "d"]
-    F = fold_fixed(ins, names, x_next, y, fixed_numbers(setup))
+    F = period_function(K, con, sizes, rows, x_next, [x, s_k, w, theta], d_in,
+                        fixed_numbers(setup),
+                        (T0, p_nom, J_nom, taud) if disturbance_input else None)
     return F, Layout(nq, nv, n, m, nth, sizes, n_extra=n_extra, nq_sensor=nqr)

@@ -43,9 +43,10 @@ import casadi as ca
 from pin_dem.casadi_terms import CompiledPathUnavailable, model_terms, structure_terms
 from pin_dem.control import CircleConstraint, LineConstraint, PlaneConstraint
 from pin_dem.sim.loop.compiled import law
-from pin_dem.sim.loop.compiled.kinematics import chol_solve, hadamard, task, task_dot
+from pin_dem.sim.loop.compiled.kinematics import hadamard, task, task_dot
 from pin_dem.sim.loop.compiled.law import CONSTRAINT_NUMERIC, LawConstants
 from pin_dem.sim.loop.compiled.numbers import disturbance_numbers, fixed_numbers, law_constants
+from pin_dem.sim.loop.compiled.stepping import kkt_accel, rk4_held, saturate
 from pin_dem.sim.setup.build import Setup
 
 
@@ -277,22 +278,9 @@ def build_graph(setup: Setup, verbose: bool = True,
 
     def accel(tt: Any, qq: Any, vv: Any, tau: Any) -> tuple[Any, Any, Any]:
         """Constrained qddot, lambda and the terms (module doc)."""
-        T_ = f_plant(q=qq, v=vv)
-        M, nle, pos, rot, J6, acc = (T_[k] for k in ("M", "nle", "pos", "rot", "J", "acc"))
-        J_a, drift, p_a = J6[:nc, :], acc[:nc], pos[:nc]
-        Jc = law.constraint_jacobian(Kp, p_a)
-        A = ca.mtimes(Jc, J_a)
-        phi = law.constraint_phi(Kp, p_a)
-        gamma = ca.mtimes(Jc, drift) + law.constraint_curvature(Kp, ca.mtimes(J_a, vv))
-        gamma = gamma + (2.0 * alpha) * ca.mtimes(A, vv) + alpha**2 * phi
         tau_full = ca.vertcat(ca.SX.zeros(nb), tau + _disturbance(setup, tt, P, th_dist)
                               + d_in)
-        Y = chol_solve(M, ca.horzcat(tau_full - nle, A.T))
-        qdd0, Z = Y[:, 0], Y[:, 1:]
-        S = ca.mtimes(A, Z)
-        rhs = -(gamma + ca.mtimes(A, qdd0))
-        lam = rhs / S if m == 1 else ca.solve(S, rhs)
-        return qdd0 + ca.mtimes(Z, lam), lam, (pos, rot, J6, phi)
+        return kkt_accel(f_plant(q=qq, v=vv), vv, Kp, nc, alpha, m, tau_full)
 
     # 1. sensors (lambda from the torque held over the last period)
     _, lam, (pos, rot, J6, phi) = accel(t, q, v, tau_prev)
@@ -313,24 +301,10 @@ def build_graph(setup: Setup, verbose: bool = True,
 
     out = law.step(K, t, qm, qdm, p, pdot, lamm, Theta, J_nom, T0["M"], rates)
     tau = out.tau
-    if n_lim:  # what the joints apply: clip(tau, -limit, limit), as Sensors.saturate
-        lim = th_lim
-        # a non-finite torque stays non-finite (the check stops the run there, as the
-        # controller's own check does in the Python loop)
-        tau = ca.if_else(ca.fabs(tau) <= 1e308, ca.fmin(ca.fmax(tau, -lim), lim), tau)
+    if n_lim:
+        tau = saturate(tau, th_lim)
     # 3. plant: RK4 with tau held
-    qk, vk = q, v
-    for j in range(substeps):
-        tk = t if j == 0 else (s_k + j) * h
-        k1v, k1a = vk, accel(tk, qk, vk, tau)[0]
-        q2, v2 = qk + (0.5 * h) * k1v, vk + (0.5 * h) * k1a
-        k2a = accel(tk + 0.5 * h, q2, v2, tau)[0]
-        q3, v3 = qk + (0.5 * h) * v2, vk + (0.5 * h) * k2a
-        k3a = accel(tk + 0.5 * h, q3, v3, tau)[0]
-        q4, v4 = qk + h * v3, vk + h * k3a
-        k4a = accel(tk + h, q4, v4, tau)[0]
-        qk = qk + (h / 6.0) * (k1v + 2.0 * v2 + 2.0 * v3 + v4)
-        vk = vk + (h / 6.0) * (k1a + 2.0 * k2a + 2.0 * k3a + k4a)
+    qk, vk = rk4_held(accel, q, v, tau, t, s_k, h, substeps)
     x_next = ca.vertcat(qk, vk, tau, out.Theta_next, P)
     taud = _disturbance(setup, t, P, th_dist) + d_in
 
@@ -342,15 +316,9 @@ def build_graph(setup: Setup, verbose: bool = True,
             else ca.SX(0.0),
             "det_j": det_j, "q_dem": q, "Xi": ca.vec(out.Xi.T) if nth else ca.SX(0, 1),
             "ratio": ratio, "ratio_nominal": out.ratio_nominal, "det_nominal": out.det_nominal}
-    if disturbance_input:  # w = L^T G tau_d on the nominal model at the sample
-        w_c, w_l = _entering(K, T0, p_nom, J_nom, taud)
-        sizes["w_in"] = sizes["w_coupled"] = con.r
-        rows["w_in"], rows["w_coupled"] = w_l, w_c
-    y = ca.vertcat(*[rows[k] for k in sizes])
-    ins, names = [x, s_k, w, theta], ["x", "s", "w", "theta"]
-    if disturbance_input:
-        ins, names = [*ins, d_in], [*names, "d"]
-    F = fold_fixed(ins, names, x_next, y, fixed_numbers(setup))
+    F = period_function(K, con, sizes, rows, x_next, [x, s_k, w, theta], d_in,
+                        fixed_numbers(setup),
+                        (T0, p_nom, J_nom, taud) if disturbance_input else None)
     return F, Layout(nq, nv, n, m, nth, sizes)
 
 
@@ -370,6 +338,23 @@ def fold_fixed(ins: list[Any], names: list[str], x_next: Any, y: Any,
     x_next, y = ca.cse([x_next, y])
     ins = [*ins[:3], theta_in, *ins[4:]]
     return ca.Function("period", ins, [x_next, y], names, ["x_next", "y"])
+
+
+def period_function(K: LawConstants, con: Any, sizes: dict[str, int], rows: dict[str, Any],
+                    x_next: Any, ins: list[Any], d_in: Any, fixed: Any,
+                    entering: tuple[Any, Any, Any, Any] | None = None) -> Any:
+    """The period's function of ``ins = [x, s, w, theta]``: ``x_next`` and the log row ``y``
+    (the ``rows`` of ``sizes``, in its order), the fixed numbers folded in. With ``entering =
+    (T0, p_nom, J_nom, taud)`` the disturbance is an input ``d`` and the row gains w = L^T G
+    tau_d on the nominal model (``w_in``, ``w_coupled``; ``sizes`` gains them too)."""
+    names = ["x", "s", "w", "theta"]
+    if entering is not None:
+        w_c, w_l = _entering(K, *entering)
+        sizes["w_in"] = sizes["w_coupled"] = con.r
+        rows["w_in"], rows["w_coupled"] = w_l, w_c
+        ins, names = [*ins, d_in], [*names, "d"]
+    y = ca.vertcat(*[rows[k] for k in sizes])
+    return fold_fixed(ins, names, x_next, y, fixed)
 
 
 def extra_state(setup: Setup) -> Any:

@@ -56,15 +56,16 @@ from pin_dem.sim.loop.compiled.contact import (
     controller_slot,
     initial_state,
 )
-from pin_dem.sim.loop.compiled.kinematics import chol_solve, hadamard, task, zyx
+from pin_dem.sim.loop.compiled.kinematics import hadamard, task, zyx
 from pin_dem.sim.loop.compiled.law import CONSTRAINT_NUMERIC
 from pin_dem.sim.loop.compiled.numbers import disturbance_numbers, law_constants
 from pin_dem.sim.loop.compiled.period import (
     Layout,
     _disturbance,
-    _entering,
     _sizes,
+    period_function,
 )
+from pin_dem.sim.loop.compiled.stepping import kkt_accel, saturate
 from pin_dem.sim.plants import SMPlant
 from pin_dem.sim.setup.build import Setup
 
@@ -221,8 +222,6 @@ def build_sm_graph(setup: Setup, verbose: bool = True,
     """The SM period function (module doc) and its layout, every number of the setup a part
     of ``theta`` (:func:`sm_numbers` order); ``disturbance_input`` as for the DEM plant
     (:func:`sim.loop.compiled.period.build_graph`)."""
-    from pin_dem.sim.loop.compiled.period import fold_fixed
-
     sc = setup.scenario
     plant, nominal, pdem = _sm_plant(setup), setup.nominal, setup.plant_dem
     sm = plant.sm
@@ -269,22 +268,9 @@ def build_sm_graph(setup: Setup, verbose: bool = True,
 
     def accel(tt: Any, qq: Any, vv: Any, tau: Any) -> tuple[Any, Any, Any]:
         """Constrained qddot and lambda of the SM (sim.plants.base: KKT, Baumgarte)."""
-        T_ = f_sm_p(q=qq, v=vv, theta=th_sm)
-        M, nle, pos, rot, J6, acc = (T_[k] for k in ("M", "nle", "pos", "rot", "J", "acc"))
-        J_a, drift, p_a = J6[:nc, :], acc[:nc], pos[:nc]
-        Jc = law.constraint_jacobian(Kp, p_a)
-        A = ca.mtimes(Jc, J_a)
-        phi = law.constraint_phi(Kp, p_a)
-        gamma = ca.mtimes(Jc, drift) + law.constraint_curvature(Kp, ca.mtimes(J_a, vv))
-        gamma = gamma + (2.0 * alpha) * ca.mtimes(A, vv) + alpha**2 * phi
         tau_full = ca.vertcat(ca.SX.zeros(nb), tau + _disturbance(setup, tt, P, th_dist)
                               + d_in)
-        Y = chol_solve(M, ca.horzcat(tau_full - nle, A.T))
-        qdd0, Z = Y[:, 0], Y[:, 1:]
-        S = ca.mtimes(A, Z)
-        rhs = -(gamma + ca.mtimes(A, qdd0))
-        lam = rhs / S if m == 1 else ca.solve(S, rhs)
-        return qdd0 + ca.mtimes(Z, lam), lam, (pos, rot, J6, phi)
+        return kkt_accel(f_sm_p(q=qq, v=vv, theta=th_sm), vv, Kp, nc, alpha, m, tau_full)
 
     # 1. sensors (SMPlant.output), lambda under the torque held over the last period
     _, lam, (pos, rot, J6, phi) = accel(t, q, v, tau_prev)
@@ -320,8 +306,8 @@ def build_sm_graph(setup: Setup, verbose: bool = True,
     else:
         out = law.step(K, t, qm, qdm, p, pdot, lamm, Theta, J_nom, T0["M"], rates)
         tau = out.tau
-    if n_lim:  # clip(tau, -limit, limit) as Sensors.saturate; non-finite stays non-finite
-        tau = ca.if_else(ca.fabs(tau) <= 1e308, ca.fmin(ca.fmax(tau, -th_lim), th_lim), tau)
+    if n_lim:
+        tau = saturate(tau, th_lim)
     # 3. plant: RKMK on the Lie group (pin_dem.integrators.rk4_step), tau held
     nr = 3 if sm.planar else 6  # the root's tangent block
 
@@ -363,15 +349,9 @@ def build_sm_graph(setup: Setup, verbose: bool = True,
             "p": p, "pdot": pdot,
             "theta_norm": ca.sqrt(ca.dot(Theta_next, Theta_next)) if nth else ca.SX(0.0),
             "det_j": det_j, "q_dem": q_dem, "ratio": ratio, **ctl}
-    if disturbance_input:
-        w_c, w_l = _entering(K, T0, p_nom, J_nom, taud)
-        sizes["w_in"] = sizes["w_coupled"] = con.r
-        rows["w_in"], rows["w_coupled"] = w_l, w_c
-    y = ca.vertcat(*[rows[k] for k in sizes])
-    ins, names = [x, s_k, w, theta], ["x", "s", "w", "theta"]
-    if disturbance_input:
-        ins, names = [*ins, d_in], [*names, "d"]
-    F = fold_fixed(ins, names, x_next, y, sm_fixed_numbers(setup))
+    F = period_function(K, con, sizes, rows, x_next, [x, s_k, w, theta], d_in,
+                        sm_fixed_numbers(setup),
+                        (T0, p_nom, J_nom, taud) if disturbance_input else None)
     return F, Layout(nq, nv, n, m, nth, sizes, n_extra=n_extra, nq_sensor=nqd)
 
 

@@ -1,0 +1,72 @@
+r"""The symbolic pieces every compiled period shares (:mod:`.period` for the pinned DEM plant,
+:mod:`.sm_period` for the free-floating SM, :mod:`.com_period` for the DEM with the CoM
+translation): the constrained accelerations of the plant's KKT system with Baumgarte's
+stabilisation (:mod:`sim.plants.base`), classical RK4 with the torque held over the period,
+the torque limits as :meth:`sim.setup.sensors.Sensors.saturate` applies them, and the log row
+with the function built from it."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import casadi as ca
+
+from pin_dem.sim.loop.compiled import law
+from pin_dem.sim.loop.compiled.kinematics import chol_solve
+
+
+def kkt_accel(terms: Any, vv: Any, Kp: Any, nc: int, alpha: Any, m: int,
+              tau_full: Any) -> tuple[Any, Any, tuple[Any, Any, Any, Any]]:
+    r"""The constrained accelerations and multiplier of a plant's KKT system.
+
+    Returns ``(qddot, lambda, (pos, rot, J6, phi))`` of a plant whose terms (M, nle and the end
+    effector's pos, rot, J, drift acc at the state (q, ``vv``)) are ``terms``, under the
+    generalised force ``tau_full``:
+
+    .. math::
+        \ddot q = \ddot q_0 + M^{-1} A^T \lambda, \quad
+        \lambda = -(A M^{-1} A^T)^{-1} (\gamma + A \ddot q_0)
+
+    with ``A = J_c J_a`` and ``gamma = J_c a_drift + kappa(pdot_a) + 2 alpha A v + alpha^2
+    phi`` (Baumgarte)."""
+    M, nle, pos, rot, J6, acc = (terms[k] for k in ("M", "nle", "pos", "rot", "J", "acc"))
+    J_a, drift, p_a = J6[:nc, :], acc[:nc], pos[:nc]
+    Jc = law.constraint_jacobian(Kp, p_a)
+    A = ca.mtimes(Jc, J_a)
+    phi = law.constraint_phi(Kp, p_a)
+    gamma = ca.mtimes(Jc, drift) + law.constraint_curvature(Kp, ca.mtimes(J_a, vv))
+    gamma = gamma + (2.0 * alpha) * ca.mtimes(A, vv) + alpha**2 * phi
+    Y = chol_solve(M, ca.horzcat(tau_full - nle, A.T))
+    qdd0, Z = Y[:, 0], Y[:, 1:]
+    S = ca.mtimes(A, Z)
+    rhs = -(gamma + ca.mtimes(A, qdd0))
+    lam = rhs / S if m == 1 else ca.solve(S, rhs)
+    return qdd0 + ca.mtimes(Z, lam), lam, (pos, rot, J6, phi)
+
+
+def rk4_held(accel: Callable[..., Any], q: Any, v: Any, tau: Any, t: Any, s_k: Any, h: float,
+             substeps: int) -> tuple[Any, Any]:
+    """Classical RK4 on [q; v] over ``substeps`` steps of ``h`` [s] with ``tau`` held (zero-order
+    hold), ``accel(t, q, v, tau)[0]`` the acceleration; the substep times as the plant counts
+    them (``(s_k + j) h``)."""
+    qk, vk = q, v
+    for j in range(substeps):
+        tk = t if j == 0 else (s_k + j) * h
+        k1v, k1a = vk, accel(tk, qk, vk, tau)[0]
+        q2, v2 = qk + (0.5 * h) * k1v, vk + (0.5 * h) * k1a
+        k2a = accel(tk + 0.5 * h, q2, v2, tau)[0]
+        q3, v3 = qk + (0.5 * h) * v2, vk + (0.5 * h) * k2a
+        k3a = accel(tk + 0.5 * h, q3, v3, tau)[0]
+        q4, v4 = qk + h * v3, vk + h * k3a
+        k4a = accel(tk + h, q4, v4, tau)[0]
+        qk = qk + (h / 6.0) * (k1v + 2.0 * v2 + 2.0 * v3 + v4)
+        vk = vk + (h / 6.0) * (k1a + 2.0 * k2a + 2.0 * k3a + k4a)
+    return qk, vk
+
+
+def saturate(tau: Any, limit: Any) -> Any:
+    """What the joints apply: clip(tau, -limit, limit) [N m], as ``Sensors.saturate``; a
+    non-finite torque stays non-finite (the run's check stops there, as the controller's own
+    check does in the Python loop)."""
+    return ca.if_else(ca.fabs(tau) <= 1e308, ca.fmin(ca.fmax(tau, -limit), limit), tau)
