@@ -19,9 +19,13 @@ from pin_dem.casadi_terms import CompiledPathUnavailable, cache_dir
 
 #: the C compiler's flags: ``-fno-math-errno`` lets sqrt be one instruction instead of a libm
 #: call that sets errno (the same correctly rounded result; 6 % less time per period of the
-#: paper's DEM, measured); no ``-march`` (the cached .so may be loaded on another machine of
-#: a cluster) and no ``-ffast-math`` (it would change the results)
-CFLAGS = ("-O3", "-fno-math-errno")
+#: paper's DEM, measured); ``-fno-semantic-interposition`` lets the compiler inline the
+#: generated code's own helpers (``casadi_sq``, ``casadi_copy``), which ``-fPIC`` otherwise
+#: calls through the PLT (the same results bit for bit; about 10 % less time per period of
+#: the paper's DEM, measured: 1.01 -> 0.91 us); no ``-march`` (the cached .so may be loaded on
+#: another machine of a cluster; its fused multiply-adds would also change the rounding) and
+#: no ``-ffast-math`` (it would change the results)
+CFLAGS = ("-O3", "-fno-math-errno", "-fno-semantic-interposition")
 #: in the cached file's name: a change of flags compiles again
 _FLAGS_TAG = hashlib.sha256(" ".join(CFLAGS).encode()).hexdigest()[:6]
 
