@@ -30,7 +30,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("-o", "--output", default=str(DEFAULT_OUTPUT))
     ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--trials", type=int, default=60, help="campaign trials per measure")
+    ap.add_argument("--trials", type=int, default=None,
+                    help="campaign trials per measure (default: the section's)")
     ap.add_argument("--no-paper-python", action="store_true",
                     help="skip timing pin-dem paper with --backend python (minutes)")
     ap.add_argument("--only-paper-split", action="store_true",

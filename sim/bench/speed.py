@@ -13,7 +13,8 @@ result, absolute times are noisy):
   period and its C built once before), and the import of the package.
 - ``campaign``: runs per second of ``pin-dem montecarlo``'s runner
   (:mod:`pin_dem.sim.bench.campaign`), every trial a new draw of the model, on 1 and 2
-  LocalCluster workers: ``paper_disturbed`` (DEM plant) for compiled-c, compiled and python,
+  LocalCluster workers, :data:`CAMPAIGN_TRIALS` trials on the compiled path (enough for its
+  batches to reach their full size and the rate to be steady; 8 in the Python loop): ``paper_disturbed`` (DEM plant) for compiled-c, compiled and python,
   and ``paper_disturbed_sm`` (SM plant) with the default backend; ``baseline_runs_per_s`` is
   the frozen loop's serial rate in this process (one build + run after another).
 - ``paper``: wall time of ``pin-dem paper --out DIR --quiet`` in a subprocess, twice with the
@@ -52,6 +53,9 @@ BACKENDS = ("compiled", "compiled-c", "auto", "python")
 PARTS = ("per_call", "first_call", "campaign", "paper")
 #: the campaign rows' backends: the DEM plant's three, ``auto`` for the SM plant's rows
 CAMPAIGN_BACKENDS = ("compiled-c", "compiled", "python", "auto")
+#: trials of a compiled campaign measure: with 2 workers its batches reach their full size
+#: (:data:`sim.campaign.batch.MAX_BATCH` pairs per task) after the first 120 pairs
+CAMPAIGN_TRIALS = 300
 #: (key, what, bound, sense, unit): the project's speed targets
 TARGETS = (
     ("per_call_ratio", "per call / frozen baseline loop, 4 s paper run, auto", 0.01, "<=", ""),
@@ -202,7 +206,8 @@ def targets(data: dict[str, Any]) -> list[dict[str, Any]]:
     return rows
 
 
-def bench_speed(quick: bool = False, out: Path | None = None, trials: int = 60,
+def bench_speed(quick: bool = False, out: Path | None = None,
+                trials: int | None = None,
                 paper_python: bool | None = None, parts: tuple[str, ...] = PARTS,
                 campaign_backends: tuple[str, ...] = CAMPAIGN_BACKENDS, clock: str = "wall",
                 reps: int | None = None) -> dict[str, Any]:
@@ -230,8 +235,8 @@ def bench_speed(quick: bool = False, out: Path | None = None, trials: int = 60,
     if "first_call" in parts:
         data["first_call"] = {b: first_call(duration, b) for b in ("compiled", "compiled-c")}
     if "campaign" in parts:
-        data["campaign"] = campaigns(4 if quick else trials, duration, quick,
-                                     campaign_backends)
+        data["campaign"] = campaigns(4 if quick else trials or CAMPAIGN_TRIALS, duration,
+                                     quick, campaign_backends)
         if baseline is not None:
             data["baseline_runs_per_s"] = baseline_rates(duration, 1 if quick else 3,
                                                          baseline)
