@@ -21,6 +21,8 @@ casadi = pytest.importorskip("casadi", reason="the [fast] extra (casadi) is not 
 if shutil.which("g++") is None:
     pytest.skip("no g++ to build the CasADi term generator", allow_module_level=True)
 
+from compiled_helpers import max_log_difference, perturbed_draw  # noqa: E402
+
 from pin_dem import DEMModel  # noqa: E402
 from pin_dem.casadi_terms import model_terms  # noqa: E402
 from pin_dem.examples import urdf_path  # noqa: E402
@@ -32,19 +34,6 @@ from pin_dem.sim.setup.scenario import load_scenario  # noqa: E402
 
 pytestmark = pytest.mark.slow
 TOL = 1e-10
-
-
-def _max_log_difference(a, b) -> tuple[str, float]:
-    """The worst difference over every logged quantity, in units of max(|x|, 1) of that
-    quantity (a degraded run can press with lambda ~ 2e3: its rounding is ~1e-13 relative)."""
-    la, lb = a.log.trimmed(), b.log.trimmed()
-    worst = ("", 0.0)
-    for name, arr in lb.items():
-        scale = max(float(np.abs(arr).max()), 1.0) if arr.size else 1.0
-        d = float(np.abs(la[name] - arr).max()) / scale if arr.size else 0.0
-        if not d <= worst[1]:
-            worst = (name, d)
-    return worst
 
 
 @pytest.mark.parametrize("name", ["uarm_dem", "spatial3_dem"])
@@ -128,7 +117,7 @@ def test_shipped_scenarios_match_reference_twin(name):
     res = CompiledLoop.build(setup).run()
     assert (res.status, res.log.count) == (ref.status, ref.log.count)
     assert res.log.count == 1501
-    name_, diff = _max_log_difference(res, ref)
+    name_, diff = max_log_difference(res, ref)
     assert diff < TOL, (name_, diff)
 
 
@@ -163,39 +152,11 @@ def test_random_perturbed_scenarios_match_reference_twin(seed):
     ref = simulate(sc, reference=True)
     res = CompiledLoop.build(build(sc)).run()
     assert (res.status, res.log.count) == (ref.status, ref.log.count)
-    name, diff = _max_log_difference(res, ref)
+    name, diff = max_log_difference(res, ref)
     assert diff < TOL, (name, diff)
     if sc.controller.M_theta < 1:  # the projection acted: ||Theta|| sits on the bound
         assert res.log.data["theta_norm"].max() == pytest.approx(sc.controller.M_theta,
                                                                    rel=1e-12)
-
-
-def _perturbed_draw(rng: np.random.Generator, base):
-    """A trial of one structure: every number the compiled period takes as input drawn
-    (per-link masses, inertias, lengths and centres of mass of the plant, the controller's
-    gains, the disturbance's amplitude, frequency and phase, the real surface's tilt and
-    offset, the Baumgarte gain, the start and the reference)."""
-    links = len(base.initial.q)
-    draw = {k: tuple(float(a) for a in rng.uniform(0.8, 1.2, links))
-            for k in ("link_mass", "link_inertia", "link_length", "link_com")}
-    return base.replace(
-        uncertainty=draw,
-        initial={"q": tuple(float(a) for a in np.asarray(base.initial.q)
-                            + rng.uniform(-0.05, 0.05, links))},
-        # (a draw that drives the loop unstable, lambda ~ 1e3, amplifies rounding past any
-        # tolerance: the ranges keep to stable runs, the paper's gains within +-30 %)
-        reference={"distance": (float(rng.uniform(0.03, 0.06)),),
-                   "t_f": float(rng.uniform(0.7, 1.0))},
-        controller={"k0": float(rng.uniform(40, 70)), "p": float(rng.uniform(1.0, 2.0)),
-                    "k_lambda": float(rng.uniform(0.1, 0.8)),
-                    "Z_inv": float(rng.uniform(0.5, 2.0))},
-        disturbance={"t_on": float(rng.uniform(0.2, 0.5)),
-                     "amplitude": tuple(float(a) for a in rng.uniform(0.01, 0.2, 2)),
-                     "frequency": float(rng.uniform(0.5, 3.0)),
-                     "phase": float(rng.uniform(-3, 3))},
-        constraint={"plant_tilt_rad": float(rng.uniform(0.01, 0.05)),
-                    "plant_offset_m": float(rng.uniform(0.0005, 0.003))},
-        sim={"duration": 1.0, "baumgarte": float(rng.uniform(30, 70))})
 
 
 def test_one_compiled_function_serves_every_draw_of_a_structure():
@@ -209,7 +170,7 @@ def test_one_compiled_function_serves_every_draw_of_a_structure():
     first = None
     finals = []
     for _ in range(4):
-        sc = _perturbed_draw(rng, base)
+        sc = perturbed_draw(rng, base)
         setup = build(sc)
         par = parametric_period(setup)
         if first is None:
@@ -220,7 +181,7 @@ def test_one_compiled_function_serves_every_draw_of_a_structure():
         res, ref = loop.run(), simulate(sc, reference=True)
         assert (res.status, res.log.count) == (ref.status, ref.log.count)
         assert res.log.count == 1001  # the whole run (a tilted surface may degrade it)
-        name, diff = _max_log_difference(res, ref)
+        name, diff = max_log_difference(res, ref)
         assert diff < TOL, (name, diff)
         finals.append(res.log.trimmed()["q"][-1])
     assert min(np.abs(a - b).max() for i, a in enumerate(finals) for b in finals[:i]) > 1e-6
@@ -239,17 +200,17 @@ def test_generated_c_is_compiled_once_per_structure(monkeypatch):
 
     base = load_scenario("paper_disturbed").replace(contact={"unilateral": False})
     rng = np.random.default_rng(11)
-    first = CompiledLoop.build(build(_perturbed_draw(rng, base)), codegen=True).prepare()
+    first = CompiledLoop.build(build(perturbed_draw(rng, base)), codegen=True).prepare()
     assert first.codegen
 
     def no_compiler(*args, **kwargs):
         raise AssertionError(f"a compiler call for a known structure: {args[0]}")
 
     monkeypatch.setattr(subprocess, "run", no_compiler)
-    sc = _perturbed_draw(rng, base)
+    sc = perturbed_draw(rng, base)
     res = simulate(sc, backend="compiled-c")
     assert res.backend == "compiled-c" and res.backend_note == ""
-    name, diff = _max_log_difference(res, simulate(sc, reference=True))
+    name, diff = max_log_difference(res, simulate(sc, reference=True))
     assert diff < TOL, (name, diff)
 
 
@@ -261,7 +222,7 @@ def test_trials_map_over_drawn_numbers_equals_single_runs():
     base = load_scenario("paper_disturbed").replace(contact={"unilateral": False},
                                                     sim={"duration": 0.6})
     rng = np.random.default_rng(3)
-    scs = [_perturbed_draw(rng, base).replace(sim={"duration": 0.6}) for _ in range(3)]
+    scs = [perturbed_draw(rng, base).replace(sim={"duration": 0.6}) for _ in range(3)]
     setups = [build(sc) for sc in scs]
     loops = [CompiledLoop.build(s) for s in setups]
     x0 = np.column_stack([lp.x0() for lp in loops])
@@ -287,7 +248,7 @@ def test_baselines_match_reference_twin(name, kind):
     # finished: ok, or degraded (the PD baseline's force error on spatial_plane reaches 0.087,
     # 87 % of lambda_d = 0.1, beyond tolerances.force_relative)
     assert res.log.count == 1101 and res.status in ("ok", "degraded")
-    name_, diff = _max_log_difference(res, ref)
+    name_, diff = max_log_difference(res, ref)
     assert diff < TOL, (name_, diff)
 
 
@@ -305,7 +266,7 @@ def test_real_surface_off_the_nominal_one_matches_reference_twin(name, tilt, off
     ref = simulate(sc, reference=True)
     res = CompiledLoop.build(setup).run()
     assert (res.status, res.log.count) == (ref.status, ref.log.count)
-    name_, diff = _max_log_difference(res, ref)
+    name_, diff = max_log_difference(res, ref)
     assert diff < TOL, (name_, diff)
     # the real surface made a difference (the check could fail): the end-effector leaves
     # the controller's nominal surface by millimetres (offset, or tilt over the path)
@@ -325,7 +286,7 @@ def test_one_sided_contact_stops_where_python_stops(name, duration):
     ref = simulate(sc, reference=True)
     res = CompiledLoop.build(build(sc)).run()
     assert (res.status, res.log.count, res.reason) == (ref.status, ref.log.count, ref.reason)
-    name_, diff = _max_log_difference(res, ref)
+    name_, diff = max_log_difference(res, ref)
     assert diff < TOL, (name_, diff)
     if name != "paper_pressing":
         assert res.status == "contact_lost" and res.log.count < 100
@@ -346,7 +307,7 @@ def test_sensor_noise_and_torque_limit_match_reference_twin(name, sensor):
     ref = simulate(sc, reference=True)
     res = CompiledLoop.build(setup).run()
     assert (res.status, res.log.count) == (ref.status, ref.log.count)
-    name_, diff = _max_log_difference(res, ref)
+    name_, diff = max_log_difference(res, ref)
     assert diff < TOL, (name_, diff)
     clean = CompiledLoop.build(build(sc.replace(sensor={
         "noise_q": 0.0, "noise_qdot": 0.0, "noise_lambda": 0.0, "torque_limit": ()}))).run()
@@ -403,7 +364,7 @@ def test_spatial_paper_variant_diverges_at_the_same_sample():
     assert ref.status == res.status == "diverged"
     assert res.log.count == ref.log.count < 1001
     assert res.error == ref.error
-    assert _max_log_difference(res, ref)[1] < TOL
+    assert max_log_difference(res, ref)[1] < TOL
 
 
 def test_generated_c_equals_virtual_machine_and_trials_map():
@@ -413,7 +374,7 @@ def test_generated_c_equals_virtual_machine_and_trials_map():
     c = CompiledLoop.build(setup, codegen=True)
     a, b = vm.run(), c.run()
     assert b.status == "ok"
-    assert _max_log_difference(a, b)[1] < 1e-12
+    assert max_log_difference(a, b)[1] < 1e-12
     # two trials in one map: the scenario's and one with twice the disturbance
     x0 = np.column_stack([c.x0(), c.x0(2 * np.asarray(sc.disturbance.amplitude))])
     xf = run_trials(c, x0, threads=2)
@@ -435,7 +396,7 @@ def test_backend_dispatch_and_fallback(capsys):
     res = simulate(sc, backend="compiled")
     py = simulate(sc, backend="python")
     assert (res.backend, py.backend) == ("compiled", "python")
-    assert _max_log_difference(res, py)[1] < TOL
+    assert max_log_difference(res, py)[1] < TOL
     assert capsys.readouterr().err == ""  # no fallback line
     delayed = simulate(sc.replace(sim={"duration": 0.05}, sensor={"delay_periods": 1}),
                        backend="compiled")
@@ -455,7 +416,7 @@ def test_auto_backend_picks_the_compiled_path_and_records_it(capsys, tmp_path):
     sc = load_scenario("paper_nominal").replace(sim={"duration": 0.3})
     res = simulate(sc)
     assert (res.backend_requested, res.backend, res.backend_note) == ("auto", "compiled-c", "")
-    assert _max_log_difference(res, simulate(sc, backend="python"))[1] < TOL
+    assert max_log_difference(res, simulate(sc, backend="python"))[1] < TOL
     capsys.readouterr()
     delayed = simulate(sc.replace(sim={"duration": 0.05}, sensor={"delay_periods": 1}))
     err = capsys.readouterr().err
@@ -508,7 +469,7 @@ def test_generated_c_unavailable_runs_the_vm(capsys, monkeypatch):
     err = capsys.readouterr().err
     assert "generated C unavailable" in err and "CC=/nonexistent/cc" in err
     assert err.count("\n") == 1
-    assert _max_log_difference(res, simulate(sc, reference=True))[1] < TOL
+    assert max_log_difference(res, simulate(sc, reference=True))[1] < TOL
 
 
 def test_bench_compiled_quick(tmp_path):

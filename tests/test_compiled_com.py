@@ -16,6 +16,8 @@ casadi = pytest.importorskip("casadi", reason="the [fast] extra (casadi) is not 
 if shutil.which("g++") is None:
     pytest.skip("no g++ to build the CasADi term generator", allow_module_level=True)
 
+from compiled_helpers import max_log_difference  # noqa: E402
+
 from pin_dem.sim.loop.compiled.cache import parametric_period, period_key  # noqa: E402
 from pin_dem.sim.loop.compiled.loop import CompiledLoop  # noqa: E402
 from pin_dem.sim.loop.compiled.period import unsupported  # noqa: E402
@@ -26,17 +28,6 @@ from pin_dem.sim.setup.scenario import load_scenario  # noqa: E402
 pytestmark = pytest.mark.slow
 TOL = 1e-10
 COM = {"com_translation": True}
-
-
-def _max_log_difference(a, b) -> tuple[str, float]:
-    la, lb = a.log.trimmed(), b.log.trimmed()
-    worst = ("", 0.0)
-    for name, arr in lb.items():
-        scale = max(float(np.abs(arr).max()), 1.0) if arr.size else 1.0
-        d = float(np.abs(la[name] - arr).max()) / scale if arr.size else 0.0
-        if not d <= worst[1]:
-            worst = (name, d)
-    return worst
 
 
 @pytest.mark.parametrize("name,changes", [
@@ -53,7 +44,7 @@ def test_com_translation_matches_both_python_twins(name, changes):
     for twin in (simulate(sc, reference=True), simulate(sc, backend="python")):
         assert (res.status, res.log.count, res.reason) == (twin.status, twin.log.count,
                                                            twin.reason)
-        key, diff = _max_log_difference(res, twin)
+        key, diff = max_log_difference(res, twin)
         assert diff < TOL, (key, diff)
     if res.status != "contact_lost":
         # the CoM really moved (the comparison could fail): millimetres under the contact
@@ -81,7 +72,7 @@ def test_one_function_serves_drawn_masses_and_equals_the_sm_plant():
         masses.append(setup.plant.com_mass)
         res, ref = CompiledLoop.build(setup).run(), simulate(sc, reference=True)
         assert (res.status, res.log.count) == (ref.status, ref.log.count)
-        assert _max_log_difference(res, ref)[1] < TOL
+        assert max_log_difference(res, ref)[1] < TOL
     assert len(set(masses)) == 3
     assert period_key(build(base.replace(plant={"com_translation": False}))) != first.key
     sm = CompiledLoop.build(build(base.replace(plant={"kind": "sm", "com_translation": False},

@@ -24,6 +24,8 @@ casadi = pytest.importorskip("casadi", reason="the [fast] extra (casadi) is not 
 if shutil.which("g++") is None:
     pytest.skip("no g++ to build the CasADi term generator", allow_module_level=True)
 
+from compiled_helpers import max_log_difference, perturbed_draw  # noqa: E402
+
 from pin_dem.casadi_terms import model_params, structure_lie, structure_terms  # noqa: E402
 from pin_dem.sim.loop.compiled.loop import CompiledLoop, run_trials  # noqa: E402
 from pin_dem.sim.loop.compiled.period import unsupported  # noqa: E402
@@ -37,18 +39,6 @@ TOL = 1e-10
 COUPLED = {"kind": "adaptive_hinf", "variant": "coupled"}
 
 
-def _max_log_difference(a, b) -> tuple[str, float]:
-    """The worst difference over every logged quantity, in units of max(|x|, 1) of it."""
-    la, lb = a.log.trimmed(), b.log.trimmed()
-    worst = ("", 0.0)
-    for name, arr in lb.items():
-        scale = max(float(np.abs(arr).max()), 1.0) if arr.size else 1.0
-        d = float(np.abs(la[name] - arr).max()) / scale if arr.size else 0.0
-        if not d <= worst[1]:
-            worst = (name, d)
-    return worst
-
-
 def _assert_twins(sc, setup=None, count=None):
     setup = build(sc) if setup is None else setup
     assert unsupported(setup) is None
@@ -57,7 +47,7 @@ def _assert_twins(sc, setup=None, count=None):
     assert (res.status, res.log.count, res.reason) == (ref.status, ref.log.count, ref.reason)
     if count is not None:
         assert res.log.count == count
-    name, diff = _max_log_difference(res, ref)
+    name, diff = max_log_difference(res, ref)
     assert diff < TOL, (name, diff)
     return res, ref
 
@@ -116,7 +106,7 @@ def test_shipped_paper_sm_scenarios_match_reference_twin(name):
     res, _ = _assert_twins(sc, count=4001)
     assert res.status == "ok"
     py = simulate(sc, backend="python")
-    assert _max_log_difference(res, py)[1] < TOL
+    assert max_log_difference(res, py)[1] < TOL
 
 
 @pytest.mark.parametrize("name", ["contact_sm_short", "contact_sm", "contact_spatial"])
@@ -162,31 +152,6 @@ def test_sm_sensor_noise_and_torque_limit_match_reference_twin():
     assert np.abs(clean.log.trimmed()["tau"] - res.log.trimmed()["tau"]).max() > 1e-5
 
 
-def _perturbed_draw(rng: np.random.Generator, base):
-    """A trial of one SM structure: per-link masses, inertias, lengths and centres of mass,
-    the base mass, gains, disturbance, surface tilt and offset, Baumgarte gain, start and
-    reference drawn."""
-    links = len(base.initial.q)
-    draw = {k: tuple(float(a) for a in rng.uniform(0.8, 1.2, links))
-            for k in ("link_mass", "link_inertia", "link_length", "link_com")}
-    return base.replace(
-        uncertainty={**draw, "mass": float(rng.uniform(0.8, 1.2))},
-        initial={"q": tuple(float(a) for a in np.asarray(base.initial.q)
-                            + rng.uniform(-0.05, 0.05, links))},
-        reference={"distance": (float(rng.uniform(0.03, 0.06)),),
-                   "t_f": float(rng.uniform(0.7, 1.0))},
-        controller={"k0": float(rng.uniform(40, 70)), "p": float(rng.uniform(1.0, 2.0)),
-                    "k_lambda": float(rng.uniform(0.1, 0.8)),
-                    "Z_inv": float(rng.uniform(0.5, 2.0))},
-        disturbance={"t_on": float(rng.uniform(0.2, 0.5)),
-                     "amplitude": tuple(float(a) for a in rng.uniform(0.01, 0.2, 2)),
-                     "frequency": float(rng.uniform(0.5, 3.0)),
-                     "phase": float(rng.uniform(-3, 3))},
-        constraint={"plant_tilt_rad": float(rng.uniform(0.01, 0.05)),
-                    "plant_offset_m": float(rng.uniform(0.0005, 0.003))},
-        sim={"duration": 1.0, "baumgarte": float(rng.uniform(30, 70))})
-
-
 def test_one_compiled_sm_function_serves_every_draw():
     """Four draws of one SM structure run on the same period object (no rebuild), each
     equal to its own twin to 1e-10, and they differ (the numbers are inputs)."""
@@ -196,7 +161,7 @@ def test_one_compiled_sm_function_serves_every_draw():
     rng = np.random.default_rng(5)
     first, finals = None, []
     for _ in range(4):
-        sc = _perturbed_draw(rng, base)
+        sc = perturbed_draw(rng, base, base_mass=True)
         setup = build(sc)
         par = parametric_period(setup)
         first = par if first is None else first
@@ -217,7 +182,7 @@ def test_sm_trials_map_and_generated_c_equal_single_runs():
 
     base = load_scenario("paper_disturbed_sm").replace(sim={"duration": 0.6})
     rng = np.random.default_rng(3)
-    setups = [build(_perturbed_draw(rng, base).replace(sim={"duration": 0.6}))
+    setups = [build(perturbed_draw(rng, base, base_mass=True).replace(sim={"duration": 0.6}))
               for _ in range(3)]
     loops = [CompiledLoop.build(s) for s in setups]
     x0 = np.column_stack([lp.x0() for lp in loops])
@@ -228,7 +193,7 @@ def test_sm_trials_map_and_generated_c_equal_single_runs():
         np.testing.assert_allclose(xf[:nq, j], lp.run().log.trimmed()["q"][-1], rtol=0,
                                    atol=1e-12)
     c = CompiledLoop.build(setups[0], codegen=True).run()
-    assert _max_log_difference(c, loops[0].run())[1] < 1e-12
+    assert max_log_difference(c, loops[0].run())[1] < 1e-12
 
 
 def test_auto_picks_the_compiled_sm_plant_and_says_what_is_not(capsys):

@@ -21,24 +21,22 @@ or the contact controller's law (:func:`sim.loop.compiled.contact.controller_slo
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any
 
 import casadi as ca
 
 from pin_dem.casadi_terms import structure_terms
 from pin_dem.sim.loop.compiled import law
-from pin_dem.sim.loop.compiled.contact import GAINS, controller_slot, initial_state
+from pin_dem.sim.loop.compiled.contact import GAINS, initial_state
 from pin_dem.sim.loop.compiled.kinematics import chol_solve, hadamard, task, task_dot
-from pin_dem.sim.loop.compiled.law import CONSTRAINT_NUMERIC
-from pin_dem.sim.loop.compiled.numbers import fixed_numbers, law_constants
+from pin_dem.sim.loop.compiled.numbers import fixed_numbers
 from pin_dem.sim.loop.compiled.period import (
     Layout,
     _disturbance,
     _sizes,
     period_function,
 )
-from pin_dem.sim.loop.compiled.stepping import rk4_held, saturate
+from pin_dem.sim.loop.compiled.stepping import PeriodSymbols, controller_step, rk4_held, saturate
 from pin_dem.sim.setup.build import Setup
 
 
@@ -80,26 +78,18 @@ def build_com_graph(setup: Setup, verbose: bool = True,
     f_nom_p = structure_terms(nominal._vmodel, nominal._vee, verbose=verbose)
     th_plant = ca.SX.sym("theta_plant", f_plant_p.size1_in(2))
     th_nom = ca.SX.sym("theta_nominal", f_nom_p.size1_in(2))
-    K0, Kp0 = law_constants(setup)
-    K, th_law = K0.symbolic("K_")
-    Kp, th_surf = (Kp0 if Kp0 is not None else K0).symbolic("Kp_", CONSTRAINT_NUMERIC)
-    Kp = dataclasses.replace(K, **{k: getattr(Kp, k) for k in CONSTRAINT_NUMERIC})
+    S = PeriodSymbols.of(setup)
+    K, Kp, alpha, th_dist, th_lim, th_phi0 = S.K, S.Kp, S.alpha, S.th_dist, S.th_lim, S.th_phi0
     nqr, nvr, n, m = plant.rigid.nq, plant.rigid.nv, nominal.n_active, con.m
     nc = con.n
     nq, nv = nqr + nc, nvr + nc
     nb = nvr - n
     nth = K.n_theta
     dt, substeps = sc.sim.dt_control, sc.sim.substeps
-    alpha = ca.SX.sym("alpha")
-    th_dist = ca.SX.sym("disturbance", 4)
-    n_lim = len(sc.sensor.torque_limit or ())
-    th_lim = ca.SX.sym("torque_limit", n_lim)
-    th_phi0 = ca.SX.sym("phi0", 2)
     mass = ca.SX.sym("com_mass")
     n_extra = _n_extra(setup)
     th_gain = ca.SX.sym("contact", len(GAINS) if n_extra else 0)
-    theta = ca.vertcat(th_plant, th_nom, th_law, th_surf, alpha, th_dist, th_lim, th_phi0,
-                       mass, th_gain)
+    theta = ca.vertcat(th_plant, th_nom, *S.theta(), mass, th_gain)
 
     x = ca.SX.sym("x", nq + nv + n + nth + n + n_extra)
     s_k = ca.SX.sym("s")
@@ -153,17 +143,10 @@ def build_com_graph(setup: Setup, verbose: bool = True,
         Tv = f_nom_p(q=qm, v=v_est, theta=th_nom)
         return Tv["C"], task_dot(nominal, p_nom, J_nom, Tv["dJ"], v_est)
 
-    if n_extra:
-        tau, Theta_next, z_next, ctl = controller_slot(
-            setup, t, qm, qdm, p, pdot, lamm, Theta, z_rest, th_nom, th_law, th_gain,
-            th_phi0[1], verbose)
-    else:
-        out = law.step(K, t, qm, qdm, p, pdot, lamm, Theta, J_nom, T0["M"], rates)
-        tau, Theta_next, z_next = out.tau, out.Theta_next, ca.SX(0, 1)
-        ctl = {"lamd": out.lam_d, "x1": out.x1, "x1d": out.x1d, "s_tilde": out.s_tilde,
-               "Xi": ca.vec(out.Xi.T) if nth else ca.SX(0, 1),
-               "ratio_nominal": out.ratio_nominal, "det_nominal": out.det_nominal}
-    if n_lim:
+    tau, Theta_next, z_next, ctl = controller_step(
+        setup, S, bool(n_extra), t, qm, qdm, p, pdot, lamm, Theta, z_rest, J_nom, T0["M"],
+        rates, th_nom, th_gain, verbose)
+    if S.n_lim:
         tau = saturate(tau, th_lim)
     # 3. plant: classical RK4 on [q; v] with tau held (DEMPlant._rk4)
     qk, vk = rk4_held(accel, q, v, tau, t, s_k, h, substeps)

@@ -34,7 +34,6 @@ the plant's KKT system of :mod:`sim.plants.base`).
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -44,9 +43,15 @@ from pin_dem.casadi_terms import CompiledPathUnavailable, model_terms, structure
 from pin_dem.control import CircleConstraint, LineConstraint, PlaneConstraint
 from pin_dem.sim.loop.compiled import law
 from pin_dem.sim.loop.compiled.kinematics import hadamard, task, task_dot
-from pin_dem.sim.loop.compiled.law import CONSTRAINT_NUMERIC, LawConstants
-from pin_dem.sim.loop.compiled.numbers import disturbance_numbers, fixed_numbers, law_constants
-from pin_dem.sim.loop.compiled.stepping import kkt_accel, rk4_held, saturate
+from pin_dem.sim.loop.compiled.law import LawConstants
+from pin_dem.sim.loop.compiled.numbers import disturbance_numbers, fixed_numbers
+from pin_dem.sim.loop.compiled.stepping import (
+    PeriodSymbols,
+    controller_step,
+    kkt_accel,
+    rk4_held,
+    saturate,
+)
 from pin_dem.sim.setup.build import Setup
 
 
@@ -249,22 +254,13 @@ def build_graph(setup: Setup, verbose: bool = True,
     def f_nom(q: Any, v: Any) -> Any:
         return f_nom_p(q=q, v=v, theta=th_nom)
 
-    K0, Kp0 = law_constants(setup)
-    K, th_law = K0.symbolic("K_")
-    # the plant's constraint: the real surface (tilted / offset from the controller's, the
-    # plant of sim.setup.build) or the nominal one: its own numbers either way
-    Kp, th_surf = (Kp0 if Kp0 is not None else K0).symbolic("Kp_", CONSTRAINT_NUMERIC)
-    Kp = dataclasses.replace(K, **{k: getattr(Kp, k) for k in CONSTRAINT_NUMERIC})
+    S = PeriodSymbols.of(setup)
+    K, Kp, alpha, th_dist, th_lim, th_phi0 = S.K, S.Kp, S.alpha, S.th_dist, S.th_lim, S.th_phi0
     nq, nv, n, m = plant.rigid.nq, plant.rigid.nv, nominal.n_active, con.m
     nb, nc = nv - n, con.n
     nth = K.n_theta
     dt, substeps = sc.sim.dt_control, sc.sim.substeps
-    alpha = ca.SX.sym("alpha")
-    th_dist = ca.SX.sym("disturbance", 4)
-    n_lim = len(sc.sensor.torque_limit or ())
-    th_lim = ca.SX.sym("torque_limit", n_lim)
-    th_phi0 = ca.SX.sym("phi0", 2)
-    theta = ca.vertcat(th_plant, th_nom, th_law, th_surf, alpha, th_dist, th_lim, th_phi0)
+    theta = ca.vertcat(th_plant, th_nom, *S.theta())
 
     x = ca.SX.sym("x", nq + nv + n + nth + n)
     s_k = ca.SX.sym("s")  # substeps taken so far: t = s h exactly as the plant counts time
@@ -299,23 +295,20 @@ def build_graph(setup: Setup, verbose: bool = True,
         Tv = f_nom(q=qm, v=v_est)
         return Tv["C"], task_dot(nominal, p_nom, J_nom, Tv["dJ"], v_est)
 
-    out = law.step(K, t, qm, qdm, p, pdot, lamm, Theta, J_nom, T0["M"], rates)
-    tau = out.tau
-    if n_lim:
+    tau, Theta_next, _, ctl = controller_step(setup, S, False, t, qm, qdm, p, pdot, lamm,
+                                              Theta, None, J_nom, T0["M"], rates, th_nom,
+                                              None, verbose)
+    if S.n_lim:
         tau = saturate(tau, th_lim)
     # 3. plant: RK4 with tau held
     qk, vk = rk4_held(accel, q, v, tau, t, s_k, h, substeps)
-    x_next = ca.vertcat(qk, vk, tau, out.Theta_next, P)
+    x_next = ca.vertcat(qk, vk, tau, Theta_next, P)
     taud = _disturbance(setup, t, P, th_dist) + d_in
 
     sizes = _sizes(nq, nv, n, con, pdem.task_dim, nominal.nq, nth)
-    rows = {"t": t, "q": q, "v": v, "tau": tau, "taud": taud, "lam": lam,
-            "lamd": out.lam_d, "x1": out.x1, "x1d": out.x1d, "phi": phi, "p": p,
-            "pdot": pdot, "s_tilde": out.s_tilde,
-            "theta_norm": ca.sqrt(ca.dot(out.Theta_next, out.Theta_next)) if nth
-            else ca.SX(0.0),
-            "det_j": det_j, "q_dem": q, "Xi": ca.vec(out.Xi.T) if nth else ca.SX(0, 1),
-            "ratio": ratio, "ratio_nominal": out.ratio_nominal, "det_nominal": out.det_nominal}
+    rows = {"t": t, "q": q, "v": v, "tau": tau, "taud": taud, "lam": lam, "phi": phi, "p": p,
+            "pdot": pdot, "theta_norm": ca.sqrt(ca.dot(Theta_next, Theta_next)) if nth
+            else ca.SX(0.0), "det_j": det_j, "q_dem": q, "ratio": ratio, **ctl}
     F = period_function(K, con, sizes, rows, x_next, [x, s_k, w, theta], d_in,
                         fixed_numbers(setup),
                         (T0, p_nom, J_nom, taud) if disturbance_input else None)

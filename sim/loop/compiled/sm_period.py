@@ -53,7 +53,6 @@ from pin_dem.sim.loop.compiled import law
 from pin_dem.sim.loop.compiled.contact import (
     GAINS,
     contact_gains,
-    controller_slot,
     initial_state,
 )
 from pin_dem.sim.loop.compiled.kinematics import hadamard, task, zyx
@@ -65,7 +64,7 @@ from pin_dem.sim.loop.compiled.period import (
     _sizes,
     period_function,
 )
-from pin_dem.sim.loop.compiled.stepping import kkt_accel, saturate
+from pin_dem.sim.loop.compiled.stepping import PeriodSymbols, controller_step, kkt_accel, saturate
 from pin_dem.sim.plants import SMPlant
 from pin_dem.sim.setup.build import Setup
 
@@ -233,24 +232,16 @@ def build_sm_graph(setup: Setup, verbose: bool = True,
     th_sm = ca.SX.sym("theta_sm", f_sm_p.size1_in(2))
     th_pdem = ca.SX.sym("theta_plant_dem", f_pdem_p.size1_in(2))
     th_nom = ca.SX.sym("theta_nominal", f_nom_p.size1_in(2))
-    K0, Kp0 = law_constants(setup)
-    K, th_law = K0.symbolic("K_")
-    Kp, th_surf = (Kp0 if Kp0 is not None else K0).symbolic("Kp_", CONSTRAINT_NUMERIC)
-    Kp = _with_constraint(K, Kp)
+    S = PeriodSymbols.of(setup)
+    K, Kp, alpha, th_dist, th_lim, th_phi0 = S.K, S.Kp, S.alpha, S.th_dist, S.th_lim, S.th_phi0
     nq, nv, n, m = plant.rigid.nq, plant.rigid.nv, nominal.n_active, con.m
     nb, nc, nqd = nv - n, con.n, nominal.nq
     n_att = _n_att(setup)
     nth = K.n_theta
     dt, substeps = sc.sim.dt_control, sc.sim.substeps
-    alpha = ca.SX.sym("alpha")
-    th_dist = ca.SX.sym("disturbance", 4)
-    n_lim = len(sc.sensor.torque_limit or ())
-    th_lim = ca.SX.sym("torque_limit", n_lim)
-    th_phi0 = ca.SX.sym("phi0", 2)
     contact = _contact(setup)
     th_gain = ca.SX.sym("contact", len(GAINS) if contact else 0)
-    theta = ca.vertcat(th_sm, th_pdem, th_nom, th_law, th_surf, alpha, th_dist, th_lim,
-                       th_phi0, th_gain)
+    theta = ca.vertcat(th_sm, th_pdem, th_nom, *S.theta(), th_gain)
     n_extra = _n_extra(setup)
 
     x = ca.SX.sym("x", nq + nv + n + nth + n + n_extra)
@@ -299,14 +290,10 @@ def build_sm_graph(setup: Setup, verbose: bool = True,
         Tv = f_nom_p(q=qm, v=v_est, theta=th_nom)
         return Tv["C"], task_dot(nominal, p_nom, J_nom, Tv["dJ"], v_est)
 
-    if contact:
-        tau, Theta_next, z_next, ctl = controller_slot(
-            setup, t, qm, qdm, p, pdot, lamm, Theta, z_rest, th_nom, th_law, th_gain,
-            th_phi0[1], verbose)
-    else:
-        out = law.step(K, t, qm, qdm, p, pdot, lamm, Theta, J_nom, T0["M"], rates)
-        tau = out.tau
-    if n_lim:
+    tau, Theta_next, z_next, ctl = controller_step(
+        setup, S, contact, t, qm, qdm, p, pdot, lamm, Theta, z_rest, J_nom, T0["M"], rates,
+        th_nom, th_gain, verbose)
+    if S.n_lim:
         tau = saturate(tau, th_lim)
     # 3. plant: RKMK on the Lie group (pin_dem.integrators.rk4_step), tau held
     nr = 3 if sm.planar else 6  # the root's tangent block
@@ -335,14 +322,7 @@ def build_sm_graph(setup: Setup, verbose: bool = True,
         vk = vk + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
         qk = integrate(qk, omega)
     taud = _disturbance(setup, t, P, th_dist) + d_in
-    if contact:  # the log rows: what the Python loop logs of the contact controller
-        x_next = ca.vertcat(qk, vk, tau, Theta_next, P, q_dem[:n_att], z_next)
-    else:
-        Theta_next = out.Theta_next
-        x_next = ca.vertcat(qk, vk, tau, Theta_next, P, q_dem[:n_att])
-        ctl = {"lamd": out.lam_d, "x1": out.x1, "x1d": out.x1d, "s_tilde": out.s_tilde,
-               "Xi": ca.vec(out.Xi.T) if nth else ca.SX(0, 1),
-               "ratio_nominal": out.ratio_nominal, "det_nominal": out.det_nominal}
+    x_next = ca.vertcat(qk, vk, tau, Theta_next, P, q_dem[:n_att], z_next)
 
     sizes = _sizes(nq, nv, n, con, pdem.task_dim, nqd, nth)
     rows = {"t": t, "q": q, "v": v, "tau": tau, "taud": taud, "lam": lam, "phi": phi,
@@ -353,10 +333,3 @@ def build_sm_graph(setup: Setup, verbose: bool = True,
                         sm_fixed_numbers(setup),
                         (T0, p_nom, J_nom, taud) if disturbance_input else None)
     return F, Layout(nq, nv, n, m, nth, sizes, n_extra=n_extra, nq_sensor=nqd)
-
-
-def _with_constraint(K: Any, Kp: Any) -> Any:
-    """The law's constants with the plant's surface numbers (as the DEM period)."""
-    import dataclasses
-
-    return dataclasses.replace(K, **{k: getattr(Kp, k) for k in CONSTRAINT_NUMERIC})

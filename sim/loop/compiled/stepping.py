@@ -2,12 +2,15 @@ r"""The symbolic pieces every compiled period shares (:mod:`.period` for the pin
 :mod:`.sm_period` for the free-floating SM, :mod:`.com_period` for the DEM with the CoM
 translation): the constrained accelerations of the plant's KKT system with Baumgarte's
 stabilisation (:mod:`sim.plants.base`), classical RK4 with the torque held over the period,
-the torque limits as :meth:`sim.setup.sensors.Sensors.saturate` applies them, and the log row
-with the function built from it."""
+the torque limits as :meth:`sim.setup.sensors.Sensors.saturate` applies them, the symbols of
+the numbers every period takes (:class:`PeriodSymbols`) and its controller slot
+(:func:`controller_step`)."""
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
@@ -70,3 +73,69 @@ def saturate(tau: Any, limit: Any) -> Any:
     non-finite torque stays non-finite (the run's check stops there, as the controller's own
     check does in the Python loop)."""
     return ca.if_else(ca.fabs(tau) <= 1e308, ca.fmin(ca.fmax(tau, -limit), limit), tau)
+
+
+@dataclass(frozen=True)
+class PeriodSymbols:
+    """The symbols of the numbers every compiled period takes in its ``theta`` (in this
+    order after the models' own): the law's constants ``th_law`` (``K`` on them), the plant's
+    surface ``th_surf`` (``Kp``: ``K`` with the plant's constraint numbers), Baumgarte's
+    ``alpha`` [1/s], the disturbance's ``th_dist`` (4), the torque limits ``th_lim`` [N m]
+    (``n_lim`` of them) and the plant's and the nominal DEM's angle offsets ``th_phi0`` (2)
+    [rad]."""
+
+    K: Any
+    th_law: Any
+    Kp: Any
+    th_surf: Any
+    alpha: Any
+    th_dist: Any
+    n_lim: int
+    th_lim: Any
+    th_phi0: Any
+
+    @classmethod
+    def of(cls, setup: Any) -> PeriodSymbols:
+        from pin_dem.sim.loop.compiled.law import CONSTRAINT_NUMERIC
+        from pin_dem.sim.loop.compiled.numbers import law_constants
+
+        K0, Kp0 = law_constants(setup)
+        K, th_law = K0.symbolic("K_")
+        # the plant's constraint: the real surface (tilted / offset from the controller's,
+        # the plant of sim.setup.build) or the nominal one: its own numbers either way
+        Kp, th_surf = (Kp0 if Kp0 is not None else K0).symbolic("Kp_", CONSTRAINT_NUMERIC)
+        Kp = dataclasses.replace(K, **{k: getattr(Kp, k) for k in CONSTRAINT_NUMERIC})
+        n_lim = len(setup.scenario.sensor.torque_limit or ())
+        return cls(K, th_law, Kp, th_surf, ca.SX.sym("alpha"), ca.SX.sym("disturbance", 4),
+                   n_lim, ca.SX.sym("torque_limit", n_lim), ca.SX.sym("phi0", 2))
+
+    def theta(self) -> list[Any]:
+        """The symbols in ``theta``'s order (after the models' numbers)."""
+        return [self.th_law, self.th_surf, self.alpha, self.th_dist, self.th_lim,
+                self.th_phi0]
+
+
+def law_rows(out: Any, nth: int) -> dict[str, Any]:
+    """The log rows of the law's step ``out`` (:func:`sim.loop.compiled.law.step`) that the
+    Python loop logs of the controller, and the checks' nominal ratio and det."""
+    return {"lamd": out.lam_d, "x1": out.x1, "x1d": out.x1d, "s_tilde": out.s_tilde,
+            "Xi": ca.vec(out.Xi.T) if nth else ca.SX(0, 1),
+            "ratio_nominal": out.ratio_nominal, "det_nominal": out.det_nominal}
+
+
+def controller_step(setup: Any, S: PeriodSymbols, contact: bool, t: Any, qm: Any, qdm: Any,
+                    p: Any, pdot: Any, lamm: Any, Theta: Any, z_rest: Any, J_nom: Any,
+                    M_nom: Any, rates: Callable[[Any], tuple[Any, Any]], th_nom: Any,
+                    th_gain: Any, verbose: bool) -> tuple[Any, Any, Any, dict[str, Any]]:
+    """The controller of a period from what it measures (``qm``, ``qdm``, ``p``, ``pdot``,
+    ``lamm``): the contact law in its slot (``contact``:
+    :func:`sim.loop.compiled.contact.controller_slot`) or the law's step on the nominal model
+    (``J_nom``, ``M_nom``, ``rates``). Returns (tau [N m], Theta next, the contact state
+    next (empty without it), the controller's log rows)."""
+    if contact:
+        from pin_dem.sim.loop.compiled.contact import controller_slot
+
+        return controller_slot(setup, t, qm, qdm, p, pdot, lamm, Theta, z_rest, th_nom,
+                               S.th_law, th_gain, S.th_phi0[1], verbose)
+    out = law.step(S.K, t, qm, qdm, p, pdot, lamm, Theta, J_nom, M_nom, rates)
+    return out.tau, out.Theta_next, ca.SX(0, 1), law_rows(out, S.K.n_theta)
