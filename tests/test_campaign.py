@@ -7,7 +7,6 @@ import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -17,7 +16,8 @@ import pytest
 pytest.importorskip("distributed")
 pytest.importorskip("pyarrow")
 
-from distributed import Client, LocalCluster  # noqa: E402
+from campaign_helpers import kill_a_busy_worker  # noqa: E402
+from distributed import LocalCluster  # noqa: E402
 
 from pin_dem.sim.campaign import trial as trial_mod  # noqa: E402
 from pin_dem.sim.campaign.runner import (  # noqa: E402
@@ -222,49 +222,14 @@ def test_killed_worker_tasks_rerun_elsewhere_exactly_once(tmp_path):
     """SIGKILL one of two worker processes while it runs trials, with
     ``allowed-failures = 0``: its running and queued tasks are KilledWorker on the scheduler,
     the campaign resubmits them (not failure rows); every (trial, controller) once, ok."""
-    import dask
-
     out = tmp_path / "mc"
-    spec = _spec(8, duration=0.5)
-    with dask.config.set({"distributed.scheduler.allowed-failures": 0}), \
-            LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                         dashboard_address="127.0.0.1:0", host="127.0.0.1") as cluster, \
-            Client(cluster) as client:
-        errors: list[BaseException] = []
-
-        infos: list[dict] = []
-
-        def campaign() -> None:
-            try:
-                infos.append(run_campaign(spec, out, scheduler=cluster.scheduler_address,
-                                          progress=False, flush_every=1))
-            except BaseException as exc:  # pragma: no cover - reported below
-                errors.append(exc)
-
-        th = threading.Thread(target=campaign)
-        th.start()
-        pids = client.run(os.getpid)
-        victim, in_flight = None, []
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:  # wait until some rows exist and a task runs
-            busy = {w: ks for w, ks in client.processing().items() if ks}
-            if part_files(out) and busy:
-                victim = next(iter(busy))
-                in_flight = [k for k in busy[victim] if "pin-dem-mc" in str(k)]
-                if in_flight:
-                    break
-            time.sleep(0.05)
-        assert victim is not None and in_flight, "no task in flight to interrupt"
-        os.kill(pids[victim], signal.SIGKILL)
-        th.join(timeout=120)
-        assert not th.is_alive() and not errors, errors
+    info, in_flight, killed = kill_a_busy_worker(_spec(8, duration=0.5), out, bool)
     keys = _keys(out)
     assert not duplicate_keys(keys)
     assert sorted(keys) == [(t, c) for t in range(8) for c in ("paper", "pd")]
     rows = {(r["trial"], r["controller"]): r for r in read_table(out).to_pylist()}
     assert {r["status"] for r in rows.values()} == {"ok"}
-    assert infos[0]["resubmitted"] >= len(in_flight)
-    killed = f":{pids[victim]}"
+    assert info["resubmitted"] >= len(in_flight)
     for key in in_flight:  # the interrupted tasks finished on another process
         _, _, _, trial, ctrl = str(key).rsplit("-", 4)
         row = rows[(int(trial), ctrl)]

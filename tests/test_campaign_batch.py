@@ -6,10 +6,6 @@ Short runs (0.2 s) in an in-process cluster keep them quick."""
 from __future__ import annotations
 
 import math
-import os
-import signal
-import threading
-import time
 
 import numpy as np
 import pytest
@@ -18,14 +14,15 @@ pytest.importorskip("distributed")
 pytest.importorskip("pyarrow")
 pytest.importorskip("casadi")
 
-from distributed import Client, LocalCluster  # noqa: E402
+from campaign_helpers import kill_a_busy_worker  # noqa: E402
+from distributed import LocalCluster  # noqa: E402
 
 from pin_dem.sim.campaign import batch as batch_mod  # noqa: E402
 from pin_dem.sim.campaign import runner  # noqa: E402
 from pin_dem.sim.campaign import trial as trial_mod  # noqa: E402
 from pin_dem.sim.campaign.errors import CampaignIncomplete  # noqa: E402
 from pin_dem.sim.campaign.runner import CampaignSpec, run_campaign  # noqa: E402
-from pin_dem.sim.campaign.table import duplicate_keys, part_files, read_table  # noqa: E402
+from pin_dem.sim.campaign.table import duplicate_keys, read_table  # noqa: E402
 from pin_dem.sim.campaign.trial import chain_sizes, run_trial  # noqa: E402
 from pin_dem.sim.evaluation.metrics import compute_metrics  # noqa: E402
 from pin_dem.sim.evaluation.tracking import pulling_stats  # noqa: E402
@@ -168,45 +165,13 @@ def test_a_batch_that_errs_on_the_cluster_is_rerun_pair_by_pair(tmp_path, cluste
 def test_killed_worker_batches_rerun_elsewhere_exactly_once(tmp_path):
     """SIGKILL one of two worker processes while its batches run (``allowed-failures`` 0):
     its batches are KilledWorker, their pairs run again elsewhere, every pair once."""
-    import dask
-
     out = tmp_path / "mc"
-    spec = _spec(24, base=BASE.replace(sim={"duration": 1.0}))
-    with dask.config.set({"distributed.scheduler.allowed-failures": 0}), \
-            LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                         dashboard_address="127.0.0.1:0", host="127.0.0.1") as cl, \
-            Client(cl) as client:
-        infos: list[dict] = []
-        errors: list[BaseException] = []
-
-        def campaign() -> None:
-            try:
-                infos.append(run_campaign(spec, out, scheduler=cl.scheduler_address,
-                                          progress=False, flush_every=1))
-            except BaseException as exc:  # pragma: no cover - reported below
-                errors.append(exc)
-
-        th = threading.Thread(target=campaign)
-        th.start()
-        pids = client.run(os.getpid)
-        victim, in_flight = None, []
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:
-            busy = {w: ks for w, ks in client.processing().items() if ks}
-            if part_files(out) and busy:
-                victim = next(iter(busy))
-                in_flight = [str(k) for k in busy[victim] if "pin-dem-mc" in str(k)]
-                if any("-b" in k for k in in_flight):
-                    break
-            time.sleep(0.01)
-        assert victim is not None and any("-b" in k for k in in_flight), in_flight
-        os.kill(pids[victim], signal.SIGKILL)
-        th.join(timeout=120)
-        assert not th.is_alive() and not errors, errors
+    info, _, _ = kill_a_busy_worker(_spec(24, base=BASE.replace(sim={"duration": 1.0})), out,
+                                    lambda keys: any("-b" in k for k in keys), poll=0.01)
     keys = [(r["trial"], r["controller"]) for r in read_table(out).to_pylist()]
     assert not duplicate_keys(keys)
     assert sorted(keys) == [(t, c) for t in range(24) for c in ("paper", "pd")]
-    assert infos[0]["batch_size"] >= 2 and infos[0]["resubmitted"] >= 2
+    assert info["batch_size"] >= 2 and info["resubmitted"] >= 2
     assert {r["status"] for r in read_table(out).to_pylist()} <= {"ok", "degraded"}
 
 
