@@ -14,8 +14,9 @@ result, absolute times are noisy):
 - ``campaign``: runs per second of ``pin-dem montecarlo``'s runner
   (:mod:`pin_dem.sim.bench.campaign`), every trial a new draw of the model, on 1 and 2
   LocalCluster workers, :data:`CAMPAIGN_TRIALS` trials on the compiled path (enough for its
-  batches to reach their full size and the rate to be steady; 8 in the Python loop): ``paper_disturbed`` (DEM plant) for compiled-c, compiled and python,
-  and ``paper_disturbed_sm`` (SM plant) with the default backend; ``baseline_runs_per_s`` is
+  batches to reach their full size and the rate to be steady; 8 in the Python loop):
+  ``paper_disturbed`` (DEM plant) for compiled-c, compiled and python, and
+  ``paper_disturbed_sm`` (SM plant) with the default backend; ``baseline_runs_per_s`` is
   the frozen loop's serial rate in this process (one build + run after another).
 - ``paper``: wall time of ``pin-dem paper --out DIR --quiet`` in a subprocess, twice with the
   default backend (the first builds what the disk cache lacks, once per structure; the second

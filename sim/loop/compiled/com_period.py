@@ -28,7 +28,7 @@ import casadi as ca
 from pin_dem.casadi_terms import structure_terms
 from pin_dem.sim.loop.compiled import law
 from pin_dem.sim.loop.compiled.contact import GAINS, initial_state
-from pin_dem.sim.loop.compiled.kinematics import chol_solve, hadamard, task, task_dot
+from pin_dem.sim.loop.compiled.kinematics import chol_solve, hadamard, task
 from pin_dem.sim.loop.compiled.numbers import fixed_numbers
 from pin_dem.sim.loop.compiled.period import (
     Layout,
@@ -36,7 +36,13 @@ from pin_dem.sim.loop.compiled.period import (
     _sizes,
     period_function,
 )
-from pin_dem.sim.loop.compiled.stepping import PeriodSymbols, controller_step, rk4_held, saturate
+from pin_dem.sim.loop.compiled.stepping import (
+    PeriodSymbols,
+    controller_step,
+    nominal_at,
+    rk4_held,
+    saturate,
+)
 from pin_dem.sim.setup.build import Setup
 
 
@@ -136,13 +142,7 @@ def build_com_graph(setup: Setup, verbose: bool = True,
     det_j, ratio = hadamard(J)
     # 2. controller on the nominal model (as sim.loop.compiled.period)
     qm, qdm, lamm = q_dem + w[:nqr], v[nb:nvr] + w[nqr:nqr + n], lam + w[nqr + n:]
-    T0 = f_nom_p(q=qm, v=ca.SX.zeros(nominal._vmodel.nv), theta=th_nom)
-    p_nom, J_nom = task(nominal, qm, T0["pos"], T0["rot"], T0["J"], th_phi0[1])
-
-    def rates(v_est: Any) -> tuple[Any, Any]:
-        Tv = f_nom_p(q=qm, v=v_est, theta=th_nom)
-        return Tv["C"], task_dot(nominal, p_nom, J_nom, Tv["dJ"], v_est)
-
+    T0, p_nom, J_nom, rates = nominal_at(f_nom_p, nominal, qm, th_nom, th_phi0[1])
     tau, Theta_next, z_next, ctl = controller_step(
         setup, S, bool(n_extra), t, qm, qdm, p, pdot, lamm, Theta, z_rest, J_nom, T0["M"],
         rates, th_nom, th_gain, verbose)

@@ -42,13 +42,14 @@ import casadi as ca
 from pin_dem.casadi_terms import CompiledPathUnavailable, model_terms, structure_terms
 from pin_dem.control import CircleConstraint, LineConstraint, PlaneConstraint
 from pin_dem.sim.loop.compiled import law
-from pin_dem.sim.loop.compiled.kinematics import hadamard, task, task_dot
+from pin_dem.sim.loop.compiled.kinematics import hadamard, task
 from pin_dem.sim.loop.compiled.law import LawConstants
 from pin_dem.sim.loop.compiled.numbers import disturbance_numbers, fixed_numbers
 from pin_dem.sim.loop.compiled.stepping import (
     PeriodSymbols,
     controller_step,
     kkt_accel,
+    nominal_at,
     rk4_held,
     saturate,
 )
@@ -251,9 +252,6 @@ def build_graph(setup: Setup, verbose: bool = True,
     def f_plant(q: Any, v: Any) -> Any:
         return f_plant_p(q=q, v=v, theta=th_plant)
 
-    def f_nom(q: Any, v: Any) -> Any:
-        return f_nom_p(q=q, v=v, theta=th_nom)
-
     S = PeriodSymbols.of(setup)
     K, Kp, alpha, th_dist, th_lim, th_phi0 = S.K, S.Kp, S.alpha, S.th_dist, S.th_lim, S.th_phi0
     nq, nv, n, m = plant.rigid.nq, plant.rigid.nv, nominal.n_active, con.m
@@ -287,14 +285,7 @@ def build_graph(setup: Setup, verbose: bool = True,
     # this sample's sensor noise w (sim.setup.sensors: drawn outside, the same stream as the
     # Python loop's; zeros without [sensor] noise), p and pdot as the plant gives them
     qm, qdm, lamm = q + w[:nq], v[nb:] + w[nq:nq + n], lam + w[nq + n:]
-    T0 = f_nom(q=qm, v=ca.SX.zeros(nv))
-    p_nom, J_nom = task(nominal, qm, T0["pos"], T0["rot"], T0["J"], th_phi0[1])
-
-    def rates(v_est: Any) -> tuple[Any, Any]:
-        """Nominal C(q, v_est) and Jdot(q, v_est) (the model-based baseline)."""
-        Tv = f_nom(q=qm, v=v_est)
-        return Tv["C"], task_dot(nominal, p_nom, J_nom, Tv["dJ"], v_est)
-
+    T0, p_nom, J_nom, rates = nominal_at(f_nom_p, nominal, qm, th_nom, th_phi0[1])
     tau, Theta_next, _, ctl = controller_step(setup, S, False, t, qm, qdm, p, pdot, lamm,
                                               Theta, None, J_nom, T0["M"], rates, th_nom,
                                               None, verbose)

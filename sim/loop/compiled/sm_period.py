@@ -64,7 +64,13 @@ from pin_dem.sim.loop.compiled.period import (
     _sizes,
     period_function,
 )
-from pin_dem.sim.loop.compiled.stepping import PeriodSymbols, controller_step, kkt_accel, saturate
+from pin_dem.sim.loop.compiled.stepping import (
+    PeriodSymbols,
+    controller_step,
+    kkt_accel,
+    nominal_at,
+    saturate,
+)
 from pin_dem.sim.plants import SMPlant
 from pin_dem.sim.setup.build import Setup
 
@@ -281,15 +287,7 @@ def build_sm_graph(setup: Setup, verbose: bool = True,
     det_j, ratio = hadamard(task(pdem, q_dem, Tpd["pos"], Tpd["rot"], Tpd["J"])[1])
     # 2. controller on the nominal DEM (as sim.loop.compiled.period)
     qm, qdm, lamm = q_dem + w[:nqd], qdot_m + w[nqd:nqd + n], lam + w[nqd + n:]
-    T0 = f_nom_p(q=qm, v=ca.SX.zeros(nominal._vmodel.nv), theta=th_nom)
-    p_nom, J_nom = task(nominal, qm, T0["pos"], T0["rot"], T0["J"], th_phi0[1])
-
-    def rates(v_est: Any) -> tuple[Any, Any]:
-        from pin_dem.sim.loop.compiled.kinematics import task_dot
-
-        Tv = f_nom_p(q=qm, v=v_est, theta=th_nom)
-        return Tv["C"], task_dot(nominal, p_nom, J_nom, Tv["dJ"], v_est)
-
+    T0, p_nom, J_nom, rates = nominal_at(f_nom_p, nominal, qm, th_nom, th_phi0[1])
     tau, Theta_next, z_next, ctl = controller_step(
         setup, S, contact, t, qm, qdm, p, pdot, lamm, Theta, z_rest, J_nom, T0["M"], rates,
         th_nom, th_gain, verbose)

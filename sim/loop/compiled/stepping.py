@@ -16,7 +16,7 @@ from typing import Any
 import casadi as ca
 
 from pin_dem.sim.loop.compiled import law
-from pin_dem.sim.loop.compiled.kinematics import chol_solve
+from pin_dem.sim.loop.compiled.kinematics import chol_solve, task, task_dot
 
 
 def kkt_accel(terms: Any, vv: Any, Kp: Any, nc: int, alpha: Any, m: int,
@@ -139,3 +139,19 @@ def controller_step(setup: Any, S: PeriodSymbols, contact: bool, t: Any, qm: Any
                                S.th_law, th_gain, S.th_phi0[1], verbose)
     out = law.step(S.K, t, qm, qdm, p, pdot, lamm, Theta, J_nom, M_nom, rates)
     return out.tau, out.Theta_next, ca.SX(0, 1), law_rows(out, S.K.n_theta)
+
+
+def nominal_at(f_nom_p: Any, nominal: Any, qm: Any, th_nom: Any, phi0: Any
+               ) -> tuple[Any, Any, Any, Callable[[Any], tuple[Any, Any]]]:
+    """The nominal DEM where the controller measures it (``qm``): its terms at zero velocity
+    ``T0`` (``f_nom_p``, the structure's terms on its exact revolute twin, at the numbers
+    ``th_nom``), its task vector and Jacobian (``phi0``: the angle offset [rad]) and
+    ``rates(v_est) -> (C, Jdot v_est)`` (the model-based baseline's velocity terms)."""
+    T0 = f_nom_p(q=qm, v=ca.SX.zeros(nominal._vmodel.nv), theta=th_nom)
+    p_nom, J_nom = task(nominal, qm, T0["pos"], T0["rot"], T0["J"], phi0)
+
+    def rates(v_est: Any) -> tuple[Any, Any]:
+        Tv = f_nom_p(q=qm, v=v_est, theta=th_nom)
+        return Tv["C"], task_dot(nominal, p_nom, J_nom, Tv["dJ"], v_est)
+
+    return T0, p_nom, J_nom, rates
