@@ -11,6 +11,13 @@ and link placements, the gains, the network, the reference, the constraint) and 
 :func:`sim.loop.run.simulate` logs of the controller, and the Hadamard ratio and determinant
 of the nominal task Jacobian for the controller's singularity stop).
 
+The contact controller (``[controller] kind = "contact"``) has the same signature: its law
+is :func:`sim.loop.compiled.contact.contact_function` (the traced
+:func:`control.contact_law.step`, not written again here), its state
+``z = [Theta, xi, mu_hat, c']`` (the weights, the force integral, the friction estimate, the
+predicted CoM velocity), its ``theta`` :func:`sim.loop.compiled.contact.contact_numbers`
+(the contact gains after the law's numbers).
+
 The law is :func:`sim.loop.compiled.law.step` (the controllers' one source,
 :mod:`control.hinf_law` and :mod:`control.baseline_law`, on CasADi: eq. (9), (20), (22),
 (23)) on the nominal model's terms at the measured q, exactly as the compiled period's
@@ -40,6 +47,7 @@ from pin_dem.casadi_terms import (
 )
 from pin_dem.control import CircleConstraint, LineConstraint, PlaneConstraint
 from pin_dem.sim.loop.compiled import law
+from pin_dem.sim.loop.compiled import contact as contact_fn
 from pin_dem.sim.loop.compiled.kinematics import task
 from pin_dem.sim.loop.compiled.law import LawConstants
 from pin_dem.sim.loop.compiled.period import _changed_in_python
@@ -49,12 +57,23 @@ from pin_dem.sim.setup.build import Setup
 COMPILED_KINDS = ("adaptive_hinf", "hinf_no_nn", "pd_force", "model_based")
 
 #: bump when the graph changes in a way the key does not see
-_VERSION = "controller-1"
+_VERSION = "controller-2"
+
+
+def _contact(setup: Setup) -> bool:
+    """Whether the setup's controller is the contact controller (its own law and state)."""
+    return setup.scenario.controller.kind == "contact"
 
 
 def controller_unsupported(setup: Setup) -> str | None:
     """Why the compiled controller cannot run ``setup``'s controller (None when it can)."""
     sc = setup.scenario
+    if _contact(setup):
+        try:
+            contact_fn.contact_structure(setup)  # what contact_function traces
+        except CompiledPathUnavailable as exc:
+            return str(exc)
+        return _changed_in_python("controller", setup.controller)
     if sc.controller.kind not in COMPILED_KINDS:
         return f"controller '{sc.controller.kind}' (not compiled)"
     if setup.nominal.base_rooted:
@@ -73,7 +92,10 @@ def controller_unsupported(setup: Setup) -> str | None:
 def controller_numbers(setup: Setup) -> np.ndarray:
     """``theta`` of the controller function for ``setup``: the nominal model's
     :func:`pin_dem.casadi_terms.model_params`, the law's numbers
-    (:meth:`LawConstants.values`) and the nominal planar angle offset [rad]."""
+    (:meth:`LawConstants.values`) and the nominal planar angle offset [rad] (the contact
+    controller: :func:`sim.loop.compiled.contact.contact_numbers`)."""
+    if _contact(setup):
+        return contact_fn.contact_numbers(setup)
     nominal = setup.nominal
     K = LawConstants.from_setup(setup)
     return np.concatenate([model_params(nominal._vmodel, nominal._vee), K.values(),
@@ -82,7 +104,8 @@ def controller_numbers(setup: Setup) -> np.ndarray:
 
 @dataclass(frozen=True)
 class ControllerLayout:
-    """Sizes of the measurement, the state and the log row of the controller function."""
+    """Sizes of the measurement, the state and the log row of the controller function
+    (``n_theta`` network weights, of the ``n_state`` state entries)."""
 
     nq: int
     n: int
@@ -90,6 +113,7 @@ class ControllerLayout:
     m: int
     r: int
     n_theta: int
+    n_state: int
 
     @property
     def n_meas(self) -> int:
@@ -116,8 +140,10 @@ class ControllerLayout:
 def controller_layout(setup: Setup) -> ControllerLayout:
     """The sizes of ``setup``'s controller function."""
     nominal, con = setup.nominal, setup.constraint
-    return ControllerLayout(nominal.nq, nominal.n_active, nominal.task_dim, con.m, con.r,
-                            LawConstants.from_setup(setup).n_theta)
+    P = LawConstants.from_setup(setup).n_theta
+    n_state = P + con.m + 1 + nominal.n_active if _contact(setup) else P  # z of contact.py
+    return ControllerLayout(nominal.nq, nominal.n_active, nominal.task_dim, con.m, con.r, P,
+                            n_state)
 
 
 def build_controller_graph(setup: Setup, verbose: bool = True) -> Any:
@@ -126,6 +152,8 @@ def build_controller_graph(setup: Setup, verbose: bool = True) -> Any:
     why = controller_unsupported(setup)
     if why is not None:
         raise CompiledPathUnavailable(f"not compiled: {why}")
+    if _contact(setup):
+        return _contact_graph(setup, verbose)
     nominal = setup.nominal
     lay = controller_layout(setup)
     f_nom_p = structure_terms(nominal._vmodel, nominal._vee, verbose=verbose)
@@ -170,6 +198,28 @@ def build_controller_graph(setup: Setup, verbose: bool = True) -> Any:
                        ["t", "meas", "state", "theta"], ["tau", "state_next", "y"])
 
 
+def _contact_graph(setup: Setup, verbose: bool) -> Any:
+    """The contact controller in the controller function's signature (module doc): one call
+    of :func:`sim.loop.compiled.contact.contact_function` on the split measurement, the log
+    row from its outputs (||Theta_next|| from the weights of z_next)."""
+    cf = contact_fn.contact_function(setup, verbose=verbose)
+    lay = controller_layout(setup)
+    t, meas = ca.SX.sym("t"), ca.SX.sym("meas", lay.n_meas)
+    z, theta = ca.SX.sym("state", lay.n_state), ca.SX.sym("theta", cf.F.size1_in(7))
+    o = np.cumsum([0, lay.nq, lay.n, lay.task_dim, lay.task_dim, lay.m])
+    q, qdot_m, p, pdot, lam = (meas[o[i]:o[i + 1]] for i in range(5))
+    out = cf.F(t=t, q=q, qdot_m=qdot_m, p=p, pdot=pdot, lam=lam, z=z, theta=theta)
+    z_next, P = out["z_next"], cf.n_theta
+    Theta_next = z_next[:P]
+    rows = {"s_tilde": out["s_tilde"], "x1d": out["x1d"], "lamd": out["lam_d"],
+            "theta_norm": ca.sqrt(ca.dot(Theta_next, Theta_next)) if P else ca.SX(0.0),
+            "Xi": out["Xi"], "ratio_nominal": out["ratio"], "det_nominal": out["det"]}
+    y = ca.vertcat(*[rows[k] for k in lay.sizes])
+    tau, z_next, y = ca.cse([ca.densify(out["tau"]), ca.densify(z_next), ca.densify(y)])
+    return ca.Function("controller", [t, meas, z, theta], [tau, z_next, y],
+                       ["t", "meas", "state", "theta"], ["tau", "state_next", "y"])
+
+
 def controller_key(setup: Setup) -> str:
     """What shapes the controller's graph, hashed with the source it is built from and the
     casadi version. Raises CompiledPathUnavailable for a controller it does not compile."""
@@ -182,7 +232,8 @@ def controller_key(setup: Setup) -> str:
              model_key(nominal._vmodel, nominal._vee), K.structure(), nominal.nq,
              nominal.n_active, nominal.task_dim, nominal.planar,
              tuple(nominal._phi_signs) if nominal.planar else (),
-             setup.constraint.m, setup.constraint.r)
+             setup.constraint.m, setup.constraint.r,
+             contact_fn.contact_structure(setup) if _contact(setup) else None)
     return hashlib.sha256(repr(parts).encode()).hexdigest()[:24]
 
 
@@ -191,7 +242,8 @@ def _source_hash() -> str:
     here = Path(__file__).parent
     for name in ("law.py", "period.py", "controller_fn.py"):
         h.update((here / name).read_bytes())
-    for path in law.SOURCES:  # the law's one source in control/, which law.py evaluates
+    # the laws' one source in control/ (law.py and contact.py evaluate it), and contact.py
+    for path in dict.fromkeys((*law.SOURCES, *contact_fn.SOURCES)):
         h.update(path.read_bytes())
     return h.hexdigest()[:16]
 
@@ -230,7 +282,7 @@ class CompiledController:
     setup's numbers, called through CasADi's buffer interface (no DM conversions).
 
     ``step(t, q, qdot_m, p, pdot, lam)`` returns tau (a view, valid until the next call) and
-    advances the state; ``y`` holds the last call's log row (:class:`ControllerLayout`)."""
+    advances the state (the weights Theta; the contact controller's z); ``y`` holds the last call's log row (:class:`ControllerLayout`)."""
 
     def __init__(self, setup: Setup, codegen: bool = False, verbose: bool = True) -> None:
         F, key = controller_function(setup, verbose)
@@ -243,10 +295,13 @@ class CompiledController:
         self.theta = controller_numbers(setup)
         self._t = np.zeros(1)
         self._meas = np.zeros(lay.n_meas)
-        Theta0 = np.asarray(getattr(setup.controller, "_Theta0", np.zeros(0)), dtype=float)
-        self.Theta0 = Theta0.ravel().copy()
-        self.state = self.Theta0.copy()
-        self._state_next = np.zeros(lay.n_theta)
+        if _contact(setup):  # z = [Theta0, xi = 0, mu0, c' = 0]
+            state0 = contact_fn.initial_state(setup)
+        else:
+            state0 = np.asarray(getattr(setup.controller, "_Theta0", np.zeros(0)), dtype=float)
+        self.state0 = state0.ravel().copy()
+        self.state = self.state0.copy()
+        self._state_next = np.zeros(lay.n_state)
         self.tau = np.zeros(lay.n)
         self.y = np.zeros(lay.ny)
         self._buf, self._eval = F.buffer()
@@ -258,12 +313,14 @@ class CompiledController:
         self._cuts = [slice(int(o[i]), int(o[i + 1])) for i in range(5)]
 
     def reset(self) -> None:
-        """The state back to Theta0 (as the controller's ``reset``)."""
-        self.state[:] = self.Theta0
+        """The state back to its start (as the controller's ``reset``): Theta0, and for the
+        contact controller xi = 0, mu_hat = mu0, c' = 0."""
+        self.state[:] = self.state0
 
     def step(self, t: float, q: np.ndarray, qdot_m: np.ndarray, p: np.ndarray,
              pdot: np.ndarray, lam: np.ndarray) -> np.ndarray:
-        """tau [N m] of this sample (eq. 23); the state advanced by dt (eq. 22)."""
+        """tau [N m] of this sample (eq. 23); the state advanced by dt (eq. 22; the contact
+        controller's xi, mu_hat and c' too)."""
         self._t[0] = t
         c, mv = self._cuts, self._meas
         mv[c[0]], mv[c[1]], mv[c[2]], mv[c[3]], mv[c[4]] = q, qdot_m, p, pdot, lam
@@ -281,9 +338,10 @@ def _controller_c(F: Any, key: str, verbose: bool) -> Any:
     beside the periods (:func:`sim.loop.compiled.native.compile_c`)."""
     import time
 
-    from pin_dem.sim.loop.compiled.native import compile_c
+    from pin_dem.sim.loop.compiled.native import _FLAGS_TAG, compile_c
 
-    new = not (cache_dir() / "periods" / f"{F.name()}_{key}.so").is_file()
+    # the library compile_c writes (its name carries the compiler flags' tag)
+    new = not (cache_dir() / "periods" / f"{F.name()}_{key}_{_FLAGS_TAG}.so").is_file()
     t0 = time.perf_counter()
     out = compile_c(F, False, key)
     if new and verbose:

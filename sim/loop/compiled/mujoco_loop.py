@@ -1,7 +1,9 @@
 """The MuJoCo plant's closed loop with the compiled controller: per control period the
 sensors read MuJoCo's data (:meth:`~sim.plants.mujoco_plant.MuJoCoPlant.output`, as the
 Python loop does), one call of the compiled controller (:mod:`sim.loop.compiled.controller_fn`,
-CasADi's VM or generated C) and MuJoCo's own stepping over the period
+CasADi's VM or generated C: the H-infinity laws and the contact controller, whose state
+``[Theta, xi, mu_hat, c']`` the call carries from one period to the next) and MuJoCo's own
+stepping over the period
 (:meth:`~sim.plants.mujoco_plant.MuJoCoPlant.step_native`: one ``mj_step(nstep)`` with the
 torque held, or one ``mujoco.rollout`` when the disturbance changes from one MuJoCo step to
 the next, its values at the steps' midpoints from one compiled call). No Python runs per
@@ -9,8 +11,8 @@ MuJoCo step.
 
 The log, the checks and their order are :func:`sim.loop.run.simulate`'s (Python loop); the
 run equals it to rounding (``tests/test_mujoco_compiled.py``: the controller's CasADi twin
-of :mod:`sim.loop.compiled.law` is the only difference, MuJoCo's steps are the same bit for
-bit).
+of :mod:`sim.loop.compiled.law` or of :mod:`control.contact_law` is the only difference,
+MuJoCo's steps are the same bit for bit).
 """
 
 from __future__ import annotations
@@ -203,11 +205,13 @@ class MuJoCoLoop:
         except Exception as exc:  # diverged, contact lost, or any other error: still saved
             status, error = status_of_exception(exc)
         D["x1"][: log.count] = D["p"][: log.count, n_u + np.array(x1i)]
+        measured: dict[str, float] = {}
         if status == "ok":
-            status, error = classify_log(setup, log.trimmed())
+            status, error = classify_log(setup, log.trimmed(), measured=measured)
         wall = time.perf_counter() - t_wall
         if progress:
             print("", file=sys.stderr)
-        res = RunResult(setup, log, status, error, wall)
+        res = RunResult(setup, log, status, error, wall,
+                        measures=(log.count, measured) if measured else None)
         res.backend = "compiled-c" if self.codegen else "compiled"
         return res
