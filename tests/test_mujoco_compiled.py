@@ -1,7 +1,7 @@
 """The MuJoCo plant with the compiled controller (sim/loop/compiled/mujoco_loop.py): the
-controller function equals the Python controllers on the same measurements, MuJoCo's own
-stepping (mj_step(nstep), rollout) is the Python loop's per-step stepping bit for bit, and
-whole runs equal the Python loop's."""
+controller function equals the Python controllers (the H-infinity laws and the contact
+controller) on the same measurements, MuJoCo's own stepping (mj_step(nstep), rollout) is the
+Python loop's per-step stepping bit for bit, and whole runs equal the Python loop's."""
 
 from __future__ import annotations
 
@@ -39,24 +39,51 @@ def _disturbed(sc: Scenario, t_on: float) -> Scenario:
                                                  amplitude=(0.01, 0.005)))
 
 
-def _assert_same_run(a, b, tol: float) -> None:
+def _assert_same_run(a, b, tol: float, relative: bool = False) -> None:
+    """Same status, error and sample count; every log and the contact log to ``tol``
+    (``relative``: in units of the quantity's own max |x|, for the contact runs' small
+    signals: tau ~ 1e-2 N m, lambda ~ 2e-2; s~ = [x1 - x1^d; x1dot - x1dot_r], a difference,
+    in units of the task vector and its rate it is made of)."""
     assert (a.status, a.error, a.log.count) == (b.status, b.error, b.log.count)
     A, B = a.log.trimmed(), b.log.trimmed()
     assert A.keys() == B.keys()
+
+    def atol(*xs: np.ndarray) -> float:
+        scale = max(float(np.abs(x).max()) if x.size else 0.0 for x in xs) if relative \
+            else 1.0
+        return tol * (scale if scale > 0.0 else 1.0)
+
     for k in A:
         assert A[k].shape == B[k].shape, k
-        np.testing.assert_allclose(B[k], A[k], rtol=0, atol=tol, err_msg=k)
+        of = (A["p"], A["pdot"]) if k == "s_tilde" else (A[k],)
+        np.testing.assert_allclose(B[k], A[k], rtol=0, atol=atol(*of), err_msg=k)
     ca, cb = a.setup.plant.contact_arrays(), b.setup.plant.contact_arrays()
     for k in ca:
-        np.testing.assert_allclose(cb[k], ca[k], rtol=0, atol=tol, err_msg=f"contact {k}")
+        np.testing.assert_allclose(cb[k], ca[k], rtol=0, atol=atol(np.asarray(ca[k])),
+                                   err_msg=f"contact {k}")
 
 
-@pytest.mark.parametrize("kind", ["adaptive_hinf", "hinf_no_nn", "pd_force", "model_based"])
+def _spatial_mujoco(duration: float) -> Scenario:
+    """contact_spatial (the spatial3 arm, three joints, a plane) on the MuJoCo plant: the
+    arm within reach of the compiled loop (the shipped arms' presses, UR5, xArm7, Kinova,
+    have more than three joints: base-rooted task coordinates, not compiled)."""
+    return load_scenario("contact_spatial").replace(
+        robot={"plant": "mujoco"}, plant={"kind": "mujoco"}, sim={"duration": duration})
+
+
+@pytest.mark.parametrize("kind", ["adaptive_hinf", "hinf_no_nn", "pd_force", "model_based",
+                                  "contact"])
 def test_controller_function_equals_python_controller(kind: str) -> None:
     """Along the Python loop's run, the compiled controller and the Python controller fed the
-    same measurement give the same torque and weights to 1e-10 (eq. 22-23)."""
-    sc = _scenario("paper_force_mujoco", duration=0.5)
-    sc = dc.replace(sc, controller=dc.replace(sc.controller, kind=kind))
+    same measurement give the same torque and state to 1e-10 (eq. 22-23; the contact
+    controller, on contact_mujoco: the weights, xi, mu_hat and c' too, and its log row)."""
+    from pin_dem.sim.loop.compiled.contact import controller_state
+
+    if kind == "contact":
+        sc = _scenario("contact_mujoco", duration=1.2)  # past the disturbance's onset (1 s)
+    else:
+        sc = _scenario("paper_force_mujoco", duration=0.5)
+        sc = dc.replace(sc, controller=dc.replace(sc.controller, kind=kind))
     res = simulate(build(sc), backend="python")
     assert res.log.count > 400
     L = res.log.trimmed()
@@ -64,6 +91,7 @@ def test_controller_function_equals_python_controller(kind: str) -> None:
     ctrl, ref = setup.controller, setup.reference
     cc = CompiledController(setup, verbose=False)
     n = setup.nominal.n_active
+    sl = cc.layout.slices()
     worst = 0.0
     for k in range(res.log.count):
         meas = Measurement(float(L["t"][k, 0]), L["q_dem"][k], L["v"][k, -n:], L["p"][k],
@@ -75,8 +103,21 @@ def test_controller_function_equals_python_controller(kind: str) -> None:
         tau_c = cc.step(meas.t, meas.q, meas.qdot_m, meas.p, meas.pdot, meas.lam)
         worst = max(worst, float(np.abs(tau_c - tau_py).max()))
         np.testing.assert_allclose(tau_c, tau_py, rtol=0, atol=1e-10)
-        np.testing.assert_allclose(cc.state, ctrl.Theta, rtol=0, atol=1e-10)
+        if kind == "contact":
+            np.testing.assert_allclose(cc.state, controller_state(ctrl), rtol=0, atol=1e-10)
+            for name, want in (("s_tilde", ctrl.s_tilde), ("x1d", ctrl.x1d),
+                               ("lamd", ctrl.lambda_d), ("Xi", ctrl.Xi.ravel())):
+                np.testing.assert_allclose(cc.y[sl[name]], want, rtol=0, atol=1e-10,
+                                           err_msg=name)
+        else:
+            np.testing.assert_allclose(cc.state, ctrl.Theta, rtol=0, atol=1e-10)
     assert worst > 0.0 or kind == "pd_force"  # two implementations, not one called twice
+    if kind == "contact":  # the run pressed, adapted, integrated and predicted the CoM
+        P, m = cc.layout.n_theta, cc.layout.m
+        z = cc.state
+        assert L["lam"].max() > 0.01 and np.abs(L["taud"]).max() > 0.0
+        assert all(np.abs(part).max() > 0.0 for part in
+                   (z[:P], z[P:P + m], z[P + m:P + m + 1], z[P + m + 1:]))
 
 
 def test_native_stepping_is_the_python_steps_bit_for_bit() -> None:
@@ -128,16 +169,49 @@ def test_mujoco_compiled_disturbed_substeps_equal_python_loop() -> None:
     _assert_same_run(a, b, 1e-9)
 
 
-def test_auto_picks_the_compiled_controller_and_names_the_contact_controller(
+def test_auto_picks_the_compiled_controller_and_names_the_base_rooted_arms(
         capsys: pytest.CaptureFixture[str]) -> None:
-    """``auto``: the compiled MuJoCo loop for a compiled controller kind; the contact
-    controller stays on the Python loop, saying why on stderr."""
-    backend, _ = auto_backend(build(_scenario("paper_force_mujoco", 0.1)))
-    assert backend in ("compiled", "compiled-c")
-    backend, note = auto_backend(build(_scenario("contact_mujoco", 0.1)))
-    assert backend == "python" and "controller 'contact'" in note
-    assert "controller 'contact' (not compiled)); running the Python loop" in \
-        capsys.readouterr().err
+    """``auto``: the compiled MuJoCo loop for a compiled controller kind and for the contact
+    controller (contact_mujoco, the spatial3 arm); an arm of more than three joints (UR5)
+    stays on the Python loop, saying why on stderr."""
+    for sc in (_scenario("paper_force_mujoco", 0.1), _scenario("contact_mujoco", 0.1),
+               _scenario("campaign_contact_wide", 0.1), _spatial_mujoco(0.1)):
+        backend, _ = auto_backend(build(sc))
+        assert backend in ("compiled", "compiled-c"), sc.name
+    assert capsys.readouterr().err == ""
+    backend, note = auto_backend(build(_scenario("ur5_press_mujoco", 0.1)))
+    assert backend == "python" and "base attitude (more than three joints)" in note
+    assert "(not compiled: task coordinates with the base attitude (more than three joints));" \
+        " running the Python loop" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("case", ["contact_mujoco", "spatial3_mujoco", "contact_lost"])
+def test_mujoco_compiled_contact_controller_equals_python_loop(case: str) -> None:
+    """The contact controller on MuJoCo (one-sided, frictional, compliant contact):
+    contact_mujoco at full length (6 s, the disturbance from 1 s), the spatial3 arm on a
+    plane (2 s of 6) and contact_mujoco under a tenfold-and-more disturbance from 0.3 s, which
+    lifts the end-effector off (contact_lost): every log row and the contact log equal the
+    Python loop's to 1e-9 of the quantity's size, the same status, reason and sample."""
+    if case == "contact_mujoco":
+        sc = _scenario("contact_mujoco")
+    elif case == "spatial3_mujoco":
+        sc = _spatial_mujoco(2.0)
+    else:
+        sc = load_scenario("contact_mujoco").replace(
+            sim={"duration": 0.5}, disturbance={"amplitude": [0.4, 0.2], "t_on": 0.3})
+    a = simulate(build(sc), backend="python")
+    b = simulate(build(sc), backend="compiled")
+    assert (a.backend, b.backend) == ("python", "compiled")
+    if case == "contact_lost":
+        assert a.status == "contact_lost" and 300 < a.log.count < 500, (a.status, a.error)
+    else:
+        assert a.status == "ok", a.error
+        assert a.log.trimmed()["lam"].max() > 0.01  # it pressed
+    _assert_same_run(a, b, 1e-9, relative=True)
+    if a.measures is not None:  # the verdict's measures, kept as the Python loop keeps them
+        assert b.measures is not None and b.measures[0] == a.measures[0]
+        # (differences such as the final force error 8e-5: to 1e-11 absolute)
+        assert b.measures[1] == pytest.approx(a.measures[1], rel=1e-9, abs=1e-11)
 
 
 @pytest.mark.slow

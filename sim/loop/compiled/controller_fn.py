@@ -46,8 +46,8 @@ from pin_dem.casadi_terms import (
     structure_terms,
 )
 from pin_dem.control import CircleConstraint, LineConstraint, PlaneConstraint
-from pin_dem.sim.loop.compiled import law
 from pin_dem.sim.loop.compiled import contact as contact_fn
+from pin_dem.sim.loop.compiled import law
 from pin_dem.sim.loop.compiled.kinematics import task
 from pin_dem.sim.loop.compiled.law import LawConstants
 from pin_dem.sim.loop.compiled.period import _changed_in_python
@@ -282,7 +282,8 @@ class CompiledController:
     setup's numbers, called through CasADi's buffer interface (no DM conversions).
 
     ``step(t, q, qdot_m, p, pdot, lam)`` returns tau (a view, valid until the next call) and
-    advances the state (the weights Theta; the contact controller's z); ``y`` holds the last call's log row (:class:`ControllerLayout`)."""
+    advances the state (the weights Theta; the contact controller's z); ``y`` holds the last
+    call's log row (:class:`ControllerLayout`)."""
 
     def __init__(self, setup: Setup, codegen: bool = False, verbose: bool = True) -> None:
         F, key = controller_function(setup, verbose)
