@@ -227,7 +227,7 @@ def test_bench_mujoco_compiled_quick(tmp_path: Path) -> None:
                           capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     cases = json.loads(out.read_text())["cases"]
-    assert set(cases) == {"paper_disturbed_mujoco", "paper_force_mujoco"}
+    assert set(cases) == {"paper_disturbed_mujoco", "paper_force_mujoco", "contact_mujoco"}
     for c in cases.values():
         assert set(c["us_per_period"]) == set(c["controller_us"]) == \
             {"python", "compiled", "compiled-c"}

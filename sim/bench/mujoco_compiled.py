@@ -1,6 +1,8 @@
 """The ``mujoco_compiled`` section: microseconds per control period of the MuJoCo plant's
 closed loop, the Python loop against the compiled controller (CasADi's VM and generated C,
-:mod:`pin_dem.sim.loop.compiled.mujoco_loop`), measured in one process.
+:mod:`pin_dem.sim.loop.compiled.mujoco_loop`), measured in one process: the paper's
+H-infinity law (``paper_disturbed_mujoco``, ``paper_force_mujoco``) and the contact
+controller (``contact_mujoco``).
 
 ``us_per_period`` is ``RunResult.wall_time`` (the loop alone, as metrics.json reports it) over
 the run's periods, best of interleaved rounds; ``controller_us`` times the controller alone on
@@ -80,7 +82,8 @@ def bench_mujoco_compiled(quick: bool = False, rounds: int = 5) -> dict[str, Any
     if why is not None:
         return {"available": False, "reason": why}
     rounds = 1 if quick else rounds
-    cases = {"paper_disturbed_mujoco": None, "paper_force_mujoco": 0.3 if quick else None}
+    cases = {"paper_disturbed_mujoco": None, "paper_force_mujoco": 0.3 if quick else None,
+             "contact_mujoco": 0.3 if quick else None}  # the contact controller, 6 s
     for name in cases:  # build and compile once, outside the timing
         for b in BACKENDS[1:]:
             per_period(name, b, 0.01)
