@@ -185,25 +185,39 @@ def test_auto_picks_the_compiled_controller_and_names_the_base_rooted_arms(
         " running the Python loop" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("case", ["contact_mujoco", "spatial3_mujoco", "contact_lost"])
+@pytest.mark.parametrize("case", ["contact_mujoco", "spatial3_mujoco", "contact_lost",
+                                  "no_network_sensors"])
 def test_mujoco_compiled_contact_controller_equals_python_loop(case: str) -> None:
     """The contact controller on MuJoCo (one-sided, frictional, compliant contact):
     contact_mujoco at full length (6 s, the disturbance from 1 s), the spatial3 arm on a
-    plane (2 s of 6) and contact_mujoco under a tenfold-and-more disturbance from 0.3 s, which
-    lifts the end-effector off (contact_lost): every log row and the contact log equal the
+    plane (2 s of 6), contact_mujoco under a tenfold-and-more disturbance from 0.3 s, which
+    lifts the end-effector off (contact_lost), and one without the network, from mu_hat = 0.2,
+    with sensor noise, a two-period delay, a torque limit that binds and four MuJoCo steps per
+    period under the disturbance (degraded): every log row and the contact log equal the
     Python loop's to 1e-9 of the quantity's size, the same status, reason and sample."""
     if case == "contact_mujoco":
         sc = _scenario("contact_mujoco")
     elif case == "spatial3_mujoco":
         sc = _spatial_mujoco(2.0)
-    else:
+    elif case == "contact_lost":
         sc = load_scenario("contact_mujoco").replace(
             sim={"duration": 0.5}, disturbance={"amplitude": [0.4, 0.2], "t_on": 0.3})
+    else:
+        sc = load_scenario("contact_mujoco").replace(
+            sim={"duration": 1.0}, disturbance={"t_on": 0.6},
+            controller={"contact": {"network": False, "mu0": 0.2}},
+            sensor={"noise_q": 1e-6, "noise_qdot": 1e-5, "noise_lambda": 1e-4,
+                    "delay_periods": 2, "torque_limit": [0.012, 0.012]},
+            plant={"mujoco": {"timestep": 0.00025}})
     a = simulate(build(sc), backend="python")
     b = simulate(build(sc), backend="compiled")
     assert (a.backend, b.backend) == ("python", "compiled")
     if case == "contact_lost":
         assert a.status == "contact_lost" and 300 < a.log.count < 500, (a.status, a.error)
+    elif case == "no_network_sensors":
+        L = a.log.trimmed()
+        assert "Xi" not in L and np.abs(L["tau"]).max() == 0.012  # no weights; the limit
+        assert np.abs(L["taud"]).max() > 1e-3  # bound; tau_d acted
     else:
         assert a.status == "ok", a.error
         assert a.log.trimmed()["lam"].max() > 0.01  # it pressed
