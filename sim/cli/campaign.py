@@ -91,10 +91,9 @@ def add_montecarlo_command(sub: argparse._SubParsersAction) -> None:
                    "CasADi's VM; compiled-c: generated C, compiled once per robot structure "
                    "and controller, cached; the compiled ones fall back to python, with a "
                    "note in the row, for what they do not compile: the contact "
-                   "controller on the pinned DEM plant, a sensor delay on the DEM and SM "
-                   "plants; "
-                   "the MuJoCo plant "
-                   "runs with the compiled controller)")
+                   "controller on the pinned DEM plant, arms of more than three joints, a "
+                   "sensor delay on the DEM and SM plants; the MuJoCo plant runs with the "
+                   "compiled controller, the contact controller's included)")
     p.add_argument("--duration", type=float, default=None, help="override sim.duration [s]")
     p.add_argument("--flush-every", type=int, default=20, metavar="N",
                    help="rows per Parquet part file (default 20)")
