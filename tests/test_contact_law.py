@@ -3,7 +3,8 @@
 along the Python loop's runs of contact_sm (rigid SM plant), contact_mujoco (MuJoCo plant)
 and contact_spatial (spatial arm, SM plant), every sample's tau, next controller state, s~
 and lambda_c agree to 1e-10 in units of max |x| (relative to the quantity's own size), and an
-edit of the shared source moves both."""
+edit of the shared source moves both (and the MuJoCo loop's controller function built on the
+trace)."""
 
 from __future__ import annotations
 
@@ -122,3 +123,13 @@ def test_an_edit_of_the_contact_law_moves_numpy_and_casadi(monkeypatch) -> None:
     tau_ca = np.asarray(contact_function(setup).F(*m0, z0, theta)[0]).ravel()
     np.testing.assert_allclose(tau_np - tau0, delta, rtol=0, atol=1e-12)
     np.testing.assert_allclose(tau_ca - tau0, delta, rtol=0, atol=1e-10)
+    # the controller function of the compiled MuJoCo loop, built now, wraps the same trace
+    from pin_dem.sim.loop.compiled.controller_fn import (
+        build_controller_graph,
+        controller_numbers,
+    )
+
+    fresh = build(setup.scenario)  # the recorded one's step is replaced on the instance
+    G = build_controller_graph(fresh, verbose=False)
+    tau_g = np.asarray(G(m0[0], np.concatenate(m0[1:]), z0, controller_numbers(fresh))[0])
+    np.testing.assert_allclose(tau_g.ravel() - tau0, delta, rtol=0, atol=1e-10)
