@@ -185,6 +185,24 @@ def test_auto_picks_the_compiled_controller_and_names_the_base_rooted_arms(
         " running the Python loop" in capsys.readouterr().err
 
 
+def test_pin_dem_run_contact_mujoco_records_the_compiled_backend(tmp_path: Path) -> None:
+    """``pin-dem run`` of contact_mujoco (shortened) runs it compiled with ``auto`` and says
+    so in config.json."""
+    import json
+
+    from pin_dem.sim.cli.main import main
+    from pin_dem.sim.setup.scenario import scenario_to_toml
+
+    sc = _scenario("contact_mujoco", 0.2)
+    toml = tmp_path / "contact_mujoco_short.toml"
+    toml.write_text(scenario_to_toml(sc))
+    assert main(["run", str(toml), "--out", str(tmp_path / "run"), "--quiet"]) == 0
+    cfg = json.loads((tmp_path / "run" / "config.json").read_text())
+    used = auto_backend(build(sc))[0]
+    assert used in ("compiled", "compiled-c")
+    assert cfg["backend"]["requested"] == "auto" and cfg["backend"]["used"] == used
+
+
 @pytest.mark.parametrize("case", ["contact_mujoco", "spatial3_mujoco", "contact_lost",
                                   "no_network_sensors"])
 def test_mujoco_compiled_contact_controller_equals_python_loop(case: str) -> None:
