@@ -240,7 +240,7 @@ def controller_key(setup: Setup) -> str:
 def _source_hash() -> str:
     h = hashlib.sha256()
     here = Path(__file__).parent
-    for name in ("law.py", "period.py", "controller_fn.py"):
+    for name in ("law.py", "period.py", "controller_fn.py", "kinematics.py"):
         h.update((here / name).read_bytes())
     # the laws' one source in control/ (law.py and contact.py evaluate it), and contact.py
     for path in dict.fromkeys((*law.SOURCES, *contact_fn.SOURCES)):
