@@ -4,6 +4,7 @@ trial that raises, Ctrl-C). Short runs (0.2-0.5 s of simulated time) keep them l
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -190,8 +191,26 @@ def test_compiled_backend_rows_match_python_rows(tmp_path):
     delayed = tmp_path / "delayed"
     run_campaign(CampaignSpec(_spec(1).base.replace(sensor={"delay_periods": 1}), 1,
                               ("paper",), 5, "compiled"), delayed, workers=1, progress=False)
-    note = read_table(delayed).to_pylist()[0]["backend_note"]
-    assert "running the Python loop" in note and "delay" in note
+    row = read_table(delayed).to_pylist()[0]
+    assert "running the Python loop" in row["backend_note"] and "delay" in row["backend_note"]
+    # the row records what ran the trial beside what was asked
+    assert (row["backend"], row["backend_requested"]) == ("python", "compiled")
+    assert {(r["backend"], r["backend_requested"]) for r in rows["compiled"]} == \
+        {("compiled", "compiled")}
+
+
+def test_auto_rows_record_the_backend_that_ran(monkeypatch):
+    """``--backend auto`` (the default): each row names the backend auto chose for it
+    (generated C with a compiler, CasADi's VM without one), and ``backend_requested`` auto."""
+    pytest.importorskip("casadi")
+    base = _spec(1).base
+    n_links, _ = trial_mod.chain_sizes(base)
+    row = trial_mod.run_trial(base, 5, 0, "paper", "auto", n_links)
+    assert row["status"] == "ok" and row["backend_requested"] == "auto"
+    assert row["backend"] == ("compiled-c" if shutil.which("gcc") else "compiled")
+    monkeypatch.setenv("CC", "no-such-compiler-here")
+    row = trial_mod.run_trial(base, 5, 0, "paper", "auto", n_links)
+    assert (row["backend"], row["backend_requested"]) == ("compiled", "auto")
 
 
 def test_other_campaign_in_the_directory_is_refused(tmp_path):

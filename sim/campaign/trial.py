@@ -23,8 +23,8 @@ from pin_dem.sim.loop.run import simulate
 from pin_dem.sim.setup.scenario import Scenario
 
 #: string-valued columns of a row (everything else is a number or a flag)
-STRING_COLUMNS = ("controller", "status", "reason", "error", "backend", "backend_note",
-                  "worker", "scenario", "variant", "plant", "kind")
+STRING_COLUMNS = ("controller", "status", "reason", "error", "backend", "backend_requested",
+                  "backend_note", "worker", "scenario", "variant", "plant", "kind")
 
 
 def chain_sizes(base: Scenario) -> tuple[int, int]:
@@ -55,8 +55,11 @@ def run_trial(base: Scenario, seed: int, trial: int, controller: str, backend: s
     """One row: the draw, the flags of what was applied, every metric, status and reason."""
     t0 = time.perf_counter()
     draw: TrialDraw = draw_trial(base.montecarlo, seed, trial, n_links, len(base.initial.q))
+    # "backend": what ran the trial (auto's choice, or the Python loop a compiled backend fell
+    # back to); the requested one until the run says
     row: dict[str, Any] = {"trial": trial, "controller": controller, "seed": seed,
-                           "backend": backend, "worker": f"{socket.gethostname()}:{os.getpid()}"}
+                           "backend": backend, "backend_requested": backend,
+                           "worker": f"{socket.gethostname()}:{os.getpid()}"}
     row.update(draw.columns())
     row.update(applied_groups(base))  # also in a failed row: every row has the same flags
     try:
@@ -66,6 +69,7 @@ def run_trial(base: Scenario, seed: int, trial: int, controller: str, backend: s
         note = io.StringIO()  # a compiled backend that falls back says so on stderr
         with contextlib.redirect_stderr(note):
             res = simulate(sc, **kwargs)
+        row["backend"] = res.backend or backend
         row["backend_note"] = note.getvalue().strip()
         metrics = compute_metrics(res)
         row.update(_numeric(metrics))
