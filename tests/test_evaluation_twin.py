@@ -61,7 +61,7 @@ def runs() -> dict[str, Any]:
 
 
 def _same(new: dict[str, Any], old: dict[str, Any], where: str) -> None:
-    assert set(new) == set(old), f"{where}: keys {set(new) ^ set(old)}"
+    assert list(new) == list(old), f"{where}: keys {set(new) ^ set(old)} or their order"
     for key, b in old.items():
         a = new[key]
         if isinstance(b, float) and not isinstance(a, bool):

@@ -46,10 +46,19 @@ from typing import Any
 
 import numpy as np
 
-from pin_dem.euler import zyx_to_rotation
+from pin_dem.sim.evaluation.columns import (
+    nanargmax,
+    nanmax,
+    nanmean,
+    nanmin,
+    row_max,
+    row_norm,
+    row_sumsq,
+    trace_cosines,
+)
 from pin_dem.sim.evaluation.outcome import measures_of
 from pin_dem.sim.evaluation.tracking import (
-    along_across,
+    along_error,
     contact_force_n,
     distance_across,
     pulling_stats,
@@ -61,11 +70,6 @@ from pin_dem.sim.loop.runlog import RunResult
 def _rms(x: np.ndarray) -> float:
     x = x.reshape(x.shape[0], -1) if x.size else x
     return float(np.sqrt(np.nanmean(np.sum(x * x, axis=1)))) if x.size else float("nan")
-
-
-def _max(x: np.ndarray) -> float:
-    x = x.reshape(x.shape[0], -1) if x.size else x
-    return float(np.nanmax(np.linalg.norm(x, axis=1))) if x.size else float("nan")
 
 
 def _nan_if_empty(f: Any, a: np.ndarray) -> float:
@@ -104,15 +108,20 @@ def orientation_error(res: RunResult) -> np.ndarray:
         k, no = 3 + dem.n_u, int(lay.orientation.size)
         ang = P[:, k:k + no]
         if no < 3:
-            return np.abs(ang - ang[:1]).max(axis=1) if ang.shape[1] else np.zeros(len(P))
+            return row_max(np.abs(ang - ang[:1])) if ang.shape[1] else np.zeros(len(P))
     else:
         ang = P[:, :3]
-    R0 = zyx_to_rotation(ang[0])
-    out = np.empty(len(P))
-    for i, a in enumerate(ang):
-        c = (np.trace(R0.T @ zyx_to_rotation(a)) - 1.0) / 2.0
-        out[i] = math.acos(min(1.0, max(-1.0, c)))
-    return out
+    return _angles_from_start_nan_as_pi(ang)
+
+
+def _angles_from_start_nan_as_pi(ang: np.ndarray) -> np.ndarray:
+    """:func:`~sim.evaluation.columns.angles_from_start` as the sample loop this metric was
+    first written with computes it: ``acos(min(1, max(-1, c)))``, which turns a NaN cosine
+    (a non-finite logged angle) into -1, i.e. a rotation of pi (the base attitude's measure
+    gives NaN there instead)."""
+    c = trace_cosines(ang)
+    c[np.isnan(c)] = -1.0
+    return np.arccos(np.clip(c, -1.0, 1.0))
 
 
 def reach_length(res: RunResult) -> float:
@@ -133,35 +142,27 @@ def com_and_reach(res: RunResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     if not t.size:
         return t, np.zeros(0), np.zeros(0)
     c = res.setup.plant.com_positions(L["q"])
-    drift = np.linalg.norm(c - c[:1], axis=1)
-    reach = reach_length(res) - np.linalg.norm(L["p"][:, position_rows(res)] - c, axis=1)
+    drift = row_norm(c - c[:1])
+    reach = reach_length(res) - row_norm(L["p"][:, position_rows(res)] - c)
     return t, drift, reach
 
 
 def compute_metrics(res: RunResult, criterion: dict[str, float | bool | str] | None = None
                     ) -> dict[str, Any]:
-    """Metrics of a run; ``criterion`` adds the wiring check (21) (see sim.evaluation.criterion)."""
+    """Metrics of a run; ``criterion`` adds the wiring check (21) (see sim.evaluation.criterion).
+
+    Each per-sample quantity is formed once: the verdict's (``res.measures``, when it judged
+    this log: the tracking error along the constraint, ``|lambda - lambda^d|``, the largest
+    torque) are reused, the log blocks reduced one column at a time
+    (:mod:`sim.evaluation.columns`); ``tests/test_evaluation_twin.py`` holds the values to
+    the implementation written as plain numpy expressions."""
     L = res.log.trimmed()
-    con, n_u = res.setup.constraint, res.setup.nominal.n_u
-    p_a = L["p"][:, n_u:]
-    tracked = tracking_constraint(res.setup)
-    along, _ = along_across(tracked, p_a, L["x1d"])
-    # along the controller's surface: differs from `along` only on a plant surface it does
-    # not know (there it counts the surfaces' geometry, see sim.evaluation.tracking)
-    along_nominal = along if tracked is con else along_across(con, p_a, L["x1d"])[0]
-    across = distance_across(con, p_a, L["phi"])  # from the plant's phi (the true surface)
-    e1 = L["x1"] - L["x1d"]
-    if res.setup.nominal.base_rooted:  # the in-plane rows (the held angles: below)
-        e1 = e1[:, : con.r - (con.n - 3)]
-    orient = orientation_error(res)
-    fc = contact_force_n(con, p_a, L["lam"])
+    setup = res.setup
     t = L["t"][:, 0]
-    pull_frac, pull_long = pulling_stats(t, L["lam"])
-    _, dqb, dpu = passive_drift(res)
-    taud = np.abs(L["taud"])
-    k_peak = int(np.nanargmax(taud.max(axis=1))) if t.size else 0
-    sim_time = float(t[-1] - t[0]) if t.size else 0.0
-    _, com_drift, reach = com_and_reach(res)
+    N = t.size
+    judged = res.measures  # what the verdict measured, when it did, else measured now
+    v: dict[str, float] = ((judged[1] if judged is not None and judged[0] == res.log.count
+                            else measures_of(setup, L)) if N else {})
     out: dict[str, Any] = {
         "scenario": res.scenario.name,
         "controller": res.scenario.controller.kind,
@@ -172,41 +173,17 @@ def compute_metrics(res: RunResult, criterion: dict[str, float | bool | str] | N
         "error": res.reason,
         "samples": int(res.log.count),
         "unilateral_contact": bool(res.scenario.contact.unilateral),
-        "rms_tracking_error_m": _rms(along),
-        "rms_tracking_error_nominal_m": _rms(along_nominal),
-        "max_tracking_error_m": _nan_if_empty(lambda a: np.nanmax(np.abs(a)), along),
-        "final_tracking_error_m": float(abs(along[-1])) if along.size else float("nan"),
-        "rms_x1_error_m": _rms(e1),
-        "max_x1_error_m": _max(e1),
-        "max_distance_across_m": _nan_if_empty(np.nanmax, across),
-        "max_constraint_violation_m": _nan_if_empty(np.nanmax, across),
-        "rms_force_error": _rms(L["lam"] - L["lamd"]),
-        "max_force_error": _max(L["lam"] - L["lamd"]),
-        "min_lambda": _nan_if_empty(np.nanmin, L["lam"]),
-        "min_contact_force_n": _nan_if_empty(np.nanmin, fc),
-        "max_contact_force_n": _nan_if_empty(np.nanmax, fc),
-        "pull_fraction": pull_frac,
-        "longest_pull_s": pull_long,
-        "max_torque_nm": _nan_if_empty(lambda a: np.abs(a).max(), L["tau"]),
-        "base_attitude_drift_rad": _nan_if_empty(lambda a: np.nanmax(np.abs(a)), dqb),
-        "ee_orientation_drift_rad": _nan_if_empty(lambda a: np.nanmax(np.abs(a)), dpu),
-        "max_orientation_error_rad": _nan_if_empty(np.nanmax, orient),
-        "com_drift_m": _nan_if_empty(np.nanmax, com_drift),
-        "reach_margin_m": _nan_if_empty(np.nanmin, reach),
-        "peak_disturbance_nm": _nan_if_empty(np.nanmax, taud),
-        "peak_disturbance_t_s": float(t[k_peak]) if t.size else float("nan"),
-        "min_abs_det_j": _nan_if_empty(lambda a: np.abs(a).min(), L["det_j"]),
-        "final_theta_norm": float(L["theta_norm"][-1, 0]) if t.size else float("nan"),
+    }
+    out.update(_sample_metrics(res, L, v) if N else dict.fromkeys(_SAMPLE_KEYS, math.nan))
+    sim_time = float(t[-1] - t[0]) if N else 0.0
+    out.update({
         "sim_time_s": sim_time,
         "wall_time_s": float(res.wall_time),
         "real_time_factor": sim_time / res.wall_time if res.wall_time > 0 else float("nan"),
         "us_per_control_period": 1e6 * res.wall_time / max(res.log.count, 1),
         "hinf_criterion_lhs": float("nan"),
         "hinf_criterion_rhs": float("nan"),
-    }
-    judged = res.measures  # what the verdict measured, when it did, else measured now
-    v = (judged[1] if judged is not None and judged[0] == res.log.count else
-         measures_of(res.setup, L)) if t.size else {}
+    })
     out.update({  # the measures the [tolerances] judge (sim.evaluation.outcome), by their own names
         "base_attitude_excursion_rad": v.get("base_attitude", float("nan")),
         "final_max_tracking_error_m": v.get("final_tracking", float("nan")),
@@ -222,3 +199,75 @@ def compute_metrics(res: RunResult, criterion: dict[str, float | bool | str] | N
     if criterion:
         out.update(criterion)
     return out
+
+
+_SAMPLE_KEYS = (
+    "rms_tracking_error_m", "rms_tracking_error_nominal_m", "max_tracking_error_m",
+    "final_tracking_error_m", "rms_x1_error_m", "max_x1_error_m", "max_distance_across_m",
+    "max_constraint_violation_m", "rms_force_error", "max_force_error", "min_lambda",
+    "min_contact_force_n", "max_contact_force_n", "pull_fraction", "longest_pull_s",
+    "max_torque_nm", "base_attitude_drift_rad", "ee_orientation_drift_rad",
+    "max_orientation_error_rad", "com_drift_m", "reach_margin_m", "peak_disturbance_nm",
+    "peak_disturbance_t_s", "min_abs_det_j", "final_theta_norm")
+
+
+def _sample_metrics(res: RunResult, L: dict[str, np.ndarray], v: dict[str, float]
+                    ) -> dict[str, float]:
+    """The metrics of :data:`_SAMPLE_KEYS` of a log with at least one sample, from the
+    verdict's measures ``v`` (a :class:`~sim.evaluation.outcome.Measures` carries its
+    per-sample arrays too) and the logs ``L``."""
+    setup = res.setup
+    con, n_u = setup.constraint, setup.nominal.n_u
+    p_a, x1d, lam, t = L["p"][:, n_u:], L["x1d"], L["lam"], L["t"][:, 0]
+    tracked = tracking_constraint(setup)
+    along = getattr(v, "along", None)
+    if along is None:
+        along = along_error(tracked, p_a, x1d)
+    # along the controller's surface: differs from `along` only on a plant surface it does
+    # not know (there it counts the surfaces' geometry, see sim.evaluation.tracking)
+    along_nominal = along if tracked is con else along_error(con, p_a, x1d)
+    across = distance_across(con, p_a, L["phi"])  # from the plant's phi (the true surface)
+    e1 = L["x1"] - x1d
+    if setup.nominal.base_rooted:  # the in-plane rows (the held angles: below)
+        e1 = e1[:, : con.r - (con.n - 3)]
+    e1_sq = row_sumsq(e1)
+    f_sq = getattr(v, "force_sq", None)
+    if f_sq is None:
+        f_sq = row_sumsq(lam - L["lamd"])
+    fc = contact_force_n(con, p_a, lam)
+    pull_frac, pull_long = pulling_stats(t, lam)
+    _, dqb, dpu = passive_drift(res)
+    taud = np.abs(L["taud"])
+    _, com_drift, reach = com_and_reach(res)
+    rms_along = v["rms_tracking_m"] if "rms_tracking_m" in v else _rms(along)
+    return {
+        # sqrt(nanmean(along^2)): the verdict's RMS tracking error, the same number
+        "rms_tracking_error_m": rms_along,
+        "rms_tracking_error_nominal_m": (rms_along if along_nominal is along else
+                                         math.sqrt(nanmean(along_nominal * along_nominal))),
+        "max_tracking_error_m": nanmax(np.abs(along)),
+        "final_tracking_error_m": float(abs(along[-1])),
+        "rms_x1_error_m": math.sqrt(nanmean(e1_sq)) if e1.size else float("nan"),
+        "max_x1_error_m": nanmax(np.sqrt(e1_sq)) if e1.size else float("nan"),
+        "max_distance_across_m": nanmax(across),
+        "max_constraint_violation_m": nanmax(across),
+        "rms_force_error": math.sqrt(nanmean(f_sq)),
+        "max_force_error": v["force_error"] if "force_error" in v
+        else nanmax(np.sqrt(f_sq)),
+        "min_lambda": nanmin(lam),
+        "min_contact_force_n": nanmin(fc),
+        "max_contact_force_n": nanmax(fc),
+        "pull_fraction": pull_frac,
+        "longest_pull_s": pull_long,
+        "max_torque_nm": v["max_torque_nm"] if "max_torque_nm" in v
+        else float(np.abs(L["tau"]).max()),
+        "base_attitude_drift_rad": nanmax(np.abs(dqb)) if dqb.size else float("nan"),
+        "ee_orientation_drift_rad": nanmax(np.abs(dpu)) if dpu.size else float("nan"),
+        "max_orientation_error_rad": _nan_if_empty(nanmax, orientation_error(res)),
+        "com_drift_m": nanmax(com_drift),
+        "reach_margin_m": nanmin(reach),
+        "peak_disturbance_nm": _nan_if_empty(nanmax, taud),
+        "peak_disturbance_t_s": float(t[nanargmax(row_max(taud))]),
+        "min_abs_det_j": _nan_if_empty(lambda a: np.abs(a).min(), L["det_j"]),
+        "final_theta_norm": float(L["theta_norm"][-1, 0]),
+    }

@@ -30,7 +30,15 @@ from numpy.typing import NDArray
 
 from pin_dem.control import Constraint
 from pin_dem.errors import ContactLost, SimulationDiverged, SingularConfigurationError
-from pin_dem.sim.evaluation.tracking import along_across, tracking_constraint
+from pin_dem.sim.evaluation.columns import (
+    angles_from_start,
+    nanmax,
+    nanmean,
+    row_min,
+    row_norm,
+    row_sumsq,
+)
+from pin_dem.sim.evaluation.tracking import along_error, tracking_constraint
 from pin_dem.sim.setup.scenario import TolerancesConfig
 
 Array = NDArray[np.float64]
@@ -56,6 +64,16 @@ def status_of_exception(exc: BaseException) -> tuple[str, str]:
     return "failed", f"{type(exc).__name__}: {exc}"
 
 
+class Measures(dict[str, float]):
+    """The measures a verdict judged, by name (:func:`outcome_measures`), with the per-sample
+    arrays they came from, for the metrics to reuse (:func:`sim.evaluation.metrics.compute_metrics`:
+    not computed twice): ``along`` the tracking error along the constraint [m] (N,),
+    ``force_sq`` ``|lambda - lambda^d|^2`` per sample (N,) (None when not measured)."""
+
+    along: Array | None = None
+    force_sq: Array | None = None
+
+
 def attitude_excursion(q_b: Array, planar: bool) -> Array:
     """The base's rotation from its start [rad] per sample, from the DEM's passive
     coordinates q_b (the base attitude on every plant: the passive joint angle(s) of the DEM
@@ -66,34 +84,34 @@ def attitude_excursion(q_b: Array, planar: bool) -> Array:
         return np.zeros(0)
     if planar:
         return np.abs(q_b[:, 0] - q_b[0, 0])
-    from pin_dem.euler import zyx_to_rotation
-
-    R0 = zyx_to_rotation(q_b[0])
-    out = np.empty(q_b.shape[0])
-    for k, a in enumerate(q_b):
-        c = (np.trace(R0.T @ zyx_to_rotation(a)) - 1.0) / 2.0
-        out[k] = math.acos(min(1.0, max(-1.0, float(c)))) if np.isfinite(c) else np.nan
-    return out
+    return angles_from_start(q_b)
 
 
 def slope(t: Array, y: Array) -> float:
     """Slope of the least-squares line through (t, y) [unit of y per s] (0 below 2 points)."""
-    ok = np.isfinite(t) & np.isfinite(y)
-    t, y = t[ok], y[ok]
-    if t.size < 2 or float(np.ptp(t)) == 0.0:
+    if not (np.isfinite(t).all() and np.isfinite(y).all()):  # else: no copies
+        ok = np.isfinite(t) & np.isfinite(y)
+        t, y = t[ok], y[ok]
+    if t.size < 2:
+        return 0.0
+    t_min, t_max = float(t.min()), float(t.max())
+    if t_max - t_min == 0.0:  # np.ptp(t)
         return 0.0
     tc = t - t.mean()
     return float(tc @ (y - y.mean()) / (tc @ tc))
 
 
-def separations(t: Array, lam: Array) -> tuple[int, float]:
+def separations(t: Array, lam: Array, touching: NDArray[np.bool_] | None = None
+                ) -> tuple[int, float]:
     """(count, total time [s]) of the intervals out of contact after the first sample in
     contact: in contact where every multiplier is positive (the surface pushes; MuJoCo's
     normal force is positive), out of it elsewhere (:mod:`sim.evaluation.contact_events` counts the
-    same on MuJoCo's own contact log). The time of a sample is the median sample period."""
+    same on MuJoCo's own contact log). The time of a sample is the median sample period.
+    ``touching``: the samples in contact, when the caller has them."""
     if not t.size:
         return 0, 0.0
-    touching = lam.min(axis=1) > 0.0
+    if touching is None:
+        touching = _touching(lam)
     if not touching.any():  # never touched: one separation, the whole run
         dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
         return 1, float(t.size * dt)
@@ -105,35 +123,58 @@ def separations(t: Array, lam: Array) -> tuple[int, float]:
     return starts, round(float(np.count_nonzero(apart)) * dt, 9)
 
 
+def _touching(lam: Array) -> NDArray[np.bool_]:
+    """Samples where every multiplier is positive (``lam.min(axis=1) > 0``: a NaN is not)."""
+    return (lam[:, 0] if lam.shape[1] == 1 else row_min(lam)) > 0.0
+
+
+def _final_part(x: Array, i0: int, final: NDArray[np.bool_] | None) -> Array:
+    return x[i0:] if final is None else x[final]
+
+
 def outcome_measures(tol: TolerancesConfig, con: Constraint, t: Array, p_a: Array,
                      x1d: Array, lam: Array, lamd: Array, tau: Array, q_b: Array,
-                     planar: bool, one_sided: bool, t_hold: float = 0.0) -> dict[str, float]:
+                     planar: bool, one_sided: bool, t_hold: float = 0.0) -> Measures:
     """The measures the tolerances judge, by name (see :func:`classify_finished`); the
-    ``final_*`` ones only when the run has samples after ``t_hold``."""
-    along, _ = along_across(con, p_a, x1d)
-    e = np.abs(along)
-    f = np.linalg.norm(lam - lamd, axis=1) if lam.size else np.zeros(0)
+    ``final_*`` ones only when the run has samples after ``t_hold``. Each quantity is
+    computed once, a log block one column at a time (:mod:`sim.evaluation.columns`); the
+    values are those of the plain numpy expressions (``tests/test_evaluation_twin.py`` holds
+    them to the implementation written that way)."""
     N = t.size
-    final = (t >= max(t[-1] - tol.final_window - 1e-9, t_hold)) if N else \
-        np.zeros(0, dtype=bool)
+    out = Measures()
+    if not N:
+        out.update(rms_tracking_m=0.0, force_error=0.0, lambda_d_max=0.0, base_attitude=0.0,
+                   max_torque_nm=0.0)
+        if one_sided:
+            out.update(separations=0.0, separation_time=0.0, touched=0.0)
+        return out
+    along = along_error(con, p_a, x1d)
+    e = np.abs(along)
+    f_sq = row_sumsq(lam - lamd) if lam.size else np.zeros(N)
+    f = np.sqrt(f_sq)  # |lambda - lambda_d| per sample
     att = attitude_excursion(q_b, planar)
-    out = {
-        "rms_tracking_m": float(np.sqrt(np.nanmean(e**2))) if N else 0.0,
-        "force_error": float(np.nanmax(f)) if N else 0.0,
-        "lambda_d_max": float(np.nanmax(np.linalg.norm(lamd, axis=1))) if N else 0.0,
-        "base_attitude": float(np.nanmax(att)) if N else 0.0,
+    out.along, out.force_sq = along, f_sq
+    out.update({
+        "rms_tracking_m": math.sqrt(nanmean(e * e)),
+        "force_error": nanmax(f),
+        "lambda_d_max": nanmax(row_norm(lamd)) if lamd.size else math.nan,
+        "base_attitude": nanmax(att),
         "max_torque_nm": float(np.max(np.abs(tau))) if tau.size else 0.0,
-    }
-    if np.count_nonzero(final) >= 2:  # the hold after the motion: the end of the run
-        out.update(final_tracking=float(np.nanmax(e[final])),
-                   final_tracking_trend=slope(t[final], e[final]),
-                   final_force=float(np.nanmax(f[final])),
-                   final_force_trend=slope(t[final], f[final]),
-                   final_window=float(t[final][-1] - t[final][0]))
+    })
+    final = t >= max(t[-1] - tol.final_window - 1e-9, t_hold)
+    n_final = int(np.count_nonzero(final))
+    i0 = N - n_final  # the final window is the end of the run (t rises): a slice
+    mask = None if n_final == 0 or final[i0:].all() else final
+    if n_final >= 2:  # the hold after the motion: the end of the run
+        tf, ef, ff = (_final_part(x, i0, mask) for x in (t, e, f))
+        out.update(final_tracking=nanmax(ef), final_tracking_trend=slope(tf, ef),
+                   final_force=nanmax(ff), final_force_trend=slope(tf, ff),
+                   final_window=float(tf[-1] - tf[0]))
     if one_sided:
-        n_sep, t_sep = separations(t, lam)
+        touching = _touching(lam)
+        n_sep, t_sep = separations(t, lam, touching)
         out.update(separations=float(n_sep), separation_time=t_sep,
-                   touched=float(bool(N) and bool((lam.min(axis=1) > 0.0).any())))
+                   touched=float(bool(touching.any())))
     return out
 
 
@@ -172,6 +213,8 @@ def classify_finished(tol: TolerancesConfig, con: Constraint, t: Array, p_a: Arr
                          t_hold)
     if measured is not None:
         measured.update(m)
+        if isinstance(measured, Measures):  # with the per-sample arrays, for the metrics
+            measured.along, measured.force_sq = m.along, m.force_sq
     ld = m["lambda_d_max"]
     checks: list[tuple[str, str, float, float, str]] = [
         ("rms_tracking_m", "RMS tracking error", m["rms_tracking_m"], tol.rms_tracking_m,
@@ -248,7 +291,7 @@ def classify_log(setup: Any, L: dict[str, Array], one_sided: bool | None = None,
 
 
 def measures_of(setup: Any, L: dict[str, Array], one_sided: bool | None = None
-                ) -> dict[str, float]:
+                ) -> Measures:
     """:func:`outcome_measures` of a run's trimmed logs (what :func:`classify_log` judges)."""
     args, kw = _log_args(setup, L, one_sided)
     return outcome_measures(*args, **kw)
@@ -265,7 +308,7 @@ def with_outcome(res: Any) -> Any:
             res.status, res.reason = status, res.reason[len(prefix):]
             return res
     if res.status == "ok":
-        measured: dict[str, float] = {}
+        measured = Measures()
         res.status, res.reason = classify_log(res.setup, res.log.trimmed(),
                                               measured=measured)
         res.measures = (res.log.count, measured)

@@ -30,6 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pin_dem.control import CircleConstraint, Constraint, PositionConstraint
+from pin_dem.sim.evaluation.columns import row_max, rows_finite
 
 Array = NDArray[np.float64]
 
@@ -61,49 +62,87 @@ def along_across(con: Constraint, p_a: Array, x1d: Array) -> tuple[Array, Array]
     return along_across_per_sample(con, p_a, x1d)
 
 
+def along_error(con: Constraint, p_a: Array, x1d: Array) -> Array:
+    """The along part of :func:`along_across` alone (what the verdict and the metrics use:
+    the distance across is not computed)."""
+    if isinstance(con, PositionConstraint):
+        return along_error(con.inner, p_a[:, : con.k], x1d[:, : con.inner.r])
+    if _hyperplane(con):
+        return _along_across_affine(con, p_a, x1d, across=False)[0]
+    return along_across_per_sample(con, p_a, x1d)[0]
+
+
 def _hyperplane(con: Constraint) -> bool:
     """Whether ``con`` has a constant J_c and a straight tangent space (line, plane): the
     vectorised paths below apply."""
     return bool(con.is_affine) and not isinstance(con, CircleConstraint)
 
 
-def _along_across_affine(con: Constraint, p_a: Array, x1d: Array) -> tuple[Array, Array]:
+def all_finite(a: Array) -> bool:
+    """Whether every entry of a log block (N, k) is finite (one column at a time: faster than
+    one pass over a strided block)."""
+    return all(bool(np.isfinite(a[:, j]).all()) for j in range(a.shape[1]))
+
+
+def _along_across_affine(con: Constraint, p_a: Array, x1d: Array, across: bool = True
+                         ) -> tuple[Array, Array]:
     """:func:`along_across` for phi(p_a) = J_c p_a + b: constant J_c, the tangent projector
     ``P = I - J_c^T (J_c J_c^T)^{-1} J_c`` and the lift ``p_a^d = sigma-lift(x1^d)`` affine in
-    x1^d (built from r + 1 evaluations)."""
+    x1^d (built from r + 1 evaluations); the tangent part ``d = P (p_a - p_a^d)`` formed one
+    column at a time (n and r are at most 3: short sums, no matrix products over the run).
+    ``across=False``: the distance across is not computed (NaN)."""
     N, n = p_a.shape
-    if np.isfinite(p_a).all() and np.isfinite(x1d).all():  # the usual case: no masking
+    if all_finite(p_a) and all_finite(x1d):  # the usual case: no masking
         ok = None
         pa, xd = p_a, x1d
     else:
-        ok = np.isfinite(p_a).all(axis=1) & np.isfinite(x1d).all(axis=1)
+        ok = rows_finite(p_a) & rows_finite(x1d)
         if not ok.any():
             return np.full(N, np.nan), np.full(N, np.nan)
         pa, xd = p_a[ok], x1d[ok]
     x2i, x1i = list(con.x2_index), list(con.x1_index)
     x2_guess = pa[0][x2i]
     Jc = np.asarray(con._jacobian(pa[0]), dtype=float)
-    b = np.asarray(con._phi(np.zeros(n)), dtype=float)
     P = np.eye(n) - Jc.T @ np.linalg.solve(Jc @ Jc.T, Jc)
     r = x1d.shape[1]
     pd0 = np.asarray(con._lift(np.zeros(r), x2_guess), dtype=float)
     G = np.stack([np.asarray(con._lift(np.eye(r)[j], x2_guess), dtype=float) - pd0
                   for j in range(r)], axis=1)  # (n, r)
-    if Jc.shape[0] == 1:  # one row: |phi| / |J_c| without the (N, 1) temporaries
-        across_ok = np.abs(pa @ Jc[0] + b[0]) / math.sqrt(float(Jc[0] @ Jc[0]))
-    else:
-        across_ok = np.abs(pa @ Jc.T + b).max(axis=1) / float(np.linalg.norm(Jc, 2))
-    d = (pa - xd @ G.T - pd0) @ P.T
-    dist = np.sqrt(np.einsum("ij,ij->i", d, d))
+    e = []  # the columns of p_a - G x1^d - pd0 (p_a^d = pd0 + G x1^d), in that order
+    for j in range(n):
+        gx = None
+        for k in range(r):
+            if G[j, k] != 0.0:
+                gx = xd[:, k] * G[j, k] if gx is None else gx + xd[:, k] * G[j, k]
+        ej = pa[:, j] - gx if gx is not None else pa[:, j].copy()
+        ej -= pd0[j]
+        e.append(ej)
+    sq = None  # |d|^2, d_i = sum_j P_ij e_j
+    for i in range(n):
+        di = None
+        for j in range(n):
+            if P[i, j] != 0.0:
+                di = P[i, j] * e[j] if di is None else di + P[i, j] * e[j]
+        if di is not None:
+            sq = di * di if sq is None else sq + di * di
+    dist = np.sqrt(sq) if sq is not None else np.zeros(pa.shape[0])
     if con.r == 1:
         dist = np.where(pa[:, x1i[0]] - xd[:, 0] >= 0, dist, -dist)
+    if across:
+        b = np.asarray(con._phi(np.zeros(n)), dtype=float)
+        if Jc.shape[0] == 1:  # one row: |phi| / |J_c| without the (N, 1) temporaries
+            across_ok = np.abs(pa @ Jc[0] + b[0]) / math.sqrt(float(Jc[0] @ Jc[0]))
+        else:
+            across_ok = np.abs(pa @ Jc.T + b).max(axis=1) / float(np.linalg.norm(Jc, 2))
+    else:
+        across_ok = np.full(pa.shape[0], np.nan)
     if ok is None:
         return dist, across_ok
     along = np.full(N, np.nan)
-    across = np.full(N, np.nan)
+    across_out = np.full(N, np.nan)
     along[ok] = dist
-    across[ok] = across_ok
-    return along, across
+    across_out[ok] = across_ok
+    return along, across_out
 
 
 def along_across_per_sample(con: Constraint, p_a: Array, x1d: Array
@@ -144,13 +183,14 @@ def _affine_rows(con: Constraint, p_a: Array
                  ) -> tuple[Array | None, NDArray[np.bool_] | None]:
     """(constant J_c, mask of finite p_a rows or None when all are) for an affine constraint
     with at least one finite row; (None, None) otherwise (the per-sample paths)."""
-    if not _hyperplane(con):
+    if not _hyperplane(con) or not p_a.shape[0]:
         return None, None
-    finite = np.asarray(np.isfinite(p_a).all(axis=1), dtype=bool)
+    if all_finite(p_a):
+        return np.asarray(con._jacobian(p_a[0]), dtype=float), None
+    finite = rows_finite(p_a)
     if not finite.any():
         return None, None
-    Jc = np.asarray(con._jacobian(p_a[int(np.argmax(finite))]), dtype=float)
-    return Jc, (None if finite.all() else finite)
+    return np.asarray(con._jacobian(p_a[int(np.argmax(finite))]), dtype=float), finite
 
 
 def contact_force_n(con: Constraint, p_a: Array, lam: Array) -> Array:
@@ -183,7 +223,9 @@ def distance_across(con: Constraint, p_a: Array, phi: Array) -> Array:
     Jc, finite = _affine_rows(con, p_a)
     if Jc is None:
         return distance_across_per_sample(con, p_a, phi)
-    out = np.abs(phi).max(axis=1) / float(np.linalg.norm(Jc, 2))
+    # |J_c|_2: of one row its length (the largest singular value of a row vector)
+    nJ = math.sqrt(float(Jc[0] @ Jc[0])) if Jc.shape[0] == 1 else float(np.linalg.norm(Jc, 2))
+    out = (np.abs(phi[:, 0]) if phi.shape[1] == 1 else row_max(np.abs(phi))) / nJ
     if finite is not None:
         out[~finite] = np.nan
     return out
@@ -204,7 +246,9 @@ def pulling_stats(t: Array, lam: Array) -> tuple[float, float]:
     interval [s], from the first pulling sample to the last of a consecutive run)."""
     if lam.shape[0] == 0:
         return float("nan"), float("nan")
-    pull = np.any(lam < 0.0, axis=1)
+    pull = lam[:, 0] < 0.0  # some lambda_i < 0 (np.any over the row, a column at a time)
+    for j in range(1, lam.shape[1]):
+        pull |= lam[:, j] < 0.0
     # the runs of pulling samples: first and last index of each (vectorised; one value per
     # run, reduced in order as a sample-by-sample scan would)
     edges = np.diff(np.concatenate(([0], pull.astype(np.int8), [0])))
