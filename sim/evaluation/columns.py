@@ -55,6 +55,12 @@ def rows_finite(a: Array) -> NDArray[np.bool_]:
     return out
 
 
+def abs_max(a: Array) -> float:
+    """``np.max(np.abs(a))`` of a non-empty log block (N, k), NaN if an entry is."""
+    return max((float(np.abs(a[:, j]).max()) for j in range(a.shape[1])),
+               key=lambda x: math.inf if x != x else x)
+
+
 def nanmax(a: Array) -> float:
     """``np.nanmax(a)`` of a non-empty array (NaN if every entry is)."""
     return float(np.fmax.reduce(a, axis=None))

@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 from pin_dem.control import Constraint
 from pin_dem.errors import ContactLost, SimulationDiverged, SingularConfigurationError
 from pin_dem.sim.evaluation.columns import (
+    abs_max,
     angles_from_start,
     nanmax,
     nanmean,
@@ -159,7 +160,7 @@ def outcome_measures(tol: TolerancesConfig, con: Constraint, t: Array, p_a: Arra
         "force_error": nanmax(f),
         "lambda_d_max": nanmax(row_norm(lamd)) if lamd.size else math.nan,
         "base_attitude": nanmax(att),
-        "max_torque_nm": float(np.max(np.abs(tau))) if tau.size else 0.0,
+        "max_torque_nm": abs_max(tau) if tau.size else 0.0,
     })
     final = t >= max(t[-1] - tol.final_window - 1e-9, t_hold)
     n_final = int(np.count_nonzero(final))

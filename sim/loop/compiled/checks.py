@@ -30,14 +30,10 @@ def first_failure(Y: np.ndarray, sl: dict[str, slice], sc: Scenario,
     the Python loop's order (non-finite, drift, pull, singular)."""
     tol = setup.nominal.singular_tol
     pull_tol = -sc.contact.pull_tolerance if sc.contact.unilateral else -math.inf
-    # the usual chunk passes every check: one reduction per check on the (samples, ny) rows
-    # (a NaN fails each comparison, so it always takes the exact search below)
-    Yc = Y.T
-    if (np.isfinite(Yc[:, sl["tau"]]).all() and np.isfinite(Yc[:, sl["q"]]).all()
-            and np.abs(Yc[:, sl["phi"]]).max() <= sc.sim.max_constraint_violation
-            and Yc[:, sl["lam"]].min() >= pull_tol
-            and Yc[:, sl["ratio_nominal"].start].min() >= tol
-            and Yc[:, sl["ratio"].start].min() >= sc.sim.min_hadamard):
+    # the usual chunk passes every check: one reduction per logged column and check (a row
+    # of Y is a strided column of the (samples, ny) buffer; a NaN fails each comparison, so
+    # it always takes the exact search below)
+    if _all_pass(Y, sl, sc, tol, pull_tol):
         return None
     tau, q, phi, lam = Y[sl["tau"]], Y[sl["q"]], Y[sl["phi"]], Y[sl["lam"]]
     rn, rp = Y[sl["ratio_nominal"]][0], Y[sl["ratio"]][0]
@@ -80,3 +76,18 @@ def first_failure(Y: np.ndarray, sl: dict[str, slice], sc: Scenario,
         why = f"task Jacobian near singular (Hadamard ratio {rp[k]:.2e})"
     exc = SimulationDiverged(float(t[k]), why, q[:, k])
     return k + 1, f"{type(exc).__name__}: {exc}"
+
+
+def _all_pass(Y: np.ndarray, sl: dict[str, slice], sc: Scenario, tol: float,
+              pull_tol: float) -> bool:
+    """Whether every sample of ``Y`` passes every check (False on any NaN)."""
+    def rows(name: str) -> range:
+        return range(sl[name].start, sl[name].stop)
+
+    limit = sc.sim.max_constraint_violation
+    return (all(bool(np.isfinite(Y[i]).all()) for i in rows("tau"))
+            and all(bool(np.isfinite(Y[i]).all()) for i in rows("q"))
+            and all(float(np.abs(Y[i]).max()) <= limit for i in rows("phi"))
+            and all(float(Y[i].min()) >= pull_tol for i in rows("lam"))
+            and float(Y[sl["ratio_nominal"].start].min()) >= tol
+            and float(Y[sl["ratio"].start].min()) >= sc.sim.min_hadamard)
