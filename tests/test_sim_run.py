@@ -142,6 +142,7 @@ def test_metrics_on_a_synthetic_log():
     D["lam"][:10, 0] = -1e-3  # pulls over the first 10 samples (10 ms)
     D["phi"][:n, 0] = 0.0
     D["phi"][7, 0] = -2e-6
+    res.measures = None  # the verdict's measures were of the log as the run left it
     m = compute_metrics(res)
     # along the line the distance is sqrt(2) |x1 - x1^d|
     rms_e = np.sqrt((9e-6 + 16e-6) / 2)

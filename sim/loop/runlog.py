@@ -80,7 +80,10 @@ class RunResult:
     backend_requested: str = "python"
     backend_note: str = ""
     #: (samples, :func:`sim.evaluation.outcome.measures_of` of them) when the verdict
-    #: judged them (a finished run), for the metrics (not computed twice)
+    #: judged them (a finished run), for the metrics (not computed twice: with its
+    #: per-sample arrays, the tracking error along the constraint and the force error, a
+    #: :class:`~sim.evaluation.outcome.Measures`). They describe the log as the run left it:
+    #: code that writes into ``log.data`` afterwards sets this to None
     measures: tuple[int, dict[str, float]] | None = field(default=None, repr=False)
 
     @property
