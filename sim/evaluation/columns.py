@@ -31,6 +31,30 @@ def row_norm(a: Array) -> Array:
     return np.sqrt(row_sumsq(a))
 
 
+def row_dist(a: Array, b: Array) -> Array:
+    """``np.linalg.norm(a - b, axis=1)`` (N,) for a log block ``a`` (N, k) and ``b`` of the
+    same shape or one row (k,) (a broadcast row is another slow inner loop per sample)."""
+    two = b.ndim == 2
+    d = a[:, 0] - (b[:, 0] if two else b[0])
+    out = d * d
+    for j in range(1, a.shape[1]):
+        d = a[:, j] - (b[:, j] if two else b[j])
+        out += d * d
+    return np.sqrt(out)
+
+
+def drift_max(a: Array) -> float:
+    """``np.nanmax(np.abs(a - a[:1]))`` of a non-empty log block (N, k): the largest change
+    of an entry from the first sample (NaN if every change is)."""
+    return float(np.fmax.reduce([nanmax(np.abs(a[:, j] - a[0, j]))
+                                 for j in range(a.shape[1])]))
+
+
+def abs_columns(a: Array) -> list[Array]:
+    """``np.abs`` of each column of a log block (N, k)."""
+    return [np.abs(a[:, j]) for j in range(a.shape[1])]
+
+
 def row_max(a: Array) -> Array:
     """Largest entry per row (N,), NaN where a row has one (``a.max(axis=1)``)."""
     out = a[:, 0].copy()

@@ -47,12 +47,14 @@ from typing import Any
 import numpy as np
 
 from pin_dem.sim.evaluation.columns import (
+    abs_columns,
+    drift_max,
     nanargmax,
     nanmax,
     nanmean,
     nanmin,
+    row_dist,
     row_max,
-    row_norm,
     row_sumsq,
     trace_cosines,
 )
@@ -128,8 +130,14 @@ def reach_length(res: RunResult) -> float:
     """sum_i |W_i| [m]: the plant's DEM link vectors (joint origins, then the end-effector
     origin) from the passive joint to the end-effector (uncertainty applied)."""
     chain = res.setup.plant_chain
-    return float(sum(np.linalg.norm(j.translation) for j in chain.joints)
-                 + np.linalg.norm(chain.ee_translation))
+    return float(sum(_length(j.translation) for j in chain.joints)
+                 + _length(chain.ee_translation))
+
+
+def _length(x: np.ndarray) -> float:
+    """|x| of a vector (``np.linalg.norm``'s ``sqrt(x . x)``)."""
+    x = np.asarray(x, dtype=float).ravel()
+    return math.sqrt(float(x @ x))
 
 
 def com_and_reach(res: RunResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -142,8 +150,8 @@ def com_and_reach(res: RunResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     if not t.size:
         return t, np.zeros(0), np.zeros(0)
     c = res.setup.plant.com_positions(L["q"])
-    drift = row_norm(c - c[:1])
-    reach = reach_length(res) - row_norm(L["p"][:, position_rows(res)] - c)
+    drift = row_dist(c, c[0])
+    reach = reach_length(res) - row_dist(L["p"][:, position_rows(res)], c)
     return t, drift, reach
 
 
@@ -236,8 +244,12 @@ def _sample_metrics(res: RunResult, L: dict[str, np.ndarray], v: dict[str, float
         f_sq = row_sumsq(lam - L["lamd"])
     fc = contact_force_n(con, p_a, lam)
     pull_frac, pull_long = pulling_stats(t, lam)
-    _, dqb, dpu = passive_drift(res)
-    taud = np.abs(L["taud"])
+    nb = setup.nominal.n_base
+    dqb, dpu = L["q_dem"][:, :nb], L["p"][:, :n_u]  # passive_drift's, from their start
+    taud = abs_columns(L["taud"])  # |tau_d,i| per column
+    peak = taud[0].copy()  # the largest |tau_d,i| per sample (NaN where one is)
+    for col in taud[1:]:
+        np.maximum(peak, col, out=peak)
     _, com_drift, reach = com_and_reach(res)
     rms_along = v["rms_tracking_m"] if "rms_tracking_m" in v else _rms(along)
     return {
@@ -261,13 +273,14 @@ def _sample_metrics(res: RunResult, L: dict[str, np.ndarray], v: dict[str, float
         "longest_pull_s": pull_long,
         "max_torque_nm": v["max_torque_nm"] if "max_torque_nm" in v
         else float(np.abs(L["tau"]).max()),
-        "base_attitude_drift_rad": nanmax(np.abs(dqb)) if dqb.size else float("nan"),
-        "ee_orientation_drift_rad": nanmax(np.abs(dpu)) if dpu.size else float("nan"),
+        "base_attitude_drift_rad": drift_max(dqb) if dqb.size else float("nan"),
+        "ee_orientation_drift_rad": drift_max(dpu) if dpu.size else float("nan"),
         "max_orientation_error_rad": _nan_if_empty(nanmax, orientation_error(res)),
         "com_drift_m": nanmax(com_drift),
         "reach_margin_m": nanmin(reach),
-        "peak_disturbance_nm": _nan_if_empty(nanmax, taud),
-        "peak_disturbance_t_s": float(t[nanargmax(row_max(taud))]),
+        "peak_disturbance_nm": float(np.fmax.reduce([nanmax(col) for col in taud]))
+        if taud else float("nan"),
+        "peak_disturbance_t_s": float(t[nanargmax(peak)]) if taud else float("nan"),
         "min_abs_det_j": _nan_if_empty(lambda a: np.abs(a).min(), L["det_j"]),
         "final_theta_norm": float(L["theta_norm"][-1, 0]),
     }

@@ -249,6 +249,8 @@ def pulling_stats(t: Array, lam: Array) -> tuple[float, float]:
     pull = lam[:, 0] < 0.0  # some lambda_i < 0 (np.any over the row, a column at a time)
     for j in range(1, lam.shape[1]):
         pull |= lam[:, j] < 0.0
+    if not pull.any():  # no pulling sample: no interval
+        return 0.0, 0.0
     # the runs of pulling samples: first and last index of each (vectorised; one value per
     # run, reduced in order as a sample-by-sample scan would)
     edges = np.diff(np.concatenate(([0], pull.astype(np.int8), [0])))
