@@ -12,18 +12,15 @@ process CPU time (best of many calls: the machine may be shared) of
 - ``first_failure``: :func:`sim.loop.compiled.checks.first_failure` on the run's buffer
   (compiled runs);
 
-for the current code and, from a source checkout, for the implementation they replaced
-(frozen in ``tests/twin_evaluation.py`` and ``tests/twin_tracking.py``, the reference of
-``tests/test_evaluation_twin.py``). Then the whole of one campaign row
-(:func:`sim.campaign.trial.run_trial`) and one ``simulate(paper_disturbed)`` call, with the
-current code only (run the script on an older checkout for its numbers).
+then the whole of one campaign row (:func:`sim.campaign.trial.run_trial`) and one
+``simulate(paper_disturbed)`` call. Run it with an older checkout first on ``PYTHONPATH`` for
+the numbers before a change (it runs on code without ``outcome.Measures`` too).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -46,48 +43,33 @@ def best_cpu(f: Callable[[], Any], repeat: int) -> float:
     return best
 
 
-def _twin() -> Any:
-    tests = REPO / "tests"
-    if not (tests / "twin_evaluation.py").exists():
-        return None
-    sys.path.insert(0, str(tests))
-    import twin_evaluation
-    import twin_tracking
-
-    return twin_evaluation, twin_tracking
-
-
 def evaluation_times(repeat: int) -> dict[str, dict[str, float]]:
     """{scenario: {quantity: CPU ms}} of the verdict, metrics and checks (module doc)."""
     from pin_dem.sim import simulate
     from pin_dem.sim.setup.scenario import load_scenario
 
-    twin = _twin()
-    return {name: _times(simulate(load_scenario(name).replace(**over)), repeat, twin)
+    return {name: _times(simulate(load_scenario(name).replace(**over)), repeat)
             for name, over in SCENARIOS.items()}
 
 
-def _times(res: Any, repeat: int, twin: Any) -> dict[str, float]:
+def _times(res: Any, repeat: int) -> dict[str, float]:
+    from pin_dem.sim.evaluation import outcome
     from pin_dem.sim.evaluation.metrics import compute_metrics
-    from pin_dem.sim.evaluation.outcome import Measures, classify_log
     from pin_dem.sim.loop.compiled.checks import first_failure
+
+    Measures = getattr(outcome, "Measures", dict)  # an older checkout: a plain dict
 
     L = res.log.trimmed()
     row: dict[str, float] = {"samples": float(res.log.count)}
 
     def verdict() -> None:
         m = Measures()
-        classify_log(res.setup, L, measured=m)
+        outcome.classify_log(res.setup, L, measured=m)
         res.measures = (res.log.count, m)
 
     verdict()
     row["verdict_ms"] = 1e3 * best_cpu(verdict, repeat)
     row["metrics_ms"] = 1e3 * best_cpu(lambda: compute_metrics(res), repeat)
-    if twin is not None:
-        tw, tt = twin
-        row["verdict_before_ms"] = 1e3 * best_cpu(
-            lambda: tw.classify_log(res.setup, L, measured={}), repeat)
-        row["metrics_before_ms"] = 1e3 * best_cpu(lambda: tw.compute_metrics(res), repeat)
     if res.backend == "compiled-c":
         from pin_dem.sim.loop.compiled.loop import CompiledLoop
 
@@ -95,9 +77,6 @@ def _times(res: Any, repeat: int, twin: Any) -> dict[str, float]:
         Y = res.log.data["t"].base[: res.log.count].T
         row["first_failure_ms"] = 1e3 * best_cpu(
             lambda: first_failure(Y, sl, res.scenario, res.setup), repeat)
-        if twin is not None:
-            row["first_failure_before_ms"] = 1e3 * best_cpu(
-                lambda: tt.first_failure(Y, sl, res.scenario, res.setup), repeat)
     return row
 
 
@@ -127,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     repeat = 5 if args.quick else 200
     report = {"evaluation": evaluation_times(repeat),
-              "whole": whole_times(3 if args.quick else 60), "repeat": repeat}
+              "whole": whole_times(3 if args.quick else repeat), "repeat": repeat}
     for name, row in report["evaluation"].items():
         print(name, " ".join(f"{k}={v:.3f}" for k, v in row.items()))
     print(" ".join(f"{k}={v:.2f}" for k, v in report["whole"].items()))
