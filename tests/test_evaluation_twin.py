@@ -159,3 +159,30 @@ def test_first_failure_equals_the_twin_on_broken_logs(runs, name):
     assert {"SimulationDiverged", "SingularConfigurationError", "ControllerError"} <= seen
     if sc.contact.unilateral:
         assert "ContactLost" in seen
+
+
+@pytest.mark.parametrize("name", ["spatial_plane", "paper_disturbed", "contact_sm_short"])
+def test_a_log_with_non_finite_samples_equals_the_twin(runs, name):
+    # the masked paths: NaN and inf rows in p, the reference, lambda, q_dem, tau_d (as a
+    # failed run leaves its last sample, and worse), on a copy of the run's log
+    from pin_dem.sim.loop.runlog import RunLog, RunResult
+
+    res = runs[name]
+    log = res.log
+    data = {k: v.copy() for k, v in log.data.items()}
+    n = log.count
+    data["p"][n - 1] = np.nan
+    data["p"][n // 2, -1] = np.inf
+    data["x1d"][n // 3] = np.nan
+    data["lam"][5] = np.nan
+    data["q_dem"][n - 2] = np.nan
+    data["taud"][7, 0] = np.nan
+    bad = RunResult(res.setup, RunLog(log.n_samples, log.sizes, data, n), "failed", "x", 1.0)
+    L = bad.log.trimmed()
+    _same(measures_of(bad.setup, L), twin.measures_of(bad.setup, L), name)
+    assert classify_log(bad.setup, L) == twin.classify_log(bad.setup, L)
+    with np.errstate(all="ignore"):
+        new, old = compute_metrics(bad), twin.compute_metrics(bad)
+    _same(new, old, name)
+    if name == "spatial_plane":  # a NaN end-effector angle counts as a rotation of pi
+        assert new["max_orientation_error_rad"] == pytest.approx(np.pi)
