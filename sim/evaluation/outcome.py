@@ -102,6 +102,18 @@ def slope(t: Array, y: Array) -> float:
     return float(tc @ (y - y.mean()) / (tc @ tc))
 
 
+def slopes(t: Array, *ys: Array) -> list[float]:
+    """:func:`slope` of each ``y`` over the same ``t``, the centred times formed once when
+    every value is finite (the same arithmetic)."""
+    if not (np.isfinite(t).all() and all(np.isfinite(y).all() for y in ys)):
+        return [slope(t, y) for y in ys]
+    if t.size < 2 or float(t.max()) - float(t.min()) == 0.0:
+        return [0.0] * len(ys)
+    tc = t - t.mean()
+    tt = tc @ tc
+    return [float(tc @ (y - y.mean()) / tt) for y in ys]
+
+
 def separations(t: Array, lam: Array, touching: NDArray[np.bool_] | None = None
                 ) -> tuple[int, float]:
     """(count, total time [s]) of the intervals out of contact after the first sample in
@@ -168,8 +180,9 @@ def outcome_measures(tol: TolerancesConfig, con: Constraint, t: Array, p_a: Arra
     mask = None if n_final == 0 or final[i0:].all() else final
     if n_final >= 2:  # the hold after the motion: the end of the run
         tf, ef, ff = (_final_part(x, i0, mask) for x in (t, e, f))
-        out.update(final_tracking=nanmax(ef), final_tracking_trend=slope(tf, ef),
-                   final_force=nanmax(ff), final_force_trend=slope(tf, ff),
+        trend_e, trend_f = slopes(tf, ef, ff)
+        out.update(final_tracking=nanmax(ef), final_tracking_trend=trend_e,
+                   final_force=nanmax(ff), final_force_trend=trend_f,
                    final_window=float(tf[-1] - tf[0]))
     if one_sided:
         touching = _touching(lam)

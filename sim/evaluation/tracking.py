@@ -127,7 +127,12 @@ def _along_across_affine(con: Constraint, p_a: Array, x1d: Array, across: bool =
             sq = di * di if sq is None else sq + di * di
     dist = np.sqrt(sq) if sq is not None else np.zeros(pa.shape[0])
     if con.r == 1:
-        dist = np.where(pa[:, x1i[0]] - xd[:, 0] >= 0, dist, -dist)
+        i = x1i[0]
+        # x1 - x1^d: the column e_i itself when it is p_a,i - 1 x1^d - 0 (the lift puts
+        # x1^d at x1: G[i] = (1, 0..), pd0[i] = 0), the same floats
+        same = G[i, 0] == 1.0 and not G[i, 1:].any() and pd0[i] == 0.0
+        e1 = e[i] if same else pa[:, i] - xd[:, 0]
+        dist = np.where(e1 >= 0, dist, -dist)
     if across:
         b = np.asarray(con._phi(np.zeros(n)), dtype=float)
         if Jc.shape[0] == 1:  # one row: |phi| / |J_c| without the (N, 1) temporaries
