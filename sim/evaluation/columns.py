@@ -3,9 +3,13 @@
 A log block is an (N, k) view with k small (1 to 7) into the run's (N, ny) buffer: a numpy
 reduction along ``axis=1`` walks it one short row at a time (one inner loop per sample), so
 these helpers combine its k columns elementwise instead (k vector operations of length N),
-in the order numpy's reduction adds them (sequentially: numpy sums blocks of fewer than
-eight values in order), so the values are the same to the last bit. The ``nan*`` ones are
-numpy's ``nanmax`` / ``nanmin`` / ``nanmean`` without their copies when nothing is NaN.
+adding them in order as numpy's reduction of so few values does: the same floats
+(``tests/test_evaluation_twin.py`` finds the metrics reduced here bit-equal to the plain
+numpy expressions). The ``nan*`` ones are numpy's ``nanmax`` / ``nanmin`` / ``nanmean``
+without their copies when nothing is NaN. :func:`zyx_rotations` and :func:`trace_cosines`
+write the 3 x 3 products out for all samples at once: the sums of a matrix product in
+another order (a rotation angle differs in its last digits, 2e-15 relative on
+``spatial_plane``).
 """
 
 from __future__ import annotations
