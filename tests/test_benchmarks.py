@@ -62,3 +62,19 @@ def test_bench_campaign_quick(tmp_path: Path) -> None:
         ("python", 1), ("python", 2)]
     assert all(r["trials_per_s"] > 0 and r["statuses"] == ["ok"] for r in report["results"])
     assert report["per_run_s"] > 0 and "cluster estimate" in proc.stdout
+
+
+def test_bench_evaluation_quick(tmp_path: Path) -> None:
+    out = tmp_path / "evaluation.json"
+    proc = subprocess.run(
+        [sys.executable, str(REPO / "benchmarks" / "bench_evaluation.py"), "--quick", "-o",
+         str(out)], capture_output=True, text=True, timeout=300, cwd=tmp_path,
+    )
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(out.read_text())
+    rows = report["evaluation"]
+    assert set(rows) == {"paper_disturbed", "paper_disturbed_sm", "contact_sm_short",
+                         "spatial_plane"}
+    assert all(r["verdict_ms"] > 0 and r["metrics_ms"] > 0 for r in rows.values())
+    assert rows["paper_disturbed"]["first_failure_ms"] > 0  # a compiled run
+    assert report["whole"]["campaign_row_ms"] > 0 and report["repeat"] == 5
