@@ -70,7 +70,7 @@ def _times(res: Any, repeat: int) -> dict[str, float]:
     verdict()
     row["verdict_ms"] = 1e3 * best_cpu(verdict, repeat)
     row["metrics_ms"] = 1e3 * best_cpu(lambda: compute_metrics(res), repeat)
-    if res.backend == "compiled-c":
+    if res.backend.startswith("compiled"):  # the compiled loop (C or the VM)
         from pin_dem.sim.loop.compiled.loop import CompiledLoop
 
         sl = CompiledLoop.build(res.setup).layout.slices()
