@@ -128,7 +128,7 @@ def _buffer(res: Any) -> tuple[np.ndarray, dict[str, slice]]:
 @pytest.mark.parametrize("name", ["paper_disturbed", "one_sided", "paper_disturbed_sm"])
 def test_first_failure_equals_the_twin_on_broken_logs(runs, name):
     res = runs[name]
-    assert res.backend == "compiled-c"
+    assert res.backend.startswith("compiled")  # generated C or the VM: one buffer
     B, sl = _buffer(res)
     sc, setup = res.scenario, res.setup
     assert first_failure(B.T, sl, sc, setup) is None is twin_tracking.first_failure(
