@@ -127,6 +127,7 @@ def _buffer(res: Any) -> tuple[np.ndarray, dict[str, slice]]:
 
 @pytest.mark.parametrize("name", ["paper_disturbed", "one_sided", "paper_disturbed_sm"])
 def test_first_failure_equals_the_twin_on_broken_logs(runs, name):
+    pytest.importorskip("casadi", reason="the [fast] extra (casadi) is not installed")
     res = runs[name]
     assert res.backend.startswith("compiled")  # generated C or the VM: one buffer
     B, sl = _buffer(res)
