@@ -8,6 +8,7 @@ sliding, sticking, stick-slip) come from :mod:`sim.evaluation.contact_events`.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -37,45 +38,58 @@ class MuJoCoContact:
     _vel6: Array
     _Jc_norm: float | None
     _contact: tuple[float, float, float]
-    #: gap() of the current MuJoCo evaluation (None: not read since the last ``mj_forward``)
+    #: |J_c| of a hyperplane (constant; None: evaluated at the sphere centre)
+    _gap_norm: float | None
+    #: gap() and phi of the current MuJoCo evaluation (None: not read since ``mj_forward``)
     _gap_now: float | None = None
+    _phi_now: Array | None = None
 
     def _read_contact(self) -> None:
         """Normal force f_n [N], friction |f_t| [N] and slip speed [m/s] of the sphere on the
-        surface (``mj_contactForce`` in the contact frame: row 0 of ``frame`` is the normal);
-        sets ``lam = f_n / |J_c|`` (zero when not touching)."""
+        surface (``mj_contactForce`` in the contact frame: row 0 of ``frame`` is the normal),
+        read only when MuJoCo has contacts; sets ``lam = f_n / |J_c|`` (zero when not
+        touching)."""
         self._gap_now = None  # a new MuJoCo evaluation: the gap is read again
+        self._phi_now = None
         if self.free_flight:
             return
-        m, d, f6 = self.mj_model, self.mj_data, self._f6
+        d = self.mj_data
         f_n = f_t = 0.0
         slip = float("nan")
-        pair = {self._ee_geom, self._surf_geom}
+        if d.ncon:
+            f_n, f_t, slip = self._contact_forces(d)
+        Jc_norm = self._Jc_norm if self._Jc_norm is not None else float(
+            np.linalg.norm(self.constraint._jacobian(self._p_a())))
+        self.lam = np.array([f_n / Jc_norm])
+        self._contact = (f_n, f_t, slip)
+
+    def _contact_forces(self, d: Any) -> tuple[float, float, float]:
+        """(f_n, |f_t|, slip) summed over MuJoCo's contacts of the sphere with the surface."""
+        m, f6, ee = self.mj_model, self._f6, self._ee_geom
+        f_n = f_t = 0.0
+        slip = float("nan")
+        pair = {ee, self._surf_geom}
+        con = d.contact
+        g1, g2 = con.geom1.tolist(), con.geom2.tolist()
         for i in range(d.ncon):
-            c = d.contact[i]
-            if {int(c.geom1), int(c.geom2)} != pair:
+            if {g1[i], g2[i]} != pair:
                 continue
             mujoco.mj_contactForce(m, d, i, f6)
             f_n += float(f6[0])
             f_t += float(np.hypot(f6[1], f6[2]))
             # the sphere's contact-point velocity, tangential part (the surface is fixed)
-            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_GEOM, self._ee_geom,
-                                     self._vel6, 0)
+            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_GEOM, ee, self._vel6, 0)
             wx, wy, wz, vx, vy, vz = self._vel6.tolist()
-            nx, ny, nz = c.frame[:3].tolist()
-            if int(c.geom1) == self._ee_geom:  # the normal points from geom1 to geom2
+            nx, ny, nz = con.frame[i, :3].tolist()
+            if g1[i] == ee:  # the normal points from geom1 to geom2
                 nx, ny, nz = -nx, -ny, -nz
             r = -self.settings.ee_radius  # contact point = centre - r n: v + w x (-r n)
             ux = vx + r * (wy * nz - wz * ny)
             uy = vy + r * (wz * nx - wx * nz)
             uz = vz + r * (wx * ny - wy * nx)
             un = ux * nx + uy * ny + uz * nz
-            slip = float(np.sqrt((ux - un * nx) ** 2 + (uy - un * ny) ** 2
-                                 + (uz - un * nz) ** 2))
-        Jc_norm = self._Jc_norm if self._Jc_norm is not None else float(
-            np.linalg.norm(self.constraint._jacobian(self._p_a())))
-        self.lam = np.array([f_n / Jc_norm])
-        self._contact = (f_n, f_t, slip)
+            slip = math.sqrt((ux - un * nx) ** 2 + (uy - un * ny) ** 2 + (uz - un * nz) ** 2)
+        return f_n, f_t, slip
 
     def _p_a(self) -> Array:
         pos = self.mj_data.geom_xpos[self._ee_geom]
@@ -86,10 +100,19 @@ class MuJoCoContact:
         negative: pressed into the surface), at the plant's last MuJoCo evaluation (reset,
         accel, step)."""
         if self._gap_now is None:  # once per MuJoCo evaluation (the check and the log)
-            p_a = self._p_a()
-            phi = float(self.constraint._phi(p_a)[0])
-            self._gap_now = phi / float(np.linalg.norm(self.constraint._jacobian(p_a)))
+            self._eval_phi()
+        assert self._gap_now is not None
         return self._gap_now
+
+    def _eval_phi(self) -> None:
+        """phi (m,) and the gap at the sphere centre of the current MuJoCo evaluation (the
+        sensors read the same phi)."""
+        p_a = self._p_a()
+        phi = self.constraint._phi(p_a)
+        norm = self._gap_norm if self._gap_norm is not None else float(
+            np.linalg.norm(self.constraint._jacobian(p_a)))
+        self._phi_now = phi
+        self._gap_now = float(phi[0]) / norm
 
     def _check_contact(self) -> None:
         if self.free_flight:

@@ -26,8 +26,6 @@ MuJoCo steps in Python; :meth:`MuJoCoPlant.step_native` leaves them to MuJoCo (o
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 from numpy.typing import NDArray
 
@@ -35,6 +33,8 @@ from pin_dem.description import Chain
 from pin_dem.errors import ScenarioError
 from pin_dem.sim.plants.base import Disturbance
 from pin_dem.sim.plants.mujoco_contact import MuJoCoContact
+from pin_dem.sim.plants.mujoco_reference import MuJoCoReference
+from pin_dem.sim.plants.mujoco_sensors import MuJoCoSensors
 from pin_dem.sim.plants.mujoco_model import (
     ContactSettings,
     build_spec,
@@ -55,7 +55,7 @@ _FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
 _QFRC = int(mujoco.mjtState.mjSTATE_QFRC_APPLIED)
 
 
-class MuJoCoPlant(MuJoCoContact, SMPlant):
+class MuJoCoPlant(MuJoCoSensors, MuJoCoReference, MuJoCoContact, SMPlant):
     """The free-floating SM simulated by MuJoCo against a one-sided compliant surface.
 
     Same interface as :class:`~sim.plants.dem_plant.DEMPlant` and
@@ -97,52 +97,62 @@ class MuJoCoPlant(MuJoCoContact, SMPlant):
         #: |J_c| of an affine constraint (constant)
         self._Jc_norm = (float(np.linalg.norm(self._Jc_const)) if self._Jc_const is not None
                          else None)
+        #: |J_c| of a hyperplane for the gap (the same float as the norm of J_c(p_a))
+        self._gap_norm = (float(np.linalg.norm(con._jacobian(np.zeros(con.n))))
+                          if _is_hyperplane(con) else None)
+        #: per-period buffers: the base rotation, MuJoCo's applied force on the joints
+        self._R9 = np.zeros(9)
+        self._R33 = self._R9.reshape(3, 3)
+        self._quat = np.zeros(4)
+        self._qf_active = self.mj_data.qfrc_applied[6:]
         self.contact_log: list[tuple[float, float, float, float, float]] = []
         self._contact = (0.0, 0.0, float("nan"))  # f_n, |f_t|, slip at the last evaluation
         self._rollout_buf: tuple[Array, ...] | None = None
+        self._dt_last, self._n_sub_last = float("nan"), 1
         if self.free_flight:
             self.m = 0
             self.lam = np.zeros(0)
+        self._init_sensors()
 
     # --------------------------------------------------------- coordinate maps
     def to_mujoco(self, q: Array, v: Array) -> tuple[Array, Array]:
         """(qpos, qvel) of MuJoCo from a Pinocchio SM state (see the module docstring)."""
-        n = self.n
-        qpos = np.zeros(7 + n)
-        qvel = np.zeros(6 + n)
+        return self.to_mujoco_reference(q, v)
+
+    def _load_state(self, q: Array, v: Array) -> None:
+        """:meth:`to_mujoco` written straight into ``mj_data.qpos, qvel`` (the same floats:
+        scalar products of the planar map, numpy's transcendental functions, one matrix
+        product of the spatial one)."""
+        d = self.mj_data
+        ql, vl = q.tolist(), v.tolist()
         if self.sm.planar:
-            c, s = q[2], q[3]
-            yaw = np.arctan2(s, c)
-            qpos[:2] = q[:2]
-            qpos[3], qpos[6] = np.cos(0.5 * yaw), np.sin(0.5 * yaw)
-            qpos[7:] = q[4:]
-            qvel[0] = c * v[0] - s * v[1]  # world axes = R v_local
-            qvel[1] = s * v[0] + c * v[1]
-            qvel[5] = v[2]
-            qvel[6:] = v[3:]
+            c, s = ql[2], ql[3]
+            half = 0.5 * np.arctan2(s, c)
+            d.qpos[:] = [ql[0], ql[1], 0.0, np.cos(half), 0.0, 0.0, np.sin(half), *ql[4:]]
+            v0, v1 = vl[0], vl[1]  # world axes = R v_local
+            d.qvel[:] = [c * v0 - s * v1, s * v0 + c * v1, 0.0, 0.0, 0.0, *vl[2:]]
         else:
-            qpos[:3] = q[:3]
-            qpos[3], qpos[4:7] = q[6], q[3:6]  # Pinocchio (x, y, z, w) -> MuJoCo (w, x, y, z)
-            qpos[7:] = q[7:]
-            R = np.zeros(9)
-            mujoco.mju_quat2Mat(R, qpos[3:7])
-            qvel[:3] = R.reshape(3, 3) @ v[:3]
-            qvel[3:] = v[3:]
-        return qpos, qvel
+            # Pinocchio (x, y, z, w) -> MuJoCo (w, x, y, z)
+            d.qpos[:] = [*ql[:3], ql[6], *ql[3:6], *ql[7:]]
+            mujoco.mju_quat2Mat(self._R9, d.qpos[3:7])
+            d.qvel[:3] = self._R33 @ v[:3]
+            d.qvel[3:] = v[3:]
 
     def from_mujoco(self, qpos: Array, qvel: Array) -> tuple[Array, Array]:
-        """The Pinocchio SM state of MuJoCo's (qpos, qvel)."""
-        R9 = np.zeros(9)
-        quat = qpos[3:7] / np.linalg.norm(qpos[3:7])
-        mujoco.mju_quat2Mat(R9, quat)
-        R = R9.reshape(3, 3)
-        v_local = R.T @ qvel[:3]
+        """The Pinocchio SM state of MuJoCo's (qpos, qvel) (new arrays)."""
+        x = qpos[3:7]
+        quat = np.divide(x, np.sqrt(x.dot(x)), out=self._quat)  # np.linalg.norm's floats
+        mujoco.mju_quat2Mat(self._R9, quat)
+        v_local = (self._R33.T @ qvel[:3]).tolist()
+        pl, vl = qpos.tolist(), qvel.tolist()
         if self.sm.planar:
-            q = np.concatenate([qpos[:2], [R[0, 0], R[1, 0]], qpos[7:]])
-            v = np.concatenate([v_local[:2], [qvel[5]], qvel[6:]])
+            R = self._R9
+            q = np.array([pl[0], pl[1], R[0], R[3], *pl[7:]])
+            v = np.array([v_local[0], v_local[1], *vl[5:]])
         else:
-            q = np.concatenate([qpos[:3], quat[1:], quat[:1], qpos[7:]])
-            v = np.concatenate([v_local, qvel[3:6], qvel[6:]])
+            w, qx, qy, qz = quat.tolist()
+            q = np.array([*pl[:3], qx, qy, qz, w, *pl[7:]])
+            v = np.array([*v_local, *vl[3:]])
         return q, v
 
     # ---------------------------------------------------------------- dynamics
@@ -151,7 +161,7 @@ class MuJoCoPlant(MuJoCoContact, SMPlant):
         super().reset(q, v, t, attitude)
         d = self.mj_data
         mujoco.mj_resetData(self.mj_model, d)
-        d.qpos[:], d.qvel[:] = self.to_mujoco(self.q, self.v)
+        self._load_state(self.q, self.v)
         d.time = float(t)
         mujoco.mj_forward(self.mj_model, d)  # kinematics and contacts of the new state
         self._read_contact()
@@ -200,20 +210,21 @@ class MuJoCoPlant(MuJoCoContact, SMPlant):
         return np.asarray(d.oMf[self.ee].translation[: self.constraint.n], dtype=float)
 
     def _set_force(self, t: float, tau: Array) -> None:
-        qf = self.mj_data.qfrc_applied
-        qf[6:] = tau + self.disturbance(t)
+        """``qfrc_applied = [0 (base); tau + tau_d(t)]``; tau_d(t) kept for
+        :meth:`disturbance_at` (the log reads it at the sampling instant)."""
+        td = self.disturbance(t)
+        np.add(tau, td, out=self._qf_active)
+        self._tau_d, self._td_t = td, t
 
     def accel(self, t: float, q: Array, v: Array, tau: Array) -> Array:
         """MuJoCo's accelerations ``qacc`` (MuJoCo coordinates) at (t, q, v) under ``tau``;
         sets ``self.lam`` from the contact force there."""
         d = self.mj_data
-        d.qpos[:], d.qvel[:] = self.to_mujoco(np.asarray(q), np.asarray(v))
+        self._load_state(np.asarray(q, dtype=float), np.asarray(v, dtype=float))
         self._set_force(t, np.asarray(tau, dtype=float))
         mujoco.mj_forward(self.mj_model, d)
         self._read_contact()
         return d.qacc.copy()
-
-    accel_reference = accel
 
     def step(self, tau: Array, dt: float, substeps: int = 1) -> None:
         """Advance by ``dt`` [s] with ``tau`` [N m] held (MuJoCo steps of ``timestep``)."""
@@ -221,7 +232,7 @@ class MuJoCoPlant(MuJoCoContact, SMPlant):
         m, d, h = self.mj_model, self.mj_data, self.settings.timestep
         n_sub = self._n_sub(dt)
         t0 = self.t
-        d.qpos[:], d.qvel[:] = self.to_mujoco(self.q, self.v)
+        self._load_state(self.q, self.v)
         for k in range(n_sub):
             self._set_force(t0 + (k + 0.5) * h, tau)  # tau_d at the step's midpoint
             mujoco.mj_step(m, d)
@@ -240,12 +251,12 @@ class MuJoCoPlant(MuJoCoContact, SMPlant):
         tau = np.asarray(tau, dtype=float)
         m, d, h = self.mj_model, self.mj_data, self.settings.timestep
         n_sub = self._n_sub(dt)
-        d.qpos[:], d.qvel[:] = self.to_mujoco(self.q, self.v)
+        self._load_state(self.q, self.v)
         if taud is None or n_sub == 1:
             if taud is None:
                 self._set_force(self.t + 0.5 * h, tau)
             else:
-                d.qfrc_applied[6:] = tau + taud[0]
+                np.add(tau, taud[0], out=self._qf_active)
             mujoco.mj_step(m, d, n_sub)
         else:
             self._rollout(tau, taud, n_sub)
@@ -281,11 +292,14 @@ class MuJoCoPlant(MuJoCoContact, SMPlant):
 
     def _n_sub(self, dt: float) -> int:
         """MuJoCo steps per control period ``dt`` [s]."""
+        if dt == self._dt_last:
+            return self._n_sub_last
         h = self.settings.timestep
         n_sub = int(round(dt / h))
         if n_sub < 1 or abs(n_sub * h - dt) > 1e-9 * dt:
             raise ScenarioError("plant.mujoco.timestep", f"{h:g} s must divide the control "
                                 f"period {dt:g} s")
+        self._dt_last, self._n_sub_last = dt, n_sub
         return n_sub
 
     def _end_period(self, tau: Array, dt: float) -> None:
@@ -299,30 +313,6 @@ class MuJoCoPlant(MuJoCoContact, SMPlant):
         mujoco.mj_forward(self.mj_model, d)  # the contact force at the sampling instant
         self._read_contact()
         self._check_contact()
-
-    step_reference = step
-
-    def output(self):  # type: ignore[override]
-        """The SM plant's sensors, with the end-effector position and velocity read from
-        MuJoCo itself (the sphere centre, ``mj_objectVelocity``): the camera sees the
-        simulator, not Pinocchio's kinematics of the mapped state."""
-        out = super().output()
-        d, g, nc = self.mj_data, self._ee_geom, 2 if self.sm.planar else 3
-        n_u = out.p.size - nc
-        mujoco.mj_objectVelocity(self.mj_model, d, mujoco.mjtObj.mjOBJ_GEOM, g, self._vel6, 0)
-        p, pdot = out.p.copy(), out.pdot.copy()
-        p[n_u:] = d.geom_xpos[g][:nc]
-        pdot[n_u:] = self._vel6[3:3 + nc]
-        if not self.sm.planar:  # ZYX rates of the measured angular velocity
-            from pin_dem import euler
-
-            pdot[:3] = np.linalg.solve(euler.rate_matrix(p[:3]), self._vel6[:3])
-        out = dataclasses.replace(out, p=p, pdot=pdot, phi=self.constraint._phi(p[n_u:])
-                                  if not self.free_flight else out.phi)
-        if not self.free_flight:
-            f_n, f_t, slip = self._contact
-            self.contact_log.append((self.t, self.gap(), f_n, f_t, slip))
-        return out
 
     def mass_matrix_mujoco(self, qpos: Array) -> Array:
         """MuJoCo's joint-space inertia matrix at ``qpos`` (nv x nv, MuJoCo velocities)."""
@@ -339,6 +329,13 @@ class MuJoCoPlant(MuJoCoContact, SMPlant):
             mujoco.mj_mulM(m, d, col, e)
             M[:, i] = col
         return M
+
+
+def _is_hyperplane(con) -> bool:
+    """A line or a plane (constant J_c, whatever p_a)."""
+    from pin_dem.control import LineConstraint, PlaneConstraint
+
+    return isinstance(con, (LineConstraint, PlaneConstraint))
 
 
 def _ro(a: Array) -> Array:
