@@ -40,9 +40,12 @@ class MuJoCoContact:
     _contact: tuple[float, float, float]
     #: |J_c| of a hyperplane (constant; None: evaluated at the sphere centre)
     _gap_norm: float | None
+    #: (normal, point, buffer) of a hyperplane constraint (None: another constraint)
+    _plane: tuple[Array, Array, Array] | None
     #: gap() and phi of the current MuJoCo evaluation (None: not read since ``mj_forward``)
     _gap_now: float | None = None
     _phi_now: Array | None = None
+    _vel_now: bool = False
 
     def _read_contact(self) -> None:
         """Normal force f_n [N], friction |f_t| [N] and slip speed [m/s] of the sphere on the
@@ -51,6 +54,7 @@ class MuJoCoContact:
         touching)."""
         self._gap_now = None  # a new MuJoCo evaluation: the gap is read again
         self._phi_now = None
+        self._vel_now = False  # the end-effector velocity in _vel6 is not this evaluation's
         if self.free_flight:
             return
         d = self.mj_data
@@ -69,21 +73,25 @@ class MuJoCoContact:
         f_n = f_t = 0.0
         slip = float("nan")
         pair = {ee, self._surf_geom}
+        radius = self.settings.ee_radius
         con = d.contact
-        g1, g2 = con.geom1.tolist(), con.geom2.tolist()
+        geoms = con.geom.tolist()
         for i in range(d.ncon):
-            if {g1[i], g2[i]} != pair:
+            g1, g2 = geoms[i]
+            if {g1, g2} != pair:
                 continue
             mujoco.mj_contactForce(m, d, i, f6)
-            f_n += float(f6[0])
-            f_t += float(np.hypot(f6[1], f6[2]))
+            fn, ft1, ft2 = f6[:3].tolist()
+            f_n += fn
+            f_t += float(np.hypot(ft1, ft2))
             # the sphere's contact-point velocity, tangential part (the surface is fixed)
             mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_GEOM, ee, self._vel6, 0)
+            self._vel_now = True  # (the sensors read it too)
             wx, wy, wz, vx, vy, vz = self._vel6.tolist()
             nx, ny, nz = con.frame[i, :3].tolist()
-            if g1[i] == ee:  # the normal points from geom1 to geom2
+            if g1 == ee:  # the normal points from geom1 to geom2
                 nx, ny, nz = -nx, -ny, -nz
-            r = -self.settings.ee_radius  # contact point = centre - r n: v + w x (-r n)
+            r = -radius  # contact point = centre - r n: v + w x (-r n)
             ux = vx + r * (wy * nz - wz * ny)
             uy = vy + r * (wz * nx - wx * nz)
             uz = vz + r * (wx * ny - wy * nx)
@@ -108,9 +116,14 @@ class MuJoCoContact:
         """phi (m,) and the gap at the sphere centre of the current MuJoCo evaluation (the
         sensors read the same phi)."""
         p_a = self._p_a()
-        phi = self.constraint._phi(p_a)
-        norm = self._gap_norm if self._gap_norm is not None else float(
-            np.linalg.norm(self.constraint._jacobian(p_a)))
+        if self._plane is not None:  # a line or a plane: its _phi's own operations
+            normal, point, diff = self._plane
+            phi = np.array((normal.dot(np.subtract(p_a, point, out=diff)),))
+            norm = self._gap_norm
+        else:
+            phi = self.constraint._phi(p_a)
+            norm = float(np.linalg.norm(self.constraint._jacobian(p_a)))
+        assert norm is not None
         self._phi_now = phi
         self._gap_now = float(phi[0]) / norm
 

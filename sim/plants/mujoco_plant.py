@@ -26,6 +26,8 @@ MuJoCo steps in Python; :meth:`MuJoCoPlant.step_native` leaves them to MuJoCo (o
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -100,6 +102,9 @@ class MuJoCoPlant(MuJoCoSensors, MuJoCoReference, MuJoCoContact, SMPlant):
         #: |J_c| of a hyperplane for the gap (the same float as the norm of J_c(p_a))
         self._gap_norm = (float(np.linalg.norm(con._jacobian(np.zeros(con.n))))
                           if _is_hyperplane(con) else None)
+        #: a hyperplane's phi = normal . (p_a - point) (its _phi, the same dot product)
+        self._plane = ((con.normal, con.point, np.zeros(con.n)) if self._gap_norm is not None
+                       else None)
         #: per-period buffers: the base rotation, MuJoCo's applied force on the joints
         self._R9 = np.zeros(9)
         self._R33 = self._R9.reshape(3, 3)
@@ -127,7 +132,7 @@ class MuJoCoPlant(MuJoCoSensors, MuJoCoReference, MuJoCoContact, SMPlant):
         ql, vl = q.tolist(), v.tolist()
         if self.sm.planar:
             c, s = ql[2], ql[3]
-            half = 0.5 * np.arctan2(s, c)
+            half = 0.5 * self._yaw(q, ql)
             d.qpos[:] = [ql[0], ql[1], 0.0, np.cos(half), 0.0, 0.0, np.sin(half), *ql[4:]]
             v0, v1 = vl[0], vl[1]  # world axes = R v_local
             d.qvel[:] = [c * v0 - s * v1, s * v0 + c * v1, 0.0, 0.0, 0.0, *vl[2:]]
@@ -141,17 +146,18 @@ class MuJoCoPlant(MuJoCoSensors, MuJoCoReference, MuJoCoContact, SMPlant):
     def from_mujoco(self, qpos: Array, qvel: Array) -> tuple[Array, Array]:
         """The Pinocchio SM state of MuJoCo's (qpos, qvel) (new arrays)."""
         x = qpos[3:7]
-        quat = np.divide(x, np.sqrt(x.dot(x)), out=self._quat)  # np.linalg.norm's floats
-        mujoco.mju_quat2Mat(self._R9, quat)
-        v_local = (self._R33.T @ qvel[:3]).tolist()
+        nrm = math.sqrt(x.dot(x))  # np.linalg.norm's float (the same dot, then sqrt)
         pl, vl = qpos.tolist(), qvel.tolist()
+        quat = [pl[3] / nrm, pl[4] / nrm, pl[5] / nrm, pl[6] / nrm]
+        self._quat[:] = quat
+        mujoco.mju_quat2Mat(self._R9, self._quat)
+        v_local = (self._R33.T @ qvel[:3]).tolist()
         if self.sm.planar:
             R = self._R9
             q = np.array([pl[0], pl[1], R[0], R[3], *pl[7:]])
             v = np.array([v_local[0], v_local[1], *vl[5:]])
         else:
-            w, qx, qy, qz = quat.tolist()
-            q = np.array([*pl[:3], qx, qy, qz, w, *pl[7:]])
+            q = np.array([*pl[:3], *quat[1:], quat[0], *pl[7:]])
             v = np.array([*v_local, *vl[3:]])
         return q, v
 
@@ -198,8 +204,7 @@ class MuJoCoPlant(MuJoCoSensors, MuJoCoReference, MuJoCoContact, SMPlant):
         delta = 0.5 * (lo + hi)
         q = q_rest.copy()
         q[:nb] -= delta * n_hat[:nb]
-        att = self._att_prev
-        self.reset(q, v_rest, self.t, attitude=att)
+        self.reset(q, v_rest, self.t, attitude=self._att_prev)
         return delta
 
     def _p_a_of(self, q: Array) -> Array:

@@ -45,6 +45,7 @@ class MuJoCoReference:
     _contact: tuple[float, float, float]
     _gap_now: float | None
     _phi_now: Array | None
+    _vel_now: bool
 
     # --------------------------------------------------------- coordinate maps
     def to_mujoco_reference(self, q: Array, v: Array) -> tuple[Array, Array]:
@@ -166,6 +167,7 @@ class MuJoCoReference:
     def _read_contact_reference(self) -> None:
         self._gap_now = None
         self._phi_now = None
+        self._vel_now = False
         if self.free_flight:
             return
         m, d, f6 = self.mj_model, self.mj_data, self._f6

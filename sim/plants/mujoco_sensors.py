@@ -31,6 +31,9 @@ _TWO_PI = 2.0 * np.pi
 _GEOM = mujoco.mjtObj.mjOBJ_GEOM
 
 
+_new_output = object.__new__
+
+
 def _rint(x: float) -> float:
     """``np.round(x)`` of a float (half to even; NaN and inf pass through)."""
     return round(x) if math.isfinite(x) else x
@@ -64,6 +67,7 @@ class MuJoCoSensors:
     _phi_signs: Array
     _phi0: float
     _phi_now: Array | None
+    _vel_now: bool
 
     def _init_sensors(self) -> None:
         sm = self.sm
@@ -75,6 +79,18 @@ class MuJoCoSensors:
         #: phi at the sphere centre (the contact check's) is the output's when the constraint
         #: reads the same position rows
         self._phi_shared = int(self.constraint.n) == self._nc_out
+        self._yaw_q: Array | None = None  # the state (object) _yaw_v belongs to
+        self._yaw_v: Any = 0.0
+
+    def _yaw(self, q: Array, ql: list[float]) -> Any:
+        """``arctan2(sin, cos)`` of a planar state's root angle [rad] (numpy's float; once per
+        state: the sensors and the next period's map into MuJoCo both read it)."""
+        if q is self._yaw_q:
+            return self._yaw_v
+        yaw = np.arctan2(ql[3], ql[2])
+        if not q.flags.writeable:  # the plant's own (frozen) state: kept
+            self._yaw_q, self._yaw_v = q, yaw
+        return yaw
 
     def _angles(self, ql: list[float]) -> list[Any]:
         """Active joint angles [rad] (:meth:`pin_dem.sm.SMModel.joint_angles`)."""
@@ -105,11 +121,12 @@ class MuJoCoSensors:
         q, v = self.q, self.v
         ql = q.tolist()
         J6, oMf = self._sensor_frame()  # type: ignore[attr-defined]
-        mujoco.mj_objectVelocity(self.mj_model, d, _GEOM, g, self._vel6, 0)
+        if not self._vel_now:  # not read by the contact reading of this evaluation
+            mujoco.mj_objectVelocity(self.mj_model, d, _GEOM, g, self._vel6, 0)
         w = self._vel6.tolist()
         xp = d.geom_xpos[g]
         if self._planar:
-            att = self._unwrap([np.arctan2(ql[3], ql[2])])
+            att = self._unwrap([self._yaw(q, ql)])
             q_dem = np.array(att + self._angles(ql))
             qdot_m = v[3:].copy()
             phi_ef = float(self._phi_signs @ q_dem) + self._phi0
@@ -136,4 +153,8 @@ class MuJoCoSensors:
             phi = self._phi_out(p[self._n_u:])
             f_n, f_t, slip = self._contact
             self.contact_log.append((self.t, self.gap(), f_n, f_t, slip))  # type: ignore
-        return PlantOutput(self.t, q_dem, qdot_m, p, pdot, self.lam, phi)
+        # the frozen dataclass filled without its per-field __setattr__ (same object)
+        out = _new_output(PlantOutput)
+        out.__dict__.update(t=self.t, q_dem=q_dem, qdot_m=qdot_m, p=p, pdot=pdot, lam=self.lam,
+                            phi=phi)
+        return out
