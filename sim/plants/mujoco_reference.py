@@ -21,6 +21,22 @@ from pin_dem.sim.plants.sm_plant import SMPlant
 Array = NDArray[np.float64]
 
 
+#: the plant's fast per-period methods and their reference twins (tests, benchmark)
+TWINS = {"_load_state": "_load_state_reference", "from_mujoco": "from_mujoco_reference",
+         "accel": "accel_reference", "step": "step_reference",
+         "step_native": "step_native_reference", "output": "output_reference",
+         "_read_contact": "_read_contact_reference", "gap": "_gap_reference",
+         "_check_contact": "_check_contact_reference"}
+
+
+def use_reference(plant: Any) -> Any:
+    """``plant`` with each fast per-period method replaced by its reference twin (on the
+    instance; returns the plant)."""
+    for fast, ref in TWINS.items():
+        setattr(plant, fast, getattr(plant, ref))
+    return plant
+
+
 class MuJoCoReference:
     """The reference half of :class:`~sim.plants.mujoco_plant.MuJoCoPlant` (a mixin)."""
 
@@ -87,6 +103,10 @@ class MuJoCoReference:
             q = np.concatenate([qpos[:3], quat[1:], quat[:1], qpos[7:]])
             v = np.concatenate([v_local, qvel[3:6], qvel[6:]])
         return q, v
+
+    def _load_state_reference(self, q: Array, v: Array) -> None:
+        d = self.mj_data
+        d.qpos[:], d.qvel[:] = self.to_mujoco_reference(q, v)
 
     # ---------------------------------------------------------------- dynamics
     def _set_force_reference(self, t: float, tau: Array) -> None:
