@@ -7,7 +7,13 @@ controller (``contact_mujoco``).
 ``us_per_period`` is ``RunResult.wall_time`` (the loop alone, as metrics.json reports it) over
 the run's periods, best of interleaved rounds; ``controller_us`` times the controller alone on
 the Python run's logged measurements (``controller.step`` against one call of the compiled
-function). Needs MuJoCo and the ``[fast]`` extra (a note without them).
+function). ``plant_us`` is the plant alone, in process CPU time (best of the rounds): one
+``output()`` and one ``step_native()`` per period replaying the Python run's torques, with the
+plant's per-period methods (``fast``) and with their reference twins
+(:mod:`pin_dem.sim.plants.mujoco_reference`, ``reference``), and MuJoCo's own calls of a period
+(``mujoco``: ``mj_step`` and the sampling ``mj_forward`` from the same inputs); the plant's
+Python per period is ``fast - mujoco``. Needs MuJoCo and the ``[fast]`` extra (a note without
+them).
 """
 
 from __future__ import annotations
@@ -68,6 +74,62 @@ def controller_cost(name: str, duration: float | None) -> dict[str, float]:
     return out
 
 
+def plant_cost(name: str, duration: float | None, rounds: int) -> dict[str, float | None]:
+    """us of process CPU time per period of the MuJoCo plant (module doc: ``plant_us``)."""
+    import mujoco
+
+    from pin_dem.sim.plants.mujoco_reference import use_reference
+
+    sc = load_scenario(name)
+    if duration is not None:
+        sc = sc.replace(sim={"duration": duration})
+    taus = simulate(build(sc), backend="python").log.trimmed()["tau"][:-1]
+    dt, k = sc.sim.dt_control, max(len(taus), 1)
+
+    def replay(reference: bool, record: list[tuple[Any, ...]] | None = None) -> float:
+        plant: Any = build(sc).plant
+        if reference:
+            use_reference(plant)
+        plant.accel(plant.t, plant.q, plant.v, np.zeros(plant.n))  # as the loops start
+        h, d = plant.settings.timestep, plant.mj_data
+        t0 = time.process_time()
+        for tau in taus:
+            plant.output()
+            if record is not None:  # MuJoCo's inputs of this period (outside the timing)
+                qpos, qvel = plant.to_mujoco(plant.q, plant.v)
+                record.append((qpos, qvel, d.qacc_warmstart.copy(),
+                               tau + plant.disturbance(plant.t + 0.5 * h),
+                               tau + plant.disturbance(plant.t + dt)))
+            plant.step_native(tau, dt)
+        return 1e6 * (time.process_time() - t0) / k
+
+    rec: list[tuple[Any, ...]] = []
+    replay(False, rec)
+    plant: Any = build(sc).plant
+    m, d = plant.mj_model, plant.mj_data
+
+    def mujoco_only(step: bool) -> float:
+        t0 = time.process_time()
+        for qpos, qvel, warm, f_step, f_sample in rec:
+            d.qpos[:], d.qvel[:], d.qacc_warmstart[:] = qpos, qvel, warm
+            d.qfrc_applied[6:] = f_step
+            if step:
+                mujoco.mj_step(m, d, 1)
+            d.qfrc_applied[6:] = f_sample
+            if step:
+                mujoco.mj_forward(m, d)
+        return 1e6 * (time.process_time() - t0) / k
+
+    best: dict[str, float] = {}
+    for _ in range(rounds):
+        for key, us in (("fast", replay(False)), ("reference", replay(True)),
+                        ("mujoco", mujoco_only(True) - mujoco_only(False))):
+            best[key] = min(best.get(key, np.inf), us)
+    one_step = plant._n_sub(dt) == 1  # the recorded inputs are one MuJoCo step's
+    return {"fast": best["fast"], "reference": best["reference"],
+            "mujoco": best["mujoco"] if one_step else None}
+
+
 def bench_mujoco_compiled(quick: bool = False, rounds: int = 5) -> dict[str, Any]:
     """The section (module doc)."""
     from pin_dem.sim.loop.compiled import available
@@ -96,9 +158,10 @@ def bench_mujoco_compiled(quick: bool = False, rounds: int = 5) -> dict[str, Any
                 best[name][b] = min(best[name].get(b, np.inf), us)
                 info[name] = {"status": status, "samples": count}
     ctrl = {name: controller_cost(name, dur) for name, dur in cases.items()}
+    plant = {name: plant_cost(name, dur, rounds) for name, dur in cases.items()}
     return {"available": True, "rounds": rounds,
-            "cases": {n: {**info[n], "us_per_period": best[n], "controller_us": ctrl[n]}
-                      for n in cases}}
+            "cases": {n: {**info[n], "us_per_period": best[n], "controller_us": ctrl[n],
+                          "plant_us": plant[n]} for n in cases}}
 
 
 def table(out: dict[str, Any]) -> str:
@@ -110,4 +173,6 @@ def table(out: dict[str, Any]) -> str:
         + ", ".join(f"{k} {v:.0f}" for k, v in c["us_per_period"].items())
         + "; controller us/call " + ", ".join(f"{k} {v:.1f}" for k, v in
                                               c["controller_us"].items())
+        + "; plant CPU us/period " + ", ".join(f"{k} {v:.1f}" for k, v in
+                                               c["plant_us"].items() if v is not None)
         for n, c in out["cases"].items())

@@ -33,6 +33,7 @@ class MuJoCoContact:
     t: float
     contact_log: list[tuple[float, float, float, float, float]]
     _ee_geom: int
+    _ee_pa: Array
     _surf_geom: int
     _f6: Array
     _vel6: Array
@@ -83,7 +84,8 @@ class MuJoCoContact:
             mujoco.mj_contactForce(m, d, i, f6)
             fn, ft1, ft2 = f6[:3].tolist()
             f_n += fn
-            f_t += float(np.hypot(ft1, ft2))
+            # hypot(x, +-0) = |x| exactly (C99 Annex F): frictionless contacts skip the call
+            f_t += abs(ft1) if ft2 == 0.0 else float(np.hypot(ft1, ft2))
             # the sphere's contact-point velocity, tangential part (the surface is fixed)
             mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_GEOM, ee, self._vel6, 0)
             self._vel_now = True  # (the sensors read it too)
@@ -100,8 +102,8 @@ class MuJoCoContact:
         return f_n, f_t, slip
 
     def _p_a(self) -> Array:
-        pos = self.mj_data.geom_xpos[self._ee_geom]
-        return np.asarray(pos[: self.constraint.n], dtype=float)
+        """The sphere centre's position rows of the constraint [m] (a view of MuJoCo's)."""
+        return self._ee_pa
 
     def gap(self) -> float:
         """Distance [m] of the end-effector point to the constraint, phi / |J_c| (first order;

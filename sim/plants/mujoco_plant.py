@@ -109,7 +109,13 @@ class MuJoCoPlant(MuJoCoSensors, MuJoCoReference, MuJoCoContact, SMPlant):
         self._R9 = np.zeros(9)
         self._R33 = self._R9.reshape(3, 3)
         self._quat = np.zeros(4)
-        self._qf_active = self.mj_data.qfrc_applied[6:]
+        #: views of MuJoCo's arrays read or written per period (MjData keeps its buffers)
+        d = self.mj_data
+        self._qf_active = d.qfrc_applied[6:]
+        self._qpos, self._qvel, self._qvel3 = d.qpos, d.qvel, d.qvel[:3]
+        self._R33T = self._R33.T
+        self._ee_xpos = d.geom_xpos[self._ee_geom]
+        self._ee_pa = self._ee_xpos[: con.n]  # the constraint's position rows
         self.contact_log: list[tuple[float, float, float, float, float]] = []
         self._contact = (0.0, 0.0, float("nan"))  # f_n, |f_t|, slip at the last evaluation
         self._rollout_buf: tuple[Array, ...] | None = None
@@ -128,20 +134,20 @@ class MuJoCoPlant(MuJoCoSensors, MuJoCoReference, MuJoCoContact, SMPlant):
         """:meth:`to_mujoco` written straight into ``mj_data.qpos, qvel`` (the same floats:
         scalar products of the planar map, numpy's transcendental functions, one matrix
         product of the spatial one)."""
-        d = self.mj_data
+        qpos, qvel = self._qpos, self._qvel
         ql, vl = q.tolist(), v.tolist()
         if self.sm.planar:
             c, s = ql[2], ql[3]
             half = 0.5 * self._yaw(q, ql)
-            d.qpos[:] = [ql[0], ql[1], 0.0, np.cos(half), 0.0, 0.0, np.sin(half), *ql[4:]]
+            qpos[:] = [ql[0], ql[1], 0.0, np.cos(half), 0.0, 0.0, np.sin(half), *ql[4:]]
             v0, v1 = vl[0], vl[1]  # world axes = R v_local
-            d.qvel[:] = [c * v0 - s * v1, s * v0 + c * v1, 0.0, 0.0, 0.0, *vl[2:]]
+            qvel[:] = [c * v0 - s * v1, s * v0 + c * v1, 0.0, 0.0, 0.0, *vl[2:]]
         else:
             # Pinocchio (x, y, z, w) -> MuJoCo (w, x, y, z)
-            d.qpos[:] = [*ql[:3], ql[6], *ql[3:6], *ql[7:]]
-            mujoco.mju_quat2Mat(self._R9, d.qpos[3:7])
-            d.qvel[:3] = self._R33 @ v[:3]
-            d.qvel[3:] = v[3:]
+            qpos[:] = [*ql[:3], ql[6], *ql[3:6], *ql[7:]]
+            mujoco.mju_quat2Mat(self._R9, qpos[3:7])
+            qvel[:3] = self._R33 @ v[:3]
+            qvel[3:] = v[3:]
 
     def from_mujoco(self, qpos: Array, qvel: Array) -> tuple[Array, Array]:
         """The Pinocchio SM state of MuJoCo's (qpos, qvel) (new arrays)."""
@@ -151,7 +157,7 @@ class MuJoCoPlant(MuJoCoSensors, MuJoCoReference, MuJoCoContact, SMPlant):
         quat = [pl[3] / nrm, pl[4] / nrm, pl[5] / nrm, pl[6] / nrm]
         self._quat[:] = quat
         mujoco.mju_quat2Mat(self._R9, self._quat)
-        v_local = (self._R33.T @ qvel[:3]).tolist()
+        v_local = (self._R33T @ (self._qvel3 if qvel is self._qvel else qvel[:3])).tolist()
         if self.sm.planar:
             R = self._R9
             q = np.array([pl[0], pl[1], R[0], R[3], *pl[7:]])
@@ -311,7 +317,7 @@ class MuJoCoPlant(MuJoCoSensors, MuJoCoReference, MuJoCoContact, SMPlant):
         """The state back in SM coordinates, the clock advanced by ``dt``, the contact force
         at the sampling instant (``mj_forward`` at the new state, the torque held)."""
         d = self.mj_data
-        q, v = self.from_mujoco(d.qpos, d.qvel)
+        q, v = self.from_mujoco(self._qpos, self._qvel)
         self.q, self.v = _ro(q), _ro(v)
         self._advance_time(dt)
         self._set_force(self.t, tau)

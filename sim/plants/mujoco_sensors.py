@@ -61,9 +61,10 @@ class MuJoCoSensors:
     free_flight: bool
     contact_log: list[tuple[float, float, float, float, float]]
     _ee_geom: int
+    _ee_xpos: Array
     _vel6: Array
     _contact: tuple[float, float, float]
-    _att_prev: Array | None
+    _att_list: list[Any] | None = None
     _phi_signs: Array
     _phi0: float
     _phi_now: Array | None
@@ -96,13 +97,24 @@ class MuJoCoSensors:
         """Active joint angles [rad] (:meth:`pin_dem.sm.SMModel.joint_angles`)."""
         return [ql[i] if k == 1 else np.arctan2(ql[i + 1], ql[i]) for i, k in self._jq]
 
-    def _unwrap(self, att: list[Any]) -> list[float]:
-        """The attitude on the previous sample's branch (yaw and roll), as SMPlant.output."""
-        prev = self._att_prev
+    @property
+    def _att_prev(self) -> Array | None:
+        """The previous sample's unwrapped attitude (SMPlant's attribute; kept as a list)."""
+        att = self._att_list
+        return None if att is None else np.array(att, dtype=float)
+
+    @_att_prev.setter
+    def _att_prev(self, value: Array | None) -> None:
+        self._att_list = None if value is None else np.asarray(value, dtype=float).tolist()
+
+    def _unwrap(self, att: list[Any]) -> list[Any]:
+        """The attitude on the previous sample's branch (yaw and roll), as SMPlant.output:
+        ``a - 2 pi round((a - a_prev) / (2 pi))``."""
+        prev = self._att_list
         if prev is not None:
-            att = [a - _TWO_PI * _rint((a - b) / _TWO_PI) for a, b in zip(att, prev.tolist(),
+            att = [a - _TWO_PI * _rint((a - b) / _TWO_PI) for a, b in zip(att, prev,
                                                                          strict=True)]
-        self._att_prev = np.array(att, dtype=float)
+        self._att_list = att
         return att
 
     def _phi_out(self, p_a: Array) -> Array:
@@ -124,12 +136,12 @@ class MuJoCoSensors:
         if not self._vel_now:  # not read by the contact reading of this evaluation
             mujoco.mj_objectVelocity(self.mj_model, d, _GEOM, g, self._vel6, 0)
         w = self._vel6.tolist()
-        xp = d.geom_xpos[g]
+        xp = self._ee_xpos
         if self._planar:
-            att = self._unwrap([self._yaw(q, ql)])
+            att = self._unwrap([float(self._yaw(q, ql))])
             q_dem = np.array(att + self._angles(ql))
             qdot_m = v[3:].copy()
-            phi_ef = float(self._phi_signs @ q_dem) + self._phi0
+            phi_ef = float(self._phi_signs.dot(q_dem)) + self._phi0  # matmul's ddot
             x, y = xp[:2].tolist()
             p = np.array((phi_ef, x, y))
             pdot = np.array(((J6 @ v)[5], w[3], w[4]))
