@@ -35,8 +35,6 @@ from pin_dem.description import Chain
 from pin_dem.errors import ScenarioError
 from pin_dem.sim.plants.base import Disturbance
 from pin_dem.sim.plants.mujoco_contact import MuJoCoContact
-from pin_dem.sim.plants.mujoco_reference import MuJoCoReference
-from pin_dem.sim.plants.mujoco_sensors import MuJoCoSensors
 from pin_dem.sim.plants.mujoco_model import (
     ContactSettings,
     build_spec,
@@ -45,6 +43,8 @@ from pin_dem.sim.plants.mujoco_model import (
     sm_urdf_for_mujoco,
     surface_of,
 )
+from pin_dem.sim.plants.mujoco_reference import MuJoCoReference
+from pin_dem.sim.plants.mujoco_sensors import MuJoCoSensors
 from pin_dem.sim.plants.sm_plant import SMPlant
 from pin_dem.sm import SMModel
 
