@@ -5,7 +5,10 @@ The other two plants hold the end-effector on the constraint as an ideal bilater
 frictional (Coulomb, pyramidal or elliptic cone) and compliant (``solref``/``solimp``).
 The model and the surface (the MJCF spec) are built by :mod:`sim.plants.mujoco_model`; the
 contact force, the multiplier lambda and the contact log by :mod:`sim.plants.mujoco_contact`;
-this module steps the plant and reads its sensors.
+the sensors by :mod:`sim.plants.mujoco_sensors`; this module maps the state and steps the
+plant. The per-period path (maps, steps, sensors, contact reading) is written for speed with
+the very floats of its plain twin, :mod:`sim.plants.mujoco_reference` (``*_reference``
+methods; ``tests/test_mujoco_fast.py`` compares whole runs bit for bit).
 
 Coordinates. MuJoCo's free joint: ``qpos = [x, y, z, qw, qx, qy, qz, theta]``,
 ``qvel = [v (world axes), omega (base axes), thetadot]``. Pinocchio's free-flyer has both base
