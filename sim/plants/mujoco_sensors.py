@@ -147,17 +147,15 @@ class MuJoCoSensors:
             pdot = np.array(((J6 @ v)[5], w[3], w[4]))
         else:
             Rb = pin.Quaternion(q[3:7]).normalized().toRotationMatrix()
-            a0 = euler.rotation_to_zyx(Rb).tolist()  # the branch the rates are computed on
+            a0 = euler.rotation_to_zyx(Rb).tolist()  # (the DEM's base rates are not read)
             ang = euler.rotation_to_zyx(oMf.rotation).tolist()
-            # both ZYX rate solves (the DEM's base rates, the end-effector's) in one call
-            E = np.array((_zyx_rate_matrix(a0[0], a0[1]), _zyx_rate_matrix(ang[0], ang[1])))
-            b = np.array(((Rb @ v[3:6]).tolist(), w[:3]))
-            rates = np.linalg.solve(E, b[:, :, None])  # (2, 3, 1); rates[0]: unused here
+            # ZYX rates of MuJoCo's angular velocity of the end-effector
+            rates = np.linalg.solve(np.array(_zyx_rate_matrix(ang[0], ang[1])), self._vel6[:3])
             att = self._unwrap(a0)
             q_dem = np.array(att + self._angles(ql))
             qdot_m = v[6:].copy()
             p = np.array(ang + xp.tolist())
-            pdot = np.array(rates[1, :, 0].tolist() + w[3:6])
+            pdot = np.array(rates.tolist() + w[3:6])
         if self.free_flight:  # phi of the placeholder constraint at Pinocchio's position
             nc = self._nc_out
             phi = self.constraint._phi(np.array(oMf.translation[:nc]))
