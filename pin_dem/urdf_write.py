@@ -3,9 +3,10 @@ Pinocchio, with the ``<pin_dem role=.../>`` marker (:mod:`pin_dem.urdf_xml`)."""
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
-import yourdfpy
-from lxml import etree
+from numpy.typing import NDArray
 
 from .description import Chain
 from .urdf_xml import MARKER
@@ -13,13 +14,46 @@ from .urdf_xml import MARKER
 #: joint limit written for revolute joints [rad]; "continuous" would make Pinocchio use
 #: (cos, sin) coordinates, and the paper's q are plain angles.
 _LIMIT = 1.0e3
+_LIMIT_TEXT = str(_LIMIT)
+#: lxml's escapes in an attribute value (``&`` first)
+_ESCAPES = (("&", "&amp;"), ("<", "&lt;"), (">", "&gt;"), ('"', "&quot;"), ("\n", "&#10;"),
+            ("\t", "&#9;"), ("\r", "&#13;"))
 
 
-def _origin(rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
-    tf = np.eye(4)
-    tf[:3, :3] = rotation
-    tf[:3, 3] = translation
-    return tf
+@lru_cache(maxsize=1024)
+def _attr(value: str) -> str:
+    """``"value"`` as lxml writes an attribute (quoted, escaped)."""
+    for raw, escaped in _ESCAPES:
+        value = value.replace(raw, escaped)
+    return f'"{value}"'
+
+
+def _vec(a: NDArray[np.float64]) -> str:
+    # str of a Python float is that of numpy's float64 (numpy 2: the shortest round trip)
+    return " ".join(map(str, a.tolist()))
+
+
+#: the gimbal-lock threshold of trimesh's ``euler_from_matrix``
+_EPS = np.finfo(float).eps * 4.0
+
+
+@lru_cache(maxsize=256)
+def _rpy_of(rotation: bytes) -> str:
+    M = np.frombuffer(rotation).reshape(3, 3)
+    # trimesh.transformations.euler_from_matrix(M, "sxyz"), the angles yourdfpy writes, with
+    # the same numpy operations
+    cy = np.sqrt(M[0, 0] * M[0, 0] + M[1, 0] * M[1, 0])
+    if cy > _EPS:
+        ax, ay, az = (np.arctan2(M[2, 1], M[2, 2]), np.arctan2(-M[2, 0], cy),
+                      np.arctan2(M[1, 0], M[0, 0]))
+    else:
+        ax, ay, az = np.arctan2(-M[1, 2], M[1, 1]), np.arctan2(-M[2, 0], cy), 0.0
+    return f"{float(ax)!s} {float(ay)!s} {float(az)!s}"
+
+
+def _rpy(rotation: NDArray[np.float64]) -> str:
+    """Roll-pitch-yaw [rad] of a rotation as yourdfpy writes it, once per rotation."""
+    return _rpy_of(np.ascontiguousarray(rotation, dtype=float).tobytes())
 
 
 def xml_comment_text(text: str) -> str:
@@ -41,49 +75,44 @@ def chain_to_urdf(chain: Chain, comment: str | None = None, role: str | None = N
     free-flyer or planar SM root) is added when loading the model. ``comment`` goes into an
     XML comment at the top (escaped, see :func:`xml_comment_text`); ``role`` ("dem" or "sm")
     into the ``<pin_dem role=.../>`` marker.
+
+    The text is the one yourdfpy's ``URDF.write_xml`` and lxml's pretty printer give for
+    the chain (``tests/test_urdf_write.py`` compares them), written directly: every number
+    ``str(float)`` (the shortest text that reads back as the same double), rotations as
+    yourdfpy's roll-pitch-yaw, ``-0.0`` as ``0.0``. Pinocchio parses this text for every
+    model of a chain (:class:`pin_dem.rigid.RigidModel`): writing it costs a campaign trial
+    a few microseconds, not the ~0.2 ms of building the yourdfpy objects.
     """
-    links = []
-    for body in chain.bodies:
-        inertial = yourdfpy.Inertial(
-            origin=_origin(np.eye(3), np.asarray(body.com)),
-            mass=body.mass,
-            inertia=np.asarray(body.inertia),
-        )
-        links.append(yourdfpy.Link(name=body.name, inertial=inertial))
-    links.append(yourdfpy.Link(name=chain.ee_name))
-    joints = []
-    for i, joint in enumerate(chain.joints):
-        joints.append(
-            yourdfpy.Joint(
-                name=joint.name,
-                type="revolute",
-                parent=chain.bodies[i].name,
-                child=chain.bodies[i + 1].name,
-                origin=_origin(joint.rotation, joint.translation),
-                axis=np.asarray(joint.axis),
-                limit=yourdfpy.Limit(effort=_LIMIT, velocity=_LIMIT, lower=-_LIMIT, upper=_LIMIT),
-            )
-        )
-    joints.append(
-        yourdfpy.Joint(
-            name=f"{chain.ee_name}_fixed",
-            type="fixed",
-            parent=chain.bodies[-1].name,
-            child=chain.ee_name,
-            origin=_origin(chain.ee_rotation, chain.ee_translation),
-        )
-    )
-    urdf = yourdfpy.URDF(
-        robot=yourdfpy.Robot(name=chain.name, links=links, joints=joints),
-        build_scene_graph=False,
-        load_meshes=False,
-    )
-    root = urdf.write_xml()
-    if role is not None:
-        if role not in ("dem", "sm"):
-            raise ValueError(f"role must be 'dem' or 'sm', got {role!r}")
-        root.getroot().append(etree.Element(MARKER, role=role))
+    if role is not None and role not in ("dem", "sm"):
+        raise ValueError(f"role must be 'dem' or 'sm', got {role!r}")
+    out = [f'<?xml version="1.0"?>\n<robot name={_attr(chain.name)}>\n']
     if comment:
-        root.getroot().insert(0, etree.Comment(f" {xml_comment_text(comment)} "))
-    text = etree.tostring(root, pretty_print=True, encoding="unicode")
-    return '<?xml version="1.0"?>\n' + text.replace("-0.0 ", "0.0 ").replace('-0.0"', '0.0"')
+        out.append(f"  <!-- {xml_comment_text(comment)} -->\n")
+    for body in chain.bodies:
+        (xx, xy, xz), (_, yy, yz), (_, _, zz) = body.inertia.tolist()
+        out.append(
+            f"  <link name={_attr(body.name)}>\n    <inertial>\n"
+            f'      <origin xyz="{_vec(body.com)}" rpy="0.0 0.0 0.0"/>\n'
+            f'      <mass value="{body.mass!s}"/>\n'
+            f'      <inertia ixx="{xx!s}" ixy="{xy!s}" ixz="{xz!s}" iyy="{yy!s}" '
+            f'iyz="{yz!s}" izz="{zz!s}"/>\n'
+            "    </inertial>\n  </link>\n")
+    out.append(f"  <link name={_attr(chain.ee_name)}/>\n")
+    names = [b.name for b in chain.bodies]
+    for i, joint in enumerate(chain.joints):
+        out.append(
+            f'  <joint name={_attr(joint.name)} type="revolute">\n'
+            f"    <parent link={_attr(names[i])}/>\n    <child link={_attr(names[i + 1])}/>\n"
+            f'    <origin xyz="{_vec(joint.translation)}" rpy="{_rpy(joint.rotation)}"/>\n'
+            f'    <axis xyz="{_vec(joint.axis)}"/>\n'
+            f'    <limit effort="{_LIMIT_TEXT}" velocity="{_LIMIT_TEXT}" lower="-{_LIMIT_TEXT}" '
+            f'upper="{_LIMIT_TEXT}"/>\n  </joint>\n')
+    out.append(
+        f'  <joint name={_attr(chain.ee_name + "_fixed")} type="fixed">\n'
+        f"    <parent link={_attr(names[-1])}/>\n    <child link={_attr(chain.ee_name)}/>\n"
+        f'    <origin xyz="{_vec(chain.ee_translation)}" rpy="{_rpy(chain.ee_rotation)}"/>\n'
+        "  </joint>\n")
+    if role is not None:
+        out.append(f'  <{MARKER} role="{role}"/>\n')
+    out.append("</robot>\n")
+    return "".join(out).replace("-0.0 ", "0.0 ").replace('-0.0"', '0.0"')
