@@ -26,7 +26,7 @@ from .errors import (
     PinDemWarning,
     SingularConfigurationError,
 )
-from .rigid import Array, RigidModel
+from .rigid import Array, RigidModel, parsed_model
 from .task_coords import TaskCoordinates, TaskCoordinatesError, TaskLayout, resolve
 from .task_space import (
     TaskSpaceDynamics,
@@ -56,7 +56,20 @@ def revolute_zyx_twin(urdf: str) -> pin.Model:
     ``C v != rnea(q, v, 0)``), while CRBA/ABA/RNEA are right. Revolute joints have constant S,
     so the same algorithms are exact on this twin.
     """
-    fixed = pin.buildModelFromXML(urdf)  # root link fixed to the universe (at the origin)
+    got = _TWINS.get(urdf)
+    if got is None:
+        got = _twin(parsed_model(urdf, None))  # root link fixed to the universe (the origin)
+        if len(_TWINS) >= 32:
+            _TWINS.clear()
+        _TWINS[urdf] = got
+    return pin.Model(got)  # a copy: the caller may change its own
+
+
+#: twins built in this process, by URDF text (:func:`revolute_zyx_twin`)
+_TWINS: dict[str, pin.Model] = {}
+
+
+def _twin(fixed: pin.Model) -> pin.Model:
     root = pin.Model()
     parent = 0
     for axis, joint in zip("zyx", (pin.JointModelRZ(), pin.JointModelRY(), pin.JointModelRX()),

@@ -9,6 +9,7 @@ link frame). Everything is SI: [kg], [m], [kg m^2].
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -25,7 +26,7 @@ def _frozen(a: ArrayLike, shape: tuple[int, ...], name: str) -> Array:
     arr = np.array(a, dtype=float, copy=True)
     if arr.shape != shape:
         raise InvalidModelError(name, f"expected shape {shape}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise InvalidModelError(name, "contains non-finite values")
     arr.setflags(write=False)
     return arr
@@ -37,15 +38,20 @@ def check_inertia(link: str, mass: float, inertia: Array) -> None:
     triangle inequality ``I_a <= I_b + I_c``."""
     if not np.isfinite(mass) or mass <= 0.0:
         raise InvalidInertiaError(link, f"mass must be positive, got {mass!r} kg")
-    scale = max(float(np.abs(inertia).max()), 1e-300)
-    if np.abs(inertia - inertia.T).max() > 1e-9 * scale:
+    if not np.isfinite(inertia).all():
+        raise InvalidInertiaError(link, "inertia contains non-finite values")
+    # on Python floats: the same numbers as numpy's abs/max on a 3 x 3, without its overhead
+    (xx, xy, xz), (yx, yy, yz), (zx, zy, zz) = inertia.tolist()
+    scale = max(abs(xx), abs(xy), abs(xz), abs(yx), abs(yy), abs(yz), abs(zx), abs(zy),
+                abs(zz), 1e-300)
+    if max(abs(xy - yx), abs(xz - zx), abs(yz - zy)) > 1e-9 * scale:
         raise InvalidInertiaError(link, "inertia matrix is not symmetric")
     moments = np.linalg.eigvalsh(0.5 * (inertia + inertia.T))
-    if moments[0] <= INERTIA_RTOL * scale:
+    a, b, c = moments.tolist()
+    if a <= INERTIA_RTOL * scale:
         raise InvalidInertiaError(
             link, f"inertia is not positive definite (principal moments {moments} kg m^2)"
         )
-    a, b, c = moments
     if c > (a + b) * (1.0 + INERTIA_RTOL):
         raise InvalidInertiaError(
             link,
@@ -78,6 +84,24 @@ class Body:
         )
         check_inertia(self.name, self.mass, self.inertia)
 
+    def scaled(self, mass: float, com: float, inertia: float) -> Body:
+        """A copy with the mass, centre of mass and inertia times the factors (the
+        products checked as the constructor checks them; the name carried over)."""
+        m = float(self.mass * mass)
+        I = _frozen(self.inertia * inertia, (3, 3), f"link '{self.name}' inertia")  # noqa: E741
+        check_inertia(self.name, m, I)
+        return _carried(self, mass=m, com=_frozen(self.com * com, (3,),
+                                                  f"link '{self.name}' com"), inertia=I)
+
+
+def _carried(obj: Any, **fields: Any) -> Any:
+    """A copy of the validated frozen ``obj`` with ``fields`` (checked by the caller)
+    replaced: the fields carried over are not checked again."""
+    new = object.__new__(type(obj))
+    new.__dict__.update(obj.__dict__)
+    new.__dict__.update(fields)
+    return new
+
 
 @dataclass(frozen=True)
 class Joint:
@@ -109,6 +133,12 @@ class Joint:
         if norm < 1e-12:
             raise InvalidModelError(f"joint '{self.name}'", f"axis {axis} is not a 3-vector")
         object.__setattr__(self, "axis", _frozen(axis / norm, (3,), f"joint '{self.name}' axis"))
+
+    def moved(self, translation: ArrayLike) -> Joint:
+        """A copy with another origin [m] in the parent frame (rotation and axis carried
+        over)."""
+        return _carried(self, translation=_frozen(translation, (3,),
+                                                  f"joint '{self.name}' origin"))
 
 
 @dataclass(frozen=True)
@@ -185,6 +215,18 @@ class Chain:
         rot = rot @ self.ee_rotation
         signs = np.array([1.0] + [float(np.sign(j.axis[2])) for j in self.joints])
         return signs, float(np.arctan2(rot[1, 0], rot[0, 0]))
+
+    def with_parts(self, name: str, bodies: tuple[Body, ...], joints: tuple[Joint, ...],
+                   ee_translation: ArrayLike) -> Chain:
+        """A copy with another name, bodies, joints and end-effector origin [m], the
+        end-effector rotation carried over; the full check of the constructor unless the
+        bodies and joints carry this chain's names in its order (which it has checked)."""
+        bodies, joints = tuple(bodies), tuple(joints)
+        if [b.name for b in bodies] != [b.name for b in self.bodies] or \
+                [j.name for j in joints] != [j.name for j in self.joints]:
+            return Chain(name, bodies, joints, self.ee_name, self.ee_rotation, ee_translation)
+        return _carried(self, name=name, bodies=bodies, joints=joints, ee_translation=_frozen(
+            ee_translation, (3,), "end-effector origin"))
 
     def with_bodies(self, bodies: tuple[Body, ...]) -> Chain:
         """A copy with other bodies (same joints and end-effector)."""

@@ -24,14 +24,32 @@ from .urdf_io import chain_from_urdf, chain_to_urdf, read_xml
 Array = NDArray[np.float64]
 
 
+#: models parsed in this process by (URDF text, root joint), each handed out as a copy: the
+#: nominal model of a campaign is parsed once, not once per trial
+_PARSED: dict[tuple[str, str | None], pin.Model] = {}
+
+
+def parsed_model(urdf: str, root: pin.JointModel | None) -> pin.Model:
+    """A copy of Pinocchio's model of URDF text (``root`` joint added; None: the root link
+    fixed to the universe), gravity zero, parsed once per text and root."""
+    key = (urdf, None if root is None else root.shortname())
+    got = _PARSED.get(key)
+    if got is None:
+        try:
+            got = pin.buildModelFromXML(urdf) if root is None \
+                else pin.buildModelFromXML(urdf, root)
+        except Exception as exc:  # Pinocchio's own parser errors, wrapped at the boundary
+            raise InvalidModelError("URDF", f"Pinocchio could not load it: {exc}") from exc
+        got.gravity.linear[:] = 0.0
+        if len(_PARSED) >= 32:  # the texts of a campaign's perturbed plants: one each
+            _PARSED.clear()
+        _PARSED[key] = got
+    return pin.Model(got)  # a copy: the caller may change its own
+
+
 def build_pinocchio_model(urdf: str, root: pin.JointModel) -> pin.Model:
     """Load URDF text with Pinocchio, adding ``root`` as the root joint; gravity zero."""
-    try:
-        model = pin.buildModelFromXML(urdf, root)
-    except Exception as exc:  # Pinocchio's own parser errors, wrapped at the boundary
-        raise InvalidModelError("URDF", f"Pinocchio could not load it: {exc}") from exc
-    model.gravity.linear[:] = 0.0
-    return model
+    return parsed_model(urdf, root)
 
 
 #: strictly lower-triangle indices by size, shared read-only (a model per campaign trial)

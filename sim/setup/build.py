@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import shlex
 from dataclasses import dataclass
 from pathlib import Path
@@ -65,6 +66,22 @@ class Setup:
 
 def resolve_urdf(name: str) -> Path:
     """A committed URDF by name (``uarm_dem``) or a path."""
+    key = (name, os.getcwd())  # a relative path names another file in another folder
+    got = _RESOLVED.get(key)
+    if got is not None and got.is_file():
+        return got
+    got = _resolve_urdf(name)
+    if len(_RESOLVED) > 64:
+        _RESOLVED.clear()
+    _RESOLVED[key] = got
+    return got
+
+
+#: resolved robot files by (name, working folder): a campaign resolves one per trial
+_RESOLVED: dict[tuple[str, str], Path] = {}
+
+
+def _resolve_urdf(name: str) -> Path:
     p = Path(name)
     if p.is_file():
         return p
@@ -122,9 +139,25 @@ def nominal_total_mass(sc: Scenario, nominal_chain: Chain) -> float:
     return float(sum(b.mass for b in dem_to_sm(nominal_chain, sc.robot.sm_base_mass).bodies))
 
 
+#: networks by ([network] section, n): frozen, with read-only arrays, so shared by the
+#: controllers of every setup with that section (a campaign's trials, a gain sweep)
+_NETWORKS: dict[tuple[object, int], NeuralNetwork] = {}
+
+
 def _network(sc: Scenario, n: int) -> NeuralNetwork:
     """The network of ``[network]`` (eqs. 11-14) for n active joints: the hidden weights
     ``W`` (one row per neuron, or the single row for all) times ``input_scale`` per input."""
+    key = (sc.network, n)
+    got = _NETWORKS.get(key)
+    if got is None:
+        got = _make_network(sc, n)
+        if len(_NETWORKS) > 64:
+            _NETWORKS.clear()
+        _NETWORKS[key] = got
+    return got
+
+
+def _make_network(sc: Scenario, n: int) -> NeuralNetwork:
     cfg = sc.network
     b = np.asarray(cfg.biases, dtype=float)
     if cfg.input_weight_rows:
@@ -239,15 +272,16 @@ def make_mujoco_plant(sc: Scenario, nominal_chain: Chain, sm_chain: Chain,
     return plant
 
 
-#: parsed robot files by (path, modification time, size): a campaign builds one setup per
-#: trial from the same file (the chain is frozen, so sharing it is safe)
-_CHAINS: dict[tuple[str, int, int], tuple[str | None, Chain | None, str]] = {}
+#: parsed robot files by (device, inode, modification time, size): a campaign builds one
+#: setup per trial from the same file (the chain is frozen, so sharing it is safe)
+_CHAINS: dict[tuple[int, int, int, int], tuple[str | None, Chain | None, str]] = {}
 
 
 def _read_robot(path: Path) -> tuple[str | None, Chain | None, str]:
-    """(role marker, chain, text) of a DEM URDF, parsed once per file version."""
-    st = path.stat()
-    key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
+    """(role marker, chain, text) of a DEM URDF, parsed once per file version (the file by
+    device and inode: one stat, whatever name or link reaches it)."""
+    st = os.stat(path)
+    key = (st.st_dev, st.st_ino, st.st_mtime_ns, st.st_size)
     got = _CHAINS.get(key)
     if got is None:
         role = urdf_role(path)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pin_dem.description import Body, Chain, Joint
+from pin_dem.description import Chain
 from pin_dem.errors import ScenarioError
 from pin_dem.sim.setup.scenario import UncertaintyConfig
 
@@ -31,14 +31,10 @@ def perturb_dem(dem: Chain, delta: UncertaintyConfig) -> Chain:
 
     mass, inertia = per_link("mass", delta.mass), per_link("inertia", delta.inertia)
     length, com = per_link("length", delta.length), per_link("com", delta.com)
-    bodies = tuple(
-        Body(b.name, b.mass * mass[i], np.asarray(b.com) * com[i],
-             np.asarray(b.inertia) * inertia[i])
-        for i, b in enumerate(dem.bodies)
-    )
+    # the new numbers checked as the constructors check them, the rest (names, rotations,
+    # axes) carried over from the validated chain
+    bodies = tuple(b.scaled(mass[i], com[i], inertia[i]) for i, b in enumerate(dem.bodies))
     joints = tuple(  # joints[i] leaves body i: its translation is body i's link vector
-        Joint(j.name, j.rotation, np.asarray(j.translation) * length[i], j.axis)
-        for i, j in enumerate(dem.joints)
-    )
-    return Chain(f"{dem.name}_perturbed", bodies, joints, dem.ee_name, dem.ee_rotation,
-                 np.asarray(dem.ee_translation) * length[-1])
+        j.moved(j.translation * length[i]) for i, j in enumerate(dem.joints))
+    return dem.with_parts(f"{dem.name}_perturbed", bodies, joints,
+                          dem.ee_translation * length[-1])
