@@ -99,12 +99,13 @@ def simulate(sc: Scenario | Setup, progress: bool = False, reference: bool = Fal
         from pin_dem.sim.loop.compiled import try_compiled
         res, note = try_compiled(setup, progress, codegen=backend == "compiled-c",
                                  noted=True)
-        if res is not None:
-            return dataclasses.replace(res, backend_requested=requested, backend_note=note)
+        if res is not None:  # a fresh result: recorded on it (no copy)
+            res.backend_requested, res.backend_note = requested, note
+            return res
         backend = "python"
     res = _python_loop(setup, progress, reference)
-    return dataclasses.replace(res, backend=backend, backend_requested=requested,
-                               backend_note=note)
+    res.backend, res.backend_requested, res.backend_note = backend, requested, note
+    return res
 
 
 def _python_loop(setup: Setup, progress: bool, reference: bool) -> RunResult:

@@ -65,12 +65,16 @@ def noise_sequence(cfg: SensorConfig, nq: int, n: int, m: int, samples: int,
     Generator, bitwise; tested against the Python loop)."""
     blocks = [(0, nq, cfg.noise_q), (nq, n, cfg.noise_qdot), (nq + n, m, cfg.noise_lambda)]
     active = [(o, k, sigma) for o, k, sigma in blocks if sigma]
+    if not active:
+        return np.zeros((samples, nq + n + m))
+    Z = np.random.default_rng(seed).standard_normal((samples, sum(k for _, k, _ in active)))
+    # sigma * z in place, a row of sigmas over the columns (the same products)
+    Z *= np.concatenate([np.full(k, float(sigma)) for _, k, sigma in active])
+    if len(active) == len(blocks):  # every block drawn: the columns are W's own
+        return Z
     W = np.zeros((samples, nq + n + m))
-    if active:
-        Z = np.random.default_rng(seed).standard_normal(
-            (samples, sum(k for _, k, _ in active)))
-        c = 0
-        for o, k, sigma in active:
-            W[:, o:o + k] = sigma * Z[:, c:c + k]
-            c += k
+    c = 0
+    for o, k, _ in active:
+        W[:, o:o + k] = Z[:, c:c + k]
+        c += k
     return W

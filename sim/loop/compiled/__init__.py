@@ -15,7 +15,8 @@ from typing import Any
 
 from pin_dem.casadi_terms import CompiledPathUnavailable
 
-__all__ = ["CompiledPathUnavailable", "auto_backend", "available", "try_compiled"]
+__all__ = ["CompiledPathUnavailable", "auto_backend", "available", "c_compiler",
+           "try_compiled"]
 
 
 def available() -> str | None:
@@ -43,13 +44,28 @@ def auto_backend(setup: Any) -> tuple[str, str]:
         print(f"pin-dem: compiled backend unavailable ({why}); running the Python loop",
               file=sys.stderr)
         return "python", why
-    import os
-    import shutil
-
-    wanted = os.environ.get("CC")
-    if (shutil.which(wanted) if wanted else shutil.which("gcc") or shutil.which("cc")):
+    if c_compiler() is not None:
         return "compiled-c", ""
     return "compiled", "no C compiler for the generated C: CasADi's virtual machine"
+
+
+#: the C compiler found, by (CC, PATH): looked up once per process and environment
+_COMPILERS: dict[tuple[str | None, str | None], str | None] = {}
+
+
+def c_compiler() -> str | None:
+    """The path of ``$CC`` (``gcc``, else ``cc``, when unset) on ``PATH``, or None; looked up
+    once per value of the two variables."""
+    import os
+
+    wanted, path = os.environ.get("CC"), os.environ.get("PATH")
+    key = (wanted, path)
+    if key not in _COMPILERS:
+        import shutil
+
+        _COMPILERS[key] = shutil.which(wanted) if wanted \
+            else shutil.which("gcc") or shutil.which("cc")
+    return _COMPILERS[key]
 
 
 def _unsupported(setup: Any) -> str | None:

@@ -18,6 +18,7 @@ from :mod:`control.hinf_law`). ``tests/test_compiled.py`` holds the period to
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -25,7 +26,15 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from pin_dem.control import baseline_law, hinf_law, reduced_model, xp, xp_casadi
+from pin_dem.control import (
+    LineConstraint,
+    PlaneConstraint,
+    baseline_law,
+    hinf_law,
+    reduced_model,
+    xp,
+    xp_casadi,
+)
 from pin_dem.control.hinf_law import HinfNumbers
 from pin_dem.control.reduced_model import passive_elimination
 from pin_dem.control.xp_casadi import CASADI
@@ -119,8 +128,7 @@ class LawConstants:
         """What shapes the law's graph: the structural fields and the shapes of the numeric
         ones (``fields``: :data:`NUMERIC` by default)."""
         fields = NUMERIC if fields is None else fields
-        st = tuple((f.name, getattr(self, f.name)) for f in dataclasses.fields(self)
-                   if f.name not in NUMERIC and f.name != "singular_tol")
+        st = tuple((name, getattr(self, name)) for name in _structural())
         return st + tuple((k, np.shape(getattr(self, k))) for k in fields)
 
     def values(self, fields: tuple[str, ...] | None = None) -> np.ndarray:
@@ -153,6 +161,20 @@ NUMERIC = ("p", "k0", "k_lambda", "dt", "L", "T", "Jc", "normal", "point", "cent
 CONSTRAINT_NUMERIC = ("L", "T", "Jc", "normal", "point", "center", "radius", "branch")
 
 
+@functools.cache
+def _structural() -> tuple[str, ...]:
+    """The fields of :class:`LawConstants` that shape the graph (in field order)."""
+    return tuple(f.name for f in dataclasses.fields(LawConstants)
+                 if f.name not in NUMERIC and f.name != "singular_tol")
+
+
+#: (L, T, J_c) of the line and plane constraints by (kind, normal, x1_index): the three are
+#: constant on a hyperplane, functions of its normal and partition alone (not of its point:
+#: ``control.constraints.hyperplane``), so a campaign's trials, whose surfaces differ by
+#: their point, share them
+_HYPERPLANE: dict[tuple[Any, ...], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+
 def _c(a: Any) -> Any:
     """A numeric constant as a CasADi DM, a symbol as itself."""
     return ca.DM(a) if isinstance(a, np.ndarray) else a
@@ -163,10 +185,20 @@ def _constraint_fields(con: Any, r: int) -> dict[str, Any]:
     nc = con.n
     affine = bool(con.is_affine)
     z = np.zeros(nc)
-    return {"kind": "hyperplane" if affine else "circle",
-            "L": np.asarray(con.L(np.zeros(r), z)) if affine else np.zeros((nc, r)),
-            "T": np.asarray(con.T),
-            "Jc": np.asarray(con.J_c(z)) if affine else np.zeros((1, nc)),
+    key = (type(con), con.normal.tobytes(), tuple(con.x1_index), nc, r) \
+        if type(con) in (LineConstraint, PlaneConstraint) else None
+    got = None if key is None else _HYPERPLANE.get(key)
+    if got is None:
+        got = (np.asarray(con.L(np.zeros(r), z)) if affine else np.zeros((nc, r)),
+               np.asarray(con.T), np.asarray(con.J_c(z)) if affine else np.zeros((1, nc)))
+        if key is not None:
+            for a in got:
+                a.setflags(write=False)  # shared by every trial's constants
+            if len(_HYPERPLANE) > 64:
+                _HYPERPLANE.clear()
+            _HYPERPLANE[key] = got
+    L, T, Jc = got
+    return {"kind": "hyperplane" if affine else "circle", "L": L, "T": T, "Jc": Jc,
             "normal": np.asarray(getattr(con, "normal", z)),
             "point": np.asarray(getattr(con, "point", z)),
             "center": np.asarray(getattr(con, "center", z)),
