@@ -4,6 +4,7 @@ controller. The controller receives the nominal DEM only; the plant is the pertu
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import os
 import shlex
@@ -66,29 +67,20 @@ class Setup:
 
 def resolve_urdf(name: str) -> Path:
     """A committed URDF by name (``uarm_dem``) or a path."""
-    key = (name, os.getcwd())  # a relative path names another file in another folder
-    got = _RESOLVED.get(key)
-    if got is not None and got.is_file():
-        return got
-    got = _resolve_urdf(name)
-    if len(_RESOLVED) > 64:
-        _RESOLVED.clear()
-    _RESOLVED[key] = got
-    return got
-
-
-#: resolved robot files by (name, working folder): a campaign resolves one per trial
-_RESOLVED: dict[tuple[str, str], Path] = {}
-
-
-def _resolve_urdf(name: str) -> Path:
     p = Path(name)
     if p.is_file():
         return p
-    q = repo_urdf_dir() / (name if name.endswith(".urdf") else f"{name}.urdf")
+    q = _shipped_dir() / (name if name.endswith(".urdf") else f"{name}.urdf")
     if q.is_file():
         return q
-    raise ScenarioError("robot.dem", f"no URDF named {name!r} (looked in {repo_urdf_dir()})")
+    raise ScenarioError("robot.dem", f"no URDF named {name!r} (looked in {_shipped_dir()})")
+
+
+@functools.cache
+def _shipped_dir() -> Path:
+    """:func:`pin_dem.examples.repo_urdf_dir`, found once per process (a campaign resolves
+    the robot once per trial)."""
+    return repo_urdf_dir()
 
 
 def make_constraint(sc: Scenario, p_a0: np.ndarray, real: bool = False) -> Constraint:

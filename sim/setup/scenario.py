@@ -45,7 +45,7 @@ from pin_dem.sim.setup.sections import SimConfig as SimConfig
 from pin_dem.sim.setup.sections import UncertaintyConfig as UncertaintyConfig
 from pin_dem.sim.setup.tolerances import TolerancesConfig as TolerancesConfig
 from pin_dem.sim.setup.tune_config import TuneConfig as TuneConfig
-from pin_dem.sim.setup.validate import build_section, merged
+from pin_dem.sim.setup.validate import build_section, updated_section
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -119,8 +119,7 @@ class Scenario:
             current = getattr(self, key)
             if (isinstance(value, dict) and dataclasses.is_dataclass(current)
                     and not isinstance(current, type)):
-                value = build_section(type(current), merged(dataclasses.asdict(current), value),
-                                      key)
+                value = updated_section(current, value, key)
             updates[key] = value
         return dataclasses.replace(self, **updates)
 

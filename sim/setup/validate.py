@@ -32,15 +32,24 @@ def merged(base: dict[str, Any], update: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+@functools.cache
+def _origin_args(hint: Any) -> tuple[Any, tuple[Any, ...]]:
+    """``typing.get_origin`` and ``typing.get_args`` of a field's hint (once per hint)."""
+    return typing.get_origin(hint), typing.get_args(hint)
+
+
 def _coerce(key: str, value: Any, hint: Any) -> Any:
-    origin = typing.get_origin(hint)
+    origin, args = _origin_args(hint)
     if origin is tuple:
+        if args[0] is float and type(value) in (tuple, list) and \
+                all(type(v) is float for v in value) and all(map(math.isfinite, value)):
+            return tuple(value)  # finite Python floats already: what the loop below gives
         if not isinstance(value, (list, tuple)):
             value = [value] if isinstance(value, (int, float)) and not isinstance(value, bool) \
                 else value
         if not isinstance(value, (list, tuple)):
             raise ScenarioError(key, f"expected a list of numbers, got {type(value).__name__}")
-        inner = typing.get_args(hint)[0]
+        inner = args[0]
         return tuple(_coerce(f"{key}[{i}]", v, inner) for i, v in enumerate(value))
     if hint is bool:
         if not isinstance(value, bool):
@@ -70,12 +79,8 @@ def _fields_of(cls: type) -> tuple[dict[str, Any], frozenset[str]]:
     return typing.get_type_hints(cls), frozenset(f.name for f in dataclasses.fields(cls))
 
 
-def build_section(cls: type, data: dict[str, Any], prefix: str) -> Any:
-    """An instance of the dataclass ``cls`` from the table ``data`` (nested sections built
-    recursively), validated; ``prefix`` is the key of the table in error messages ("" at
-    the top)."""
-    if not isinstance(data, dict):
-        raise ScenarioError(prefix, f"expected a table, got {type(data).__name__}")
+def _check_keys(cls: type, data: dict[str, Any], prefix: str) -> None:
+    """Refuse the keys of ``data`` that ``cls`` replaced or does not have."""
     hints, names = _fields_of(cls)
     replaced = getattr(cls, "REPLACED", {})
     for name in sorted(set(data) & set(replaced)):
@@ -84,6 +89,16 @@ def build_section(cls: type, data: dict[str, Any], prefix: str) -> Any:
     if unknown:
         raise ScenarioError(f"{prefix}.{unknown[0]}" if prefix else unknown[0],
                             f"unknown key (allowed: {sorted(names)})")
+
+
+def build_section(cls: type, data: dict[str, Any], prefix: str) -> Any:
+    """An instance of the dataclass ``cls`` from the table ``data`` (nested sections built
+    recursively), validated; ``prefix`` is the key of the table in error messages ("" at
+    the top)."""
+    if not isinstance(data, dict):
+        raise ScenarioError(prefix, f"expected a table, got {type(data).__name__}")
+    _check_keys(cls, data, prefix)
+    hints, _ = _fields_of(cls)
     kwargs = {}
     for name, value in data.items():
         key = f"{prefix}.{name}" if prefix else name
@@ -93,6 +108,32 @@ def build_section(cls: type, data: dict[str, Any], prefix: str) -> Any:
         else:
             kwargs[name] = _coerce(key, value, hint)
     obj = cls(**kwargs)
+    if hasattr(obj, "validate"):
+        obj.validate(prefix)
+    return obj
+
+
+def updated_section(current: Any, data: dict[str, Any], prefix: str) -> Any:
+    """``build_section(type(current), merged(asdict(current), data), prefix)`` of a built
+    section, without reading back the values it keeps: only the keys of ``data`` are checked
+    and coerced (nested tables merged into the current nested sections, recursively); the
+    rest were when ``current`` was built, and coercing them again gives them back as they
+    are (the fields hold immutable numbers, strings and tuples). The result runs the
+    constructor and its own ``validate``, every cross-key check, as a built section does."""
+    cls = type(current)
+    _check_keys(cls, data, prefix)
+    hints, _ = _fields_of(cls)
+    kwargs = {}
+    for name in [n for n in hints if n in data]:  # field order: the first error is the same
+        value = data[name]
+        key = f"{prefix}.{name}" if prefix else name
+        hint = hints[name]
+        if isinstance(hint, type) and dataclasses.is_dataclass(hint):
+            kwargs[name] = updated_section(getattr(current, name), value, key) \
+                if isinstance(value, dict) else build_section(hint, value, key)
+        else:
+            kwargs[name] = _coerce(key, value, hint)
+    obj = dataclasses.replace(current, **kwargs)
     if hasattr(obj, "validate"):
         obj.validate(prefix)
     return obj
