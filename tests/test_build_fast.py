@@ -218,6 +218,27 @@ def test_replace_equals_rebuilding_every_key_and_raises_the_same_errors():
         assert str(fast.value) == str(plain.value) and key in str(fast.value)
 
 
+@pytest.mark.parametrize("name", ("paper_disturbed", "ur5_press", "contact_sm",
+                                  "kinova_press_mujoco", "campaign_contact_wide"))
+def test_built_sections_are_what_coercion_gives_back(name):
+    """What makes the fast replace equal to the rebuild: every section of a loaded scenario
+    (those from the file and the defaults) holds exactly the values, and their types, that
+    rebuilding it from its keys gives."""
+
+    def walk(obj, key):
+        d = dataclasses.asdict(obj)
+        assert repr(dataclasses.asdict(build_section(type(obj), d, key))) == repr(d), key
+        for f in dataclasses.fields(obj):
+            v = getattr(obj, f.name)
+            if dataclasses.is_dataclass(v):
+                walk(v, f"{key}.{f.name}" if key else f.name)
+
+    sc = load_scenario(name)
+    walk(sc, "")
+    for upd in UPDATES:
+        assert repr(sc.replace(**upd).to_dict()) == repr(_rebuilt(sc, **upd).to_dict())
+
+
 def _reference_noise(cfg, nq, n, m, samples, seed):
     blocks = [(0, nq, cfg.noise_q), (nq, n, cfg.noise_qdot), (nq + n, m, cfg.noise_lambda)]
     active = [(o, k, s) for o, k, s in blocks if s]
