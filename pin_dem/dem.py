@@ -131,7 +131,7 @@ class DEMModel(RigidModel):
         self.square = self.task_dim == self.nv
         if not self.planar:  # velocity-dependent terms and task kinematics on the exact twin
             self._vmodel = revolute_zyx_twin(self.urdf)
-            self._vdata = self._vmodel.createData()
+            self._vdata = pin.Data(self._vmodel)
         self._vee = self._vmodel.getFrameId(chain.ee_name)
         if self.planar:
             # phi_ef = sum_i s_i q_i + phi_0 (continuous, no 2 pi wrap)

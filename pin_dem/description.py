@@ -141,6 +141,10 @@ class Joint:
                                                   f"joint '{self.name}' origin"))
 
 
+#: :meth:`Chain.planar_angle_map` by rotations and axes
+_ANGLE_MAPS: dict[tuple[object, ...], tuple[Array, float]] = {}
+
+
 @dataclass(frozen=True)
 class Chain:
     """A serial chain of ``n + 1`` bodies and ``n`` revolute joints, plus the end-effector.
@@ -209,12 +213,21 @@ class Chain:
         """(signs, phi_0) with the end-effector angle of a planar chain
         ``phi_ef = signs @ [q_b, q_m] + phi_0`` [rad]: continuous (no 2 pi wrap). ``q_b`` is the
         base (or passive-root) angle about z; ``phi_0`` the end-effector yaw at zero angles."""
-        rot = np.eye(3)
-        for joint in self.joints:
-            rot = rot @ joint.rotation
-        rot = rot @ self.ee_rotation
-        signs = np.array([1.0] + [float(np.sign(j.axis[2])) for j in self.joints])
-        return signs, float(np.arctan2(rot[1, 0], rot[0, 0]))
+        key = (tuple(j.rotation.tobytes() + j.axis.tobytes() for j in self.joints),
+               self.ee_rotation.tobytes())
+        got = _ANGLE_MAPS.get(key)
+        if got is None:  # a function of the rotations and axes alone (a campaign's trials)
+            rot = np.eye(3)
+            for joint in self.joints:
+                rot = rot @ joint.rotation
+            rot = rot @ self.ee_rotation
+            signs = np.array([1.0] + [float(np.sign(j.axis[2])) for j in self.joints])
+            signs.setflags(write=False)
+            got = (signs, float(np.arctan2(rot[1, 0], rot[0, 0])))
+            if len(_ANGLE_MAPS) > 64:
+                _ANGLE_MAPS.clear()
+            _ANGLE_MAPS[key] = got
+        return got[0].copy(), got[1]
 
     def with_parts(self, name: str, bodies: tuple[Body, ...], joints: tuple[Joint, ...],
                    ee_translation: ArrayLike) -> Chain:

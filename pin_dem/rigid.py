@@ -67,6 +67,21 @@ def _tril_indices(n: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
     return got
 
 
+#: B_tau by (nv, n), shared read-only
+_B_TAU: dict[tuple[int, int], Array] = {}
+
+
+def _input_matrix(nv: int, n: int) -> Array:
+    """``[0; I_n]`` (nv x n), read-only, built once per size."""
+    got = _B_TAU.get((nv, n))
+    if got is None:
+        got = np.zeros((nv, n))
+        got[nv - n:, :] = np.eye(n)
+        got.setflags(write=False)
+        _B_TAU[(nv, n)] = got
+    return got
+
+
 class RigidModel:
     """A chain loaded in Pinocchio with a given root joint.
 
@@ -81,7 +96,7 @@ class RigidModel:
         self.chain = chain
         self.urdf = chain_to_urdf(chain) if urdf is None else urdf
         self.model = build_pinocchio_model(self.urdf, root)
-        self.data = self.model.createData()
+        self.data = pin.Data(self.model)  # model.createData(), without its Python wrapper
         #: model/data for the velocity-dependent algorithms (Coriolis matrix, Jacobian time
         #: variation, ABA derivatives); the spatial DEM swaps in a twin (see ``pin_dem.dem``)
         self._vmodel, self._vdata = self.model, self.data
@@ -92,11 +107,8 @@ class RigidModel:
         self.nv = int(self.model.nv)
         self.n_active = chain.n
         self.n_base = self.nv - chain.n
-        B = np.zeros((self.nv, self.n_active))
-        B[self.n_base:, :] = np.eye(self.n_active)
-        B.setflags(write=False)
         #: input matrix B_tau = [0; I_n] of eq. (1): torques act on the active joints only
-        self.B_tau = B
+        self.B_tau = _input_matrix(self.nv, self.n_active)
         self._tril = _tril_indices(self.nv)
 
     # ----------------------------------------------------------------- construction helpers
