@@ -237,7 +237,8 @@ class Chain:
         bodies, joints = tuple(bodies), tuple(joints)
         if [b.name for b in bodies] != [b.name for b in self.bodies] or \
                 [j.name for j in joints] != [j.name for j in self.joints]:
-            return Chain(name, bodies, joints, self.ee_name, self.ee_rotation, ee_translation)
+            return Chain(name, bodies, joints, self.ee_name, self.ee_rotation,
+                         np.asarray(ee_translation, dtype=float))
         return _carried(self, name=name, bodies=bodies, joints=joints, ee_translation=_frozen(
             ee_translation, (3,), "end-effector origin"))
 

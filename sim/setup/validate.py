@@ -120,7 +120,7 @@ def updated_section(current: Any, data: dict[str, Any], prefix: str) -> Any:
     rest were when ``current`` was built, and coercing them again gives them back as they
     are (the fields hold immutable numbers, strings and tuples). The result runs the
     constructor and its own ``validate``, every cross-key check, as a built section does."""
-    cls = type(current)
+    cls: Any = type(current)
     _check_keys(cls, data, prefix)
     hints, _ = _fields_of(cls)
     kwargs = {}
