@@ -8,7 +8,8 @@ from pathlib import Path
 
 #: every section, in the order they run
 SECTION_NAMES = ("queries", "closed_loop", "floor", "external", "scaling", "trials",
-                 "breakdown", "plants", "compiled", "mujoco_compiled", "sm_campaign", "speed")
+                 "breakdown", "plants", "compiled", "setup", "mujoco_compiled", "sm_campaign",
+                 "speed")
 #: what a bare ``pin-dem bench`` runs (the others take ``--only``)
 DEFAULT_SECTIONS = ("queries", "closed_loop", "floor", "external", "scaling", "trials")
 #: the folder of the figures and JSON, relative to the working directory
