@@ -120,3 +120,4 @@ nav:
       - A campaign that separates the controllers: results/campaign-wide.md
       - Speed: results/speed.md
       - "Speed: one compiled function per structure": results/speed-compiled.md
+      - "Speed: building a setup": results/speed-setup.md
