@@ -27,13 +27,18 @@ Array = NDArray[np.float64]
 #: models parsed in this process by (URDF text, root joint), each handed out as a copy: the
 #: nominal model of a campaign is parsed once, not once per trial
 _PARSED: dict[tuple[str, str | None], pin.Model] = {}
+#: root joints known by their name alone (no axis or other parameter), and None (no root)
+_PLAIN_ROOTS = frozenset((None, "JointModelRX", "JointModelRY", "JointModelRZ",
+                          "JointModelSphericalZYX", "JointModelSpherical",
+                          "JointModelFreeFlyer", "JointModelPlanar"))
 
 
 def parsed_model(urdf: str, root: pin.JointModel | None) -> pin.Model:
     """A copy of Pinocchio's model of URDF text (``root`` joint added; None: the root link
     fixed to the universe), gravity zero, parsed once per text and root."""
-    key = (urdf, None if root is None else root.shortname())
-    got = _PARSED.get(key)
+    name = None if root is None else root.shortname()
+    key = (urdf, name)
+    got = _PARSED.get(key) if name in _PLAIN_ROOTS else None
     if got is None:
         try:
             got = pin.buildModelFromXML(urdf) if root is None \
@@ -41,6 +46,8 @@ def parsed_model(urdf: str, root: pin.JointModel | None) -> pin.Model:
         except Exception as exc:  # Pinocchio's own parser errors, wrapped at the boundary
             raise InvalidModelError("URDF", f"Pinocchio could not load it: {exc}") from exc
         got.gravity.linear[:] = 0.0
+        if name not in _PLAIN_ROOTS:  # a root with parameters (an axis...): not by name
+            return got
         if len(_PARSED) >= 32:  # the texts of a campaign's perturbed plants: one each
             _PARSED.clear()
         _PARSED[key] = got

@@ -313,3 +313,18 @@ def test_a_robot_file_is_found_again_where_it_is_and_read_again_when_it_changes(
     assert build(named).nominal_chain.bodies[0].mass == mass
     (tmp_path / "b" / "uarm_dem").write_text(src.replace(f'"{mass!r}"', '"1.5"', 1))
     assert build(named).nominal_chain.bodies[0].mass == 1.5
+
+
+def test_parsed_models_are_kept_by_text_and_root():
+    """A root joint with an axis is told apart by its axis, not by its name."""
+    from pin_dem.rigid import build_pinocchio_model
+
+    text = resolve_urdf("uarm_dem").read_text()
+    axes = []
+    for axis in ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0)):
+        m = build_pinocchio_model(text, pin.JointModelRevoluteUnaligned(*axis))
+        axes.append(np.asarray(m.joints[1].extract().axis))
+    assert np.array_equal(axes[0], [1.0, 0.0, 0.0]) and np.array_equal(axes[1], [0.0, 1.0, 0.0])
+    a, b = build_pinocchio_model(text, pin.JointModelRZ()), build_pinocchio_model(
+        text, pin.JointModelFreeFlyer())
+    assert (a.nq, b.nq) == (3, 9)
