@@ -18,9 +18,9 @@ from numpy.typing import NDArray
 
 from pin_dem import linalg
 from pin_dem.control import Measurement, Reference
-from pin_dem.errors import ContactLost, PinDemError, SimulationDiverged
+from pin_dem.errors import PinDemError
 from pin_dem.sim.evaluation.outcome import classify_log, status_of_exception
-from pin_dem.sim.loop.runlog import RunLog, RunResult, progress_line
+from pin_dem.sim.loop.runlog import RunLog, RunResult, SampleChecks, progress_line
 from pin_dem.sim.setup.build import Setup, build
 from pin_dem.sim.setup.scenario import Scenario
 from pin_dem.sim.setup.sensors import Sensors
@@ -54,11 +54,6 @@ class _ReferenceStepper(Protocol):
     """A controller with a slow, clear twin of ``step``."""
 
     def step_reference(self, meas: Measurement, ref: Reference) -> Array: ...
-
-
-def _absmax(a: Array) -> float:
-    """max |a_i| of a short vector (a Python reduction: cheaper than numpy's below ~20)."""
-    return max(map(abs, a.tolist()))
 
 
 #: closed-loop backends of :func:`simulate`
@@ -146,12 +141,10 @@ def _python_loop(setup: Setup, progress: bool, reference: bool) -> RunResult:
                              "pdot", "s_tilde", "theta_norm", "q_dem"))
     DXi = D.get("Xi")
     sampler = ctrl if isinstance(ctrl, _ReferenceSampler) else None
-    diverged = False
     status, error = "ok", None
     t_wall = time.perf_counter()
     step_every = max(N // 50, 1)
-    max_phi, min_ratio = sc.sim.max_constraint_violation, sc.sim.min_hadamard
-    unilateral, pull_tol = sc.contact.unilateral, -sc.contact.pull_tolerance
+    checks = SampleChecks.of(sc)
     sensors = Sensors(sc.sensor, n, sc.seed) if sc.sensor.active else None
     try:
         for k in range(N):
@@ -219,25 +212,11 @@ def _python_loop(setup: Setup, progress: bool, reference: bool) -> RunResult:
                 J = plant_J() if plant_J is not None else \
                     setup.plant_dem.task_jacobian(out.q_dem)
                 det, ratio = linalg.hadamard_ratio_fast(J)
-                # one float sum per sample: NaN and inf propagate through it
-                if not math.isfinite(sum(plant.q.tolist()) + sum(tau.tolist())):
-                    diverged = True
             D["det_j"][k, 0] = det
             log.count = k + 1
-            if diverged or (reference and not (np.isfinite(plant.q).all()
-                                               and np.isfinite(tau).all())):
-                raise SimulationDiverged(out.t, "non-finite state or torque", plant.q)
-            if _absmax(out.phi) > max_phi:
-                raise SimulationDiverged(out.t, f"constraint drift |phi| = "
-                                         f"{_absmax(out.phi):.3e} m beyond "
-                                         f"{max_phi:g} m", plant.q)
-            if unilateral and min(out.lam.tolist()) < pull_tol:  # Assumption 3 broken
-                raise ContactLost(out.t, f"the surface would pull: lambda = "
-                                  f"{np.array2string(out.lam, precision=4)} < "
-                                  f"-{sc.contact.pull_tolerance:g}", out.lam)
-            if ratio < min_ratio:
-                raise SimulationDiverged(out.t, f"task Jacobian near singular (Hadamard ratio "
-                                         f"{ratio:.2e})", plant.q)
+            checks.check(out.t, plant.q, tau, out.phi, out.lam, ratio,
+                         bool(np.isfinite(plant.q).all() and np.isfinite(tau).all())
+                         if reference else None)
             if k == N - 1:
                 break
             if reference:

@@ -4,6 +4,7 @@ compiled one in :mod:`sim.loop.compiled`): the backends sit below the dispatcher
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from dataclasses import dataclass, field
@@ -11,10 +12,51 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from pin_dem.errors import ContactLost, SimulationDiverged
 from pin_dem.sim.setup.build import Setup
 from pin_dem.sim.setup.scenario import Scenario
 
 Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class SampleChecks:
+    """The checks a closed loop runs on each logged sample before the next period (the Python
+    loop of :mod:`sim.loop.run`, the MuJoCo loop of :mod:`sim.loop.compiled.mujoco_loop`; the
+    compiled period's logs go through :mod:`sim.loop.compiled.checks`): a non-finite state or
+    torque, constraint drift beyond ``max_phi`` [m], a one-sided contact that would pull
+    harder than ``pull_tolerance`` [N] (Assumption 3), a task Jacobian whose Hadamard ratio is
+    below ``min_ratio``."""
+
+    max_phi: float
+    min_ratio: float
+    unilateral: bool
+    pull_tolerance: float
+
+    @classmethod
+    def of(cls, sc: Scenario) -> SampleChecks:
+        return cls(sc.sim.max_constraint_violation, sc.sim.min_hadamard,
+                   sc.contact.unilateral, sc.contact.pull_tolerance)
+
+    def check(self, t: float, q: Array, tau: Array, phi: Array, lam: Array, ratio: float,
+              finite: bool | None = None) -> None:
+        """Raise the failure of the sample at ``t`` [s] (``finite``: whether the state ``q``
+        and the torque ``tau`` are finite, when the caller knows; one float sum otherwise,
+        through which NaN and inf propagate)."""
+        if not (math.isfinite(sum(q.tolist()) + sum(tau.tolist())) if finite is None
+                else finite):
+            raise SimulationDiverged(t, "non-finite state or torque", q)
+        phi_max = max(map(abs, phi.tolist()))
+        if phi_max > self.max_phi:
+            raise SimulationDiverged(t, f"constraint drift |phi| = {phi_max:.3e} m beyond "
+                                     f"{self.max_phi:g} m", q)
+        if self.unilateral and min(lam.tolist()) < -self.pull_tolerance:  # Assumption 3
+            raise ContactLost(t, f"the surface would pull: lambda = "
+                              f"{np.array2string(lam, precision=4)} < "
+                              f"-{self.pull_tolerance:g}", lam)
+        if ratio < self.min_ratio:
+            raise SimulationDiverged(t, f"task Jacobian near singular (Hadamard ratio "
+                                     f"{ratio:.2e})", q)
 
 
 @dataclass

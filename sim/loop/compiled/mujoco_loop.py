@@ -30,16 +30,14 @@ from pin_dem import linalg
 from pin_dem.casadi_terms import CompiledPathUnavailable
 from pin_dem.control import Measurement
 from pin_dem.errors import (
-    ContactLost,
     ControllerError,
-    SimulationDiverged,
     SingularConfigurationError,
 )
 from pin_dem.sim.evaluation.outcome import classify_log, status_of_exception
 from pin_dem.sim.loop.compiled.controller_fn import CompiledController, controller_unsupported
 from pin_dem.sim.loop.compiled.numbers import disturbance_numbers
 from pin_dem.sim.loop.compiled.period import _changed_in_python, _disturbance
-from pin_dem.sim.loop.runlog import RunLog, RunResult, progress_line
+from pin_dem.sim.loop.runlog import RunLog, RunResult, SampleChecks, progress_line
 from pin_dem.sim.setup.build import Setup
 from pin_dem.sim.setup.sensors import Sensors
 
@@ -132,8 +130,7 @@ class MuJoCoLoop:
         status, error = "ok", None
         t_wall = time.perf_counter()
         step_every = max(N // 50, 1)
-        max_phi, min_ratio = sc.sim.max_constraint_violation, sc.sim.min_hadamard
-        unilateral, pull_tol = sc.contact.unilateral, -sc.contact.pull_tolerance
+        checks = SampleChecks.of(sc)
         sensors = Sensors(sc.sensor, n, sc.seed) if sc.sensor.active else None
         try:
             for k in range(N):
@@ -177,19 +174,7 @@ class MuJoCoLoop:
                 det, ratio = linalg.hadamard_ratio_fast(J)
                 Ddet[k, 0] = det
                 log.count = k + 1
-                if not math.isfinite(sum(plant.q.tolist()) + sum(tau.tolist())):
-                    raise SimulationDiverged(out.t, "non-finite state or torque", plant.q)
-                phi_max = max(map(abs, out.phi.tolist()))
-                if phi_max > max_phi:
-                    raise SimulationDiverged(out.t, f"constraint drift |phi| = "
-                                             f"{phi_max:.3e} m beyond {max_phi:g} m", plant.q)
-                if unilateral and min(out.lam.tolist()) < pull_tol:  # Assumption 3 broken
-                    raise ContactLost(out.t, f"the surface would pull: lambda = "
-                                      f"{np.array2string(out.lam, precision=4)} < "
-                                      f"-{sc.contact.pull_tolerance:g}", out.lam)
-                if ratio < min_ratio:
-                    raise SimulationDiverged(out.t, f"task Jacobian near singular (Hadamard "
-                                             f"ratio {ratio:.2e})", plant.q)
+                checks.check(out.t, plant.q, tau, out.phi, out.lam, ratio)
                 if k == N - 1:
                     break
                 if taud_fn is not None:
