@@ -27,8 +27,10 @@ import casadi as ca
 import numpy as np
 
 from pin_dem.control import (
+    CircleConstraint,
     LineConstraint,
     PlaneConstraint,
+    PositionConstraint,
     baseline_law,
     hinf_law,
     reduced_model,
@@ -105,12 +107,15 @@ class LawConstants:
         lam_ramp = float(sc.reference.lambda_ramp)
         lam_d = np.asarray(sc.reference.lambda_d if lam_ramp > 0 else ref.lambda_d, float)
         kind = sc.controller.kind
+        # k0 per x1 row (k0_held on the held rows of a base-rooted p_a), else one for all
+        k0 = np.asarray(ctrl._k0, float) if isinstance(con, PositionConstraint) \
+            else ctrl.gains.k0
         return cls(
             law=kind if kind in ("pd_force", "model_based") else "adaptive_hinf",
             k_p=float(getattr(ctrl, "k_p", 0.0)), k_d=float(getattr(ctrl, "k_d", 0.0)),
             variant=getattr(ctrl, "variant", "paper"), n=ctrl.n, n_u=ctrl.n_u,
             nb=int(ctrl.model.nv) - ctrl.n, p=ctrl.gains.p,
-            k0=ctrl.gains.k0, k_lambda=ctrl.gains.k_lambda, dt=ctrl.dt,
+            k0=k0, k_lambda=ctrl.gains.k_lambda, dt=ctrl.dt,
             **_constraint_fields(con, r),
             W=W, b=b, offsets=offsets, Z_inv=float(lw.Z_inv) if lw is not None else 0.0,
             M_theta=float(lw.M_theta) if lw is not None else 0.0,
@@ -180,8 +185,37 @@ def _c(a: Any) -> Any:
     return ca.DM(a) if isinstance(a, np.ndarray) else a
 
 
+def constraint_unsupported(con: Any) -> str | None:
+    """Why the compiled law cannot trace ``con`` (None when it can): a line, plane or
+    circle, or a line or plane inside :class:`~control.constraints.PositionConstraint` (the
+    base-rooted task coordinates)."""
+    if isinstance(con, PositionConstraint):
+        if not isinstance(con.inner, (LineConstraint, PlaneConstraint)):
+            return f"constraint {type(con.inner).__name__} inside the base-rooted task " \
+                   "coordinates (compiled there: a line or a plane)"
+        return None
+    if not isinstance(con, (LineConstraint, PlaneConstraint, CircleConstraint)):
+        return f"constraint {type(con).__name__}"
+    return None
+
+
+def _padded(con: Any, name: str, nc: int) -> np.ndarray:
+    """A vector of the surface (normal, point, centre) in p_a's rows: a
+    :class:`~control.constraints.PositionConstraint`'s inner one on the position rows, zero
+    on the held ones (its phi, J_c and x2 = sigma(x1) keep their values: the zero rows add
+    exact zeros)."""
+    inner = con.inner if isinstance(con, PositionConstraint) else con
+    out = np.zeros(nc)
+    val = getattr(inner, name, None)
+    if val is not None:
+        val = np.asarray(val, float)
+        out[:val.size] = val
+    return out
+
+
 def _constraint_fields(con: Any, r: int) -> dict[str, Any]:
-    """The constraint's fields of :class:`LawConstants` (line, plane or circle)."""
+    """The constraint's fields of :class:`LawConstants` (line, plane or circle; a line or
+    plane in a base-rooted p_a, :func:`_padded`)."""
     nc = con.n
     affine = bool(con.is_affine)
     z = np.zeros(nc)
@@ -199,9 +233,9 @@ def _constraint_fields(con: Any, r: int) -> dict[str, Any]:
             _HYPERPLANE[key] = got
     L, T, Jc = got
     return {"kind": "hyperplane" if affine else "circle", "L": L, "T": T, "Jc": Jc,
-            "normal": np.asarray(getattr(con, "normal", z)),
-            "point": np.asarray(getattr(con, "point", z)),
-            "center": np.asarray(getattr(con, "center", z)),
+            "normal": _padded(con, "normal", nc),
+            "point": _padded(con, "point", nc),
+            "center": _padded(con, "center", nc),
             "radius": float(getattr(con, "radius", 0.0)),
             "branch": int(getattr(con, "branch", 1)),
             "i1": tuple(con.x1_index), "i2": int(con.x2_index[0])}
@@ -319,7 +353,12 @@ def _eliminate_passive(K: LawConstants, M_ef: Any, J_inv_T: Any,
 def numbers(K: LawConstants) -> HinfNumbers:
     """The numbers of :func:`control.hinf_law.step` from ``K`` (symbols or floats)."""
     net = K.n_theta > 0
-    return HinfNumbers(p=K.p, k0T=hinf_law.gain_matrix(_c(K.T), K.k0), k_lambda=K.k_lambda,
+    k0 = _c(K.k0)
+    if getattr(k0, "numel", lambda: 1)() > 1:  # one k0 per x1 row: the columns of T
+        k0T = ca.mtimes(_c(K.T), ca.diag(k0))
+    else:
+        k0T = hinf_law.gain_matrix(_c(K.T), k0)
+    return HinfNumbers(p=K.p, k0T=k0T, k_lambda=K.k_lambda,
                        dt=K.dt, W=K.W if net else None, b=K.b if net else None,
                        offsets=K.offsets, Z_inv=K.Z_inv, M_theta=K.M_theta)
 
