@@ -13,7 +13,9 @@ ratio, det, Xi)``:
 - ``theta``: the numbers (:func:`contact_numbers`): the nominal model's
   :func:`pin_dem.casadi_terms.model_params`, the law's (:meth:`LawConstants.values`) and the
   contact gains [k_i, integral_max, lambda_min, k_n, d_n, gamma_mu, mu_max, slip_speed, m],
-  then the planar angle offset phi0 [rad] of the nominal DEM's task vector (0 if spatial);
+  then the planar angle offset phi0 [rad] of the nominal DEM's task vector (0 if spatial)
+  and, for base-rooted task coordinates, R_ref (9, column by column: the reference rotation
+  of the orientation rows, :class:`pin_dem.DEMModel`);
 - out: tau (n) [N m], the state after one period, s~ = [s~1; s~2] (2 r), lambda_c (m),
   x1^d (r) [m] and lambda^d (m) of the sample, and the Hadamard ratio and determinant of the
   nominal task Jacobian at q (the numpy controller stops with
@@ -22,8 +24,9 @@ ratio, det, Xi)``:
   regressor Xi of the sample, row by row (n P; empty without a network).
 
 Only the structure (the nominal model's joints, the constraint's kind, the network's sizes,
-the switches coupled, consistent, com) shapes the graph. Supported: what the compiled period
-supports (no base attitude in the task, line, plane or circle) and a scalar Z.
+the switches coupled, consistent, com, the task layout) shapes the graph. Supported: what the
+compiled period supports (line, plane or circle; a plane or line inside the base-rooted
+layout's :class:`~control.constraints.PositionConstraint`) and a scalar Z.
 """
 
 from __future__ import annotations
@@ -36,18 +39,12 @@ import casadi as ca
 import numpy as np
 
 from pin_dem.casadi_terms import CompiledPathUnavailable, model_params, structure_terms
-from pin_dem.control import (
-    CircleConstraint,
-    ContactController,
-    LineConstraint,
-    PlaneConstraint,
-    contact_law,
-    hinf_law,
-)
+from pin_dem.control import ContactController, contact_law, hinf_law
 from pin_dem.control.xp_casadi import CASADI
 from pin_dem.sim.loop.compiled import law
 from pin_dem.sim.loop.compiled.kinematics import hadamard, task, task_dot
 from pin_dem.sim.loop.compiled.law import LawConstants
+from pin_dem.sim.loop.compiled.stepping import rref_numbers
 from pin_dem.sim.setup.build import Setup
 
 #: the files this function's graph is traced from (for a cache key: hash them, as the
@@ -77,13 +74,11 @@ def _check(setup: Setup) -> ContactController:
     ctrl = setup.controller
     if not isinstance(ctrl, ContactController):
         raise CompiledPathUnavailable(f"not the contact controller: {type(ctrl).__name__}")
-    if setup.nominal.base_rooted:
-        raise CompiledPathUnavailable("task coordinates with the base attitude (more than "
-                                      "three joints)")
+    why = law.constraint_unsupported(setup.constraint)
+    if why is not None:
+        raise CompiledPathUnavailable(why)
     if ctrl.law is not None and not ctrl.law._scalar:
         raise CompiledPathUnavailable("a matrix adaptation weight Z")
-    if not isinstance(setup.constraint, (LineConstraint, PlaneConstraint, CircleConstraint)):
-        raise CompiledPathUnavailable(f"constraint {type(setup.constraint).__name__}")
     return ctrl
 
 
@@ -97,10 +92,13 @@ def contact_gains(setup: Setup) -> np.ndarray:
 
 def contact_structure(setup: Setup) -> tuple[Any, ...]:
     """What of the contact controller shapes the graph beyond the law's constants: the
-    switches coupled, consistent and com (on only with a total mass)."""
+    switches coupled, consistent and com (on only with a total mass) and the nominal DEM's
+    task layout (the rows of p: :mod:`pin_dem.task_coords`)."""
     ctrl = _check(setup)
     cg = ctrl.contact
-    return (cg.coupled, cg.consistent, cg.com and ctrl.total_mass is not None)
+    lay = setup.nominal.layout
+    return (cg.coupled, cg.consistent, cg.com and ctrl.total_mass is not None,
+            None if lay is None else (lay.names, tuple(lay.orientation), tuple(lay.extra_v)))
 
 
 def initial_state(setup: Setup) -> np.ndarray:
@@ -116,7 +114,7 @@ def contact_numbers(setup: Setup) -> np.ndarray:
     nom = setup.nominal
     return np.concatenate([model_params(nom._vmodel, nom._vee),
                            LawConstants.from_setup(setup).values(), contact_gains(setup),
-                           [float(nom._phi0) if nom.planar else 0.0]])
+                           [float(nom._phi0) if nom.planar else 0.0], rref_numbers(nom)])
 
 
 def controller_state(ctrl: ContactController) -> np.ndarray:
@@ -145,6 +143,8 @@ def contact_function(setup: Setup, verbose: bool = False) -> ContactFunction:
     K, th_law = LawConstants.from_setup(setup).symbolic("K_")
     th_gain = ca.SX.sym("contact", len(GAINS))
     th_phi0 = ca.SX.sym("phi0")
+    R_ref = ca.SX.sym("R_ref", 3, 3) if nom.base_rooted else None
+    th_rref = ca.vec(R_ref) if R_ref is not None else ca.SX(0, 1)
     g = dict(zip(GAINS, ca.vertsplit(th_gain), strict=True))
     P = K.n_theta
     t = ca.SX.sym("t")
@@ -155,7 +155,7 @@ def contact_function(setup: Setup, verbose: bool = False) -> ContactFunction:
     state = contact_law.ContactState(z[:P], z[P:P + m], z[P + m], z[P + m + 1:])
 
     T0 = f_nom_p(q=q, v=ca.SX.zeros(nom.nv), theta=th_nom)
-    p_nom, J_nom = task(nom, q, T0["pos"], T0["rot"], T0["J"], th_phi0)
+    p_nom, J_nom = task(nom, q, T0["pos"], T0["rot"], T0["J"], th_phi0, R_ref)
     J_inv = ca.inv(J_nom)
     J_inv_T = J_inv.T
     M_ef = ca.mtimes([J_inv_T, T0["M"], J_inv])
@@ -168,7 +168,7 @@ def contact_function(setup: Setup, verbose: bool = False) -> ContactFunction:
             return J_inv_T[nu_:, nb:], Mt, None, None
         v_est = ca.mtimes(J_inv, pdot_rel)                               # J^{-1} pdot_rel
         Tv = f_nom_p(q=q, v=v_est, theta=th_nom)
-        Jdot = task_dot(nom, p_nom, J_nom, Tv["dJ"], v_est)
+        Jdot = task_dot(nom, p_nom, J_nom, Tv["dJ"], v_est, T0["rot"], T0["J"], R_ref)
         C_ef = ca.mtimes([J_inv_T, Tv["C"] - ca.mtimes([T0["M"], J_inv, Jdot]), J_inv])
         Jt, Mt, Ca, Cu = law._eliminate_passive(K, M_ef, J_inv_T, C_ef)   # eq. (3)
         return Jt, Mt, Ca, Cu
@@ -200,7 +200,7 @@ def contact_function(setup: Setup, verbose: bool = False) -> ContactFunction:
                            law.constraint_phi(K, p[nu_:]), pdot, state, Xi, h, reduced)
     nxt = out.state
     z_next = ca.vertcat(nxt.Theta, nxt.xi, nxt.mu_hat, nxt.cdot)
-    theta = ca.vertcat(th_nom, th_law, th_gain, th_phi0)
+    theta = ca.vertcat(th_nom, th_law, th_gain, th_phi0, th_rref)
     det, ratio = hadamard(J_nom)
     F = ca.Function("contact", [t, q, qdot_m, p, pdot, lam, z, theta],
                     [out.tau, z_next, ca.vertcat(out.s1, out.s2), out.lam_c, x1d, lam_d, ratio,
@@ -213,19 +213,22 @@ def contact_function(setup: Setup, verbose: bool = False) -> ContactFunction:
 
 def controller_slot(setup: Setup, t: Any, q: Any, qdot_m: Any, p: Any, pdot: Any, lam: Any,
                     Theta: Any, z_rest: Any, th_nom: Any, th_law: Any, th_gain: Any,
-                    phi0: Any, verbose: bool = False) -> tuple[Any, Any, Any, dict[str, Any]]:
+                    phi0: Any, verbose: bool = False, th_rref: Any = None
+                    ) -> tuple[Any, Any, Any, dict[str, Any]]:
     """The contact law in a compiled period's controller slot (:mod:`.sm_period`,
     :mod:`.com_period`), on the period's own symbols: the measurement, the weights
     ``Theta`` (the period's Theta slot) and ``z_rest = [xi, mu_hat, c']`` (its state after
     the plant's), the period's nominal-model numbers ``th_nom``, law numbers ``th_law`` (the
-    :meth:`LawConstants.values` order), the contact gains ``th_gain`` (:data:`GAINS`) and the
-    nominal DEM's angle offset ``phi0`` [rad]. Returns (tau [N m], Theta next, z_rest next,
+    :meth:`LawConstants.values` order), the contact gains ``th_gain`` (:data:`GAINS`), the
+    nominal DEM's angle offset ``phi0`` [rad] and R_ref ``th_rref`` (9, base-rooted task
+    coordinates; empty otherwise). Returns (tau [N m], Theta next, z_rest next,
     the log rows the Python loop logs of the controller: lamd, x1, x1d, s_tilde, Xi, and
     the checks' ratio_nominal and det_nominal)."""
     K = LawConstants.from_setup(setup)
     cf = contact_function(setup, verbose=verbose)
     out = cf.F(t=t, q=q, qdot_m=qdot_m, p=p, pdot=pdot, lam=lam, z=ca.vertcat(Theta, z_rest),
-               theta=ca.vertcat(th_nom, th_law, th_gain, phi0))
+               theta=ca.vertcat(th_nom, th_law, th_gain, phi0,
+                                th_rref if th_rref is not None else ca.SX(0, 1)))
     z_next, P = out["z_next"], cf.n_theta
     rows = {"lamd": out["lam_d"], "x1": p[K.n_u:][list(K.i1)], "x1d": out["x1d"],
             "s_tilde": out["s_tilde"], "Xi": out["Xi"], "ratio_nominal": out["ratio"],

@@ -17,6 +17,7 @@ MuJoCo's steps are the same bit for bit).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 import time
@@ -103,6 +104,10 @@ class MuJoCoLoop:
         n_u = nominal.n_u
         plant.accel(plant.t, plant.q, plant.v, np.zeros(n))  # lambda at t = 0, zero torque
         plant_J = getattr(plant, "task_jacobian", None)
+        # base-rooted task coordinates: p from the pose as the Python loop (sim.loop.run)
+        to_task = nominal.task_from_pose if nominal.base_rooted else None
+        if to_task is not None:
+            plant_J = None
         D = log.data
         Dt, Dq, Dv, Dtau, Dtaud, Dlam, Dlamd, Dx1d, Dphi, Dp, Dpdot, Ds, Dtheta, Dqdem = (
             D[name] for name in ("t", "q", "v", "tau", "taud", "lam", "lamd", "x1d", "phi",
@@ -135,6 +140,9 @@ class MuJoCoLoop:
         try:
             for k in range(N):
                 out = plant.output()
+                if to_task is not None:
+                    p_k, pdot_k = to_task(out.q_dem, out.p, out.pdot, out.qdot_m)
+                    out = dataclasses.replace(out, p=p_k, pdot=pdot_k)
                 if sensors is not None:  # noisy / delayed readings (sim/setup/sensors.py)
                     meas = Measurement(out.t, *sensors.measure(out))
                 else:

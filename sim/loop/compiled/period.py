@@ -40,7 +40,6 @@ from typing import Any
 import casadi as ca
 
 from pin_dem.casadi_terms import CompiledPathUnavailable, model_terms, structure_terms
-from pin_dem.control import CircleConstraint, LineConstraint, PlaneConstraint
 from pin_dem.sim.loop.compiled import law
 from pin_dem.sim.loop.compiled.kinematics import hadamard, task
 from pin_dem.sim.loop.compiled.law import LawConstants
@@ -60,7 +59,9 @@ def unsupported(setup: Setup) -> str | None:
     """Why the compiled period cannot run ``setup`` (None when it can)."""
     sc = setup.scenario
     if setup.nominal.base_rooted:
-        return "task coordinates with the base attitude (more than three joints)"
+        why = base_rooted_unsupported(setup)
+        if why is not None:
+            return why
     if sc.plant_kind == "sm":
         from pin_dem.sim.loop.compiled.sm_period import unsupported_sm
 
@@ -69,8 +70,9 @@ def unsupported(setup: Setup) -> str | None:
             return why
     elif sc.plant_kind != "dem":
         return f"plant '{sc.plant_kind}' (compiled: the DEM and the free-floating SM plants)"
-    if not isinstance(setup.constraint, (LineConstraint, PlaneConstraint, CircleConstraint)):
-        return f"constraint {type(setup.constraint).__name__}"
+    why = law.constraint_unsupported(setup.constraint)
+    if why is not None:
+        return why
     if sc.controller.kind == "contact":
         if sc.plant_kind != "sm" and not sc.plant.com_translation:
             return f"controller 'contact' on plant '{sc.plant_kind}' (compiled: on the " \
@@ -89,6 +91,23 @@ def unsupported(setup: Setup) -> str | None:
     lw = getattr(ctrl, "law", None)
     if lw is not None and not lw._scalar:
         return "a matrix adaptation weight Z"
+    return None
+
+
+def base_rooted_unsupported(setup: Setup) -> str | None:
+    """Why the base-rooted task coordinates of ``setup`` (more than three joints,
+    :mod:`pin_dem.task_coords`) are not compiled (None when they are): compiled with the
+    contact controller on the free-floating SM plant (and on MuJoCo with the compiled
+    controller, :mod:`sim.loop.compiled.mujoco_loop`), where R_ref is the nominal's and the
+    plant DEM's one."""
+    import numpy as np
+
+    sc = setup.scenario
+    if sc.plant_kind != "sm" or sc.controller.kind != "contact":
+        return "task coordinates with the base attitude (more than three joints; compiled: " \
+               "the contact controller on the SM or MuJoCo plant)"
+    if not np.array_equal(setup.nominal.orientation_ref, setup.plant_dem.orientation_ref):
+        return "the plant's DEM and the nominal one with different orientation references"
     return None
 
 

@@ -55,7 +55,7 @@ from pin_dem.sim.loop.compiled.contact import (
     contact_gains,
     initial_state,
 )
-from pin_dem.sim.loop.compiled.kinematics import hadamard, task, zyx
+from pin_dem.sim.loop.compiled.kinematics import hadamard, task, task_from_pose, zyx
 from pin_dem.sim.loop.compiled.law import CONSTRAINT_NUMERIC
 from pin_dem.sim.loop.compiled.numbers import disturbance_numbers, law_constants
 from pin_dem.sim.loop.compiled.period import (
@@ -69,6 +69,7 @@ from pin_dem.sim.loop.compiled.stepping import (
     controller_step,
     kkt_accel,
     nominal_at,
+    rref_numbers,
     saturate,
 )
 from pin_dem.sim.plants import SMPlant
@@ -124,7 +125,7 @@ def sm_numbers(setup: Setup) -> np.ndarray:
         K.values(), (Kp if Kp is not None else K).values(CONSTRAINT_NUMERIC),
         [float(plant.alpha)], disturbance_numbers(setup), np.asarray(lim or (), dtype=float),
         [float(plant._phi0) if plant.sm.planar else 0.0,
-         float(nominal._phi0) if nominal.planar else 0.0],
+         float(nominal._phi0) if nominal.planar else 0.0], rref_numbers(nominal),
         contact_gains(setup) if _contact(setup) else []])
 
 
@@ -241,7 +242,10 @@ def build_sm_graph(setup: Setup, verbose: bool = True,
     S = PeriodSymbols.of(setup)
     K, Kp, alpha, th_dist, th_lim, th_phi0 = S.K, S.Kp, S.alpha, S.th_dist, S.th_lim, S.th_phi0
     nq, nv, n, m = plant.rigid.nq, plant.rigid.nv, nominal.n_active, con.m
-    nb, nc, nqd = nv - n, con.n, nominal.nq
+    # the plant's surface: on the end-effector position (a base-rooted p_a wraps it in the
+    # controller's PositionConstraint; the plant holds the surface itself)
+    pcon = getattr(setup, "plant_constraint", None) or con
+    nb, nc, nqd = nv - n, pcon.n, nominal.nq
     n_att = _n_att(setup)
     nth = K.n_theta
     dt, substeps = sc.sim.dt_control, sc.sim.substeps
@@ -282,12 +286,16 @@ def build_sm_graph(setup: Setup, verbose: bool = True,
         ang = zyx(rot)
         p = ca.vertcat(ang, pos)
         pdot = ca.vertcat(ca.mtimes(_rate_matrix_inverse(ang), w_v[3:]), w_v[:3])
+    if nominal.base_rooted:  # p = [q_b; pose; extra] from the pose (sim.loop.run), noise-free
+        Tq = f_nom_p(q=q_dem, v=ca.SX.zeros(nominal._vmodel.nv), theta=th_nom)
+        p, pdot = task_from_pose(nominal, q_dem, p, pdot, qdot_m, Tq["J"], S.R_ref)
     # det J on the plant's DEM at the reported coordinates (the Python loop's check)
     Tpd = f_pdem_p(q=q_dem, v=ca.SX.zeros(pdem._vmodel.nv), theta=th_pdem)
-    det_j, ratio = hadamard(task(pdem, q_dem, Tpd["pos"], Tpd["rot"], Tpd["J"])[1])
+    det_j, ratio = hadamard(task(pdem, q_dem, Tpd["pos"], Tpd["rot"], Tpd["J"],
+                                 R_ref=S.R_ref)[1])
     # 2. controller on the nominal DEM (as sim.loop.compiled.period)
     qm, qdm, lamm = q_dem + w[:nqd], qdot_m + w[nqd:nqd + n], lam + w[nqd + n:]
-    T0, p_nom, J_nom, rates = nominal_at(f_nom_p, nominal, qm, th_nom, th_phi0[1])
+    T0, p_nom, J_nom, rates = nominal_at(f_nom_p, nominal, qm, th_nom, th_phi0[1], S.R_ref)
     tau, Theta_next, z_next, ctl = controller_step(
         setup, S, contact, t, qm, qdm, p, pdot, lamm, Theta, z_rest, J_nom, T0["M"], rates,
         th_nom, th_gain, verbose)

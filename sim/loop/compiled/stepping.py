@@ -81,8 +81,10 @@ class PeriodSymbols:
     order after the models' own): the law's constants ``th_law`` (``K`` on them), the plant's
     surface ``th_surf`` (``Kp``: ``K`` with the plant's constraint numbers), Baumgarte's
     ``alpha`` [1/s], the disturbance's ``th_dist`` (4), the torque limits ``th_lim`` [N m]
-    (``n_lim`` of them) and the plant's and the nominal DEM's angle offsets ``th_phi0`` (2)
-    [rad]."""
+    (``n_lim`` of them), the plant's and the nominal DEM's angle offsets ``th_phi0`` (2)
+    [rad] and, for base-rooted task coordinates, R_ref (3 x 3, ``R_ref``; its 9 entries
+    column by column in ``th_rref``: the DEMs' reference rotation of the orientation rows,
+    :class:`pin_dem.DEMModel`), empty otherwise."""
 
     K: Any
     th_law: Any
@@ -93,6 +95,8 @@ class PeriodSymbols:
     n_lim: int
     th_lim: Any
     th_phi0: Any
+    R_ref: Any = None
+    th_rref: Any = None
 
     @classmethod
     def of(cls, setup: Any) -> PeriodSymbols:
@@ -106,13 +110,15 @@ class PeriodSymbols:
         Kp, th_surf = (Kp0 if Kp0 is not None else K0).symbolic("Kp_", CONSTRAINT_NUMERIC)
         Kp = dataclasses.replace(K, **{k: getattr(Kp, k) for k in CONSTRAINT_NUMERIC})
         n_lim = len(setup.scenario.sensor.torque_limit or ())
+        R_ref = ca.SX.sym("R_ref", 3, 3) if setup.nominal.base_rooted else None
         return cls(K, th_law, Kp, th_surf, ca.SX.sym("alpha"), ca.SX.sym("disturbance", 4),
-                   n_lim, ca.SX.sym("torque_limit", n_lim), ca.SX.sym("phi0", 2))
+                   n_lim, ca.SX.sym("torque_limit", n_lim), ca.SX.sym("phi0", 2), R_ref,
+                   ca.vec(R_ref) if R_ref is not None else ca.SX(0, 1))
 
     def theta(self) -> list[Any]:
         """The symbols in ``theta``'s order (after the models' numbers)."""
         return [self.th_law, self.th_surf, self.alpha, self.th_dist, self.th_lim,
-                self.th_phi0]
+                self.th_phi0, self.th_rref]
 
 
 def law_rows(out: Any, nth: int) -> dict[str, Any]:
@@ -136,22 +142,32 @@ def controller_step(setup: Any, S: PeriodSymbols, contact: bool, t: Any, qm: Any
         from pin_dem.sim.loop.compiled.contact import controller_slot
 
         return controller_slot(setup, t, qm, qdm, p, pdot, lamm, Theta, z_rest, th_nom,
-                               S.th_law, th_gain, S.th_phi0[1], verbose)
+                               S.th_law, th_gain, S.th_phi0[1], verbose, S.th_rref)
     out = law.step(S.K, t, qm, qdm, p, pdot, lamm, Theta, J_nom, M_nom, rates)
     return out.tau, out.Theta_next, ca.SX(0, 1), law_rows(out, S.K.n_theta)
 
 
-def nominal_at(f_nom_p: Any, nominal: Any, qm: Any, th_nom: Any, phi0: Any
-               ) -> tuple[Any, Any, Any, Callable[[Any], tuple[Any, Any]]]:
+def rref_numbers(dem: Any) -> Any:
+    """R_ref of a base-rooted DEM, column by column (the numbers of ``th_rref``), else
+    none."""
+    import numpy as np
+
+    return dem.orientation_ref.ravel(order="F") if dem.base_rooted else np.zeros(0)
+
+
+def nominal_at(f_nom_p: Any, nominal: Any, qm: Any, th_nom: Any, phi0: Any,
+               R_ref: Any = None) -> tuple[Any, Any, Any, Callable[[Any], tuple[Any, Any]]]:
     """The nominal DEM where the controller measures it (``qm``): its terms at zero velocity
     ``T0`` (``f_nom_p``, the structure's terms on its exact revolute twin, at the numbers
     ``th_nom``), its task vector and Jacobian (``phi0``: the angle offset [rad]) and
-    ``rates(v_est) -> (C, Jdot v_est)`` (the model-based baseline's velocity terms)."""
+    ``rates(v_est) -> (C, Jdot v_est)`` (the model-based baseline's velocity terms);
+    ``R_ref``: the base-rooted layout's reference rotation (3 x 3 symbol)."""
     T0 = f_nom_p(q=qm, v=ca.SX.zeros(nominal._vmodel.nv), theta=th_nom)
-    p_nom, J_nom = task(nominal, qm, T0["pos"], T0["rot"], T0["J"], phi0)
+    p_nom, J_nom = task(nominal, qm, T0["pos"], T0["rot"], T0["J"], phi0, R_ref)
 
     def rates(v_est: Any) -> tuple[Any, Any]:
         Tv = f_nom_p(q=qm, v=v_est, theta=th_nom)
-        return Tv["C"], task_dot(nominal, p_nom, J_nom, Tv["dJ"], v_est)
+        return Tv["C"], task_dot(nominal, p_nom, J_nom, Tv["dJ"], v_est, T0["rot"], T0["J"],
+                                 R_ref)
 
     return T0, p_nom, J_nom, rates
