@@ -202,7 +202,9 @@ def test_auto_picks_the_compiled_sm_plant_and_says_what_is_not(capsys):
     assert (res.backend, res.backend_note, res.status) == ("compiled-c", "", "ok")
     assert "Python loop" not in capsys.readouterr().err  # (a first C build says so)
     assert unsupported(build(load_scenario("contact_sm"))) is None  # the contact controller
-    assert "task coordinates" in unsupported(build(load_scenario("kinova_press")))
+    assert unsupported(build(load_scenario("kinova_press"))) is None  # base-rooted p
+    dem = load_scenario("kinova_press").replace(robot={"plant": "dem"})  # p from the pose
+    assert "task coordinates with the base attitude" in unsupported(build(dem))
 
 
 def test_sm_campaign_bench_section_runs_both_backends(tmp_path):
@@ -246,8 +248,11 @@ def _assert_python_twin(sc, singular_tol=None):
     assert set(got) == set(want)
     for name, arr in want.items():
         # a quantity at rounding level (phi ~ 1e-16 m on the rigid constraint) is held to
-        # CONTACT_TOL * 1e-5 = 1e-14 absolute
-        scale = max(float(np.abs(arr).max()), 1e-5)
+        # CONTACT_TOL * 1e-5 = 1e-14 absolute; s~ = [x1 - x1^d; x1dot - x1dot_r], a
+        # difference, in units of the task vector and its rate it is made of (ur5_press
+        # tracks to |s~| ~ 7e-6 with x1 ~ 0.86 m: its rounding is that of x1)
+        of = (want["p"], want["pdot"]) if name == "s_tilde" else (arr,)
+        scale = max(*(float(np.abs(a).max()) for a in of), 1e-5)
         diff = float(np.abs(got[name] - arr).max())
         assert diff <= CONTACT_TOL * scale, (name, diff, scale)
     return res, py
@@ -288,3 +293,45 @@ def test_sm_contact_controller_stops_noise_and_limit_match_python():
     # the controller's kind and the contact switches are parts of the structure's key
     keys = {period_key(build(sc)) for sc in (base, lost, base.replace(controller=COUPLED))}
     assert len(keys) == 3
+
+
+#: (scenario, duration [s]: None for its whole length) of the arms of six and seven joints
+ARM_PRESSES = [("ur5_press", None), ("ur5_press_disturbed", 0.8), ("xarm7_press", 0.3),
+               ("kinova_press", 0.4)]
+
+
+@pytest.mark.parametrize("name,duration", ARM_PRESSES)
+def test_arm_presses_base_rooted_compiled_match_python(name, duration):
+    """The 6- and 7-joint arms on the SM plant with the contact controller, their task
+    coordinates base-rooted (p = [q_b; tool position; held ZYX angles relative to R_ref;
+    xArm7's extra joint], p and pdot mapped from the camera's pose with qdot_b solved from
+    the angular rows): equal to the Python loop; ur5_press at its whole length (5 s) pressed
+    towards lambda_d = 0.2 N and slid its 3 x 2 cm."""
+    sc = load_scenario(name)
+    if duration is not None:
+        sc = sc.replace(sim={"duration": duration})
+    setup = build(sc)
+    assert setup.nominal.base_rooted
+    res, _ = _assert_python_twin(sc)
+    assert res.status == "ok" and res.log.count == res.log.n_samples
+    log = res.log.trimmed()
+    assert log["lam"].max() > 0.0
+    if duration is None:
+        assert log["lam"][-1, 0] == pytest.approx(0.2, rel=0.2)
+        slid = log["p"][-1, 3:5] - log["p"][0, 3:5]
+        np.testing.assert_allclose(slid, [0.03, 0.02], atol=2e-3)
+
+
+def test_arm_press_lost_contact_and_other_laws_match_python():
+    """ur5_press under a joint disturbance (2 N m from 0.3 s) lifts off: both loops stop at
+    the same sample with contact_lost; the compiled H-infinity laws and baselines
+    (adaptive_hinf, pd_force, model_based) on the base-rooted UR5 equal the Python loop."""
+    base = load_scenario("ur5_press")
+    lost = base.replace(disturbance={"kind": "paper", "amplitude": [2.0] * 6, "t_on": 0.3},
+                        sim={"duration": 1.0})
+    res, _ = _assert_python_twin(lost)
+    assert res.status == "contact_lost" and 400 < res.log.count < 600, res.log.count
+    for kind in ("adaptive_hinf", "pd_force", "model_based"):
+        sc = base.replace(controller={"kind": kind}, sim={"duration": 0.3})
+        res, _ = _assert_python_twin(sc)
+        assert res.status == "ok" and res.log.count == 301

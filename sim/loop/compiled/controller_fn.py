@@ -76,8 +76,9 @@ def controller_unsupported(setup: Setup) -> str | None:
         return _changed_in_python("controller", setup.controller)
     if sc.controller.kind not in COMPILED_KINDS:
         return f"controller '{sc.controller.kind}' (not compiled)"
-    if setup.nominal.base_rooted:
-        return "task coordinates with the base attitude (more than three joints)"
+    if setup.nominal.base_rooted:  # (its theta has no R_ref: the contact controller's has)
+        return f"task coordinates with the base attitude (more than three joints) with " \
+               f"controller '{sc.controller.kind}' (compiled on MuJoCo: the contact controller)"
     if not isinstance(setup.constraint, (LineConstraint, PlaneConstraint, CircleConstraint)):
         return f"constraint {type(setup.constraint).__name__}"
     why = _changed_in_python("controller", setup.controller)

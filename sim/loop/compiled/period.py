@@ -96,16 +96,19 @@ def unsupported(setup: Setup) -> str | None:
 
 def base_rooted_unsupported(setup: Setup) -> str | None:
     """Why the base-rooted task coordinates of ``setup`` (more than three joints,
-    :mod:`pin_dem.task_coords`) are not compiled (None when they are): compiled with the
-    contact controller on the free-floating SM plant (and on MuJoCo with the compiled
-    controller, :mod:`sim.loop.compiled.mujoco_loop`), where R_ref is the nominal's and the
-    plant DEM's one."""
+    :mod:`pin_dem.task_coords`) are not compiled in a period (None when they are): compiled
+    on the free-floating SM plant, whose sensors report the pose that
+    :meth:`pin_dem.DEMModel.task_from_pose` maps to p (:mod:`.sm_period`), with R_ref the
+    nominal's and the plant DEM's one; the MuJoCo plant's are compiled in the controller
+    function (:mod:`.controller_fn`). The DEM plant reports the pose too, but its period
+    computes p from its own state (not compiled there)."""
     import numpy as np
 
     sc = setup.scenario
-    if sc.plant_kind != "sm" or sc.controller.kind != "contact":
-        return "task coordinates with the base attitude (more than three joints; compiled: " \
-               "the contact controller on the SM or MuJoCo plant)"
+    if sc.plant_kind != "sm":
+        return f"task coordinates with the base attitude (more than three joints) on plant " \
+               f"'{sc.plant_kind}' (compiled: on the SM plant, and with the contact " \
+               "controller on MuJoCo)"
     if not np.array_equal(setup.nominal.orientation_ref, setup.plant_dem.orientation_ref):
         return "the plant's DEM and the nominal one with different orientation references"
     return None
