@@ -172,17 +172,20 @@ def test_mujoco_compiled_disturbed_substeps_equal_python_loop() -> None:
 def test_auto_picks_the_compiled_controller_and_names_the_base_rooted_arms(
         capsys: pytest.CaptureFixture[str]) -> None:
     """``auto``: the compiled MuJoCo loop for a compiled controller kind and for the contact
-    controller (contact_mujoco, the spatial3 arm); an arm of more than three joints (UR5)
-    stays on the Python loop, saying why on stderr."""
+    controller (contact_mujoco, the spatial3 arm, the UR5 of base-rooted task coordinates);
+    the UR5 with an H-infinity law stays on the Python loop, saying why on stderr."""
     for sc in (_scenario("paper_force_mujoco", 0.1), _scenario("contact_mujoco", 0.1),
-               _scenario("campaign_contact_wide", 0.1), _spatial_mujoco(0.1)):
+               _scenario("campaign_contact_wide", 0.1), _spatial_mujoco(0.1),
+               _scenario("ur5_press_mujoco", 0.1)):
         backend, _ = auto_backend(build(sc))
         assert backend in ("compiled", "compiled-c"), sc.name
     assert capsys.readouterr().err == ""
-    backend, note = auto_backend(build(_scenario("ur5_press_mujoco", 0.1)))
+    hinf = _scenario("ur5_press_mujoco", 0.1).replace(controller={"kind": "adaptive_hinf"})
+    backend, note = auto_backend(build(hinf))
     assert backend == "python" and "base attitude (more than three joints)" in note
-    assert "(not compiled: task coordinates with the base attitude (more than three joints));" \
-        " running the Python loop" in capsys.readouterr().err
+    assert "(not compiled: task coordinates with the base attitude (more than three joints) " \
+        "with controller 'adaptive_hinf' (compiled on MuJoCo: the contact controller)); " \
+        "running the Python loop" in capsys.readouterr().err
 
 
 def test_pin_dem_run_contact_mujoco_records_the_compiled_backend(tmp_path: Path) -> None:
@@ -203,8 +206,16 @@ def test_pin_dem_run_contact_mujoco_records_the_compiled_backend(tmp_path: Path)
     assert cfg["backend"]["requested"] == "auto" and cfg["backend"]["used"] == used
 
 
+#: the 6- and 7-joint arms on MuJoCo (base-rooted task coordinates): scenario, duration [s]
+ARMS = {"ur5_press_mujoco": 0.8, "ur5_press_mujoco_mu03_disturbed": 0.5,
+        "xarm7_press_mujoco": 0.3, "kinova_press_mujoco": 0.4}
+#: (a first build of the 7-joint controller function takes ~15 s)
+_ARM_CASES = [pytest.param(a, marks=pytest.mark.slow) if a.startswith("xarm7") else a
+              for a in ARMS]
+
+
 @pytest.mark.parametrize("case", ["contact_mujoco", "spatial3_mujoco", "contact_lost",
-                                  "no_network_sensors"])
+                                  "no_network_sensors", *_ARM_CASES, "ur5_lost"])
 def test_mujoco_compiled_contact_controller_equals_python_loop(case: str) -> None:
     """The contact controller on MuJoCo (one-sided, frictional, compliant contact):
     contact_mujoco at full length (6 s, the disturbance from 1 s), the spatial3 arm on a
@@ -220,6 +231,12 @@ def test_mujoco_compiled_contact_controller_equals_python_loop(case: str) -> Non
     elif case == "contact_lost":
         sc = load_scenario("contact_mujoco").replace(
             sim={"duration": 0.5}, disturbance={"amplitude": [0.4, 0.2], "t_on": 0.3})
+    elif case in ARMS:  # p = [q_b; tool pose; extra joint] from the camera's pose
+        sc = _scenario(case, ARMS[case])
+    elif case == "ur5_lost":  # 2 N m per joint from 0.3 s lifts the UR5's tool off
+        sc = load_scenario("ur5_press_mujoco").replace(
+            sim={"duration": 1.0}, disturbance={"kind": "paper", "amplitude": [2.0] * 6,
+                                                "t_on": 0.3})
     else:
         sc = load_scenario("contact_mujoco").replace(
             sim={"duration": 1.0}, disturbance={"t_on": 0.6},
@@ -232,6 +249,8 @@ def test_mujoco_compiled_contact_controller_equals_python_loop(case: str) -> Non
     assert (a.backend, b.backend) == ("python", "compiled")
     if case == "contact_lost":
         assert a.status == "contact_lost" and 300 < a.log.count < 500, (a.status, a.error)
+    elif case == "ur5_lost":
+        assert a.status == "contact_lost" and 300 < a.log.count < 1001, (a.status, a.error)
     elif case == "no_network_sensors":
         L = a.log.trimmed()
         assert "Xi" not in L and np.abs(L["tau"]).max() == 0.012  # no weights; the limit

@@ -59,7 +59,7 @@ class LawConstants:
     n_u: int
     nb: int
     p: float
-    k0: float
+    k0: Any                # [N s/m] one for all, or one per x1 row (r,): k0_held
     k_lambda: float
     dt: float
     kind: str              # "hyperplane" (line, plane) or "circle"
