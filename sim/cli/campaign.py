@@ -91,7 +91,8 @@ def add_montecarlo_command(sub: argparse._SubParsersAction) -> None:
                    "CasADi's VM; compiled-c: generated C, compiled once per robot structure "
                    "and controller, cached; the compiled ones fall back to python, with a "
                    "note in the row, for what they do not compile: the contact "
-                   "controller on the pinned DEM plant, arms of more than three joints, a "
+                   "controller on the pinned DEM plant, arms of more than three joints on the "
+                   "DEM plant (or on MuJoCo with another controller than contact), a "
                    "sensor delay on the DEM and SM plants; the MuJoCo plant runs with the "
                    "compiled controller, the contact controller's included)")
     p.add_argument("--duration", type=float, default=None, help="override sim.duration [s]")
