@@ -335,3 +335,26 @@ def test_arm_press_lost_contact_and_other_laws_match_python():
         sc = base.replace(controller={"kind": kind}, sim={"duration": 0.3})
         res, _ = _assert_python_twin(sc)
         assert res.status == "ok" and res.log.count == 301
+
+
+def test_arm_press_function_takes_r_ref_as_a_number_and_keys_the_layout():
+    """R_ref (the orientation rows' reference, the start's tool rotation) is an input number:
+    ur5_press from another start (entries of R_ref up to 0.05 off) has the same structure
+    key, and the compiled run from the one function equals the Python loop there; another
+    choice of p (yaw and pitch held, the wrist_3 angle as the sixth coordinate) is another
+    structure."""
+    from pin_dem.sim.loop.compiled.cache import period_key
+
+    base = load_scenario("ur5_press").replace(sim={"duration": 0.3})
+    q = np.asarray(base.initial.q, dtype=float)
+    q[3:] += [0.05, -0.04, 0.03, 0.02, -0.05, 0.04]
+    moved = base.replace(initial={"q": tuple(q.tolist())})
+    sb, sm = build(base), build(moved)
+    assert np.abs(sb.nominal.orientation_ref - sm.nominal.orientation_ref).max() > 0.04
+    assert period_key(sb) == period_key(sm)
+    res, _ = _assert_python_twin(moved)
+    assert res.status == "ok" and res.log.count == 301
+    other = base.replace(task={"controlled": ("x", "y", "z", "yaw", "pitch"),
+                               "extra": ("wrist_3_joint",)}, reference={"distance": (0.03, 0.02)})
+    assert build(other).nominal.layout.names[-1] == "wrist_3_joint"
+    assert period_key(build(other)) != period_key(sb)
