@@ -259,6 +259,11 @@ def test_mujoco_compiled_contact_controller_equals_python_loop(case: str) -> Non
         assert a.status == "ok", a.error
         assert a.log.trimmed()["lam"].max() > 0.01  # it pressed
     _assert_same_run(a, b, 1e-9, relative=True)
+    # the controller's state where the run ended (weights, force integral, mu_hat, c')
+    from pin_dem.sim.loop.compiled.contact import controller_state
+
+    za, zb = controller_state(a.setup.controller), controller_state(b.setup.controller)
+    np.testing.assert_allclose(zb, za, rtol=1e-9, atol=1e-12)
     if a.measures is not None:  # the verdict's measures, kept as the Python loop keeps them
         assert b.measures is not None and b.measures[0] == a.measures[0]
         # (differences such as the final force error 8e-5: to 1e-11 absolute)

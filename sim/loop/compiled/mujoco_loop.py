@@ -29,12 +29,13 @@ import numpy as np
 
 from pin_dem import linalg
 from pin_dem.casadi_terms import CompiledPathUnavailable
-from pin_dem.control import Measurement
+from pin_dem.control import ContactController, Measurement
 from pin_dem.errors import (
     ControllerError,
     SingularConfigurationError,
 )
 from pin_dem.sim.evaluation.outcome import classify_log, status_of_exception
+from pin_dem.sim.loop.compiled.contact import set_controller_state
 from pin_dem.sim.loop.compiled.controller_fn import CompiledController, controller_unsupported
 from pin_dem.sim.loop.compiled.numbers import disturbance_numbers
 from pin_dem.sim.loop.compiled.period import _changed_in_python, _disturbance
@@ -197,6 +198,8 @@ class MuJoCoLoop:
             status, error = status_of_exception(exc)
         except Exception as exc:  # diverged, contact lost, or any other error: still saved
             status, error = status_of_exception(exc)
+        if isinstance(ctrl, ContactController):  # its state where the run ended, as the
+            set_controller_state(ctrl, cc.state)  # Python loop leaves it (e.g. mu_hat)
         D["x1"][: log.count] = D["p"][: log.count, n_u + np.array(x1i)]
         measured: dict[str, float] = {}
         if status == "ok":
