@@ -15,7 +15,10 @@ exactly the Python loop on the SM plant:
    (base attitude from the (cos, sin) pair or the normalised quaternion, ZYX angles, unwrapped
    against ``q_b^prev`` by whole turns), the joint rates, the end-effector pose and velocity
    in the inertial frame from the SM's own kinematics (planar ``[phi_ef, x, y]`` with the
-   continuous angle sum; spatial ``[yaw, pitch, roll, x, y, z]``), and lambda from the
+   continuous angle sum; spatial ``[yaw, pitch, roll, x, y, z]``; with base-rooted task
+   coordinates, more than three joints, then mapped to p = [q_b; pose; extra] and pdot as
+   :meth:`pin_dem.DEMModel.task_from_pose` on the nominal DEM, R_ref an input number:
+   :func:`sim.loop.compiled.kinematics.task_from_pose`), and lambda from the
    constrained accelerations under the torque held over the last period; det J and its
    Hadamard ratio on the plant's DEM at those coordinates (the Python loop's check);
 2. the controller on the nominal DEM (:func:`sim.loop.compiled.law.step`, unchanged), or
