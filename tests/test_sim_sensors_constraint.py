@@ -67,5 +67,28 @@ def test_real_line_tilted_and_offset_from_the_nominal_one():
     # along the travel the nominal line's distance changes by |dp| sin(tilt)
     d = np.abs(nom.phi(p_a[-1])[0] - nom.phi(p_a[0])[0]) / np.sqrt(2)
     assert d == pytest.approx(np.linalg.norm(p_a[-1] - p_a[0]) * np.sin(tilt), rel=1e-6)
+
+
+def test_real_plane_tilted_about_the_axis_across_its_first_travel():
+    """A plane's tilt turns its normal about ``unit(n x e_x1[0])``: spatial_plane's z normal
+    about y, so that the real plane falls along x by tan(tilt) per metre; the plant holds it,
+    the start lies on it, off the nominal plane by the offset."""
+    tilt, off = 0.05, 0.003
+    sc = load_scenario("spatial_plane").replace(
+        sim={"duration": 1.0}, constraint={"plant_tilt_rad": tilt, "plant_offset_m": off})
+    res = simulate(sc)
+    setup, L = res.setup, res.log.trimmed()
+    p_a = L["p"][:, -3:]  # [ZYX angles; position]
+    assert np.abs(L["phi"]).max() < 1e-9  # the plant holds the real (tilted) plane
+    real, nom = setup.plant_constraint, setup.constraint
+    n_real = real.J_c(p_a[0])[0] / np.linalg.norm(real.J_c(p_a[0]))
+    assert np.arccos(np.clip(n_real[2], -1, 1)) == pytest.approx(tilt, rel=1e-9)
+    assert n_real[1] == 0.0 and n_real[0] == pytest.approx(np.sin(tilt), rel=1e-12)
+    assert nom.phi(p_a[0])[0] == pytest.approx(off)
+    dx = p_a[-1, 0] - p_a[0, 0]
+    assert abs(dx) > 0.01  # it travelled along x
+    assert nom.phi(p_a[-1])[0] - nom.phi(p_a[0])[0] == pytest.approx(-np.tan(tilt) * dx,
+                                                                      rel=1e-6)
     with pytest.raises(ScenarioError, match="plant_tilt_rad"):
-        load_scenario("spatial_plane").replace(constraint={"plant_tilt_rad": 0.1})
+        load_scenario("paper_nominal").replace(
+            constraint={"kind": "circle", "radius": 0.5, "plant_tilt_rad": 0.1})

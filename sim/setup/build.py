@@ -42,6 +42,7 @@ from pin_dem.examples import repo_urdf_dir
 from pin_dem.sim.plants import ConstrainedPlant, DEMPlant, SMPlant
 from pin_dem.sim.setup.disturbance import make_disturbance
 from pin_dem.sim.setup.scenario import Scenario
+from pin_dem.sim.setup.sections import ConstraintConfig
 from pin_dem.sim.setup.uncertainty import perturb_dem
 from pin_dem.task_coords import TaskCoordinates, TaskCoordinatesError
 from pin_dem.task_space import hadamard_ratio
@@ -96,11 +97,9 @@ def make_constraint(sc: Scenario, p_a0: np.ndarray, real: bool = False) -> Const
             raise ScenarioError("constraint.point", "plant_tilt_rad / plant_offset_m need the "
                                 "constraint through the start point (no point)")
         unit = normal / np.linalg.norm(normal)
-        if real:
-            c, s_ = np.cos(cfg.plant_tilt_rad), np.sin(cfg.plant_tilt_rad)
-            normal = np.array([c * normal[0] - s_ * normal[1], s_ * normal[0] + c * normal[1]]) \
-                if cfg.plant_tilt_rad != 0.0 else normal
-        else:
+        if real and cfg.plant_tilt_rad != 0.0:
+            normal = _tilted_normal(cfg, normal)
+        elif not real:
             p_a0 = p_a0 - cfg.plant_offset_m * unit
     if cfg.point:
         point = np.asarray(cfg.point, dtype=float)
@@ -123,6 +122,27 @@ def make_constraint(sc: Scenario, p_a0: np.ndarray, real: bool = False) -> Const
         raise ScenarioError("constraint.kind", "a circle needs a planar robot")
     centre = p_a0 - cfg.radius * normal / np.linalg.norm(normal)
     return CircleConstraint.through(p_a0, centre, x1_index=cfg.x1_index)
+
+
+def _tilted_normal(cfg: ConstraintConfig, normal: np.ndarray) -> np.ndarray:
+    """The real surface's normal: a line's turned by ``plant_tilt_rad`` [rad] in its plane; a
+    plane's turned by it about the axis ``a = unit(n x e_k)`` of the plane, ``e_k`` the unit
+    vector of the first coordinate it moves along (``x1_index[0]``), so that the real plane
+    rises or falls along that coordinate (Rodrigues' formula with ``a . n = 0``: ``n cos +
+    (a x n) sin``)."""
+    c, s_ = math.cos(cfg.plant_tilt_rad), math.sin(cfg.plant_tilt_rad)
+    if normal.size == 2:
+        return np.array([c * normal[0] - s_ * normal[1], s_ * normal[0] + c * normal[1]])
+    x1 = cfg.x1_index or PlaneConstraint(point=np.zeros(3), normal=normal).x1_index
+    e = np.zeros(3)
+    e[x1[0]] = 1.0
+    a = np.cross(normal, e)
+    if not np.linalg.norm(a) > 1e-9 * np.linalg.norm(normal):
+        raise ScenarioError("constraint.plant_tilt_rad", f"the plane's normal is along "
+                            f"coordinate {x1[0]}, the first one it moves along "
+                            "(constraint.x1_index): no tilt axis in the plane")
+    a = a / np.linalg.norm(a)
+    return c * normal + s_ * np.cross(a, normal)
 
 
 def nominal_total_mass(sc: Scenario, nominal_chain: Chain) -> float:

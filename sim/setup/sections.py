@@ -169,7 +169,9 @@ class ConstraintConfig:
     Constraint uncertainty (the paper's Delta phi, Delta J_c): the real surface the plant
     holds differs from the nominal one the controller knows (J_c, L, sigma). The robot starts
     in contact with the real surface (Assumption 3), which is the nominal one turned by
-    ``plant_tilt_rad`` about the start point (line only) and shifted by ``plant_offset_m``
+    ``plant_tilt_rad`` about the start point (a line in its plane; a plane about the axis in
+    it perpendicular to its first ``x1_index`` coordinate, so that it rises or falls along that
+    coordinate) and shifted by ``plant_offset_m``
     along the nominal unit normal; the controller's nominal surface passes ``plant_offset_m``
     behind the start point.
     """
@@ -179,7 +181,7 @@ class ConstraintConfig:
     point: tuple[float, ...] = ()  # [m] a point of the line/plane; default: the initial EE
     x1_index: tuple[int, ...] = (0,)
     radius: float = 0.0  # [m], circle only
-    plant_tilt_rad: float = 0.0  # [rad] real line turned about the start point (line only)
+    plant_tilt_rad: float = 0.0  # [rad] real line or plane turned about the start point
     plant_offset_m: float = 0.0  # [m] real surface shifted along +unit normal (line, plane)
 
     def validate(self, key: str) -> None:
@@ -187,8 +189,8 @@ class ConstraintConfig:
             raise ScenarioError(f"{key}.kind", f"unknown constraint kind {self.kind!r}")
         if self.kind == "circle":
             positive(f"{key}.radius", self.radius)
-        if self.plant_tilt_rad != 0.0 and self.kind != "line":
-            raise ScenarioError(f"{key}.plant_tilt_rad", "only a line can be tilted")
+        if self.plant_tilt_rad != 0.0 and self.kind == "circle":
+            raise ScenarioError(f"{key}.plant_tilt_rad", "not defined for a circle")
         if self.plant_offset_m != 0.0 and self.kind == "circle":
             raise ScenarioError(f"{key}.plant_offset_m", "not defined for a circle")
         if abs(self.plant_tilt_rad) >= 0.5 * math.pi:
