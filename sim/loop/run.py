@@ -75,6 +75,12 @@ def simulate(sc: Scenario | Setup, progress: bool = False, reference: bool = Fal
     ``backend_note``; ``config.json`` of a run directory). ``"python"`` is the Python loop;
     ``"reference"`` (or ``reference=True``, whatever the backend) its reference twin.
 
+    The run is in the result's logs. The Python loop also leaves the setup's plant and
+    controller objects where the run ended; the compiled period does not step them (they
+    keep their start state), except the contact controller's states (weights, force integral,
+    friction estimate, CoM velocity) after a compiled MuJoCo run. Build a fresh setup (or
+    pass the scenario) for each run.
+
     ``reference=True`` runs the slow, clear twin of every hot-path step (validated
     measurements, ``plant.step_reference``, ``controller.step_reference``, det J from a fresh
     task Jacobian of the plant's DEM, row-by-row logging): the same trajectory to rounding,
