@@ -94,19 +94,10 @@ def _same_model(a: pin.Model, b: pin.Model) -> None:
 
 
 def _fresh_twin(urdf: str) -> pin.Model:
-    """The spatial DEM's revolute twin from a fresh parse (pin_dem.dem.revolute_zyx_twin's
-    construction)."""
-    fixed = pin.buildModelFromXML(urdf)
-    root = pin.Model()
-    parent = 0
-    for axis, joint in zip("zyx", (pin.JointModelRZ(), pin.JointModelRY(), pin.JointModelRX()),
-                           strict=True):
-        parent = root.addJoint(parent, joint, pin.SE3.Identity(), f"passive_{axis}")
-    frame = root.addFrame(pin.Frame("passive_root", parent, 0, pin.SE3.Identity(),
-                                    pin.FrameType.OP_FRAME))
-    twin = pin.appendModel(root, fixed, frame, pin.SE3.Identity())
-    twin.gravity.linear[:] = 0.0
-    return twin
+    """The spatial DEM's revolute twin built on a fresh parse of ``urdf`` (no cached model)."""
+    from pin_dem.dem import _twin
+
+    return _twin(pin.buildModelFromXML(urdf))
 
 
 @pytest.mark.parametrize("name", SCENARIOS)
