@@ -508,3 +508,44 @@ def test_contact_controller_falls_back_to_the_python_loop(capsys):
     ref = simulate(sc)
     assert res.status == ref.status == "ok"
     np.testing.assert_array_equal(res.log.trimmed()["q"], ref.log.trimmed()["q"])
+
+
+def test_large_generated_c_is_compiled_at_O1_with_the_same_bits(tmp_path):
+    """A generated file over native.LARGE_LINES lines is compiled with -O1 instead of -O3
+    (gcc's -O3 is slow on the arms' straight-line periods): the two levels give the same
+    results bit for bit, checked on a chunk of the paper's period compiled both ways."""
+    import subprocess
+
+    import casadi as ca
+
+    from pin_dem.sim.loop.compiled import native
+    from pin_dem.sim.loop.compiled.loop import _chunk_of
+
+    small, large = tmp_path / "small.c", tmp_path / "large.c"
+    small.write_text("int x;\n" * 10)
+    large.write_text("int x;\n" * (native.LARGE_LINES + 1))
+    assert native.cflags(small) == native.CFLAGS
+    assert "-O1" in native.cflags(large) and "-O3" not in native.cflags(large)
+    loop = CompiledLoop.build(build(load_scenario("paper_disturbed")), verbose=False)
+    f = _chunk_of(loop.period, 40, "chunk")
+    cwd = Path.cwd()
+    try:
+        import os
+
+        os.chdir(tmp_path)
+        f.generate("chunk.c")
+    finally:
+        os.chdir(cwd)
+    outs = []
+    for level in ("-O1", "-O3"):
+        so = tmp_path / f"chunk{level}.so"
+        flags = [level if x == "-O3" else x for x in native.CFLAGS]
+        subprocess.run([shutil.which("gcc") or "cc", *flags, "-shared", "-fPIC",
+                        str(tmp_path / "chunk.c"), "-o", str(so), "-lm"], check=True)
+        ev = native.Evaluator(ca.external("chunk", str(so)), loop.layout.nx, loop.layout.ny,
+                              40, 1)
+        Y = np.empty((40, loop.layout.ny))
+        ev.into(loop.x0(), np.arange(40.0), Y, None, loop.theta)
+        outs.append(Y)
+    assert np.isfinite(outs[0]).all() and np.abs(outs[0]).max() > 0
+    assert np.array_equal(outs[0], outs[1])

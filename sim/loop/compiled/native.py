@@ -10,6 +10,7 @@ import shutil
 import subprocess
 import sys
 import time
+from pathlib import Path
 from typing import Any
 
 import casadi as ca
@@ -26,12 +27,29 @@ from pin_dem.casadi_terms import CompiledPathUnavailable, cache_dir
 #: another machine of a cluster; its fused multiply-adds would also change the rounding) and
 #: no ``-ffast-math`` (it would change the results)
 CFLAGS = ("-O3", "-fno-math-errno", "-fno-semantic-interposition")
-#: in the cached file's name: a change of flags compiles again
-_FLAGS_TAG = hashlib.sha256(" ".join(CFLAGS).encode()).hexdigest()[:6]
+#: generated C of more lines than this is compiled with ``-O1`` in place of ``-O3``: on a
+#: large straight-line file (the arms' periods: 40 000 lines for the UR5's) gcc's ``-O3``
+#: takes about three times as long (13 s against 4.5 s for the UR5's chunk) for no faster
+#: code (19.0 us per period either way), while a small file gains (0.90 against 0.97 us on the
+#: paper's DEM). Both give the same results bit for bit (no ``-ffast-math``, no ``-march``:
+#: neither reassociates nor fuses a floating-point operation), measured on both.
+LARGE_LINES = 15_000
+#: in the cached file's name: a change of flags (or of the rule above) compiles again
+_FLAGS_TAG = hashlib.sha256(f"{' '.join(CFLAGS)} -O1>{LARGE_LINES}".encode()).hexdigest()[:6]
+
+
+def cflags(source: Path) -> tuple[str, ...]:
+    """:data:`CFLAGS` for the generated C file ``source``, ``-O1`` in place of ``-O3`` when it
+    has more than :data:`LARGE_LINES` lines."""
+    with open(source, "rb") as fh:
+        lines = sum(1 for _ in fh)
+    if lines <= LARGE_LINES:
+        return CFLAGS
+    return tuple("-O1" if f == "-O3" else f for f in CFLAGS)
 
 
 def compile_c(F: Any, verbose: bool, key: str | None = None) -> Any:
-    """``F`` as generated C compiled with ``cc`` and :data:`CFLAGS`, cached on disk by ``key`` (a
+    """``F`` as generated C compiled with ``cc`` and :func:`cflags`, cached on disk by ``key`` (a
     structure's :func:`~sim.loop.compiled.cache.period_key` and the chunk length) or by the
     function's content."""
     wanted = os.environ.get("CC")
@@ -55,8 +73,8 @@ def compile_c(F: Any, verbose: bool, key: str | None = None) -> Any:
             os.chdir(cwd)
         src = tmp / f"{F.name()}_{key}.c"
         out = tmp / so.name
-        proc = subprocess.run([cc, *CFLAGS, "-shared", "-fPIC", str(src), "-o", str(out), "-lm"],
-                              capture_output=True, text=True)
+        proc = subprocess.run([cc, *cflags(src), "-shared", "-fPIC", str(src), "-o", str(out),
+                               "-lm"], capture_output=True, text=True)
         if proc.returncode != 0:
             raise CompiledPathUnavailable(f"compiling the generated C failed: "
                                           f"{proc.stderr.strip()[:200]}")
