@@ -48,3 +48,21 @@ def perturbed_draw(rng: np.random.Generator, base, base_mass: bool = False):
         constraint={"plant_tilt_rad": float(rng.uniform(0.01, 0.05)),
                     "plant_offset_m": float(rng.uniform(0.0005, 0.003))},
         sim={"duration": 1.0, "baumgarte": float(rng.uniform(30, 70))})
+
+
+def assert_trials_map_equals_single_runs(setups) -> list:
+    """``run_trials`` over ``setups`` of one structure (one mapped chunk, each trial its own
+    numbers and start) ends where each setup's own compiled run ends, to 1e-12 rad; returns
+    the setups' loops."""
+    from pin_dem.sim.loop.compiled.loop import CompiledLoop, run_trials
+    from pin_dem.sim.loop.compiled.numbers import period_numbers
+
+    loops = [CompiledLoop.build(s) for s in setups]
+    x0 = np.column_stack([lp.x0() for lp in loops])
+    theta = np.column_stack([period_numbers(s) for s in setups])
+    xf = run_trials(loops[0], x0, theta=theta)
+    nq = setups[0].plant.rigid.nq
+    for j, lp in enumerate(loops):
+        np.testing.assert_allclose(xf[:nq, j], lp.run().log.trimmed()["q"][-1], rtol=0,
+                                   atol=1e-12)
+    return loops

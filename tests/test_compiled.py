@@ -21,7 +21,11 @@ casadi = pytest.importorskip("casadi", reason="the [fast] extra (casadi) is not 
 if shutil.which("g++") is None:
     pytest.skip("no g++ to build the CasADi term generator", allow_module_level=True)
 
-from compiled_helpers import max_log_difference, perturbed_draw  # noqa: E402
+from compiled_helpers import (  # noqa: E402
+    assert_trials_map_equals_single_runs,
+    max_log_difference,
+    perturbed_draw,
+)
 
 from pin_dem import DEMModel  # noqa: E402
 from pin_dem.casadi_terms import model_terms  # noqa: E402
@@ -217,21 +221,11 @@ def test_generated_c_is_compiled_once_per_structure(monkeypatch):
 def test_trials_map_over_drawn_numbers_equals_single_runs():
     """run_trials maps one chunk function over trials with their own numbers (theta per
     column): each trial's final state equals its own single run."""
-    from pin_dem.sim.loop.compiled.numbers import period_numbers
-
     base = load_scenario("paper_disturbed").replace(contact={"unilateral": False},
                                                     sim={"duration": 0.6})
     rng = np.random.default_rng(3)
     scs = [perturbed_draw(rng, base).replace(sim={"duration": 0.6}) for _ in range(3)]
-    setups = [build(sc) for sc in scs]
-    loops = [CompiledLoop.build(s) for s in setups]
-    x0 = np.column_stack([lp.x0() for lp in loops])
-    theta = np.column_stack([period_numbers(s) for s in setups])
-    xf = run_trials(loops[0], x0, theta=theta)
-    nq = setups[0].plant.rigid.nq
-    for j, lp in enumerate(loops):
-        np.testing.assert_allclose(xf[:nq, j], lp.run().log.trimmed()["q"][-1], rtol=0,
-                                   atol=1e-12)
+    assert_trials_map_equals_single_runs([build(sc) for sc in scs])
 
 
 @pytest.mark.parametrize("name,kind", [("paper_disturbed", "hinf_no_nn"),

@@ -24,10 +24,14 @@ casadi = pytest.importorskip("casadi", reason="the [fast] extra (casadi) is not 
 if shutil.which("g++") is None:
     pytest.skip("no g++ to build the CasADi term generator", allow_module_level=True)
 
-from compiled_helpers import max_log_difference, perturbed_draw  # noqa: E402
+from compiled_helpers import (  # noqa: E402
+    assert_trials_map_equals_single_runs,
+    max_log_difference,
+    perturbed_draw,
+)
 
 from pin_dem.casadi_terms import model_params, structure_lie, structure_terms  # noqa: E402
-from pin_dem.sim.loop.compiled.loop import CompiledLoop, run_trials  # noqa: E402
+from pin_dem.sim.loop.compiled.loop import CompiledLoop  # noqa: E402
 from pin_dem.sim.loop.compiled.period import unsupported  # noqa: E402
 from pin_dem.sim.loop.run import simulate  # noqa: E402
 from pin_dem.sim.setup.build import build  # noqa: E402
@@ -178,20 +182,11 @@ def test_one_compiled_sm_function_serves_every_draw():
 def test_sm_trials_map_and_generated_c_equal_single_runs():
     """run_trials over three SM draws (one mapped chunk, each its own numbers) equals their
     single runs; the generated C equals the VM."""
-    from pin_dem.sim.loop.compiled.numbers import period_numbers
-
     base = load_scenario("paper_disturbed_sm").replace(sim={"duration": 0.6})
     rng = np.random.default_rng(3)
     setups = [build(perturbed_draw(rng, base, base_mass=True).replace(sim={"duration": 0.6}))
               for _ in range(3)]
-    loops = [CompiledLoop.build(s) for s in setups]
-    x0 = np.column_stack([lp.x0() for lp in loops])
-    theta = np.column_stack([period_numbers(s) for s in setups])
-    xf = run_trials(loops[0], x0, theta=theta)
-    nq = setups[0].plant.rigid.nq
-    for j, lp in enumerate(loops):
-        np.testing.assert_allclose(xf[:nq, j], lp.run().log.trimmed()["q"][-1], rtol=0,
-                                   atol=1e-12)
+    loops = assert_trials_map_equals_single_runs(setups)
     c = CompiledLoop.build(setups[0], codegen=True).run()
     assert max_log_difference(c, loops[0].run())[1] < 1e-12
 
