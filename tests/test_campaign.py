@@ -286,3 +286,48 @@ def test_sigterm_keeps_a_readable_table_and_rerun_resumes(tmp_path):
     keys = _keys(out)
     assert not duplicate_keys(keys) and sorted(keys) == [(t, "paper") for t in range(8)]
     assert f"--trials {MAX_TRIALS}" in (out / "command.txt").read_text()
+
+
+def _worker_settings(dask_worker: object) -> tuple[str | None, bool]:
+    return os.environ.get("MALLOC_TRIM_THRESHOLD_"), "profile" in dask_worker.periodic_callbacks
+
+
+def test_local_cluster_workers_keep_glibc_malloc_and_run_no_profiler(monkeypatch) -> None:
+    """The LocalCluster a campaign starts: its workers' environment has no
+    MALLOC_TRIM_THRESHOLD_ (dask's default sets one) and they run no statistical profiler, and
+    this process's environment is left as it was (the nanny writes its pre-spawn variables
+    into it)."""
+    import dask
+
+    from pin_dem.sim.campaign.cluster import connect
+
+    monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
+    # dask's own defaults do set both (what the test guards against)
+    assert dask.config.get("distributed.nanny.pre-spawn-environ")["MALLOC_TRIM_THRESHOLD_"]
+    assert dask.config.get("distributed.worker.profile.enabled") is True
+    with connect(workers=1) as client:
+        answers = client.run(_worker_settings)
+    assert list(answers.values()) == [(None, False)]
+    assert "MALLOC_TRIM_THRESHOLD_" not in os.environ
+    assert dask.config.get("distributed.worker.profile.enabled") is True  # only the cluster's
+
+
+def test_cluster_how_to_gives_the_local_cluster_settings_as_a_dask_config_file() -> None:
+    """The how-to's configuration file for workers started by hand sets exactly the
+    LocalCluster's settings (read with dask's own config loader)."""
+    import re
+
+    import dask
+    import yaml
+
+    from pin_dem.sim.campaign.cluster import LOCAL_CLUSTER_CONFIG
+
+    text = (Path(__file__).parents[1] / "docs/how-to/run-on-a-cluster.md").read_text()
+    block = re.search(r"```yaml\n(.*?)```", text, re.S)
+    assert block is not None
+    cfg = dask.config.update({}, yaml.safe_load(block.group(1)))
+    for key, value in LOCAL_CLUSTER_CONFIG.items():
+        got = cfg
+        for part in key.split("."):
+            got = got[part]
+        assert got == value, key

@@ -19,6 +19,21 @@ MAX_WORKERS_PER_CORE = 4
 #: what a worker must import to run a trial
 WORKER_MODULE = "pin_dem.sim.campaign.trial"
 PROTOCOLS = ("tcp", "tls")
+#: dask settings of the LocalCluster a campaign starts (its workers run many short trials of a
+#: few milliseconds each; measured on the paper's disturbed DEM, 2 workers, 600 compiled
+#: trials, four campaigns each way: 187-200 runs/s with both, 165-186 with dask's defaults):
+#: - no ``MALLOC_TRIM_THRESHOLD_`` in the workers' environment (dask sets 65536 to give freed
+#:   memory back to the system; set explicitly, it also turns off glibc's adaptive mmap
+#:   threshold, so every array above 128 KiB, e.g. a run's log, is mapped and zeroed anew:
+#:   0.8-1.5 ms more per trial, measured in one process);
+#: - no statistical profiler in the workers (it samples the running trial's stack every 10 ms
+#:   for the dashboard's profile page).
+#: A cluster started by hand (``dask worker``) keeps its own settings; the how-to page on
+#: clusters gives the same two as a dask configuration file.
+LOCAL_CLUSTER_CONFIG = {
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+    "distributed.worker.profile.enabled": False,
+}
 
 
 def max_workers() -> int:
@@ -77,6 +92,7 @@ def connect(scheduler: str | None = None, scheduler_file: str | None = None,
     """A ``distributed.Client`` of a running scheduler (``scheduler`` address or
     ``scheduler_file``) or of a new LocalCluster of ``workers`` single-threaded processes,
     with at least one worker that can import pin-dem (waiting up to ``timeout`` [s])."""
+    import dask
     from distributed import Client, LocalCluster
 
     if sum(x is not None for x in (scheduler, scheduler_file, workers)) > 1:
@@ -102,9 +118,10 @@ def connect(scheduler: str | None = None, scheduler_file: str | None = None,
                                    "--nthreads 1") from None
         else:
             try:
-                cluster = stack.enter_context(LocalCluster(
-                    n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
-                    processes=True, dashboard_address="127.0.0.1:0", host="127.0.0.1"))
+                with dask.config.set(LOCAL_CLUSTER_CONFIG):  # read as the workers start
+                    cluster = stack.enter_context(LocalCluster(
+                        n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
+                        processes=True, dashboard_address="127.0.0.1:0", host="127.0.0.1"))
             except OSError as exc:
                 raise ClusterError(f"cannot start a LocalCluster ({type(exc).__name__}: "
                                    f"{exc})") from None
