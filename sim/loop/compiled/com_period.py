@@ -34,6 +34,7 @@ from pin_dem.sim.loop.compiled.period import (
     Layout,
     _disturbance,
     _sizes,
+    log_rows,
     period_function,
 )
 from pin_dem.sim.loop.compiled.stepping import (
@@ -154,11 +155,8 @@ def build_com_graph(setup: Setup, verbose: bool = True,
     taud = _disturbance(setup, t, P, th_dist) + d_in
 
     sizes = _sizes(nq, nv, n, con, td, nominal.nq, nth)
-    rows = {"t": t, "q": q, "v": v, "tau": tau, "taud": taud, "lam": lam, "phi": phi,
-            "p": p, "pdot": pdot,
-            "theta_norm": ca.sqrt(ca.dot(Theta_next, Theta_next)) if nth else ca.SX(0.0),
-            "det_j": det_j, "q_dem": q_dem, "ratio": ratio, **ctl}
+    rows = log_rows(t, q, v, tau, taud, lam, phi, p, pdot, Theta_next, det_j, q_dem, ratio,
+                    ctl)
     F = period_function(K, con, sizes, rows, x_next, [x, s_k, w, theta], d_in,
-                        fixed_numbers(setup),
-                        (T0, p_nom, J_nom, taud) if disturbance_input else None)
+                        fixed_numbers(setup), (T0, p_nom, J_nom, taud), disturbance_input)
     return F, Layout(nq, nv, n, m, nth, sizes, n_extra=n_extra, nq_sensor=nqr)

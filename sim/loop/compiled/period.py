@@ -319,13 +319,22 @@ def build_graph(setup: Setup, verbose: bool = True,
     taud = _disturbance(setup, t, P, th_dist) + d_in
 
     sizes = _sizes(nq, nv, n, con, pdem.task_dim, nominal.nq, nth)
-    rows = {"t": t, "q": q, "v": v, "tau": tau, "taud": taud, "lam": lam, "phi": phi, "p": p,
-            "pdot": pdot, "theta_norm": ca.sqrt(ca.dot(Theta_next, Theta_next)) if nth
-            else ca.SX(0.0), "det_j": det_j, "q_dem": q, "ratio": ratio, **ctl}
+    rows = log_rows(t, q, v, tau, taud, lam, phi, p, pdot, Theta_next, det_j, q, ratio, ctl)
     F = period_function(K, con, sizes, rows, x_next, [x, s_k, w, theta], d_in,
-                        fixed_numbers(setup),
-                        (T0, p_nom, J_nom, taud) if disturbance_input else None)
+                        fixed_numbers(setup), (T0, p_nom, J_nom, taud), disturbance_input)
     return F, Layout(nq, nv, n, m, nth, sizes)
+
+
+def log_rows(t: Any, q: Any, v: Any, tau: Any, taud: Any, lam: Any, phi: Any, p: Any,
+             pdot: Any, Theta_next: Any, det_j: Any, q_dem: Any, ratio: Any,
+             ctl: dict[str, Any]) -> dict[str, Any]:
+    """The log row of a period by name (:mod:`sim.loop.runlog`'s columns): the sample's
+    state, torques, multiplier, task coordinates, ||Theta|| after the update, the checks'
+    det J and ratio, the DEM coordinates ``q_dem`` and the controller's own ``ctl``."""
+    nth = Theta_next.numel()
+    return {"t": t, "q": q, "v": v, "tau": tau, "taud": taud, "lam": lam, "phi": phi, "p": p,
+            "pdot": pdot, "theta_norm": ca.sqrt(ca.dot(Theta_next, Theta_next)) if nth
+            else ca.SX(0.0), "det_j": det_j, "q_dem": q_dem, "ratio": ratio, **ctl}
 
 
 def fold_fixed(ins: list[Any], names: list[str], x_next: Any, y: Any,
@@ -348,13 +357,14 @@ def fold_fixed(ins: list[Any], names: list[str], x_next: Any, y: Any,
 
 def period_function(K: LawConstants, con: Any, sizes: dict[str, int], rows: dict[str, Any],
                     x_next: Any, ins: list[Any], d_in: Any, fixed: Any,
-                    entering: tuple[Any, Any, Any, Any] | None = None) -> Any:
+                    entering: tuple[Any, Any, Any, Any], disturbance_input: bool) -> Any:
     """The period's function of ``ins = [x, s, w, theta]``: ``x_next`` and the log row ``y``
-    (the ``rows`` of ``sizes``, in its order), the fixed numbers folded in. With ``entering =
-    (T0, p_nom, J_nom, taud)`` the disturbance is an input ``d`` and the row gains w = L^T G
-    tau_d on the nominal model (``w_in``, ``w_coupled``; ``sizes`` gains them too)."""
+    (the ``rows`` of ``sizes``, in its order), the fixed numbers folded in. With
+    ``disturbance_input`` the disturbance is an input ``d`` and the row gains w = L^T G tau_d on
+    the nominal model (``entering = (T0, p_nom, J_nom, taud)``: ``w_in``, ``w_coupled``;
+    ``sizes`` gains them too)."""
     names = ["x", "s", "w", "theta"]
-    if entering is not None:
+    if disturbance_input:
         w_c, w_l = _entering(K, *entering)
         sizes["w_in"] = sizes["w_coupled"] = con.r
         rows["w_in"], rows["w_coupled"] = w_l, w_c

@@ -65,6 +65,7 @@ from pin_dem.sim.loop.compiled.period import (
     Layout,
     _disturbance,
     _sizes,
+    log_rows,
     period_function,
 )
 from pin_dem.sim.loop.compiled.stepping import (
@@ -334,11 +335,8 @@ def build_sm_graph(setup: Setup, verbose: bool = True,
     x_next = ca.vertcat(qk, vk, tau, Theta_next, P, q_dem[:n_att], z_next)
 
     sizes = _sizes(nq, nv, n, con, pdem.task_dim, nqd, nth)
-    rows = {"t": t, "q": q, "v": v, "tau": tau, "taud": taud, "lam": lam, "phi": phi,
-            "p": p, "pdot": pdot,
-            "theta_norm": ca.sqrt(ca.dot(Theta_next, Theta_next)) if nth else ca.SX(0.0),
-            "det_j": det_j, "q_dem": q_dem, "ratio": ratio, **ctl}
+    rows = log_rows(t, q, v, tau, taud, lam, phi, p, pdot, Theta_next, det_j, q_dem, ratio,
+                    ctl)
     F = period_function(K, con, sizes, rows, x_next, [x, s_k, w, theta], d_in,
-                        sm_fixed_numbers(setup),
-                        (T0, p_nom, J_nom, taud) if disturbance_input else None)
+                        sm_fixed_numbers(setup), (T0, p_nom, J_nom, taud), disturbance_input)
     return F, Layout(nq, nv, n, m, nth, sizes, n_extra=n_extra, nq_sensor=nqd)
