@@ -35,6 +35,7 @@ from pin_dem.sim.campaign.errors import CampaignError, CampaignIncomplete
 from pin_dem.sim.campaign.lock import DirLock, check_unlocked
 from pin_dem.sim.campaign.spec import (
     BACKENDS,
+    FLUSH_EVERY,
     MAX_TRIALS,
     CampaignSpec,
     check_record,
@@ -158,7 +159,7 @@ def tidy(out: Path, repair: bool = False) -> None:
 
 
 def run_campaign(spec: CampaignSpec, out: Path, scheduler: str | None = None,
-                 workers: int | None = None, flush_every: int = 20,
+                 workers: int | None = None, flush_every: int = FLUSH_EVERY,
                  flush_seconds: float = 10.0, progress: bool = True,
                  command: Sequence[str] | None = None, scheduler_file: str | None = None,
                  timeout: float = 30.0, repair: bool = False,
@@ -250,9 +251,10 @@ def _stream(client: Any, spec: CampaignSpec, out: Path, done: set[tuple[int, str
     ac = as_completed()
     lost_scheduler, last_error, given_up = False, "", 0
     address = client.scheduler.address
+    campaign_id = spec.campaign_id  # a hash of the whole scenario: once, not per task
 
     def submit(batch: list[tuple[int, str]], attempt: int) -> None:
-        key = task_key(spec.campaign_id, batch, attempt)
+        key = task_key(campaign_id, batch, attempt)
         if len(batch) == 1:
             t, c = batch[0]
             fut = client.submit(run_trial, spec.base, spec.seed, t, c, spec.backend, n_links,

@@ -20,6 +20,11 @@ BACKENDS = ("auto", "python", "reference", "compiled", "compiled-c")
 #: the largest ``--trials``: pairs are generated lazily, but the table, the set of finished
 #: pairs read on a rerun and the summary hold one entry per row
 MAX_TRIALS = 1_000_000
+#: rows per Parquet part by default (``--flush-every``; ``--flush-seconds`` flushes a slower
+#: campaign sooner): the client writes a part of 20 campaign rows in about 8 ms (0.40 ms a
+#: row), one of 200 rows in about 32 ms (0.16 ms a row), CPU that workers on the same
+#: machine lack; 200 rows are about a second of a compiled campaign, and fewer files to read
+FLUSH_EVERY = 200
 #: ``[montecarlo]`` keys added after campaigns were first recorded (see :attr:`identity`)
 LATER_MONTECARLO_KEYS = ("travel", "reverse", "friction")
 

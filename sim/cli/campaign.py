@@ -8,7 +8,7 @@ from pathlib import Path
 
 from pin_dem.sim.campaign.cluster import MAX_WORKERS_PER_CORE
 from pin_dem.sim.campaign.sampling import CONTROLLERS
-from pin_dem.sim.campaign.spec import BACKENDS, MAX_TRIALS
+from pin_dem.sim.campaign.spec import BACKENDS, FLUSH_EVERY, MAX_TRIALS
 
 
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
@@ -96,8 +96,8 @@ def add_montecarlo_command(sub: argparse._SubParsersAction) -> None:
                    "sensor delay on the DEM and SM plants; the MuJoCo plant runs with the "
                    "compiled controller, the contact controller's included)")
     p.add_argument("--duration", type=float, default=None, help="override sim.duration [s]")
-    p.add_argument("--flush-every", type=int, default=20, metavar="N",
-                   help="rows per Parquet part file (default 20)")
+    p.add_argument("--flush-every", type=int, default=FLUSH_EVERY, metavar="N",
+                   help=f"rows per Parquet part file (default {FLUSH_EVERY})")
     p.add_argument("--flush-seconds", type=float, default=10.0, metavar="S",
                    help="flush finished rows at least every S seconds (default 10)")
     p.add_argument("--summary-only", action="store_true",
