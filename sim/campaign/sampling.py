@@ -65,21 +65,24 @@ class TrialDraw:
     def columns(self) -> dict[str, Any]:
         """Flat ``p_*`` columns of the campaign table."""
         out: dict[str, Any] = {}
-        for f in dataclasses.fields(self):
-            if f.name in ("trial", "seed"):
-                continue
-            value = getattr(self, f.name)
+        for name in _DRAWN:
+            value = getattr(self, name)
             if isinstance(value, tuple):
-                out.update({f"p_{f.name}_{i}": float(v) for i, v in enumerate(value)})
-            elif f.name == "sim_seed":
+                for i, v in enumerate(value):
+                    out[f"p_{name}_{i}"] = float(v)
+            elif name == "sim_seed":
                 out["sim_seed"] = int(value)
-            elif f.name == "reversed":
+            elif name == "reversed":
                 out["p_reversed"] = bool(value)
             elif value is None:  # not drawn (friction without a range): no column
                 continue
             else:
-                out[f"p_{f.name}"] = float(value)
+                out[f"p_{name}"] = float(value)
         return out
+
+
+#: the drawn fields of a TrialDraw, in their order (its columns)
+_DRAWN = tuple(f.name for f in dataclasses.fields(TrialDraw) if f.name not in ("trial", "seed"))
 
 
 def draw_trial(mc: MonteCarloConfig, seed: int, trial: int, n_links: int, nq: int

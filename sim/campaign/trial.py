@@ -50,6 +50,17 @@ def _numeric(metrics: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+_WORKER: dict[int, str] = {}
+
+
+def _worker() -> str:
+    """``host:pid`` of the process running the task (asked once per process)."""
+    pid = os.getpid()
+    if pid not in _WORKER:
+        _WORKER[pid] = f"{socket.gethostname()}:{pid}"
+    return _WORKER[pid]
+
+
 def run_trial(base: Scenario, seed: int, trial: int, controller: str, backend: str,
               n_links: int) -> dict[str, Any]:
     """One row: the draw, the flags of what was applied, every metric, status and reason."""
@@ -59,7 +70,7 @@ def run_trial(base: Scenario, seed: int, trial: int, controller: str, backend: s
     # back to); the requested one until the run says
     row: dict[str, Any] = {"trial": trial, "controller": controller, "seed": seed,
                            "backend": backend, "backend_requested": backend,
-                           "worker": f"{socket.gethostname()}:{os.getpid()}"}
+                           "worker": _worker()}
     row.update(draw.columns())
     row.update(applied_groups(base))  # also in a failed row: every row has the same flags
     try:
@@ -79,7 +90,7 @@ def run_trial(base: Scenario, seed: int, trial: int, controller: str, backend: s
         msg = f"{type(exc).__name__}: {exc}"
         row.update(status="failed", reason=msg, error=msg)
     row["task_wall_time_s"] = time.perf_counter() - t0
-    for key, value in list(row.items()):
+    for key, value in row.items():  # values replaced in place: the keys stay as they are
         if isinstance(value, float) and not math.isfinite(value):
-            row[key] = float("nan")
+            row[key] = math.nan
     return row

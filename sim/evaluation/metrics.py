@@ -60,6 +60,7 @@ from pin_dem.sim.evaluation.columns import (
 )
 from pin_dem.sim.evaluation.outcome import measures_of
 from pin_dem.sim.evaluation.tracking import (
+    all_finite,
     along_error,
     contact_force_n,
     distance_across,
@@ -229,12 +230,19 @@ def _sample_metrics(res: RunResult, L: dict[str, np.ndarray], v: dict[str, float
     p_a, x1d, lam, t = L["p"][:, n_u:], L["x1d"], L["lam"], L["t"][:, 0]
     tracked = tracking_constraint(setup)
     along = getattr(v, "along", None)
+    # whether p_a and x1^d are finite (the verdict's check, made once): the helpers below
+    # skip theirs when they are
+    finite = getattr(v, "finite", None)
+    if finite is None:
+        finite = all_finite(p_a) and all_finite(x1d)
+    fin = finite or None
     if along is None:
-        along = along_error(tracked, p_a, x1d)
+        along = along_error(tracked, p_a, x1d, fin)
     # along the controller's surface: differs from `along` only on a plant surface it does
     # not know (there it counts the surfaces' geometry, see sim.evaluation.tracking)
-    along_nominal = along if tracked is con else along_error(con, p_a, x1d)
-    across = distance_across(con, p_a, L["phi"])  # from the plant's phi (the true surface)
+    along_nominal = along if tracked is con else along_error(con, p_a, x1d, fin)
+    # from the plant's phi (the true surface)
+    across = distance_across(con, p_a, L["phi"], fin)
     e1 = L["x1"] - x1d
     if setup.nominal.base_rooted:  # the in-plane rows (the held angles: below)
         e1 = e1[:, : con.r - (con.n - 3)]
@@ -242,7 +250,7 @@ def _sample_metrics(res: RunResult, L: dict[str, np.ndarray], v: dict[str, float
     f_sq = getattr(v, "force_sq", None)
     if f_sq is None:
         f_sq = row_sumsq(lam - L["lamd"])
-    fc = contact_force_n(con, p_a, lam)
+    fc = contact_force_n(con, p_a, lam, fin)
     pull_frac, pull_long = pulling_stats(t, lam)
     nb = setup.nominal.n_base
     dqb, dpu = L["q_dem"][:, :nb], L["p"][:, :n_u]  # passive_drift's, from their start

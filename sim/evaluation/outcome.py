@@ -39,7 +39,7 @@ from pin_dem.sim.evaluation.columns import (
     row_norm,
     row_sumsq,
 )
-from pin_dem.sim.evaluation.tracking import along_error, tracking_constraint
+from pin_dem.sim.evaluation.tracking import all_finite, along_error, tracking_constraint
 from pin_dem.sim.setup.scenario import TolerancesConfig
 
 Array = NDArray[np.float64]
@@ -69,10 +69,12 @@ class Measures(dict[str, float]):
     """The measures a verdict judged, by name (:func:`outcome_measures`), with the per-sample
     arrays they came from, for the metrics to reuse (:func:`sim.evaluation.metrics.compute_metrics`:
     not computed twice): ``along`` the tracking error along the constraint [m] (N,),
-    ``force_sq`` ``|lambda - lambda^d|^2`` per sample (N,) (None when not measured)."""
+    ``force_sq`` ``|lambda - lambda^d|^2`` per sample (N,) (None when not measured),
+    ``finite`` whether every entry of p_a and x1^d is (None when not checked)."""
 
     along: Array | None = None
     force_sq: Array | None = None
+    finite: bool | None = None
 
 
 def attitude_excursion(q_b: Array, planar: bool) -> Array:
@@ -161,12 +163,13 @@ def outcome_measures(tol: TolerancesConfig, con: Constraint, t: Array, p_a: Arra
         if one_sided:
             out.update(separations=0.0, separation_time=0.0, touched=0.0)
         return out
-    along = along_error(con, p_a, x1d)
+    finite = all_finite(p_a) and all_finite(x1d)  # once: the metrics reuse it
+    along = along_error(con, p_a, x1d, finite or None)
     e = np.abs(along)
     f_sq = row_sumsq(lam - lamd) if lam.size else np.zeros(N)
     f = np.sqrt(f_sq)  # |lambda - lambda_d| per sample
     att = attitude_excursion(q_b, planar)
-    out.along, out.force_sq = along, f_sq
+    out.along, out.force_sq, out.finite = along, f_sq, finite
     out.update({
         "rms_tracking_m": math.sqrt(nanmean(e * e)),
         "force_error": nanmax(f),
@@ -229,6 +232,7 @@ def classify_finished(tol: TolerancesConfig, con: Constraint, t: Array, p_a: Arr
         measured.update(m)
         if isinstance(measured, Measures):  # with the per-sample arrays, for the metrics
             measured.along, measured.force_sq = m.along, m.force_sq
+            measured.finite = m.finite
     ld = m["lambda_d_max"]
     checks: list[tuple[str, str, float, float, str]] = [
         ("rms_tracking_m", "RMS tracking error", m["rms_tracking_m"], tol.rms_tracking_m,

@@ -30,6 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pin_dem.control import CircleConstraint, Constraint, PositionConstraint
+from pin_dem.control.constraints.hyperplane import _Hyperplane
 from pin_dem.sim.evaluation.columns import row_max, rows_finite
 
 Array = NDArray[np.float64]
@@ -62,13 +63,16 @@ def along_across(con: Constraint, p_a: Array, x1d: Array) -> tuple[Array, Array]
     return along_across_per_sample(con, p_a, x1d)
 
 
-def along_error(con: Constraint, p_a: Array, x1d: Array) -> Array:
+def along_error(con: Constraint, p_a: Array, x1d: Array, finite: bool | None = None
+                ) -> Array:
     """The along part of :func:`along_across` alone (what the verdict and the metrics use:
-    the distance across is not computed)."""
+    the distance across is not computed). ``finite``: True when the caller knows every
+    entry of ``p_a`` and ``x1d`` finite (:func:`all_finite` of both: not checked again),
+    None to check."""
     if isinstance(con, PositionConstraint):
-        return along_error(con.inner, p_a[:, : con.k], x1d[:, : con.inner.r])
+        return along_error(con.inner, p_a[:, : con.k], x1d[:, : con.inner.r], finite)
     if _hyperplane(con):
-        return _along_across_affine(con, p_a, x1d, across=False)[0]
+        return _along_across_affine(con, p_a, x1d, across=False, finite=finite)[0]
     return along_across_per_sample(con, p_a, x1d)[0]
 
 
@@ -84,15 +88,16 @@ def all_finite(a: Array) -> bool:
     return all(bool(np.isfinite(a[:, j]).all()) for j in range(a.shape[1]))
 
 
-def _along_across_affine(con: Constraint, p_a: Array, x1d: Array, across: bool = True
-                         ) -> tuple[Array, Array]:
+def _along_across_affine(con: Constraint, p_a: Array, x1d: Array, across: bool = True,
+                         finite: bool | None = None) -> tuple[Array, Array]:
     """:func:`along_across` for phi(p_a) = J_c p_a + b: constant J_c, the tangent projector
     ``P = I - J_c^T (J_c J_c^T)^{-1} J_c`` and the lift ``p_a^d = sigma-lift(x1^d)`` affine in
     x1^d (built from r + 1 evaluations); the tangent part ``d = P (p_a - p_a^d)`` formed one
     column at a time (n and r are at most 3: short sums, no matrix products over the run).
-    ``across=False``: the distance across is not computed (NaN)."""
+    ``across=False``: the distance across is not computed (NaN); ``finite``: as
+    :func:`along_error`."""
     N, n = p_a.shape
-    if all_finite(p_a) and all_finite(x1d):  # the usual case: no masking
+    if finite or (all_finite(p_a) and all_finite(x1d)):  # the usual case: no masking
         ok = None
         pa, xd = p_a, x1d
     else:
@@ -100,22 +105,20 @@ def _along_across_affine(con: Constraint, p_a: Array, x1d: Array, across: bool =
         if not ok.any():
             return np.full(N, np.nan), np.full(N, np.nan)
         pa, xd = p_a[ok], x1d[ok]
-    x2i, x1i = list(con.x2_index), list(con.x1_index)
-    x2_guess = pa[0][x2i]
-    Jc = np.asarray(con._jacobian(pa[0]), dtype=float)
-    P = np.eye(n) - Jc.T @ np.linalg.solve(Jc @ Jc.T, Jc)
-    r = x1d.shape[1]
-    pd0 = np.asarray(con._lift(np.zeros(r), x2_guess), dtype=float)
-    G = np.stack([np.asarray(con._lift(np.eye(r)[j], x2_guess), dtype=float) - pd0
-                  for j in range(r)], axis=1)  # (n, r)
+    x1i, Jc, P, pd0, G = _affine_parts(con, pa[0], x1d.shape[1])
+    r = G.shape[1]
     e = []  # the columns of p_a - G x1^d - pd0 (p_a^d = pd0 + G x1^d), in that order
     for j in range(n):
         gx = None
         for k in range(r):
-            if G[j, k] != 0.0:
-                gx = xd[:, k] * G[j, k] if gx is None else gx + xd[:, k] * G[j, k]
+            g = float(G[j, k])
+            if g != 0.0:
+                # x * 1.0 is x, bit for bit: that product is not formed
+                gk = xd[:, k] if g == 1.0 else xd[:, k] * g
+                gx = gk if gx is None else gx + gk
         ej = pa[:, j] - gx if gx is not None else pa[:, j].copy()
-        ej -= pd0[j]
+        if pd0[j] != 0.0 or math.copysign(1.0, pd0[j]) < 0.0:
+            ej -= pd0[j]  # (x - (+0.0) is x, bit for bit, -0.0 too: not formed)
         e.append(ej)
     sq = None  # |d|^2, d_i = sum_j P_ij e_j
     for i in range(n):
@@ -140,14 +143,49 @@ def _along_across_affine(con: Constraint, p_a: Array, x1d: Array, across: bool =
         else:
             across_ok = np.abs(pa @ Jc.T + b).max(axis=1) / float(np.linalg.norm(Jc, 2))
     else:
-        across_ok = np.full(pa.shape[0], np.nan)
+        across_ok = None
     if ok is None:
-        return dist, across_ok
+        return dist, np.full(N, np.nan) if across_ok is None else across_ok
     along = np.full(N, np.nan)
     across_out = np.full(N, np.nan)
     along[ok] = dist
-    across_out[ok] = across_ok
+    if across_ok is not None:
+        across_out[ok] = across_ok
     return along, across_out
+
+
+#: the constant parts of a hyperplane's affine maps (:func:`_affine_parts`), by its
+#: numbers: a campaign's trials share the controller's surface
+_AFFINE: dict[tuple[Any, ...], tuple[list[int], Array, Array, Array, Array]] = {}
+
+
+def _affine_parts(con: Constraint, pa0: Array, r: int
+                  ) -> tuple[list[int], Array, Array, Array, Array]:
+    """(x1 index, J_c, tangent projector P, lift offset pd0, lift matrix G (n, r)) of an
+    affine constraint (the lift evaluated from the first sample's x2 as guess, which a
+    line or plane's closed-form lift does not use: cached by its numbers then)."""
+    key = None
+    if isinstance(con, _Hyperplane):
+        key = (type(con), con.point.tobytes(), con.normal.tobytes(), con.x1_index, r)
+        hit = _AFFINE.get(key)
+        if hit is not None:
+            return hit
+    n = pa0.shape[0]
+    x2i, x1i = list(con.x2_index), list(con.x1_index)
+    x2_guess = pa0[x2i]
+    Jc = np.asarray(con._jacobian(pa0), dtype=float)
+    P = np.eye(n) - Jc.T @ np.linalg.solve(Jc @ Jc.T, Jc)
+    pd0 = np.asarray(con._lift(np.zeros(r), x2_guess), dtype=float)
+    G = np.stack([np.asarray(con._lift(np.eye(r)[j], x2_guess), dtype=float) - pd0
+                  for j in range(r)], axis=1)  # (n, r)
+    parts = (x1i, Jc, P, pd0, G)
+    if key is not None:
+        for a in parts[1:]:
+            a.setflags(write=False)  # shared by every later call
+        if len(_AFFINE) > 256:
+            _AFFINE.clear()
+        _AFFINE[key] = parts
+    return parts
 
 
 def along_across_per_sample(con: Constraint, p_a: Array, x1d: Array
@@ -184,13 +222,14 @@ def along_across_per_sample(con: Constraint, p_a: Array, x1d: Array
     return along, across
 
 
-def _affine_rows(con: Constraint, p_a: Array
+def _affine_rows(con: Constraint, p_a: Array, finite: bool | None = None
                  ) -> tuple[Array | None, NDArray[np.bool_] | None]:
     """(constant J_c, mask of finite p_a rows or None when all are) for an affine constraint
-    with at least one finite row; (None, None) otherwise (the per-sample paths)."""
+    with at least one finite row; (None, None) otherwise (the per-sample paths).
+    ``finite``: True when the caller knows every entry of ``p_a`` finite, None to check."""
     if not _hyperplane(con) or not p_a.shape[0]:
         return None, None
-    if all_finite(p_a):
+    if finite or all_finite(p_a):
         return np.asarray(con._jacobian(p_a[0]), dtype=float), None
     finite = rows_finite(p_a)
     if not finite.any():
@@ -198,11 +237,12 @@ def _affine_rows(con: Constraint, p_a: Array
     return np.asarray(con._jacobian(p_a[int(np.argmax(finite))]), dtype=float), finite
 
 
-def contact_force_n(con: Constraint, p_a: Array, lam: Array) -> Array:
+def contact_force_n(con: Constraint, p_a: Array, lam: Array, finite: bool | None = None
+                    ) -> Array:
     """Signed contact force per constraint [N] (N, m): ``lambda_i |row i of J_c|``; NaN where
     p_a is not finite. Affine constraints take one product (constant J_c), equal to
-    :func:`contact_force_n_per_sample` (tested)."""
-    Jc, finite = _affine_rows(con, p_a)
+    :func:`contact_force_n_per_sample` (tested). ``finite``: as :func:`_affine_rows`."""
+    Jc, finite = _affine_rows(con, p_a, finite)
     if Jc is None:
         return contact_force_n_per_sample(con, p_a, lam)
     out = lam * np.sqrt((Jc * Jc).sum(axis=1))
@@ -220,12 +260,13 @@ def contact_force_n_per_sample(con: Constraint, p_a: Array, lam: Array) -> Array
     return out
 
 
-def distance_across(con: Constraint, p_a: Array, phi: Array) -> Array:
+def distance_across(con: Constraint, p_a: Array, phi: Array, finite: bool | None = None
+                    ) -> Array:
     """Distance to a constraint whose value ``phi`` (N, m) was logged (the plant's, the true
     surface): ``max_i |phi_i| / |J_c(p_a)|_2`` [m] per sample, NaN where p_a is not finite.
     Affine constraints take a vectorised path equal to
-    :func:`distance_across_per_sample` (tested)."""
-    Jc, finite = _affine_rows(con, p_a)
+    :func:`distance_across_per_sample` (tested). ``finite``: as :func:`_affine_rows`."""
+    Jc, finite = _affine_rows(con, p_a, finite)
     if Jc is None:
         return distance_across_per_sample(con, p_a, phi)
     # |J_c|_2: of one row its length (the largest singular value of a row vector)
@@ -258,8 +299,11 @@ def pulling_stats(t: Array, lam: Array) -> tuple[float, float]:
         return 0.0, 0.0
     # the runs of pulling samples: first and last index of each (vectorised; one value per
     # run, reduced in order as a sample-by-sample scan would)
-    edges = np.diff(np.concatenate(([0], pull.astype(np.int8), [0])))
+    padded = np.zeros(pull.size + 2, dtype=np.int8)  # [0, pull, 0]
+    padded[1:-1] = pull
+    edges = np.diff(padded)
     starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
     dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
     longest = functools.reduce(max, ((t[ends] - t[starts]) + dt).tolist(), 0.0)
-    return float(pull.mean()), float(longest)
+    # the mean of the flags: their count (a sum of ones, exact) over N, the same float
+    return np.count_nonzero(pull) / pull.size, float(longest)

@@ -68,8 +68,10 @@ def noise_sequence(cfg: SensorConfig, nq: int, n: int, m: int, samples: int,
     if not active:
         return np.zeros((samples, nq + n + m))
     Z = np.random.default_rng(seed).standard_normal((samples, sum(k for _, k, _ in active)))
-    # sigma * z in place, a row of sigmas over the columns (the same products)
-    Z *= np.concatenate([np.full(k, float(sigma)) for _, k, sigma in active])
+    # sigma * z in place, the row of sigmas over the columns repeated for every sample (the
+    # same products as a broadcast row, in one contiguous pass)
+    row = np.concatenate([np.full(k, float(sigma)) for _, k, sigma in active])
+    Z.reshape(-1)[:] *= np.tile(row, samples)
     if len(active) == len(blocks):  # every block drawn: the columns are W's own
         return Z
     W = np.zeros((samples, nq + n + m))

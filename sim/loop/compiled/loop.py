@@ -203,20 +203,23 @@ class CompiledLoop:
         status, error = "ok", None
         t_wall = time.perf_counter()
         k, blown = 0, False
+        evaluators: dict[int, Evaluator] = {}  # by chunk length, looked up once per run
         try:
             for take in self.lengths():
                 length = self._length(take)
+                if length not in evaluators:
+                    evaluators[length] = self._one_trial(length)
                 Y = buf[k:k + take]
                 w = None if W is None else W[k:k + take]
                 if length == take:
-                    x_end = self._one_trial(take).into(x, s_chunk[:take] + k * S, Y, w,
-                                                       self.theta)
+                    x_end = evaluators[take].into(x, s_chunk[:take] + k * S, Y, w,
+                                                  self.theta)
                 else:  # the full chunk into a scratch block, its first rows kept
                     if scratch is None:
                         scratch = np.empty((length, lay.ny))
                     if w is not None:
                         w = np.vstack([w, np.zeros((length - take, w.shape[1]))])
-                    ev = self._one_trial(length)
+                    ev = evaluators[length]
                     ev.into(x, s_chunk + k * S, scratch, w, self.theta)
                     Y[:] = scratch[:take]
                     x_end = ev.state(take)
