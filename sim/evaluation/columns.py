@@ -50,6 +50,8 @@ def row_dist(a: Array, b: Array) -> Array:
 def drift_max(a: Array) -> float:
     """``np.nanmax(np.abs(a - a[:1]))`` of a non-empty log block (N, k): the largest change
     of an entry from the first sample (NaN if every change is)."""
+    if a.shape[1] == 1:  # one column: its own largest change (the fmax of one value)
+        return nanmax(np.abs(a[:, 0] - a[0, 0]))
     return float(np.fmax.reduce([nanmax(np.abs(a[:, j] - a[0, j]))
                                  for j in range(a.shape[1])]))
 

@@ -95,11 +95,13 @@ def position_rows(res: RunResult) -> slice:
     return slice(dem.n_u, dem.n_u + 3) if dem.base_rooted else slice(dem.n_u, None)
 
 
-def orientation_error(res: RunResult) -> np.ndarray:
+def orientation_error(res: RunResult, L: dict[str, np.ndarray] | None = None
+                      ) -> np.ndarray:
     """The end-effector's rotation from its start [rad] per sample: the angle of
     ``R(0)^T R(t)`` from the logged ZYX angles (planar: |phi_ef(t) - phi_ef(0)|); the held
-    angles' largest error when only some are controlled."""
-    L = res.log.trimmed()
+    angles' largest error when only some are controlled. ``L``: the run's trimmed logs,
+    when the caller has them."""
+    L = res.log.trimmed() if L is None else L
     dem, P = res.setup.nominal, L["p"]
     if not P.shape[0]:
         return np.zeros(0)
@@ -141,12 +143,14 @@ def _length(x: np.ndarray) -> float:
     return math.sqrt(float(x @ x))
 
 
-def com_and_reach(res: RunResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def com_and_reach(res: RunResult, L: dict[str, np.ndarray] | None = None
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(t, |c(t) - c(0)|, sum_i |W_i| - |p_a(t) - c(t)|) [s, m, m] along the run: the CoM
     from the logged plant states (:meth:`ConstrainedPlant.com_positions`: the SM state through
     ``pinocchio.centerOfMass`` on the SM and MuJoCo plants, the c states of the DEM plant with
-    ``com_translation``, zero on the pinned DEM plant), p_a the logged inertial end-effector."""
-    L = res.log.trimmed()
+    ``com_translation``, zero on the pinned DEM plant), p_a the logged inertial end-effector.
+    ``L``: the run's trimmed logs, when the caller has them."""
+    L = res.log.trimmed() if L is None else L
     t = L["t"][:, 0]
     if not t.size:
         return t, np.zeros(0), np.zeros(0)
@@ -258,7 +262,7 @@ def _sample_metrics(res: RunResult, L: dict[str, np.ndarray], v: dict[str, float
     peak = taud[0].copy()  # the largest |tau_d,i| per sample (NaN where one is)
     for col in taud[1:]:
         np.maximum(peak, col, out=peak)
-    _, com_drift, reach = com_and_reach(res)
+    _, com_drift, reach = com_and_reach(res, L)
     rms_along = v["rms_tracking_m"] if "rms_tracking_m" in v else _rms(along)
     return {
         # sqrt(nanmean(along^2)): the verdict's RMS tracking error, the same number
@@ -283,7 +287,7 @@ def _sample_metrics(res: RunResult, L: dict[str, np.ndarray], v: dict[str, float
         else float(np.abs(L["tau"]).max()),
         "base_attitude_drift_rad": drift_max(dqb) if dqb.size else float("nan"),
         "ee_orientation_drift_rad": drift_max(dpu) if dpu.size else float("nan"),
-        "max_orientation_error_rad": _nan_if_empty(nanmax, orientation_error(res)),
+        "max_orientation_error_rad": _nan_if_empty(nanmax, orientation_error(res, L)),
         "com_drift_m": nanmax(com_drift),
         "reach_margin_m": nanmin(reach),
         "peak_disturbance_nm": float(np.fmax.reduce([nanmax(col) for col in taud]))

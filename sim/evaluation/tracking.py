@@ -301,8 +301,9 @@ def pulling_stats(t: Array, lam: Array) -> tuple[float, float]:
     # run, reduced in order as a sample-by-sample scan would)
     padded = np.zeros(pull.size + 2, dtype=np.int8)  # [0, pull, 0]
     padded[1:-1] = pull
-    edges = np.diff(padded)
-    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    # the edges alternate, a run's start (+1) then the sample after its end (-1)
+    idx = np.flatnonzero(np.diff(padded))
+    starts, ends = idx[0::2], idx[1::2] - 1
     dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
     longest = functools.reduce(max, ((t[ends] - t[starts]) + dt).tolist(), 0.0)
     # the mean of the flags: their count (a sum of ones, exact) over N, the same float
