@@ -231,10 +231,10 @@ def _affine_rows(con: Constraint, p_a: Array, finite: bool | None = None
         return None, None
     if finite or all_finite(p_a):
         return np.asarray(con._jacobian(p_a[0]), dtype=float), None
-    finite = rows_finite(p_a)
-    if not finite.any():
+    mask = rows_finite(p_a)
+    if not mask.any():
         return None, None
-    return np.asarray(con._jacobian(p_a[int(np.argmax(finite))]), dtype=float), finite
+    return np.asarray(con._jacobian(p_a[int(np.argmax(mask))]), dtype=float), mask
 
 
 def contact_force_n(con: Constraint, p_a: Array, lam: Array, finite: bool | None = None
@@ -242,12 +242,12 @@ def contact_force_n(con: Constraint, p_a: Array, lam: Array, finite: bool | None
     """Signed contact force per constraint [N] (N, m): ``lambda_i |row i of J_c|``; NaN where
     p_a is not finite. Affine constraints take one product (constant J_c), equal to
     :func:`contact_force_n_per_sample` (tested). ``finite``: as :func:`_affine_rows`."""
-    Jc, finite = _affine_rows(con, p_a, finite)
+    Jc, mask = _affine_rows(con, p_a, finite)
     if Jc is None:
         return contact_force_n_per_sample(con, p_a, lam)
     out = lam * np.sqrt((Jc * Jc).sum(axis=1))
-    if finite is not None:
-        out[~finite] = np.nan
+    if mask is not None:
+        out[~mask] = np.nan
     return out
 
 
@@ -266,14 +266,14 @@ def distance_across(con: Constraint, p_a: Array, phi: Array, finite: bool | None
     surface): ``max_i |phi_i| / |J_c(p_a)|_2`` [m] per sample, NaN where p_a is not finite.
     Affine constraints take a vectorised path equal to
     :func:`distance_across_per_sample` (tested). ``finite``: as :func:`_affine_rows`."""
-    Jc, finite = _affine_rows(con, p_a, finite)
+    Jc, mask = _affine_rows(con, p_a, finite)
     if Jc is None:
         return distance_across_per_sample(con, p_a, phi)
     # |J_c|_2: of one row its length (the largest singular value of a row vector)
     nJ = math.sqrt(float(Jc[0] @ Jc[0])) if Jc.shape[0] == 1 else float(np.linalg.norm(Jc, 2))
     out = (np.abs(phi[:, 0]) if phi.shape[1] == 1 else row_max(np.abs(phi))) / nJ
-    if finite is not None:
-        out[~finite] = np.nan
+    if mask is not None:
+        out[~mask] = np.nan
     return out
 
 
