@@ -36,12 +36,17 @@ def chain_sizes(base: Scenario) -> tuple[int, int]:
     return len(chain.bodies), len(base.initial.q)
 
 
+_TEXT_KEYS = frozenset(("status", "error", "reason", "controller", "scenario"))
+
+
 def _numeric(metrics: dict[str, Any]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for key, value in metrics.items():
-        if key in ("status", "error", "reason", "controller", "scenario"):
+        if key in _TEXT_KEYS:
             continue
-        if isinstance(value, bool):
+        if type(value) is float:  # the usual value: kept as it is (float() of it is it)
+            out[key] = value
+        elif isinstance(value, bool):
             out[key] = value
         elif isinstance(value, (int, float)):
             out[key] = float(value)

@@ -264,17 +264,21 @@ def _sample_metrics(res: RunResult, L: dict[str, np.ndarray], v: dict[str, float
         np.maximum(peak, col, out=peak)
     _, com_drift, reach = com_and_reach(res, L)
     rms_along = v["rms_tracking_m"] if "rms_tracking_m" in v else _rms(along)
+    abs_along = getattr(v, "abs_along", None)  # |along|, the verdict's when it has it
+    if abs_along is None or abs_along.shape != along.shape:
+        abs_along = np.abs(along)
+    across_max = nanmax(across)
     return {
         # sqrt(nanmean(along^2)): the verdict's RMS tracking error, the same number
         "rms_tracking_error_m": rms_along,
         "rms_tracking_error_nominal_m": (rms_along if along_nominal is along else
                                          math.sqrt(nanmean(along_nominal * along_nominal))),
-        "max_tracking_error_m": nanmax(np.abs(along)),
+        "max_tracking_error_m": nanmax(abs_along),
         "final_tracking_error_m": float(abs(along[-1])),
         "rms_x1_error_m": math.sqrt(nanmean(e1_sq)) if e1.size else float("nan"),
         "max_x1_error_m": nanmax(np.sqrt(e1_sq)) if e1.size else float("nan"),
-        "max_distance_across_m": nanmax(across),
-        "max_constraint_violation_m": nanmax(across),
+        "max_distance_across_m": across_max,
+        "max_constraint_violation_m": across_max,
         "rms_force_error": math.sqrt(nanmean(f_sq)),
         "max_force_error": v["force_error"] if "force_error" in v
         else nanmax(np.sqrt(f_sq)),

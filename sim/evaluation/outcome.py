@@ -69,10 +69,12 @@ class Measures(dict[str, float]):
     """The measures a verdict judged, by name (:func:`outcome_measures`), with the per-sample
     arrays they came from, for the metrics to reuse (:func:`sim.evaluation.metrics.compute_metrics`:
     not computed twice): ``along`` the tracking error along the constraint [m] (N,),
-    ``force_sq`` ``|lambda - lambda^d|^2`` per sample (N,) (None when not measured),
-    ``finite`` whether every entry of p_a and x1^d is (None when not checked)."""
+    ``abs_along`` its size, ``force_sq`` ``|lambda - lambda^d|^2`` per sample (N,) (None when
+    not measured), ``finite`` whether every entry of p_a and x1^d is (None when not
+    checked)."""
 
     along: Array | None = None
+    abs_along: Array | None = None
     force_sq: Array | None = None
     finite: bool | None = None
 
@@ -169,7 +171,7 @@ def outcome_measures(tol: TolerancesConfig, con: Constraint, t: Array, p_a: Arra
     f_sq = row_sumsq(lam - lamd) if lam.size else np.zeros(N)
     f = np.sqrt(f_sq)  # |lambda - lambda_d| per sample
     att = attitude_excursion(q_b, planar)
-    out.along, out.force_sq, out.finite = along, f_sq, finite
+    out.along, out.abs_along, out.force_sq, out.finite = along, e, f_sq, finite
     out.update({
         "rms_tracking_m": math.sqrt(nanmean(e * e)),
         "force_error": nanmax(f),
@@ -232,7 +234,7 @@ def classify_finished(tol: TolerancesConfig, con: Constraint, t: Array, p_a: Arr
         measured.update(m)
         if isinstance(measured, Measures):  # with the per-sample arrays, for the metrics
             measured.along, measured.force_sq = m.along, m.force_sq
-            measured.finite = m.finite
+            measured.abs_along, measured.finite = m.abs_along, m.finite
     ld = m["lambda_d_max"]
     checks: list[tuple[str, str, float, float, str]] = [
         ("rms_tracking_m", "RMS tracking error", m["rms_tracking_m"], tol.rms_tracking_m,
