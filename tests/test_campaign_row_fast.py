@@ -214,3 +214,23 @@ def test_metrics_of_a_log_with_non_finite_p_a_equal_the_twin():
                     abs(a - b) <= 1e-12 * max(abs(a), abs(b)), (key, a, b)
             else:
                 assert a == b, key
+
+
+@pytest.mark.parametrize("controller", ["paper", "pd"])
+def test_trial_scenario_in_one_copy_equals_the_two_step_copy(controller):
+    """trial_scenario's one Scenario.replace: the scenario of the sections merged first and
+    the name and seed set after (its earlier form)."""
+    import dataclasses
+
+    base = _base()
+    for trial in range(3):
+        draw = draw_trial(base.montecarlo, 4, trial, chain_sizes(base)[0],
+                          len(base.initial.q))
+        sc, _ = trial_scenario(base, draw, controller)
+        sections = {k: getattr(sc, k) for k in ("uncertainty", "initial", "reference",
+                                                "controller", "disturbance", "constraint",
+                                                "sensor")}
+        two_step = dataclasses.replace(base.replace(**sections), name=sc.name,
+                                       seed=draw.sim_seed)
+        assert sc == two_step and sc.seed == draw.sim_seed
+        assert sc.name == f"{base.name}_mc{trial:05d}_{controller}"

@@ -168,6 +168,6 @@ def trial_scenario(base: Scenario, draw: TrialDraw, controller: str
     if applied["applied_sensor"]:
         sections["sensor"] = {"noise_q": draw.noise_q, "noise_qdot": draw.noise_qdot,
                               "noise_lambda": draw.noise_lambda}
-    plain = {k: sections.pop(k) for k in ("name", "seed")}
-    sc = dataclasses.replace(base.replace(**sections), **plain)
-    return sc, applied
+    # one copy: Scenario.replace sets the plain fields (name, seed) as they are and merges
+    # the sections
+    return base.replace(**sections), applied
