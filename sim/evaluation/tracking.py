@@ -305,6 +305,10 @@ def pulling_stats(t: Array, lam: Array) -> tuple[float, float]:
     idx = np.flatnonzero(np.diff(padded))
     starts, ends = idx[0::2], idx[1::2] - 1
     dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
-    longest = functools.reduce(max, ((t[ends] - t[starts]) + dt).tolist(), 0.0)
+    d = (t[ends] - t[starts]) + dt  # each run's length [s]
+    # the largest (and 0): with no NaN among them, numpy's max is the same float as the
+    # pairwise scan (one per noisy sign change of lambda: a long list)
+    longest = max(0.0, float(d.max())) if not np.isnan(d).any() \
+        else functools.reduce(max, d.tolist(), 0.0)
     # the mean of the flags: their count (a sum of ones, exact) over N, the same float
     return np.count_nonzero(pull) / pull.size, float(longest)

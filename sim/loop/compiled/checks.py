@@ -80,14 +80,14 @@ def first_failure(Y: np.ndarray, sl: dict[str, slice], sc: Scenario,
 
 def _all_pass(Y: np.ndarray, sl: dict[str, slice], sc: Scenario, tol: float,
               pull_tol: float) -> bool:
-    """Whether every sample of ``Y`` passes every check (False on any NaN). A logged block
-    (its rows: adjacent columns of the run's (samples, ny) buffer) is reduced at once, one
-    pass over the samples' cache lines rather than one per entry."""
-    tau, q, phi, lam = Y[sl["tau"]], Y[sl["q"]], Y[sl["phi"]], Y[sl["lam"]]
+    """Whether every sample of ``Y`` passes every check (False on any NaN)."""
+    def rows(name: str) -> range:
+        return range(sl[name].start, sl[name].stop)
+
     limit = sc.sim.max_constraint_violation
-    return ((not tau.size or bool(np.isfinite(tau).all()))
-            and (not q.size or bool(np.isfinite(q).all()))
-            and (not phi.size or float(np.abs(phi).max()) <= limit)
-            and (not lam.size or float(lam.min()) >= pull_tol)
+    return (all(bool(np.isfinite(Y[i]).all()) for i in rows("tau"))
+            and all(bool(np.isfinite(Y[i]).all()) for i in rows("q"))
+            and all(float(np.abs(Y[i]).max()) <= limit for i in rows("phi"))
+            and all(float(Y[i].min()) >= pull_tol for i in rows("lam"))
             and float(Y[sl["ratio_nominal"].start].min()) >= tol
             and float(Y[sl["ratio"].start].min()) >= sc.sim.min_hadamard)
