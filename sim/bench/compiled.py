@@ -6,9 +6,10 @@
   checkout only); ``python``: ``simulate(setup)`` and ``simulate(reference=True)``; every
   Python run on a fresh setup built outside the timing;
 - ``vm``: the compiled period in ``mapaccum`` chunks in CasADi's virtual machine, a whole
-  checked run (``run``) and the bare chunk calls (``bare``); ``c``: the same as generated C;
-- trials per second of whole runs through ``map`` over 16 trials: 1 and 2 threads of
-  CasADi's map, and 2 worker processes with 8 trials each.
+  checked run (``run``) and the bare chunk calls (``bare``); ``c``: the same as generated C,
+  the period in a plain C loop (:class:`~pin_dem.sim.loop.compiled.native.PeriodLoop`);
+- trials per second of whole runs through ``map`` of the ``mapaccum`` chunk over 16 trials:
+  1 and 2 threads of CasADi's map, and 2 worker processes with 8 trials each.
 
 Wall and process CPU time per period, medians over interleaved rounds; ratios to
 ``baseline`` and ``python`` of the same run. Needs the ``[fast]`` extra (a note without it).
@@ -55,13 +56,15 @@ def _returns(f: Callable[[], object]) -> Callable[[], Callable[[], object]]:
 
 
 def _bare(loop: Any, n_calls: int) -> Callable[[], None]:
-    """``n_calls`` bare chunk calls of a prepared compiled loop (no checks, no logs)."""
-    ev, x0 = loop.evaluator(), loop.x0()
+    """``n_calls`` bare chunk calls of a prepared compiled loop (no checks, no logs kept): the
+    caller a run uses (as C the period loop, in the VM the ``mapaccum`` chunk)."""
+    ev, x0, theta = loop._one_trial(loop.chunk), loop.x0(), loop.theta
     s = np.arange(loop.chunk, dtype=float)
+    Y = np.empty((loop.chunk, loop.layout.ny))
 
     def bare() -> None:
         for _ in range(n_calls):
-            ev(x0, s)
+            ev.into(x0, s, Y, None, theta)
 
     return bare
 

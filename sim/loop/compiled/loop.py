@@ -23,7 +23,7 @@ import numpy as np
 from pin_dem.casadi_terms import CompiledPathUnavailable
 from pin_dem.sim.loop.compiled.cache import parametric_period
 from pin_dem.sim.loop.compiled.checks import first_failure
-from pin_dem.sim.loop.compiled.native import Evaluator, compile_c
+from pin_dem.sim.loop.compiled.native import Evaluator, LoopEvaluator, PeriodLoop, compile_c
 from pin_dem.sim.loop.compiled.numbers import law_constants, period_numbers
 from pin_dem.sim.loop.compiled.period import Layout, extra_state
 from pin_dem.sim.loop.runlog import RunLog, RunResult, progress_line
@@ -36,16 +36,15 @@ from pin_dem.sim.setup.sensors import noise_sequence
 #: takes to build the mapaccum (measured with casadi 3.8: ~2 ms up to 512 periods, ~40 ms
 #: from 1000 on, paid by every run of a new model, i.e. every campaign trial)
 CHUNK = 500
-#: the largest remainder of a C run, as a fraction of its chunk, that runs in CasADi's VM
-#: (about 5 us per period there against about 1.1 us as C, measured on the paper's DEM, the
-#: full C chunk then costing more)
-VM_REMAINDER = 0.125
 
 
 #: chunk functions and their callers shared by every loop of a structure in this process,
 #: by (period key, length, C or VM[, trials, threads])
 _CHUNKS: dict[tuple[Any, ...], Any] = {}
-_EVALUATORS: dict[tuple[Any, ...], Evaluator] = {}
+_EVALUATORS: dict[tuple[Any, ...], Any] = {}
+#: the structures' period loops as C (:class:`~sim.loop.compiled.native.PeriodLoop`), by
+#: ("loop", period key, CC)
+_LOOPS: dict[tuple[Any, ...], PeriodLoop] = {}
 
 
 def _chunk_of(period: Any, length: int, name: str) -> Any:
@@ -124,17 +123,21 @@ class CompiledLoop:
     def prepare(self) -> CompiledLoop:
         """Build (and compile) every chunk function a run needs, e.g. before timing it."""
         for length in set(self.lengths()):
-            self._one_trial(self._length(length))
+            self._one_trial(length)
         return self
 
-    def _length(self, take: int) -> int:
-        """The chunk that runs ``take`` periods: the full C chunk (its first rows kept) for
-        a remainder of more than :data:`VM_REMAINDER` of it, else a VM chunk of exactly
-        ``take`` (the last sample of an N = duration / dt + 1 run is one period: 499 periods
-        of C computed for nothing cost more than one in the VM)."""
-        return self.chunk if self.codegen and take > self.chunk * VM_REMAINDER else take
-
-    def _one_trial(self, length: int) -> Evaluator:
+    def _one_trial(self, length: int) -> Evaluator | LoopEvaluator:
+        """The caller of ``length`` periods of one trial: as C the structure's period loop
+        (one per structure and process, its state buffer of one chunk), in the VM the
+        ``mapaccum`` chunk of that length."""
+        if self.codegen:
+            k: tuple[Any, ...] = ("loop", self.key, os.environ.get("CC"))
+            ke = (*k, self.chunk)
+            if ke not in _EVALUATORS:
+                if k not in _LOOPS:
+                    _LOOPS[k] = PeriodLoop(self.period, self.key)
+                _EVALUATORS[ke] = LoopEvaluator(_LOOPS[k], self.chunk)
+            return _EVALUATORS[ke]
         k = (*self._chunk_key(length), 1, 1)
         if k not in _EVALUATORS:
             _EVALUATORS[k] = Evaluator(self.chunk_fn(length), self.layout.nx,
@@ -199,30 +202,17 @@ class CompiledLoop:
         x = self.x0()
         W = self.noise()
         s_chunk = np.arange(C, dtype=float) * S  # substeps taken at each sample of a chunk
-        scratch: np.ndarray | None = None
         status, error = "ok", None
         t_wall = time.perf_counter()
         k, blown = 0, False
-        evaluators: dict[int, Evaluator] = {}  # by chunk length, looked up once per run
+        evaluators: dict[int, Any] = {}  # by chunk length, looked up once per run
         try:
             for take in self.lengths():
-                length = self._length(take)
-                if length not in evaluators:
-                    evaluators[length] = self._one_trial(length)
+                if take not in evaluators:
+                    evaluators[take] = self._one_trial(take)
                 Y = buf[k:k + take]
                 w = None if W is None else W[k:k + take]
-                if length == take:
-                    x_end = evaluators[take].into(x, s_chunk[:take] + k * S, Y, w,
-                                                  self.theta)
-                else:  # the full chunk into a scratch block, its first rows kept
-                    if scratch is None:
-                        scratch = np.empty((length, lay.ny))
-                    if w is not None:
-                        w = np.vstack([w, np.zeros((length - take, w.shape[1]))])
-                    ev = evaluators[length]
-                    ev.into(x, s_chunk + k * S, scratch, w, self.theta)
-                    Y[:] = scratch[:take]
-                    x_end = ev.state(take)
+                x_end = evaluators[take].into(x, s_chunk[:take] + k * S, Y, w, self.theta)
                 k += take
                 log.count = k
                 if blown:  # the chunk after a non-finite state: its first row fails

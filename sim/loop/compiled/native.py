@@ -4,12 +4,14 @@ CasADi's buffer interface (no DM conversions)."""
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import os
 import shutil
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -48,43 +50,177 @@ def cflags(source: Path) -> tuple[str, ...]:
     return tuple("-O1" if f == "-O3" else f for f in CFLAGS)
 
 
-def compile_c(F: Any, verbose: bool, key: str | None = None) -> Any:
-    """``F`` as generated C compiled with ``cc`` and :func:`cflags`, cached on disk by ``key`` (a
-    structure's :func:`~sim.loop.compiled.cache.period_key` and the chunk length) or by the
-    function's content."""
+def _c_compiler() -> str:
     wanted = os.environ.get("CC")
     cc = shutil.which(wanted) if wanted else shutil.which("gcc") or shutil.which("cc")
     if cc is None:
         raise CompiledPathUnavailable(f"no C compiler ({'CC=' + wanted if wanted else 'gcc'}) "
                                       "for the generated C")
-    key = key or hashlib.sha256(F.serialize().encode()).hexdigest()[:24]
+    return cc
+
+
+def _shared_library(stem: str, write: Callable[[str], str], verbose: bool,
+                    what: str = "the closed-loop period") -> Path:
+    """The cached library ``$PIN_DEM_CACHE/periods/{stem}_{flags tag}.so``, compiled now when
+    absent from the C file ``write(stem)`` writes in the current (a fresh temporary)
+    directory and names."""
+    cc = _c_compiler()
     d = cache_dir() / "periods"
     d.mkdir(parents=True, exist_ok=True)
-    so = d / f"{F.name()}_{key}_{_FLAGS_TAG}.so"
-    if not so.is_file():
-        t0 = time.perf_counter()
-        cwd = os.getcwd()
-        tmp = d / f"tmp_{key}_{os.getpid()}"
-        tmp.mkdir(exist_ok=True)
-        try:
-            os.chdir(tmp)
-            F.generate(f"{F.name()}_{key}.c")
-        finally:
-            os.chdir(cwd)
-        src = tmp / f"{F.name()}_{key}.c"
-        out = tmp / so.name
-        proc = subprocess.run([cc, *cflags(src), "-shared", "-fPIC", str(src), "-o", str(out),
-                               "-lm"], capture_output=True, text=True)
-        if proc.returncode != 0:
-            raise CompiledPathUnavailable(f"compiling the generated C failed: "
-                                          f"{proc.stderr.strip()[:200]}")
-        out.replace(so)
-        shutil.rmtree(tmp, ignore_errors=True)
-        if verbose:
-            print(f"pin-dem: compiled the closed-loop period to C in "
-                  f"{time.perf_counter() - t0:.1f} s (once per robot structure and "
-                  f"controller, cached in {d})", file=sys.stderr)
-    return ca.external(F.name(), str(so))
+    so = d / f"{stem}_{_FLAGS_TAG}.so"
+    if so.is_file():
+        return so
+    t0 = time.perf_counter()
+    cwd = os.getcwd()
+    tmp = d / f"tmp_{stem}_{os.getpid()}"
+    tmp.mkdir(exist_ok=True)
+    try:
+        os.chdir(tmp)
+        src = tmp / write(stem)
+    finally:
+        os.chdir(cwd)
+    out = tmp / so.name
+    proc = subprocess.run([cc, *cflags(src), "-shared", "-fPIC", str(src), "-o", str(out),
+                           "-lm"], capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise CompiledPathUnavailable(f"compiling the generated C failed: "
+                                      f"{proc.stderr.strip()[:200]}")
+    out.replace(so)
+    shutil.rmtree(tmp, ignore_errors=True)
+    if verbose:
+        print(f"pin-dem: compiled {what} to C in {time.perf_counter() - t0:.1f} s (once per "
+              f"robot structure and controller, cached in {d})", file=sys.stderr)
+    return so
+
+
+def compile_c(F: Any, verbose: bool, key: str | None = None) -> Any:
+    """``F`` as generated C compiled with ``cc`` and :func:`cflags`, cached on disk by ``key`` (a
+    structure's :func:`~sim.loop.compiled.cache.period_key` and the chunk length) or by the
+    function's content."""
+    key = key or hashlib.sha256(F.serialize().encode()).hexdigest()[:24]
+
+    def write(stem: str) -> str:
+        F.generate(f"{stem}.c")
+        return f"{stem}.c"
+
+    return ca.external(F.name(), str(_shared_library(f"{F.name()}_{key}", write, verbose)))
+
+
+#: the loop around the generated period (:class:`PeriodLoop`): period k reads the state the
+#: period before wrote (x0 for the first), its own s and w, the one theta, and writes its
+#: state and its log row straight into the caller's rows k of X and Y
+_LOOP_C = """
+#include "{period}.c"
+int pin_dem_period_loop(const casadi_real* x0, const casadi_real* s, const casadi_real* w,
+                        const casadi_real* theta, casadi_real* X, casadi_real* Y, long n) {{
+  const casadi_real* arg[{sz_arg}];
+  casadi_real* res[{sz_res}];
+  casadi_int iw[{sz_iw}];
+  casadi_real work[{sz_w}];
+  long k;
+  for (k = 0; k < n; ++k) {{
+    arg[0] = k ? X + (k - 1) * {nx} : x0;
+    arg[1] = s + k;
+    arg[2] = w + k * {nw};
+    arg[3] = theta;
+    res[0] = X + k * {nx};
+    res[1] = Y + k * {ny};
+    if ({period}(arg, res, iw, work, 0)) return 1;
+  }}
+  return 0;
+}}
+"""
+
+
+class PeriodLoop:
+    """The structure's period ``F(x, s, w, theta) -> (x_next, y)`` as generated C with a plain
+    C loop around it (:data:`_LOOP_C`), called through ctypes: ``n`` periods write their
+    states and log rows straight into the caller's arrays, ``theta`` passed by address.
+
+    This replaces CasADi's ``mapaccum`` of the period in the compiled runs: its generated
+    code copies ``theta`` once per period into a (ntheta, chunk) block (1.4 MB per 500-period
+    chunk of the paper's DEM) and copies each output once per level of its nesting. The
+    period's own code is the same, so are the results, bit for bit (tested); the period costs
+    about 0.74 us against 1.0-1.1 us (the paper's DEM, measured on 500-period calls)."""
+
+    def __init__(self, F: Any, key: str, verbose: bool = True) -> None:
+        if F.n_in() != 4 or F.n_out() != 2 or not all(
+                F.sparsity_in(i).is_dense() for i in range(4)) or not all(
+                F.sparsity_out(i).is_dense() for i in range(2)):
+            raise CompiledPathUnavailable("the period loop needs F(x, s, w, theta) -> "
+                                          "(x_next, y), all dense")
+        self.nx, self.nw, self.ny = F.size1_in(0), F.size1_in(2), F.size1_out(1)
+        self.ntheta = F.size1_in(3)
+        name = F.name()
+        fmt = {"period": name, "sz_arg": max(F.sz_arg(), 4), "sz_res": max(F.sz_res(), 2),
+               "sz_iw": max(F.sz_iw(), 1), "sz_w": max(F.sz_w(), 1), "nx": self.nx,
+               "nw": self.nw, "ny": self.ny}
+
+        def write(stem: str) -> str:
+            F.generate(f"{name}.c")
+            with open(f"{stem}.c", "w") as fh:
+                fh.write(_LOOP_C.format(**fmt))
+            return f"{stem}.c"
+
+        lib = ctypes.CDLL(str(_shared_library(f"loop_{key}", write, verbose)))
+        fn = lib.pin_dem_period_loop
+        fn.argtypes = [ctypes.c_void_p] * 6 + [ctypes.c_long]
+        fn.restype = ctypes.c_int
+        self._fn = fn
+        self._lib = lib  # kept alive with the function
+
+    def __call__(self, x0: np.ndarray, s: np.ndarray, w: np.ndarray, theta: np.ndarray,
+                 X: np.ndarray, Y: np.ndarray) -> None:
+        """``len(s)`` periods from ``x0`` (nx,): states into ``X`` (>= n, nx), log rows into
+        ``Y`` (n, ny), ``w`` (>= n, nw), ``theta`` (ntheta,); every array C-contiguous
+        float64 (checked)."""
+        n = len(s)
+        for a, shape in ((x0, (self.nx,)), (theta, (self.ntheta,))):
+            if a.shape != shape:
+                raise ValueError(f"expected shape {shape}, got {a.shape}")
+        for a, cols in ((w, self.nw), (X, self.nx), (Y, self.ny)):
+            if a.ndim != 2 or a.shape[1] != cols or a.shape[0] < n:
+                raise ValueError(f"expected at least ({n}, {cols}), got {a.shape}")
+        for a in (x0, s, w, theta, X, Y):
+            if a.dtype != np.float64 or not a.flags.c_contiguous:
+                raise ValueError("the period loop takes C-contiguous float64 arrays")
+        if Y.shape[0] != n:
+            raise ValueError(f"Y must have {n} rows, got {Y.shape[0]}")
+        if self._fn(x0.ctypes.data, s.ctypes.data, w.ctypes.data, theta.ctypes.data,
+                    X.ctypes.data, Y.ctypes.data, n):
+            raise RuntimeError("the generated period returned an error")
+
+
+class LoopEvaluator:
+    """:class:`Evaluator`'s one-trial ``into`` and ``state`` on a :class:`PeriodLoop`: any
+    number of periods up to ``capacity`` per call (a run's remainder too), no copy of the
+    outputs."""
+
+    def __init__(self, loop: PeriodLoop, capacity: int) -> None:
+        self._loop = loop
+        self._X = np.zeros((capacity, loop.nx))
+        self._w0 = np.zeros((capacity, loop.nw))  # no sensor noise
+        self._n = 0
+
+    def into(self, x0: np.ndarray, s: np.ndarray, Y: np.ndarray,
+             w: np.ndarray | None = None, theta: np.ndarray | None = None) -> np.ndarray:
+        """``len(Y)`` periods with their log rows written into ``Y`` (n, ny) (a C-contiguous
+        block of the caller's rows), the sensor noise ``w`` (n, nw; None: zeros) and the
+        numbers ``theta``; returns the state after the last period (a view)."""
+        n = Y.shape[0]
+        if theta is None:
+            raise ValueError("the period loop needs theta on every call")
+        if n > self._X.shape[0]:
+            raise ValueError(f"{n} periods exceed the loop's {self._X.shape[0]}")
+        self._loop(np.ascontiguousarray(x0, dtype=float), np.ascontiguousarray(s, dtype=float),
+                   self._w0 if w is None else np.ascontiguousarray(w, dtype=float),
+                   np.ascontiguousarray(theta, dtype=float), self._X, Y)
+        self._n = n
+        return self._X[n - 1]
+
+    def state(self, periods: int) -> np.ndarray:
+        """The state after ``periods`` periods of the last call (a view)."""
+        return self._X[periods - 1]
 
 
 class Evaluator:
