@@ -90,6 +90,30 @@ class LawGains:
         return k
 
 
+#: T (and for an affine constraint its constant L and J_c) by constraint (frozen): the
+#: controllers of every setup that shares one (a gain sweep, a campaign) compute them once
+_CONSTANTS: dict[int, tuple[Constraint, Array, Array | None, Array | None]] = {}
+
+
+def _constraint_constants(constraint: Constraint) -> tuple[Array, Array | None, Array | None]:
+    """(T, L, J_c) of ``constraint`` as read-only arrays (L, J_c: None unless affine, where
+    they are constant: computed, and J_c's rank checked, at x1 = 0), once per constraint."""
+    got = _CONSTANTS.get(id(constraint))
+    if got is None or got[0] is not constraint:
+        T = constraint.T
+        T.setflags(write=False)
+        L = Jc = None
+        if constraint.is_affine:
+            r, n = constraint.r, constraint.n
+            L = _ro_view(constraint.L(np.zeros(r), np.zeros(n)))
+            Jc = _ro_view(constraint.J_c(np.zeros(n)))
+        if len(_CONSTANTS) > 64:
+            _CONSTANTS.clear()
+        got = _CONSTANTS[id(constraint)] = (constraint, T, L, Jc)  # the constraint kept: its
+        # id names no other object while it is here
+    return got[1], got[2], got[3]
+
+
 class Controller(ABC):
     """Abstract controller: ``reset(meas0)``, ``step(meas, ref) -> tau``, read-only state."""
 
@@ -146,7 +170,8 @@ class ConstrainedController(Controller):
         self.n_u = int(model.n_u)
         self._x1i = np.array(constraint.x1_index)
         self._x2i = np.array(constraint.x2_index)
-        self._T = constraint.T
+        consts = _constraint_constants(constraint)
+        self._T = consts[0]
         # buffers
         r, m, n = self.r, self.m, self.n
         #: x1^d, its rate and acceleration as the rows of one (3, r) buffer
@@ -171,8 +196,7 @@ class ConstrainedController(Controller):
         #: affine constraint: L and J_c are constant, computed (and checked) once here
         self._affine = bool(constraint.is_affine)
         if self._affine:
-            self._L_const = _ro_view(constraint.L(np.zeros(r), np.zeros(n)))
-            self._Jc_const = _ro_view(constraint.J_c(np.zeros(n)))
+            self._L_const, self._Jc_const = consts[1], consts[2]
         #: x1 and x1dot read from p and pdot in one index each
         self._x1p = self.n_u + self._x1i
         #: k0 per x1 row (k0_held on the held orientation rows)

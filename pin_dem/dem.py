@@ -10,6 +10,7 @@ with more, ``p = [q_b; x, y, z; orientation; extra joints]`` (:mod:`pin_dem.task
 
 from __future__ import annotations
 
+import copy
 import math
 import os
 import warnings
@@ -179,6 +180,20 @@ class DEMModel(RigidModel):
                   orientation_ref: ArrayLike | None = None) -> DEMModel:
         """The same DEM with other task coordinates (a new model; this one is unchanged)."""
         return type(self)(self.chain, self.urdf, self.singular_tol, task, orientation_ref)
+
+    def owned_copy(self) -> DEMModel:
+        """This model with Pinocchio models and Data of its own (copies: a change to one
+        reaches no other), sharing what no query writes (the frozen chain, the URDF text, the
+        task layout, R_ref); the numbers are this model's, bit for bit."""
+        new = copy.copy(self)
+        new.model = pin.Model(self.model)
+        new.data = pin.Data(new.model)
+        if self._vmodel is self.model:
+            new._vmodel, new._vdata = new.model, new.data
+        else:
+            new._vmodel = pin.Model(self._vmodel)
+            new._vdata = pin.Data(new._vmodel)
+        return new
 
     @property
     def orientation_ref(self) -> Array:

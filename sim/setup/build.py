@@ -292,6 +292,12 @@ _CHAINS: dict[tuple[int, int, int, int], tuple[str | None, Chain | None, str]] =
 def _read_robot(path: Path) -> tuple[str | None, Chain | None, str]:
     """(role marker, chain, text) of a DEM URDF, parsed once per file version (the file by
     device and inode: one stat, whatever name or link reaches it)."""
+    return _read_robot_keyed(path)[1]
+
+
+def _read_robot_keyed(path: Path) -> tuple[tuple[int, int, int, int],
+                                           tuple[str | None, Chain | None, str]]:
+    """(the file's version key, :func:`_read_robot`)."""
     st = os.stat(path)
     key = (st.st_dev, st.st_ino, st.st_mtime_ns, st.st_size)
     got = _CHAINS.get(key)
@@ -301,19 +307,35 @@ def _read_robot(path: Path) -> tuple[str | None, Chain | None, str]:
         if len(_CHAINS) > 64:
             _CHAINS.clear()
         _CHAINS[key] = got
-    return got
+    return key, got
 
 
-def build(sc: Scenario) -> Setup:
-    """Build the nominal model, the plant (with uncertainty) and the controller."""
-    path = resolve_urdf(sc.robot.dem)
-    role, nominal_chain, text = _read_robot(path)
-    if role == "sm":
-        dem_file = f"{path.stem}_dem.urdf"
-        raise ScenarioError("robot.dem", f"'{path}' is an SM URDF (the free-floating robot); "
-                            "give its DEM (written by: pin-dem dem "
-                            f"{shlex.quote(str(path))} -o {shlex.quote(dem_file)})")
-    assert nominal_chain is not None  # parsed for every role but "sm"
+@dataclass(frozen=True)
+class _Models:
+    """The part of a setup fixed by the robot file and the ``[task]``, ``[initial]``,
+    ``[uncertainty]`` and ``[constraint]`` sections (and ``sim.min_hadamard``), checked:
+    the models are templates (each setup gets :meth:`DEMModel.owned_copy`), the chains and
+    constraints are frozen (shared)."""
+
+    nominal: DEMModel
+    plant_chain: Chain
+    plant_dem: DEMModel
+    q0: np.ndarray
+    v0: np.ndarray
+    p_a0: np.ndarray
+    surface: Constraint
+    plant_con: Constraint
+    constraint: Constraint
+
+
+#: checked model parts by (robot file version, task, initial, uncertainty, constraint,
+#: min_hadamard): a gain sweep or a campaign over non-model keys builds them once
+_MODELS: dict[tuple[object, ...], _Models] = {}
+
+
+def _models(sc: Scenario, nominal_chain: Chain, text: str) -> _Models:
+    """The nominal and plant models, the start state and the constraints of ``sc``, with
+    every check of them (the errors :func:`build` raises)."""
     try:
         task = TaskCoordinates(sc.task.controlled, sc.task.extra)
         nominal = DEMModel(nominal_chain, text, task=task)
@@ -361,6 +383,33 @@ def build(sc: Scenario) -> Setup:
     if np.abs(tangent).max() > 1e-9:
         raise ScenarioError("initial.v", f"the end-effector velocity leaves the constraint "
                             f"(d phi/dt = {tangent} at t = 0)")
+    for a in (q0, v0, p_a0):
+        a.setflags(write=False)
+    return _Models(nominal, plant_chain, plant_dem, q0, v0, p_a0, surface, plant_con,
+                   constraint)
+
+
+def build(sc: Scenario) -> Setup:
+    """Build the nominal model, the plant (with uncertainty) and the controller."""
+    path = resolve_urdf(sc.robot.dem)
+    file_key, (role, nominal_chain, text) = _read_robot_keyed(path)
+    if role == "sm":
+        dem_file = f"{path.stem}_dem.urdf"
+        raise ScenarioError("robot.dem", f"'{path}' is an SM URDF (the free-floating robot); "
+                            "give its DEM (written by: pin-dem dem "
+                            f"{shlex.quote(str(path))} -o {shlex.quote(dem_file)})")
+    assert nominal_chain is not None  # parsed for every role but "sm"
+    key = (file_key, sc.task, sc.initial, sc.uncertainty, sc.constraint, sc.sim.min_hadamard)
+    parts = _MODELS.get(key)
+    if parts is None:
+        parts = _models(sc, nominal_chain, text)
+        if len(_MODELS) > 64:
+            _MODELS.clear()
+        _MODELS[key] = parts
+    nominal, plant_dem = parts.nominal.owned_copy(), parts.plant_dem.owned_copy()
+    plant_chain, surface, plant_con = parts.plant_chain, parts.surface, parts.plant_con
+    constraint = parts.constraint
+    q0, v0, p_a0 = parts.q0.copy(), parts.v0.copy(), parts.p_a0
     n = nominal.n_active
     if sc.disturbance.kind != "none" and len(sc.disturbance.amplitude) != n:
         raise ScenarioError("disturbance.amplitude", f"needs {n} entries (one per active "
