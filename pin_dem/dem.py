@@ -10,7 +10,6 @@ with more, ``p = [q_b; x, y, z; orientation; extra joints]`` (:mod:`pin_dem.task
 
 from __future__ import annotations
 
-import copy
 import math
 import os
 import warnings
@@ -185,7 +184,8 @@ class DEMModel(RigidModel):
         """This model with Pinocchio models and Data of its own (copies: a change to one
         reaches no other), sharing what no query writes (the frozen chain, the URDF text, the
         task layout, R_ref); the numbers are this model's, bit for bit."""
-        new = copy.copy(self)
+        new = object.__new__(type(self))
+        new.__dict__.update(self.__dict__)  # copy.copy without its reduce protocol
         new.model = pin.Model(self.model)
         new.data = pin.Data(new.model)
         if self._vmodel is self.model:

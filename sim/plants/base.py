@@ -84,7 +84,7 @@ class ConstrainedPlant(ABC):
         (appended to q and v; the DEM plant's centre-of-mass translation)."""
         self.rigid = rigid
         self.model = rigid.model
-        self.data = rigid.model.createData()
+        self.data = pin.Data(rigid.model)  # createData() without its Python wrapper
         self.ee = rigid.ee_frame
         self.constraint = constraint
         self.alpha = float(baumgarte)
@@ -104,7 +104,7 @@ class ConstrainedPlant(ABC):
                                         if self._affine else None)
         #: sensors read through their own Data, so that the dynamics Data stays as the last
         #: accel() left it (see _prepare)
-        self._sensor_data = rigid.model.createData()
+        self._sensor_data = pin.Data(rigid.model)
         self._prepared: tuple[float, Array, Array] | None = None
         self._A = np.zeros((self.m, rigid.nv))
         self._gamma = np.zeros(self.m)

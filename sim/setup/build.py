@@ -68,13 +68,18 @@ class Setup:
 
 def resolve_urdf(name: str) -> Path:
     """A committed URDF by name (``uarm_dem``) or a path."""
-    p = Path(name)
-    if p.is_file():
-        return p
-    q = _shipped_dir() / (name if name.endswith(".urdf") else f"{name}.urdf")
-    if q.is_file():
+    if os.path.isfile(name):
+        return Path(name)
+    q = _shipped_path(name)
+    if os.path.isfile(q):
         return q
     raise ScenarioError("robot.dem", f"no URDF named {name!r} (looked in {_shipped_dir()})")
+
+
+@functools.lru_cache(maxsize=256)
+def _shipped_path(name: str) -> Path:
+    """Where the shipped URDF ``name`` (``.urdf`` added unless given) would be."""
+    return _shipped_dir() / (name if name.endswith(".urdf") else f"{name}.urdf")
 
 
 @functools.cache

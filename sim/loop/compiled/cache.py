@@ -38,8 +38,9 @@ def period_key(setup: Setup, disturbance_input: bool = False,
     plant, nominal, pdem, con = setup.plant, setup.nominal, setup.plant_dem, setup.constraint
     K, Kp = law_constants(setup) if constants is None else constants
     parts = (
-        _VERSION, ca.CasadiMeta.version(), _SOURCE_HASH, model_key(plant.model, plant.ee),
-        model_key(nominal._vmodel, nominal._vee), K.structure(),
+        _VERSION, ca.CasadiMeta.version(), _SOURCE_HASH,
+        _model_key(plant.rigid, plant.model, plant.ee),
+        _model_key(nominal, nominal._vmodel, nominal._vee), K.structure(),
         None if Kp is None else Kp.structure(CONSTRAINT_NUMERIC),
         plant.rigid.nq, plant.rigid.nv, nominal.nq, nominal.n_active, con.m, con.n, con.r,
         pdem.planar, pdem.task_dim, nominal.planar,
@@ -47,14 +48,61 @@ def period_key(setup: Setup, disturbance_input: bool = False,
         tuple(nominal._phi_signs) if nominal.planar else (),
         float(sc.sim.dt_control), int(sc.sim.substeps), sc.disturbance.kind,
         sc.disturbance.time_origin, len(sc.sensor.torque_limit or ()), bool(disturbance_input),
-        sc.plant_kind, model_key(pdem._vmodel, pdem._vee) if sc.plant_kind == "sm" else None,
+        sc.plant_kind,
+        _model_key(pdem, pdem._vmodel, pdem._vee) if sc.plant_kind == "sm" else None,
         bool(sc.plant.com_translation), sc.controller.kind,
         contact_structure(setup) if sc.controller.kind == "contact" else None)
     fixed, nums = fixed_numbers(setup, numbers)
-    h = hashlib.sha256(repr(parts).encode())
+    h = _parts_hash(parts)
     h.update(np.packbits(fixed).tobytes())
     h.update(nums[fixed].tobytes())
     return h.hexdigest()[:24]
+
+
+#: sha256 of ``repr(parts)`` by the parts of :func:`period_key` (hashable ones): a sweep over
+#: numbers hashes the same structure once
+_PARTS: dict[tuple[Any, ...], Any] = {}
+
+
+def _parts_hash(parts: tuple[Any, ...]) -> Any:
+    """A fresh sha256 object fed ``repr(parts)``, from a copy of the one kept for equal
+    parts (the repr computed afresh when they are not hashable)."""
+    try:
+        got = _PARTS.get(parts)
+    except TypeError:  # an unhashable part: no memo
+        return hashlib.sha256(repr(parts).encode())
+    if got is None:
+        got = hashlib.sha256(repr(parts).encode())
+        if len(_PARTS) > 64:
+            _PARTS.clear()
+        _PARTS[parts] = got
+    return got.copy()
+
+
+#: :func:`model_key` by (class, URDF text, model or twin, frame, njoints, nq, nv) of a
+#: model's owner: every setup's models are copies of the ones parsed from that text, so the
+#: structure it hashes is the text's (the sizes guard against a model swapped in)
+_MODEL_KEYS: dict[tuple[Any, ...], str] = {}
+
+
+def _model_key(rigid: Any, model: Any, frame: int) -> str:
+    """:func:`model_key` of ``model`` (``rigid.model`` or the twin ``rigid._vmodel`` of a
+    :class:`pin_dem.rigid.RigidModel`), once per URDF text; the zero-gravity check of
+    :func:`~pin_dem.casadi_terms.model_structure` on every call."""
+    urdf = getattr(rigid, "urdf", None)
+    if urdf is None or (model is not rigid.model and model is not rigid._vmodel):
+        return model_key(model, frame)
+    if np.any(np.asarray(model.gravity.linear) != 0.0):
+        raise CompiledPathUnavailable("the generator assumes zero gravity")
+    k = (type(rigid), urdf, model is rigid.model, int(frame), model.njoints, model.nq,
+         model.nv)
+    got = _MODEL_KEYS.get(k)
+    if got is None:
+        got = model_key(model, frame)
+        if len(_MODEL_KEYS) > 64:
+            _MODEL_KEYS.clear()
+        _MODEL_KEYS[k] = got
+    return got
 
 
 def _source_hash() -> str:

@@ -83,8 +83,26 @@ def fixed_numbers(setup: Setup, numbers: np.ndarray | None = None
         return sm_fixed_numbers(setup)
     nums = period_numbers(setup) if numbers is None else numbers
     fixed = nums == 0.0
-    o = 0
-    for model in (setup.plant.model, setup.nominal._vmodel):
-        fixed[o + rotation_entries(model.njoints - 1)] = True
-        o += n_model_params(model)
+    plant = setup.plant.model
+    fixed[_rotations(plant.njoints, setup.nominal._vmodel.njoints,
+                     n_model_params(plant))] = True
     return fixed, nums
+
+
+#: the rotation entries of the two models' parameters, by their numbers of joints
+_ROTATIONS: dict[tuple[int, int, int], np.ndarray] = {}
+
+
+def _rotations(nj_plant: int, nj_nominal: int, offset: int) -> np.ndarray:
+    """Indices in :func:`period_numbers` of the plant's and the nominal model's rotations
+    (:func:`pin_dem.casadi_terms.rotation_entries` of each, the second block offset by the
+    first's :func:`~pin_dem.casadi_terms.n_model_params`, ``offset``), read-only, once per
+    sizes."""
+    key = (nj_plant, nj_nominal, offset)
+    got = _ROTATIONS.get(key)
+    if got is None:
+        got = np.concatenate((rotation_entries(nj_plant - 1),
+                              offset + rotation_entries(nj_nominal - 1)))
+        got.setflags(write=False)
+        _ROTATIONS[key] = got
+    return got
