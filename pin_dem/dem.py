@@ -181,7 +181,7 @@ class DEMModel(RigidModel):
         return type(self)(self.chain, self.urdf, self.singular_tol, task, orientation_ref)
 
     def owned_copy(self) -> DEMModel:
-        """This model with Pinocchio models and Data of its own (copies: a change to one
+        """A copy of this model with Pinocchio models and Data of its own (a change to one
         reaches no other), sharing what no query writes (the frozen chain, the URDF text, the
         task layout, R_ref); the numbers are this model's, bit for bit."""
         new = object.__new__(type(self))
