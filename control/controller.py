@@ -196,7 +196,9 @@ class ConstrainedController(Controller):
         #: affine constraint: L and J_c are constant, computed (and checked) once here
         self._affine = bool(constraint.is_affine)
         if self._affine:
-            self._L_const, self._Jc_const = consts[1], consts[2]
+            L, Jc = consts[1], consts[2]
+            assert L is not None and Jc is not None  # given for every affine constraint
+            self._L_const, self._Jc_const = L, Jc
         #: x1 and x1dot read from p and pdot in one index each
         self._x1p = self.n_u + self._x1i
         #: k0 per x1 row (k0_held on the held orientation rows)
