@@ -62,6 +62,9 @@ def _same_setup(a, b) -> None:
             assert np.array_equal(getattr(ka, f), getattr(kb, f)), f
     for f in ("x1_start", "x1_end"):
         assert np.array_equal(getattr(a.reference, f), getattr(b.reference, f))
+    for t in (0.0, 0.3, 1.7, 10.0):
+        for u, w in zip(a.reference.sample(t), b.reference.sample(t), strict=True):
+            assert np.array_equal(u, w)
     if a.scenario.plant_kind != "mujoco":
         assert np.array_equal(period_numbers(a), period_numbers(b))
 
@@ -111,6 +114,12 @@ def test_model_sections_miss_the_memo():
     assert not np.array_equal(moved.constraint.point, base.constraint.point)
     _same_setup(moved, _fresh(sc.replace(initial={"q": [0.1, 0.9, -0.7]})))
     tilted = sc.replace(constraint={"normal": [-1.0, -2.0]})
+    base = build(sc)
+    longer = sc.replace(reference={"distance": [2.0 * sc.reference.distance[0]]})
+    far = build(longer)  # the same model part, another reference
+    assert far.reference is not base.reference and build(sc).reference is base.reference
+    assert not np.array_equal(far.reference.x1_end, base.reference.x1_end)
+    _same_setup(far, _fresh(longer))
     base = build(sc)
     other = build(tilted)  # after the base scenario's constraint, without emptying the memos
     assert not np.array_equal(other.constraint.normal, base.constraint.normal)
@@ -179,3 +188,14 @@ def test_the_period_key_from_its_memos_is_the_plain_hash(name, monkeypatch):
     s.plant.model.gravity.linear[:] = [0.0, 0.0, -9.81]
     with pytest.raises(Exception, match="zero gravity"):
         cache_mod._model_key(s.plant.rigid, s.plant.model, s.plant.ee)
+
+
+def test_a_folder_of_the_robot_name_is_not_the_robot(tmp_path, monkeypatch):
+    from pin_dem.sim.setup.build import _shipped_path, resolve_urdf
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "uarm_dem").mkdir()  # not a file: the shipped URDF of that name
+    assert resolve_urdf("uarm_dem") == _shipped_path("uarm_dem")
+    (tmp_path / "gone.urdf").mkdir()
+    with pytest.raises(Exception, match="no URDF named 'gone.urdf'"):
+        resolve_urdf("gone.urdf")

@@ -8,6 +8,7 @@ import functools
 import math
 import os
 import shlex
+import stat
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -68,11 +69,18 @@ class Setup:
 
 def resolve_urdf(name: str) -> Path:
     """A committed URDF by name (``uarm_dem``) or a path."""
-    if os.path.isfile(name):
-        return Path(name)
-    q = _shipped_path(name)
-    if os.path.isfile(q):
-        return q
+    return _locate(name)[0]
+
+
+def _locate(name: str) -> tuple[Path, os.stat_result]:
+    """(:func:`resolve_urdf` of ``name``, the file's stat): one stat per place looked at."""
+    for p in (name, _shipped_path(name)):
+        try:
+            st = os.stat(p)
+        except (OSError, ValueError):  # missing, or a name the OS refuses
+            continue
+        if stat.S_ISREG(st.st_mode):
+            return (Path(p) if isinstance(p, str) else p), st
     raise ScenarioError("robot.dem", f"no URDF named {name!r} (looked in {_shipped_dir()})")
 
 
@@ -300,10 +308,12 @@ def _read_robot(path: Path) -> tuple[str | None, Chain | None, str]:
     return _read_robot_keyed(path)[1]
 
 
-def _read_robot_keyed(path: Path) -> tuple[tuple[int, int, int, int],
-                                           tuple[str | None, Chain | None, str]]:
-    """(the file's version key, :func:`_read_robot`)."""
-    st = os.stat(path)
+def _read_robot_keyed(path: Path, st: os.stat_result | None = None
+                      ) -> tuple[tuple[int, int, int, int],
+                                 tuple[str | None, Chain | None, str]]:
+    """(the file's version key, :func:`_read_robot`); ``st``: the file's stat when the
+    caller has it."""
+    st = os.stat(path) if st is None else st
     key = (st.st_dev, st.st_ino, st.st_mtime_ns, st.st_size)
     got = _CHAINS.get(key)
     if got is None:
@@ -331,6 +341,8 @@ class _Models:
     surface: Constraint
     plant_con: Constraint
     constraint: Constraint
+    #: the references of this part by [reference] section (:func:`make_reference`)
+    refs: dict[object, QuinticReference] = dataclasses.field(default_factory=dict)
 
 
 #: checked model parts by (robot file version, task, initial, uncertainty, constraint,
@@ -394,10 +406,33 @@ def _models(sc: Scenario, nominal_chain: Chain, text: str) -> _Models:
                    constraint)
 
 
+def make_reference(sc: Scenario, constraint: Constraint, p_a0: np.ndarray) -> QuinticReference:
+    """The reference of ``[reference]`` from the start ``x1 = p_a0[x1_index]`` (frozen, with
+    read-only arrays: shared by the setups of one model part and reference section)."""
+    x1_0 = p_a0[list(constraint.x1_index)]
+    dist = np.zeros(constraint.r)
+    dist[: len(sc.reference.distance)] = sc.reference.distance
+    lam_d = np.asarray(sc.reference.lambda_d, dtype=float)
+    ramp = sc.reference.lambda_ramp
+    if ramp > 0:
+        lam_final = lam_d.copy()
+
+        def lam_fn(t: float) -> np.ndarray:
+            u = min(max(t / ramp, 0.0), 1.0)
+            return lam_final * (u * u * (3.0 - 2.0 * u))
+
+        lam_ref: object = lam_fn
+    else:
+        lam_ref = lam_d.copy()
+    reference = QuinticReference(x1_start=x1_0, x1_end=x1_0 + dist, tf=sc.reference.t_f,
+                                 lambda_d=lam_ref, m=constraint.m)  # type: ignore[arg-type]
+    return reference
+
+
 def build(sc: Scenario) -> Setup:
     """Build the nominal model, the plant (with uncertainty) and the controller."""
-    path = resolve_urdf(sc.robot.dem)
-    file_key, (role, nominal_chain, text) = _read_robot_keyed(path)
+    path, st = _locate(sc.robot.dem)
+    file_key, (role, nominal_chain, text) = _read_robot_keyed(path, st)
     if role == "sm":
         dem_file = f"{path.stem}_dem.urdf"
         raise ScenarioError("robot.dem", f"'{path}' is an SM URDF (the free-floating robot); "
@@ -455,23 +490,12 @@ def build(sc: Scenario) -> Setup:
         plant = SMPlant(sm, plant_con, sc.sim.baumgarte, disturbance)
         qs, vs = sm.state_from_dem(q0, v0)
         plant.reset(qs, vs, attitude=q0[: nominal.n_base])
-    x1_0 = p_a0[list(constraint.x1_index)]
-    dist = np.zeros(constraint.r)
-    dist[: len(sc.reference.distance)] = sc.reference.distance
-    lam_d = np.asarray(sc.reference.lambda_d, dtype=float)
-    ramp = sc.reference.lambda_ramp
-    if ramp > 0:
-        lam_final = lam_d.copy()
-
-        def lam_fn(t: float) -> np.ndarray:
-            u = min(max(t / ramp, 0.0), 1.0)
-            return lam_final * (u * u * (3.0 - 2.0 * u))
-
-        lam_ref: object = lam_fn
-    else:
-        lam_ref = lam_d.copy()
-    reference = QuinticReference(x1_start=x1_0, x1_end=x1_0 + dist, tf=sc.reference.t_f,
-                                 lambda_d=lam_ref, m=constraint.m)  # type: ignore[arg-type]
+    reference = parts.refs.get(sc.reference)
+    if reference is None:
+        reference = make_reference(sc, constraint, p_a0)
+        if len(parts.refs) > 64:
+            parts.refs.clear()
+        parts.refs[sc.reference] = reference
     controller = make_controller(sc, nominal, constraint, nominal_chain)
     return Setup(sc, nominal_chain, plant_chain, nominal, plant_dem, plant, constraint,
                  reference, controller, sm_chain,
