@@ -199,3 +199,40 @@ def test_a_folder_of_the_robot_name_is_not_the_robot(tmp_path, monkeypatch):
     (tmp_path / "gone.urdf").mkdir()
     with pytest.raises(Exception, match="no URDF named 'gone.urdf'"):
         resolve_urdf("gone.urdf")
+
+
+@pytest.mark.parametrize("name", ("paper_disturbed", "spatial_plane"))
+def test_a_pristine_setups_numbers_are_its_own(name):
+    """theta of a just-built setup from its model part's templates is theta from its own
+    models; a setup changed after its build is read from its own models."""
+    sc = load_scenario(name).replace(plant={"com_translation": True})
+    for k in range(2):  # a miss of the part's numbers, then a hit
+        s = build(sc.replace(controller={"k0": 50.0 + k}))
+        assert np.array_equal(period_numbers(s, pristine=True), period_numbers(s))
+    assert s.part is not None and len(s.part.numbers) == 2
+    s.plant.model.inertias[2] = pin.Inertia.Random()  # changed: not pristine any more
+    s.nominal._vmodel.jointPlacements[1] = pin.SE3.Random()
+    own = period_numbers(s)
+    assert not np.array_equal(own, period_numbers(s, pristine=True))
+    from pin_dem.casadi_terms import model_params
+
+    n = model_params(s.plant.model, s.plant.ee).size
+    assert np.array_equal(own[:n], model_params(s.plant.model, s.plant.ee))
+
+
+def test_simulate_takes_a_given_setup_as_it_is():
+    """A setup changed after its build and passed to simulate runs its own numbers (only a
+    setup simulate built itself is pristine)."""
+    sc = load_scenario("paper_disturbed").replace(sim={"duration": 0.2})
+    first = simulate(sc, backend="compiled")
+    heavier = simulate(_heavier_setup(sc), backend="compiled")
+    python = simulate(_heavier_setup(sc), backend="python")
+    assert not np.array_equal(heavier.log.data["q"], first.log.data["q"])
+    assert np.abs(heavier.log.data["q"] - python.log.data["q"]).max() < 1e-9
+
+
+def _heavier_setup(sc):
+    s = build(sc)
+    Y = s.plant.model.inertias[2]
+    s.plant.model.inertias[2] = pin.Inertia(2.0 * Y.mass, Y.lever, Y.inertia)
+    return s

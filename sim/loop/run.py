@@ -88,6 +88,7 @@ def simulate(sc: Scenario | Setup, progress: bool = False, reference: bool = Fal
     """
     if backend not in BACKENDS:
         raise PinDemError(f"unknown backend {backend!r}, expected one of {BACKENDS}")
+    pristine = not isinstance(sc, Setup)  # built here: nobody has changed it
     setup = sc if isinstance(sc, Setup) else build(sc)
     requested, note = backend, ""
     reference = reference or backend == "reference"
@@ -99,7 +100,7 @@ def simulate(sc: Scenario | Setup, progress: bool = False, reference: bool = Fal
     if backend in ("compiled", "compiled-c"):
         from pin_dem.sim.loop.compiled import try_compiled
         res, note = try_compiled(setup, progress, codegen=backend == "compiled-c",
-                                 noted=True)
+                                 noted=True, pristine=pristine)
         if res is not None:  # a fresh result: recorded on it (no copy)
             res.backend_requested, res.backend_note = requested, note
             return res

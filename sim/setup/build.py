@@ -65,6 +65,9 @@ class Setup:
     controller: Controller
     sm_chain: Chain | None = None
     plant_constraint: Constraint | None = None  # the real surface (None: the nominal one)
+    #: the model part this setup's models are copies of (:func:`build`'s memo): the numbers
+    #: of a setup nobody has changed yet are its part's (sim.loop.compiled.numbers)
+    part: _Models | None = dataclasses.field(default=None, repr=False, compare=False)
 
 
 def resolve_urdf(name: str) -> Path:
@@ -343,6 +346,9 @@ class _Models:
     constraint: Constraint
     #: the references of this part by [reference] section (:func:`make_reference`)
     refs: dict[object, QuinticReference] = dataclasses.field(default_factory=dict)
+    #: numbers of the template models, computed once per part (the compiled
+    #: period's model parameters: sim.loop.compiled.numbers)
+    numbers: dict[object, np.ndarray] = dataclasses.field(default_factory=dict)
 
 
 #: checked model parts by (robot file version, task, initial, uncertainty, constraint,
@@ -499,4 +505,6 @@ def build(sc: Scenario) -> Setup:
     controller = make_controller(sc, nominal, constraint, nominal_chain)
     return Setup(sc, nominal_chain, plant_chain, nominal, plant_dem, plant, constraint,
                  reference, controller, sm_chain,
-                 plant_con if (plant_con is not surface or surface is not constraint) else None)
+                 plant_con if (plant_con is not surface or surface is not constraint) else None,
+                 parts)
+

@@ -80,41 +80,44 @@ def _unsupported(setup: Any) -> str | None:
     return unsupported(setup)
 
 
-def _build_loop(setup: Any, codegen: bool) -> Any:
-    """The compiled loop of ``setup``: the MuJoCo loop or the compiled period's."""
+def _build_loop(setup: Any, codegen: bool, pristine: bool = False) -> Any:
+    """The compiled loop of ``setup``: the MuJoCo loop or the compiled period's
+    (``pristine``: the setup is as built, :meth:`CompiledLoop.build`)."""
     if setup.scenario.plant_kind == "mujoco":
         from pin_dem.sim.loop.compiled.mujoco_loop import MuJoCoLoop
 
         return MuJoCoLoop.build(setup, codegen=codegen)
     from pin_dem.sim.loop.compiled.loop import CompiledLoop
 
-    loop = CompiledLoop.build(setup, codegen=codegen)
+    loop = CompiledLoop.build(setup, codegen=codegen, pristine=pristine)
     if codegen:
         loop.prepare()
     return loop
 
 
 def try_compiled(setup: Any, progress: bool = False, codegen: bool = False,
-                 noted: bool = False) -> Any:
+                 noted: bool = False, pristine: bool = False) -> Any:
     """The run on the compiled path, or None after one stderr line saying why not (the
     caller then runs the Python loop). ``noted``: ``(run or None, note)``, the note saying
-    why the run is not on the path asked for ("" when it is)."""
+    why the run is not on the path asked for ("" when it is). ``pristine``: ``setup`` is as
+    :func:`sim.setup.build.build` made it, changed by nobody since (its models' numbers are
+    then its model part's, computed once)."""
     note = ""
     why = available()
     if why is None:
         try:
             if codegen:
                 try:
-                    loop = _build_loop(setup, True)
+                    loop = _build_loop(setup, True, pristine)
                 except CompiledPathUnavailable as exc:
                     if str(exc).startswith("not compiled"):
                         raise
-                    loop = _build_loop(setup, False)
+                    loop = _build_loop(setup, False, pristine)
                     note = f"generated C unavailable ({exc}); CasADi's virtual machine"
                     print(f"pin-dem: generated C unavailable ({exc}); running the compiled "
                           "period in CasADi's virtual machine", file=sys.stderr)
             else:
-                loop = _build_loop(setup, False)
+                loop = _build_loop(setup, False, pristine)
             res = loop.run(progress)
             res.backend = "compiled-c" if loop.codegen else "compiled"
             return (res, note) if noted else res

@@ -75,9 +75,11 @@ class CompiledLoop:
 
     @classmethod
     def build(cls, setup: Setup, chunk: int = CHUNK, codegen: bool = False,
-              verbose: bool = True) -> CompiledLoop:
+              verbose: bool = True, pristine: bool = False) -> CompiledLoop:
+        """The loop of ``setup`` (``pristine``: as :func:`build` made it, changed by nobody
+        since: :func:`~sim.loop.compiled.numbers.period_numbers`)."""
         K = law_constants(setup)  # once, as the numbers: the key reads both
-        theta = period_numbers(setup, K)
+        theta = period_numbers(setup, K, pristine)
         par = parametric_period(setup, verbose=verbose, numbers=theta, constants=K)
         sc = setup.scenario
         periods = int(round(sc.sim.duration / sc.sim.dt_control))  # between N samples

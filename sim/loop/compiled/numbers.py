@@ -27,7 +27,7 @@ def law_constants(setup: Setup) -> tuple[LawConstants, LawConstants | None]:
 
 
 def period_numbers(setup: Setup, constants: tuple[LawConstants, LawConstants | None] | None
-                   = None) -> np.ndarray:
+                   = None, pristine: bool = False) -> np.ndarray:
     """``theta`` of the period (module doc) for ``setup``: the plant's and the nominal
     model's :func:`pin_dem.casadi_terms.model_params`, the law's numbers
     (:meth:`LawConstants.values`), the plant's surface, the Baumgarte gain alpha [1/s], the
@@ -36,7 +36,9 @@ def period_numbers(setup: Setup, constants: tuple[LawConstants, LawConstants | N
     (:mod:`sim.loop.compiled.com_period`), then the contact controller's gains
     (:func:`sim.loop.compiled.contact.contact_gains`). The SM plant's:
     :func:`sim.loop.compiled.sm_period.sm_numbers`. ``constants``: :func:`law_constants` of
-    ``setup`` when the caller has them."""
+    ``setup`` when the caller has them. ``pristine``: ``setup`` is as :func:`build` made it
+    (nobody has changed its models since): their parameters are those of its model part's
+    templates, computed once per part."""
     if setup.scenario.plant_kind == "sm":
         from pin_dem.sim.loop.compiled.sm_period import sm_numbers
 
@@ -45,8 +47,10 @@ def period_numbers(setup: Setup, constants: tuple[LawConstants, LawConstants | N
     K, Kp = law_constants(setup) if constants is None else constants
     lim = setup.scenario.sensor.torque_limit
     com_mass = getattr(plant, "com_mass", None)  # the CoM translation's m [kg], last
+    part = getattr(setup, "part", None) if pristine and plant.rigid is pdem else None
     return np.concatenate([
-        model_params(plant.model, plant.ee), model_params(nominal._vmodel, nominal._vee),
+        _params(part, "plant_dem", plant.model, plant.ee),
+        _params(part, "nominal", nominal._vmodel, nominal._vee),
         K.values(), (Kp if Kp is not None else K).values(CONSTRAINT_NUMERIC),
         [float(plant.alpha)], disturbance_numbers(setup),
         np.asarray(lim or (), dtype=float),
@@ -54,6 +58,21 @@ def period_numbers(setup: Setup, constants: tuple[LawConstants, LawConstants | N
          float(nominal._phi0) if nominal.planar else 0.0],
         [] if com_mass is None else [float(com_mass)],
         _contact_gains(setup)])
+
+
+def _params(part: Any, role: str, model: Any, frame: int) -> np.ndarray:
+    """``model_params(model, frame)``; with the setup's model ``part`` (pristine setups),
+    those of the part's template of the ``role`` model (``model`` is a copy of it, number
+    for number: :meth:`pin_dem.DEMModel.owned_copy`), once per part, read-only."""
+    if part is None:
+        return model_params(model, frame)
+    got = part.numbers.get((role, frame))
+    if got is None:
+        dem = getattr(part, role)
+        got = model_params(dem.model if role == "plant_dem" else dem._vmodel, frame)
+        got.setflags(write=False)
+        part.numbers[(role, frame)] = got
+    return got
 
 
 def _contact_gains(setup: Setup) -> Any:
