@@ -16,7 +16,7 @@ import pytest
 import pin_dem.control.controller as controller_mod
 import pin_dem.sim.loop.compiled.cache as cache_mod
 import pin_dem.sim.loop.compiled.numbers as numbers_mod
-import pin_dem.sim.setup.build as build_mod
+import pin_dem.sim.setup.model_part as part_mod
 from pin_dem.casadi_terms import model_key, rotation_entries
 from pin_dem.sim.loop.compiled.numbers import fixed_numbers, law_constants, period_numbers
 from pin_dem.sim.loop.run import simulate
@@ -28,7 +28,7 @@ SCENARIOS = ("paper_disturbed", "spatial_plane", "ur5_press")
 
 
 def _empty_memos() -> None:
-    for memo in (build_mod._MODELS, controller_mod._CONSTANTS, cache_mod._PARTS,
+    for memo in (part_mod._PARTS, controller_mod._CONSTANTS, cache_mod._PARTS,
                  cache_mod._MODEL_KEYS, numbers_mod._ROTATIONS):
         memo.clear()
 
@@ -73,10 +73,10 @@ def _same_setup(a, b) -> None:
 def test_a_memo_hit_is_the_build_from_empty_memos(name):
     sc = load_scenario(name)
     miss = _fresh(sc)
-    assert len(build_mod._MODELS) == 1
+    assert len(part_mod._PARTS) == 1
     gain = sc.replace(controller={"k0": sc.controller.k0 * 1.1})
     hit = build(gain)
-    assert len(build_mod._MODELS) == 1  # the gain is not a model key: the same entry
+    assert len(part_mod._PARTS) == 1  # the gain is not a model key: the same entry
     assert hit.plant_chain is miss.plant_chain and hit.constraint is miss.constraint
     _same_setup(miss, build(sc))
     _same_setup(hit, _fresh(gain))
@@ -191,7 +191,7 @@ def test_the_period_key_from_its_memos_is_the_plain_hash(name, monkeypatch):
 
 
 def test_a_folder_of_the_robot_name_is_not_the_robot(tmp_path, monkeypatch):
-    from pin_dem.sim.setup.build import _shipped_path, resolve_urdf
+    from pin_dem.sim.setup.model_part import _shipped_path, resolve_urdf
 
     monkeypatch.chdir(tmp_path)
     (tmp_path / "uarm_dem").mkdir()  # not a file: the shipped URDF of that name
