@@ -28,7 +28,7 @@ SCENARIOS = ("paper_disturbed", "spatial_plane", "ur5_press")
 
 
 def _empty_memos() -> None:
-    for memo in (part_mod._PARTS, controller_mod._CONSTANTS, cache_mod._PARTS,
+    for memo in (part_mod._PARTS, part_mod._SEEN, controller_mod._CONSTANTS, cache_mod._PARTS,
                  cache_mod._MODEL_KEYS, numbers_mod._ROTATIONS):
         memo.clear()
 
@@ -36,6 +36,12 @@ def _empty_memos() -> None:
 def _fresh(sc):
     """The setup of ``sc`` built from empty memos."""
     _empty_memos()
+    return build(sc)
+
+
+def _kept(sc):
+    """A setup of ``sc`` from its kept model part (built twice: kept the second time)."""
+    build(sc)
     return build(sc)
 
 
@@ -72,20 +78,31 @@ def _same_setup(a, b) -> None:
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_a_memo_hit_is_the_build_from_empty_memos(name):
     sc = load_scenario(name)
-    miss = _fresh(sc)
-    assert len(part_mod._PARTS) == 1
+    first = _fresh(sc)  # seen once: built for this setup alone, not kept
+    assert not part_mod._PARTS and first.part is not None
+    assert first.nominal is first.part.nominal  # its own models, no copy
+    miss = build(sc)  # seen twice: kept, the setup gets copies
+    assert len(part_mod._PARTS) == 1 and miss.nominal is not miss.part.nominal
     gain = sc.replace(controller={"k0": sc.controller.k0 * 1.1})
     hit = build(gain)
     assert len(part_mod._PARTS) == 1  # the gain is not a model key: the same entry
     assert hit.plant_chain is miss.plant_chain and hit.constraint is miss.constraint
+    assert hit.part is miss.part and hit.nominal is not miss.nominal
+    _same_setup(first, miss)
     _same_setup(miss, build(sc))
     _same_setup(hit, _fresh(gain))
 
 
 def test_a_setup_changed_after_its_build_reaches_no_other():
     sc = load_scenario("paper_disturbed")
-    a = build(sc)
-    ref = _fresh(sc)
+    ref = _fresh(sc)  # the first sight: its own models
+    a = build(sc)  # the second: copies of the kept part's
+    own = _fresh(sc)
+    _same_setup(own, ref)
+    for s in (own, a):  # the templates' own Data written too (first sight)
+        s.plant.model.inertias[2] = pin.Inertia.Zero()
+        s.nominal.model.jointPlacements[1] = pin.SE3.Identity()
+    build(sc)  # kept now (second sight after emptying)
     a.plant.reset(a.plant.q + 0.1, a.plant.v + 0.2)
     a.plant.model.inertias[1] = pin.Inertia.Zero()
     a.nominal.model.jointPlacements[2] = pin.SE3.Identity()
@@ -102,25 +119,25 @@ def test_a_setup_changed_after_its_build_reaches_no_other():
 
 def test_model_sections_miss_the_memo():
     sc = load_scenario("paper_disturbed")
-    base = build(sc)
+    base = _kept(sc)
     heavier = build(sc.replace(uncertainty={"mass": 0.9}))
     assert heavier.plant_chain is not base.plant_chain
     assert [b.mass for b in heavier.plant_chain.bodies] != \
         [b.mass for b in base.plant_chain.bodies]
     _same_setup(heavier, _fresh(sc.replace(uncertainty={"mass": 0.9})))
-    base = build(sc)  # the memos hold the base scenario's entry again
+    base = _kept(sc)  # the memos hold the base scenario's entry again
     moved = build(sc.replace(initial={"q": [0.1, 0.9, -0.7]}))
     assert not np.array_equal(moved.plant.q, base.plant.q)
     assert not np.array_equal(moved.constraint.point, base.constraint.point)
     _same_setup(moved, _fresh(sc.replace(initial={"q": [0.1, 0.9, -0.7]})))
     tilted = sc.replace(constraint={"normal": [-1.0, -2.0]})
-    base = build(sc)
+    base = _kept(sc)
     longer = sc.replace(reference={"distance": [2.0 * sc.reference.distance[0]]})
     far = build(longer)  # the same model part, another reference
     assert far.reference is not base.reference and build(sc).reference is base.reference
     assert not np.array_equal(far.reference.x1_end, base.reference.x1_end)
     _same_setup(far, _fresh(longer))
-    base = build(sc)
+    base = _kept(sc)
     other = build(tilted)  # after the base scenario's constraint, without emptying the memos
     assert not np.array_equal(other.constraint.normal, base.constraint.normal)
     assert not np.array_equal(other.controller._L_const, base.controller._L_const)

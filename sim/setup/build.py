@@ -217,8 +217,9 @@ def make_reference(sc: Scenario, constraint: Constraint, p_a0: np.ndarray) -> Qu
 
 def build(sc: Scenario) -> Setup:
     """Build the nominal model, the plant (with uncertainty) and the controller."""
-    nominal_chain, parts = model_part(sc)
-    nominal, plant_dem = parts.nominal.owned_copy(), parts.plant_dem.owned_copy()
+    nominal_chain, parts, own = model_part(sc)
+    nominal, plant_dem = (parts.nominal, parts.plant_dem) if own else \
+        (parts.nominal.owned_copy(), parts.plant_dem.owned_copy())
     plant_chain, surface, plant_con = parts.plant_chain, parts.surface, parts.plant_con
     constraint = parts.constraint
     q0, v0, p_a0 = parts.q0.copy(), parts.v0.copy(), parts.p_a0

@@ -162,8 +162,8 @@ def _read_robot_keyed(path: Path, st: os.stat_result | None = None
 class ModelPart:
     """The part of a setup fixed by the robot file and the ``[task]``, ``[initial]``,
     ``[uncertainty]`` and ``[constraint]`` sections (and ``sim.min_hadamard``), checked:
-    the models are templates (each setup gets :meth:`DEMModel.owned_copy`), the chains and
-    constraints are frozen (shared)."""
+    the models of a kept part are templates (each setup gets :meth:`DEMModel.owned_copy`),
+    the chains and constraints are frozen (shared)."""
 
     nominal: DEMModel
     plant_chain: Chain
@@ -184,6 +184,8 @@ class ModelPart:
 #: checked model parts by (robot file version, task, initial, uncertainty, constraint,
 #: min_hadamard): a gain sweep or a campaign over non-model keys builds them once
 _PARTS: dict[tuple[object, ...], ModelPart] = {}
+#: the keys of parts built once (kept the second time: :func:`model_part`)
+_SEEN: set[tuple[object, ...]] = set()
 
 
 def _checked_part(sc: Scenario, nominal_chain: Chain, text: str) -> ModelPart:
@@ -242,9 +244,13 @@ def _checked_part(sc: Scenario, nominal_chain: Chain, text: str) -> ModelPart:
                    constraint)
 
 
-def model_part(sc: Scenario) -> tuple[Chain, ModelPart]:
-    """(the nominal DEM chain, the checked :class:`ModelPart`) of ``sc``: from the memo when
-    the robot file (by version) and the model sections are those of a part built before."""
+def model_part(sc: Scenario) -> tuple[Chain, ModelPart, bool]:
+    """(the nominal DEM chain, the checked :class:`ModelPart` of ``sc``, whether the part is
+    the caller's own). A part is kept from the second time its key (the robot file by
+    version, the model sections) is seen: from then on it comes from the memo, its models
+    templates to copy (``False``); before, it is built for this caller alone, who may take
+    its models as they are (``True``: a campaign drawing new model numbers per trial pays
+    no copy and fills no memo)."""
     path, st = _locate(sc.robot.dem)
     file_key, (role, nominal_chain, text) = _read_robot_keyed(path, st)
     if role == "sm":
@@ -255,9 +261,15 @@ def model_part(sc: Scenario) -> tuple[Chain, ModelPart]:
     assert nominal_chain is not None  # parsed for every role but "sm"
     key = (file_key, sc.task, sc.initial, sc.uncertainty, sc.constraint, sc.sim.min_hadamard)
     part = _PARTS.get(key)
-    if part is None:
-        part = _checked_part(sc, nominal_chain, text)
-        if len(_PARTS) > 64:
-            _PARTS.clear()
-        _PARTS[key] = part
-    return nominal_chain, part
+    if part is not None:
+        return nominal_chain, part, False
+    part = _checked_part(sc, nominal_chain, text)
+    if key not in _SEEN:  # the first time: not kept
+        if len(_SEEN) > 256:
+            _SEEN.clear()
+        _SEEN.add(key)
+        return nominal_chain, part, True
+    if len(_PARTS) > 64:
+        _PARTS.clear()
+    _PARTS[key] = part
+    return nominal_chain, part, False
