@@ -253,3 +253,17 @@ def _heavier_setup(sc):
     Y = s.plant.model.inertias[2]
     s.plant.model.inertias[2] = pin.Inertia(2.0 * Y.mass, Y.lever, Y.inertia)
     return s
+
+
+def test_a_zero_of_the_other_sign_misses_the_memos() -> None:
+    """Sections equal but for the sign of a zero (equal as dataclasses) are other keys: a
+    kept part or reference is never handed to the other sign."""
+    base = load_scenario("paper_disturbed").replace(sim={"duration": 0.2})
+    pos = base.replace(initial={"v": (0.0, 0.0, 0.0)}, reference={"distance": (0.0,)})
+    neg = base.replace(initial={"v": (0.0, -0.0, 0.0)}, reference={"distance": (-0.0,)})
+    assert pos.initial == neg.initial and pos.reference == neg.reference  # what == sees
+    _kept(pos)
+    a, b = _kept(pos), build(neg)
+    assert not np.signbit(a.plant.v[1]) and np.signbit(b.plant.v[1])
+    assert a.reference is not b.reference
+    _same_setup(b, _fresh(neg))

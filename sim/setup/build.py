@@ -27,7 +27,7 @@ from pin_dem.description import Chain
 from pin_dem.errors import PinDemError, ScenarioError
 from pin_dem.sim.plants import ConstrainedPlant, DEMPlant, SMPlant
 from pin_dem.sim.setup.disturbance import make_disturbance
-from pin_dem.sim.setup.model_part import ModelPart, model_part
+from pin_dem.sim.setup.model_part import ModelPart, exact_key, model_part
 from pin_dem.sim.setup.model_part import make_constraint as make_constraint
 from pin_dem.sim.setup.model_part import resolve_urdf as resolve_urdf
 from pin_dem.sim.setup.scenario import Scenario
@@ -263,12 +263,12 @@ def build(sc: Scenario) -> Setup:
         plant = SMPlant(sm, plant_con, sc.sim.baumgarte, disturbance)
         qs, vs = sm.state_from_dem(q0, v0)
         plant.reset(qs, vs, attitude=q0[: nominal.n_base])
-    reference = parts.refs.get(sc.reference)
+    reference = parts.refs.get(ref_key := exact_key(sc.reference))
     if reference is None:
         reference = make_reference(sc, constraint, p_a0)
         if len(parts.refs) > 64:
             parts.refs.clear()
-        parts.refs[sc.reference] = reference
+        parts.refs[ref_key] = reference
     controller = make_controller(sc, nominal, constraint, nominal_chain)
     return Setup(sc, nominal_chain, plant_chain, nominal, plant_dem, plant, constraint,
                  reference, controller, sm_chain,

@@ -244,6 +244,13 @@ def _checked_part(sc: Scenario, nominal_chain: Chain, text: str) -> ModelPart:
                    constraint)
 
 
+def exact_key(*sections: object) -> str:
+    """A memo key of scenario sections that tells every number apart: their repr, which
+    spells each float exactly and keeps the sign of a zero (equal sections compare -0.0 equal
+    to 0.0, yet sin, atan2 or a division give other bits for it)."""
+    return repr(sections)
+
+
 def model_part(sc: Scenario) -> tuple[Chain, ModelPart, bool]:
     """(the nominal DEM chain, the checked :class:`ModelPart` of ``sc``, whether the part is
     the caller's own). A part is kept from the second time its key (the robot file by
@@ -259,7 +266,8 @@ def model_part(sc: Scenario) -> tuple[Chain, ModelPart, bool]:
                             "give its DEM (written by: pin-dem dem "
                             f"{shlex.quote(str(path))} -o {shlex.quote(dem_file)})")
     assert nominal_chain is not None  # parsed for every role but "sm"
-    key = (file_key, sc.task, sc.initial, sc.uncertainty, sc.constraint, sc.sim.min_hadamard)
+    key = (file_key, exact_key(sc.task, sc.initial, sc.uncertainty, sc.constraint,
+                               sc.sim.min_hadamard))
     part = _PARTS.get(key)
     if part is not None:
         return nominal_chain, part, False
