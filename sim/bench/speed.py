@@ -55,8 +55,11 @@ PARTS = ("per_call", "first_call", "campaign", "paper")
 #: the campaign rows' backends: the DEM plant's three, ``auto`` for the SM plant's rows
 CAMPAIGN_BACKENDS = ("compiled-c", "compiled", "python", "auto")
 #: trials of a compiled campaign measure: with 2 workers its batches reach their full size
-#: (:data:`sim.campaign.batch.MAX_BATCH` pairs per task) after the first 120 pairs
-CAMPAIGN_TRIALS = 300
+#: (:data:`sim.campaign.batch.MAX_BATCH` pairs per task) after the first 120 pairs, and the
+#: rate is steady well after that: 300 trials on the DEM plant last about 1.5 s on 2 workers,
+#: of which that ramp and the last batches, when one worker is idle, are a large share
+#: (measured on the same code: 186-213 runs/s with 300 trials, 237-245 with 1000)
+CAMPAIGN_TRIALS = 1000
 #: (key, what, bound, sense, unit): the project's speed targets
 TARGETS = (
     ("per_call_ratio", "per call / frozen baseline loop, 4 s paper run, auto", 0.01, "<=", ""),
