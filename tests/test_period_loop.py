@@ -93,3 +93,32 @@ def test_a_compiled_run_with_a_remainder_equals_its_reference_twin() -> None:
     assert len(c.log.trimmed()["t"]) == len(r.log.trimmed()["t"]) == 734
     name, d = max_log_difference(c, r)
     assert d < 1e-10, (name, d)
+
+
+@pytest.mark.parametrize("backend", ["compiled-c", "compiled"])
+def test_runs_of_one_structure_in_threads_share_no_state(backend: str) -> None:
+    """Compiled runs of one structure in two threads at once (a threaded dask worker; the C
+    runs without the GIL) give each the bits of the same run alone: every thread has its own
+    callers' buffers."""
+    import threading
+
+    from pin_dem.sim.loop.run import simulate
+
+    base = load_scenario("paper_disturbed").replace(sim={"duration": 1.0})
+    gains = [40.0 + 1.5 * i for i in range(12)]
+    alone = {k: simulate(base.replace(controller={"k0": k}), backend=backend) for k in gains}
+    got: dict[float, object] = {}
+
+    def worker(ks) -> None:
+        for k in ks:
+            got[k] = simulate(base.replace(controller={"k0": k}), backend=backend)
+
+    threads = [threading.Thread(target=worker, args=(gains[i::2],)) for i in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for k in gains:
+        a, b = alone[k].log.trimmed(), got[k].log.trimmed()  # type: ignore[attr-defined]
+        assert got[k].backend == backend  # type: ignore[attr-defined]
+        assert all(np.array_equal(a[c], b[c]) for c in a), k

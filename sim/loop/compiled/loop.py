@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import os
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -38,8 +39,9 @@ from pin_dem.sim.setup.sensors import noise_sequence
 CHUNK = 500
 
 
-#: chunk functions and their callers shared by every loop of a structure in this process,
-#: by (period key, length, C or VM[, trials, threads])
+#: chunk functions shared by every loop of a structure in this process, by (period key,
+#: length, C or VM, CC); their callers (whose buffers are a call's inputs and outputs) by that
+#: and (trials, threads, the calling thread), the period loops' by ("loop", key, CC, chunk)
 _CHUNKS: dict[tuple[Any, ...], Any] = {}
 _EVALUATORS: dict[tuple[Any, ...], Any] = {}
 #: the structures' period loops as C (:class:`~sim.loop.compiled.native.PeriodLoop`), by
@@ -140,7 +142,8 @@ class CompiledLoop:
                     _LOOPS[k] = PeriodLoop(self.period, self.key)
                 _EVALUATORS[ke] = LoopEvaluator(_LOOPS[k], self.chunk)
             return _EVALUATORS[ke]
-        k = (*self._chunk_key(length), 1, 1)
+        # one caller per thread: its buffers are the call's inputs and outputs
+        k = (*self._chunk_key(length), 1, 1, threading.get_ident())
         if k not in _EVALUATORS:
             _EVALUATORS[k] = Evaluator(self.chunk_fn(length), self.layout.nx,
                                         self.layout.ny, length, 1)
@@ -266,7 +269,7 @@ def run_trials(loop: CompiledLoop, x0: np.ndarray, threads: int = 1,
     S = loop.setup.scenario.sim.substeps
     x, k = x0, 0
     for take in loop.lengths(loop.n_samples() - 1):
-        key = (*loop._chunk_key(take), T, threads)
+        key = (*loop._chunk_key(take), T, threads, threading.get_ident())
         if key not in _EVALUATORS:  # the mapped function, built once per shape
             _EVALUATORS[key] = loop.evaluator(T, threads, take)
         X, _ = _EVALUATORS[key](x, np.arange(k, k + take) * float(S), None, th)

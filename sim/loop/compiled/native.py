@@ -10,6 +10,7 @@ import os
 import shutil
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -194,33 +195,43 @@ class PeriodLoop:
 class LoopEvaluator:
     """:class:`Evaluator`'s one-trial ``into`` and ``state`` on a :class:`PeriodLoop`: any
     number of periods up to ``capacity`` per call (a run's remainder too), no copy of the
-    outputs."""
+    outputs. The C runs without the GIL (ctypes releases it), so the state buffer is one per
+    thread: runs of one structure in several threads of a process (a threaded dask worker)
+    never share it."""
 
     def __init__(self, loop: PeriodLoop, capacity: int) -> None:
         self._loop = loop
-        self._X = np.zeros((capacity, loop.nx))
-        self._w0 = np.zeros((capacity, loop.nw))  # no sensor noise
-        self._n = 0
+        self._capacity = int(capacity)
+        self._w0 = np.zeros((capacity, loop.nw))  # no sensor noise (read only)
+        self._w0.setflags(write=False)
+        self._local = threading.local()
+
+    def _states(self) -> np.ndarray:
+        X = getattr(self._local, "X", None)
+        if X is None:
+            X = self._local.X = np.zeros((self._capacity, self._loop.nx))
+        return X
 
     def into(self, x0: np.ndarray, s: np.ndarray, Y: np.ndarray,
              w: np.ndarray | None = None, theta: np.ndarray | None = None) -> np.ndarray:
         """``len(Y)`` periods with their log rows written into ``Y`` (n, ny) (a C-contiguous
         block of the caller's rows), the sensor noise ``w`` (n, nw; None: zeros) and the
-        numbers ``theta``; returns the state after the last period (a view)."""
+        numbers ``theta``; returns the state after the last period (a view of this thread's
+        buffer)."""
         n = Y.shape[0]
         if theta is None:
             raise ValueError("the period loop needs theta on every call")
-        if n > self._X.shape[0]:
-            raise ValueError(f"{n} periods exceed the loop's {self._X.shape[0]}")
+        if n > self._capacity:
+            raise ValueError(f"{n} periods exceed the loop's {self._capacity}")
+        X = self._states()
         self._loop(np.ascontiguousarray(x0, dtype=float), np.ascontiguousarray(s, dtype=float),
                    self._w0 if w is None else np.ascontiguousarray(w, dtype=float),
-                   np.ascontiguousarray(theta, dtype=float), self._X, Y)
-        self._n = n
-        return self._X[n - 1]
+                   np.ascontiguousarray(theta, dtype=float), X, Y)
+        return X[n - 1]
 
     def state(self, periods: int) -> np.ndarray:
-        """The state after ``periods`` periods of the last call (a view)."""
-        return self._X[periods - 1]
+        """The state after ``periods`` periods of this thread's last call (a view)."""
+        return self._states()[periods - 1]
 
 
 class Evaluator:
