@@ -32,6 +32,7 @@ from pin_dem.control.measurement import Measurement, check_measurement, is_trust
 from pin_dem.control.reference import Reference
 from pin_dem.control.xp import NUMPY
 from pin_dem.errors import ControllerError, DimensionError, PinDemError
+from pin_dem.memo import remember
 
 Array = NDArray[np.float64]
 
@@ -107,10 +108,8 @@ def _constraint_constants(constraint: Constraint) -> tuple[Array, Array | None, 
             r, n = constraint.r, constraint.n
             L = _ro_view(constraint.L(np.zeros(r), np.zeros(n)))
             Jc = _ro_view(constraint.J_c(np.zeros(n)))
-        if len(_CONSTANTS) > 64:
-            _CONSTANTS.clear()
-        got = _CONSTANTS[id(constraint)] = (constraint, T, L, Jc)  # the constraint kept: its
-        # id names no other object while it is here
+        # the constraint kept: its id names no other object while it is here
+        got = remember(_CONSTANTS, id(constraint), (constraint, T, L, Jc))
     return got[1], got[2], got[3]
 
 

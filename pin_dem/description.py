@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import InvalidInertiaError, InvalidModelError
+from .memo import remember
 
 Array = NDArray[np.float64]
 
@@ -224,9 +225,7 @@ class Chain:
             signs = np.array([1.0] + [float(np.sign(j.axis[2])) for j in self.joints])
             signs.setflags(write=False)
             got = (signs, float(np.arctan2(rot[1, 0], rot[0, 0])))
-            if len(_ANGLE_MAPS) > 64:
-                _ANGLE_MAPS.clear()
-            _ANGLE_MAPS[key] = got
+            remember(_ANGLE_MAPS, key, got)
         return got[0].copy(), got[1]
 
     def with_parts(self, name: str, bodies: tuple[Body, ...], joints: tuple[Joint, ...],

@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 
 from pin_dem.control import CircleConstraint, Constraint, PositionConstraint
 from pin_dem.control.constraints.hyperplane import _Hyperplane
+from pin_dem.memo import remember
 from pin_dem.sim.evaluation.columns import row_max, rows_finite
 
 Array = NDArray[np.float64]
@@ -182,9 +183,7 @@ def _affine_parts(con: Constraint, pa0: Array, r: int
     if key is not None:
         for a in parts[1:]:
             a.setflags(write=False)  # shared by every later call
-        if len(_AFFINE) > 256:
-            _AFFINE.clear()
-        _AFFINE[key] = parts
+        remember(_AFFINE, key, parts, limit=256)
     return parts
 
 

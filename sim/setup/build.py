@@ -25,6 +25,7 @@ from pin_dem.control import (
 )
 from pin_dem.description import Chain
 from pin_dem.errors import PinDemError, ScenarioError
+from pin_dem.memo import recall
 from pin_dem.sim.plants import ConstrainedPlant, DEMPlant, SMPlant
 from pin_dem.sim.setup.disturbance import make_disturbance
 from pin_dem.sim.setup.model_part import ModelPart, exact_key, model_part
@@ -67,14 +68,7 @@ _NETWORKS: dict[tuple[object, int], NeuralNetwork] = {}
 def _network(sc: Scenario, n: int) -> NeuralNetwork:
     """The network of ``[network]`` (eqs. 11-14) for n active joints: the hidden weights
     ``W`` (one row per neuron, or the single row for all) times ``input_scale`` per input."""
-    key = (sc.network, n)
-    got = _NETWORKS.get(key)
-    if got is None:
-        got = _make_network(sc, n)
-        if len(_NETWORKS) > 64:
-            _NETWORKS.clear()
-        _NETWORKS[key] = got
-    return got
+    return recall(_NETWORKS, (exact_key(sc.network), n), lambda: _make_network(sc, n))
 
 
 def _make_network(sc: Scenario, n: int) -> NeuralNetwork:
@@ -263,12 +257,8 @@ def build(sc: Scenario) -> Setup:
         plant = SMPlant(sm, plant_con, sc.sim.baumgarte, disturbance)
         qs, vs = sm.state_from_dem(q0, v0)
         plant.reset(qs, vs, attitude=q0[: nominal.n_base])
-    reference = parts.refs.get(ref_key := exact_key(sc.reference))
-    if reference is None:
-        reference = make_reference(sc, constraint, p_a0)
-        if len(parts.refs) > 64:
-            parts.refs.clear()
-        parts.refs[ref_key] = reference
+    reference = recall(parts.refs, exact_key(sc.reference),
+                       lambda: make_reference(sc, constraint, p_a0))
     controller = make_controller(sc, nominal, constraint, nominal_chain)
     return Setup(sc, nominal_chain, plant_chain, nominal, plant_dem, plant, constraint,
                  reference, controller, sm_chain,

@@ -31,6 +31,7 @@ from pin_dem.control import (
 from pin_dem.description import Chain
 from pin_dem.errors import ConstraintViolationError, ScenarioError, SingularConfigurationError
 from pin_dem.examples import repo_urdf_dir
+from pin_dem.memo import recall, remember
 from pin_dem.sim.setup.scenario import Scenario
 from pin_dem.sim.setup.sections import ConstraintConfig
 from pin_dem.sim.setup.uncertainty import perturb_dem
@@ -148,14 +149,12 @@ def _read_robot_keyed(path: Path, st: os.stat_result | None = None
     caller has it."""
     st = os.stat(path) if st is None else st
     key = (st.st_dev, st.st_ino, st.st_mtime_ns, st.st_size)
-    got = _CHAINS.get(key)
-    if got is None:
+
+    def read() -> tuple[str | None, Chain | None, str]:
         role = urdf_role(path)
-        got = (role, chain_from_urdf(path) if role != "sm" else None, path.read_text())
-        if len(_CHAINS) > 64:
-            _CHAINS.clear()
-        _CHAINS[key] = got
-    return key, got
+        return role, chain_from_urdf(path) if role != "sm" else None, path.read_text()
+
+    return key, recall(_CHAINS, key, read)
 
 
 @dataclass(frozen=True)
@@ -185,7 +184,7 @@ class ModelPart:
 #: min_hadamard): a gain sweep or a campaign over non-model keys builds them once
 _PARTS: dict[tuple[object, ...], ModelPart] = {}
 #: the keys of parts built once (kept the second time: :func:`model_part`)
-_SEEN: set[tuple[object, ...]] = set()
+_SEEN: dict[tuple[object, ...], bool] = {}
 
 
 def _checked_part(sc: Scenario, nominal_chain: Chain, text: str) -> ModelPart:
@@ -273,11 +272,7 @@ def model_part(sc: Scenario) -> tuple[Chain, ModelPart, bool]:
         return nominal_chain, part, False
     part = _checked_part(sc, nominal_chain, text)
     if key not in _SEEN:  # the first time: not kept
-        if len(_SEEN) > 256:
-            _SEEN.clear()
-        _SEEN.add(key)
+        remember(_SEEN, key, True, limit=256)
         return nominal_chain, part, True
-    if len(_PARTS) > 64:
-        _PARTS.clear()
-    _PARTS[key] = part
+    remember(_PARTS, key, part)
     return nominal_chain, part, False

@@ -13,6 +13,7 @@ import casadi as ca
 import numpy as np
 
 from pin_dem.casadi_terms import CompiledPathUnavailable, cache_dir, model_key
+from pin_dem.memo import recall, remember
 from pin_dem.sim.loop.compiled.contact import SOURCES as CONTACT_SOURCES
 from pin_dem.sim.loop.compiled.contact import contact_structure
 from pin_dem.sim.loop.compiled.law import CONSTRAINT_NUMERIC, SOURCES
@@ -72,10 +73,7 @@ def _parts_hash(parts: tuple[Any, ...]) -> Any:
     except TypeError:  # an unhashable part: no memo
         return hashlib.sha256(repr(parts).encode())
     if got is None:
-        got = hashlib.sha256(repr(parts).encode())
-        if len(_PARTS) > 64:
-            _PARTS.clear()
-        _PARTS[parts] = got
+        got = remember(_PARTS, parts, hashlib.sha256(repr(parts).encode()))
     return got.copy()
 
 
@@ -96,13 +94,7 @@ def _model_key(rigid: Any, model: Any, frame: int) -> str:
         raise CompiledPathUnavailable("the generator assumes zero gravity")
     k = (type(rigid), urdf, model is rigid.model, int(frame), model.njoints, model.nq,
          model.nv)
-    got = _MODEL_KEYS.get(k)
-    if got is None:
-        got = model_key(model, frame)
-        if len(_MODEL_KEYS) > 64:
-            _MODEL_KEYS.clear()
-        _MODEL_KEYS[k] = got
-    return got
+    return recall(_MODEL_KEYS, k, lambda: model_key(model, frame))
 
 
 def _source_hash() -> str:

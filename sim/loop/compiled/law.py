@@ -41,6 +41,7 @@ from pin_dem.control.hinf_law import HinfNumbers
 from pin_dem.control.reduced_model import passive_elimination
 from pin_dem.control.xp_casadi import CASADI
 from pin_dem.dem import SINGULAR_TOL
+from pin_dem.memo import remember
 from pin_dem.sim.setup.build import Setup
 
 #: the files of :mod:`control` this module evaluates (the compiled cache's key hashes them)
@@ -228,9 +229,7 @@ def _constraint_fields(con: Any, r: int) -> dict[str, Any]:
         if key is not None:
             for a in got:
                 a.setflags(write=False)  # shared by every trial's constants
-            if len(_HYPERPLANE) > 64:
-                _HYPERPLANE.clear()
-            _HYPERPLANE[key] = got
+            remember(_HYPERPLANE, key, got)
     L, T, Jc = got
     return {"kind": "hyperplane" if affine else "circle", "L": L, "T": T, "Jc": Jc,
             "normal": _padded(con, "normal", nc),
