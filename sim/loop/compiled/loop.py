@@ -85,10 +85,9 @@ class CompiledLoop:
         par = parametric_period(setup, verbose=verbose, numbers=theta, constants=K)
         sc = setup.scenario
         periods = int(round(sc.sim.duration / sc.sim.dt_control))  # between N samples
-        # in the VM a run shorter than one chunk is one chunk of its own periods, plus the
-        # last sample's remainder of one; as C every run uses the one full chunk (compiled
-        # once per structure) and keeps the rows it needs of a shorter one, but for a short
-        # remainder (the last sample's), which runs in the VM (see _length)
+        # in the VM a run shorter than one chunk is one mapaccum chunk of its own periods,
+        # plus the last sample's remainder of one; as C the period loop runs any number of
+        # periods, at most ``chunk`` per call (the size of its state buffer)
         return cls(setup, par.layout, par.F,
                    int(chunk) if codegen else max(1, min(int(chunk), periods)), codegen,
                    theta, par.key)
@@ -107,6 +106,7 @@ class CompiledLoop:
         return _CHUNKS[k]
 
     def _chunk_key(self, length: int) -> tuple[Any, ...]:
+        # (the mapaccum chunks of run_trials and of the VM; a run's C is the period loop)
         # only the full chunk is compiled to C: a remainder (N mod chunk periods) of a
         # batch runs in the VM rather than costing a second gcc call
         c = self.codegen and length == self.chunk
