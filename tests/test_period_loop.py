@@ -122,3 +122,25 @@ def test_runs_of_one_structure_in_threads_share_no_state(backend: str) -> None:
         a, b = alone[k].log.trimmed(), got[k].log.trimmed()  # type: ignore[attr-defined]
         assert got[k].backend == backend  # type: ignore[attr-defined]
         assert all(np.array_equal(a[c], b[c]) for c in a), k
+
+
+def test_the_period_loops_file_is_one_whose_lines_cflags_counts(tmp_path, monkeypatch) -> None:
+    """The loop is compiled from one file holding the period's code and the loop, so a large
+    period (the arms') gets cflags' -O1 (a file that only included it would count a few
+    lines and get -O3, three times slower to build)."""
+    monkeypatch.setenv("PIN_DEM_CACHE", str(tmp_path))  # nothing cached: it compiles
+    monkeypatch.setattr(native, "LARGE_LINES", 200)
+    seen: list[tuple[str, tuple[str, ...]]] = []
+    cflags = native.cflags
+
+    def spy(src):
+        got = cflags(src)
+        seen.append((src.read_text(), got))
+        return got
+
+    monkeypatch.setattr(native, "cflags", spy)
+    loop = _loop("paper_disturbed")
+    native.PeriodLoop(loop.period, "linecount", verbose=False)
+    [(text, flags)] = seen
+    assert "pin_dem_period_loop" in text and "casadi_real" in text.split("pin_dem_period_loop")[0]
+    assert text.count("\n") > 200 and "-O1" in flags and "-O3" not in flags

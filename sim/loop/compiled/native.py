@@ -111,7 +111,6 @@ def compile_c(F: Any, verbose: bool, key: str | None = None) -> Any:
 #: period before wrote (x0 for the first), its own s and w, the one theta, and writes its
 #: state and its log row straight into the caller's rows k of X and Y
 _LOOP_C = """
-#include "{period}.c"
 int pin_dem_period_loop(const casadi_real* x0, const casadi_real* s, const casadi_real* w,
                         const casadi_real* theta, casadi_real* X, casadi_real* Y, long n) {{
   const casadi_real* arg[{sz_arg}];
@@ -158,8 +157,10 @@ class PeriodLoop:
                "nw": self.nw, "ny": self.ny}
 
         def write(stem: str) -> str:
+            # one file, the period's code then the loop: :func:`cflags` counts its lines
             F.generate(f"{name}.c")
-            with open(f"{stem}.c", "w") as fh:
+            with open(f"{name}.c") as src, open(f"{stem}.c", "w") as fh:
+                fh.write(src.read())
                 fh.write(_LOOP_C.format(**fmt))
             return f"{stem}.c"
 
